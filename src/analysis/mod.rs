@@ -1,0 +1,1 @@
+//! analysis (placeholder until its issue lands).

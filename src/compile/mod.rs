@@ -1,0 +1,1 @@
+//! compile (placeholder until its issue lands).

@@ -1,0 +1,6 @@
+//! Batched numeric engine: the network's Taylor jets and the tape that evaluates a compiled
+//! program on column buffers, forward and reverse.
+
+pub mod float;
+
+pub use float::Float;

@@ -1,0 +1,1 @@
+//! fv (placeholder until its issue lands).
