@@ -1,1 +1,18 @@
-//! expr (placeholder until its issue lands).
+//! The symbolic expression graph: a hash-consed DAG of nodes in an arena, addressed by
+//! [`Id`]. Building a node through [`Graph`] folds constants and applies the identities that
+//! keep derivatives small, and hash-consing makes every common sub-expression shared for free.
+//!
+//! - [`graph`]: the arena, nodes and smart constructors;
+//! - [`builtins`]: the ONE table of functions the spec language knows (arity, value, derivative);
+//! - [`diff`]: ∂/∂coordinate by the chain rule, down to network-output jets;
+//! - [`print`]: plain-math and LaTeX printing;
+//! - [`eval`]: a fast pointwise evaluator for expressions without network leaves.
+
+pub mod builtins;
+pub mod diff;
+pub mod eval;
+pub mod graph;
+pub mod print;
+
+pub use builtins::Fun;
+pub use graph::{CmpOp, Deriv, Graph, Id, Leaf, MAX_COORDS, Node, Site};

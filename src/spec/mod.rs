@@ -1,1 +1,22 @@
-//! spec (placeholder until its issue lands).
+//! The `.pinn` spec language: parse text into a syntax tree, check it, and resolve every
+//! name into the symbolic graph.
+//!
+//! - [`ast`]: the syntax tree with spans;
+//! - [`parse`]: pest grammar (`grammar/pinn.pest`) → syntax tree;
+//! - [`diag`]: diagnostics rendered rustc-style;
+//! - [`check`]: name resolution and validation → [`Model`];
+//! - [`model`]: the checked problem: coordinates, network, equations, loss terms, schedule;
+//! - [`data`]: observation CSV files.
+
+pub mod ast;
+pub mod diag;
+pub mod parse;
+
+pub use diag::{Diagnostic, Severity, Source};
+pub mod check;
+pub mod data;
+pub mod model;
+pub mod summary;
+
+pub use check::{LoadError, check_source, load};
+pub use model::Model;

@@ -1,0 +1,317 @@
+//! Printing expressions in plain math (for terminals and snapshots) and in LaTeX.
+//!
+//! Constants print with six significant digits so snapshots are stable across platforms;
+//! parentheses appear only where precedence needs them.
+
+use super::Fun;
+use super::graph::{Graph, Id, Leaf, Node};
+
+/// Formats a number with six significant digits, trailing zeros removed (`%g`-like).
+pub fn fmt_num(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    if v.fract() == 0.0 && v.abs() < 1e15 {
+        return format!("{}", v as i64);
+    }
+    let exp = v.abs().log10().floor() as i32;
+    if (-5..6).contains(&exp) {
+        let decimals = (5 - exp).max(0) as usize;
+        let s = format!("{:.*}", decimals, v);
+        let s = if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        };
+        // Rounding may have produced "-0"; keep the sign-free form.
+        if s == "-0" { "0".into() } else { s }
+    } else {
+        let s = format!("{:.5e}", v);
+        let (mant, e) = s.split_once('e').unwrap_or((&s, "0"));
+        let mant = if mant.contains('.') {
+            mant.trim_end_matches('0').trim_end_matches('.')
+        } else {
+            mant
+        };
+        format!("{mant}e{e}")
+    }
+}
+
+const P_OR: u8 = 1;
+const P_AND: u8 = 2;
+const P_CMP: u8 = 3;
+const P_ADD: u8 = 4;
+const P_MUL: u8 = 5;
+const P_NEG: u8 = 6;
+const P_POW: u8 = 7;
+const P_ATOM: u8 = 9;
+
+/// Output flavour.
+#[derive(Copy, Clone, PartialEq, Eq, Debug)]
+pub enum Style {
+    /// Plain text math.
+    Plain,
+    /// LaTeX math mode.
+    Latex,
+}
+
+/// Prints `id` in plain math.
+pub fn plain(g: &Graph, id: Id) -> String {
+    Printer {
+        g,
+        style: Style::Plain,
+    }
+    .expr(id)
+    .0
+}
+
+/// Prints `id` in LaTeX (math mode, no delimiters).
+pub fn latex(g: &Graph, id: Id) -> String {
+    Printer {
+        g,
+        style: Style::Latex,
+    }
+    .expr(id)
+    .0
+}
+
+/// Name of a network leaf in plain form: `zh`, `zh_x`, `u_xt`, and `zh_x(x_front, t)` at a site.
+pub fn leaf_name(g: &Graph, l: Leaf) -> String {
+    Printer {
+        g,
+        style: Style::Plain,
+    }
+    .leaf(l)
+}
+
+struct Printer<'a> {
+    g: &'a Graph,
+    style: Style,
+}
+
+fn latex_name(name: &str) -> String {
+    // x_front -> x_{\mathrm{front}}; multi-letter names upright.
+    let (head, tail) = match name.split_once('_') {
+        Some((h, t)) => (h, Some(t)),
+        None => (name, None),
+    };
+    let head = if head.chars().count() > 1 {
+        format!("\\mathrm{{{head}}}")
+    } else {
+        head.to_string()
+    };
+    match tail {
+        Some(t) => format!("{head}_{{\\mathrm{{{}}}}}", t.replace('_', "\\_")),
+        None => head,
+    }
+}
+
+impl Printer<'_> {
+    fn wrap(&self, (s, p): (String, u8), min: u8) -> String {
+        if p < min {
+            match self.style {
+                Style::Plain => format!("({s})"),
+                Style::Latex => format!("\\left({s}\\right)"),
+            }
+        } else {
+            s
+        }
+    }
+
+    fn coord_name(&self, c: usize) -> String {
+        let n = &self.g.coord_names[c];
+        match self.style {
+            Style::Plain => n.clone(),
+            Style::Latex => latex_name(n),
+        }
+    }
+
+    fn leaf(&self, l: Leaf) -> String {
+        let name = &self.g.output_names[l.output as usize];
+        let single = self.g.coord_names.iter().all(|n| n.chars().count() == 1);
+        let mut sub = Vec::new();
+        for (c, &k) in l.deriv.0.iter().enumerate() {
+            for _ in 0..k {
+                sub.push(self.g.coord_names[c].clone());
+            }
+        }
+        let sep = if single { "" } else { "," };
+        let mut s = match self.style {
+            Style::Plain if sub.is_empty() => name.clone(),
+            Style::Plain => format!("{name}_{}", sub.join(sep)),
+            Style::Latex if sub.is_empty() => latex_name(name),
+            Style::Latex => format!("{}_{{{}}}", latex_name(name), sub.join(sep)),
+        };
+        if l.site != 0 {
+            let args: Vec<String> = self.g.sites[l.site as usize]
+                .coords
+                .iter()
+                .map(|&c| self.expr(c).0)
+                .collect();
+            s.push_str(&match self.style {
+                Style::Plain => format!("({})", args.join(", ")),
+                Style::Latex => format!("\\left({}\\right)", args.join(", ")),
+            });
+        }
+        s
+    }
+
+    /// A condition inside an indicator, without its own brackets.
+    fn cond(&self, id: Id) -> (String, u8) {
+        let g = self.g;
+        let (and, or, not) = match self.style {
+            Style::Plain => (" and ", " or ", "not "),
+            Style::Latex => (" \\land ", " \\lor ", "\\lnot "),
+        };
+        match g.node(id) {
+            Node::Cmp(op, a, b) => {
+                let sym = match (self.style, op.symbol()) {
+                    (Style::Latex, "<=") => "\\le",
+                    (Style::Latex, ">=") => "\\ge",
+                    (Style::Latex, "!=") => "\\ne",
+                    (_, s) => s,
+                };
+                let l = self.wrap(self.expr(a), P_ADD);
+                let r = self.wrap(self.expr(b), P_ADD);
+                (format!("{l} {sym} {r}"), P_CMP)
+            }
+            Node::And(a, b) => {
+                let l = self.wrap(self.cond(a), P_AND);
+                let r = self.wrap(self.cond(b), P_AND + 1);
+                (format!("{l}{and}{r}"), P_AND)
+            }
+            Node::Or(a, b) => {
+                let l = self.wrap(self.cond(a), P_OR);
+                let r = self.wrap(self.cond(b), P_OR + 1);
+                (format!("{l}{or}{r}"), P_OR)
+            }
+            Node::Not(a) => (format!("{not}{}", self.wrap(self.cond(a), P_CMP)), P_NEG),
+            _ => self.expr(id),
+        }
+    }
+
+    fn expr(&self, id: Id) -> (String, u8) {
+        let g = self.g;
+        let latex = self.style == Style::Latex;
+        match g.node(id) {
+            Node::Const(bits) => {
+                let v = f64::from_bits(bits);
+                let s = fmt_num(v);
+                let s = if latex && s.contains('e') {
+                    let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+                    format!("{m} \\cdot 10^{{{e}}}")
+                } else {
+                    s
+                };
+                (s, if v < 0.0 { P_NEG } else { P_ATOM })
+            }
+            Node::Coord(c) => (self.coord_name(c as usize), P_ATOM),
+            Node::Window => (
+                if latex {
+                    "t_{\\mathrm{win}}".into()
+                } else {
+                    "window".into()
+                },
+                P_ATOM,
+            ),
+            Node::Input(k) => {
+                let n = &g.input_names[k as usize];
+                (if latex { latex_name(n) } else { n.clone() }, P_ATOM)
+            }
+            Node::Leaf(l) => (self.leaf(l), P_ATOM),
+            Node::Neg(a) => (format!("-{}", self.wrap(self.expr(a), P_NEG + 1)), P_NEG),
+            Node::Add(a, b) => {
+                let l = self.wrap(self.expr(a), P_ADD);
+                let r = self.wrap(self.expr(b), P_ADD);
+                (format!("{l} + {r}"), P_ADD)
+            }
+            Node::Sub(a, b) => {
+                let l = self.wrap(self.expr(a), P_ADD);
+                let r = self.wrap(self.expr(b), P_ADD + 1);
+                (format!("{l} - {r}"), P_ADD)
+            }
+            Node::Mul(a, b) => {
+                let l = self.wrap(self.expr(a), P_MUL);
+                let r = self.wrap(self.expr(b), P_MUL + 1);
+                let op = if latex { " \\, " } else { " * " };
+                (format!("{l}{op}{r}"), P_MUL)
+            }
+            Node::Div(a, b) => {
+                if latex {
+                    let l = self.expr(a).0;
+                    let r = self.expr(b).0;
+                    (format!("\\frac{{{l}}}{{{r}}}"), P_ATOM)
+                } else {
+                    let l = self.wrap(self.expr(a), P_MUL);
+                    let r = self.wrap(self.expr(b), P_MUL + 1);
+                    (format!("{l} / {r}"), P_MUL)
+                }
+            }
+            Node::Pow(a, b) => {
+                let base = self.wrap(self.expr(a), P_POW + 1);
+                if latex {
+                    let e = self.expr(b).0;
+                    (format!("{base}^{{{e}}}"), P_POW)
+                } else {
+                    let e = self.wrap(self.expr(b), P_POW);
+                    (format!("{base}^{e}"), P_POW)
+                }
+            }
+            Node::Call1(f, a) => {
+                let arg = self.expr(a).0;
+                let s = if latex {
+                    match f {
+                        Fun::Sqrt => format!("\\sqrt{{{arg}}}"),
+                        Fun::Abs => format!("\\left|{arg}\\right|"),
+                        Fun::Sigmoid => format!("\\sigma\\left({arg}\\right)"),
+                        Fun::Log => format!("\\ln\\left({arg}\\right)"),
+                        _ => format!("\\{}\\left({arg}\\right)", f.name()),
+                    }
+                } else {
+                    format!("{}({arg})", f.name())
+                };
+                (s, P_ATOM)
+            }
+            Node::Call2(f, a, b) => {
+                let x = self.expr(a).0;
+                let y = self.expr(b).0;
+                let s = if latex {
+                    match f {
+                        Fun::Softplus if g.as_const(b).is_some() => {
+                            format!("\\operatorname{{softplus}}_{{{y}}}\\left({x}\\right)")
+                        }
+                        Fun::Max | Fun::Min => {
+                            format!("\\{}\\left({x}, {y}\\right)", f.name())
+                        }
+                        _ => format!("\\operatorname{{{}}}\\left({x}, {y}\\right)", f.name()),
+                    }
+                } else {
+                    format!("{}({x}, {y})", f.name())
+                };
+                (s, P_ATOM)
+            }
+            Node::Cmp(..) | Node::And(..) | Node::Or(..) | Node::Not(_) => {
+                let inner = self.cond(id).0;
+                let s = if latex {
+                    format!("\\mathbb{{1}}\\left[{inner}\\right]")
+                } else {
+                    format!("[{inner}]")
+                };
+                (s, P_ATOM)
+            }
+            Node::Integral(body, c) => {
+                let b = self.expr(body).0;
+                let cn = self.coord_name(c as usize);
+                let s = if latex {
+                    format!("\\int {b} \\, \\mathrm{{d}}{cn}")
+                } else {
+                    format!("integral({b}, {cn})")
+                };
+                (s, P_ATOM)
+            }
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! Diagnostics: errors and warnings a user can cause, as values with spans, rendered like
+//! rustc (`--> file.pinn:12:7`, the source line, a caret, a message in words).
+
+use std::fmt::Write;
+
+use super::ast::Span;
+
+/// A source file with its line index.
+#[derive(Clone, Debug)]
+pub struct Source {
+    /// The path as the user gave it (shown in `-->` lines).
+    pub path: String,
+    /// The text.
+    pub text: String,
+    line_starts: Vec<usize>,
+}
+
+impl Source {
+    /// Wraps a text.
+    pub fn new(path: impl Into<String>, text: impl Into<String>) -> Source {
+        let text = text.into();
+        let mut line_starts = vec![0];
+        line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
+        Source {
+            path: path.into(),
+            text,
+            line_starts,
+        }
+    }
+
+    /// 1-based line and column (in characters) of a byte offset.
+    pub fn line_col(&self, offset: usize) -> (usize, usize) {
+        let offset = offset.min(self.text.len());
+        let line = self.line_starts.partition_point(|&s| s <= offset) - 1;
+        let start = self.line_starts[line];
+        let col = self.text[start..floor_char(&self.text, offset)]
+            .chars()
+            .count()
+            + 1;
+        (line + 1, col)
+    }
+
+    /// The text of a 1-based line, without its newline.
+    pub fn line(&self, line: usize) -> &str {
+        let start = self.line_starts[line - 1];
+        let end = self
+            .line_starts
+            .get(line)
+            .map(|&e| e - 1)
+            .unwrap_or(self.text.len());
+        self.text[start..end].trim_end_matches('\r')
+    }
+
+    /// `path:line:col` of a byte offset.
+    pub fn location(&self, offset: usize) -> String {
+        let (l, c) = self.line_col(offset);
+        format!("{}:{l}:{c}", self.path)
+    }
+}
+
+fn floor_char(s: &str, mut i: usize) -> usize {
+    while i > 0 && !s.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+/// How bad.
+#[derive(Copy, Clone, PartialEq, Eq, Debug)]
+pub enum Severity {
+    /// The spec cannot be used.
+    Error,
+    /// The spec can be used, but something needs attention.
+    Warning,
+}
+
+/// One message about one place in a spec.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Diagnostic {
+    /// Error or warning.
+    pub severity: Severity,
+    /// The headline.
+    pub message: String,
+    /// The place.
+    pub span: Span,
+    /// Text under the caret.
+    pub label: String,
+    /// Further places (e.g. the first definition of a duplicate).
+    pub notes: Vec<(Span, String)>,
+    /// `= help: ...` lines.
+    pub help: Vec<String>,
+}
+
+impl Diagnostic {
+    /// An error at `span`.
+    pub fn error(span: Span, message: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            severity: Severity::Error,
+            message: message.into(),
+            span,
+            label: String::new(),
+            notes: vec![],
+            help: vec![],
+        }
+    }
+
+    /// A warning at `span`.
+    pub fn warning(span: Span, message: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            severity: Severity::Warning,
+            ..Diagnostic::error(span, message)
+        }
+    }
+
+    /// Sets the caret label.
+    pub fn label(mut self, text: impl Into<String>) -> Diagnostic {
+        self.label = text.into();
+        self
+    }
+
+    /// Adds a secondary place.
+    pub fn note(mut self, span: Span, text: impl Into<String>) -> Diagnostic {
+        self.notes.push((span, text.into()));
+        self
+    }
+
+    /// Adds a help line.
+    pub fn help(mut self, text: impl Into<String>) -> Diagnostic {
+        self.help.push(text.into());
+        self
+    }
+
+    /// Whether this is an error.
+    pub fn is_error(&self) -> bool {
+        self.severity == Severity::Error
+    }
+
+    /// Renders the diagnostic against its source, rustc-style.
+    pub fn render(&self, src: &Source) -> String {
+        let kind = match self.severity {
+            Severity::Error => "error",
+            Severity::Warning => "warning",
+        };
+        let (line, _) = src.line_col(self.span.start);
+        let mut lines = vec![line];
+        lines.extend(self.notes.iter().map(|(s, _)| src.line_col(s.start).0));
+        let width = lines.iter().max().map_or(1, |l| l.to_string().len());
+        let pad = " ".repeat(width);
+        let mut out = String::new();
+        let _ = writeln!(out, "{kind}: {}", self.message);
+        let _ = writeln!(out, "{pad}--> {}", src.location(self.span.start));
+        let _ = writeln!(out, "{pad} |");
+        snippet(&mut out, src, self.span, &self.label, '^', width);
+        for (span, text) in &self.notes {
+            let _ = writeln!(out, "{pad} |");
+            let _ = writeln!(out, "{pad} = note: {}: {text}", src.location(span.start));
+            snippet(&mut out, src, *span, "", '-', width);
+        }
+        for h in &self.help {
+            let _ = writeln!(out, "{pad} = help: {h}");
+        }
+        out
+    }
+}
+
+fn snippet(out: &mut String, src: &Source, span: Span, label: &str, mark: char, width: usize) {
+    let (line, col) = src.line_col(span.start);
+    let text = src.line(line);
+    let pad = " ".repeat(width);
+    let _ = writeln!(out, "{line:>width$} | {}", text.replace('\t', " "));
+    // Underline to the span's end or the end of this line, at least one caret.
+    let (end_line, end_col) = src.line_col(span.end);
+    let line_len = text.chars().count();
+    let last = if end_line == line {
+        end_col
+    } else {
+        line_len + 1
+    };
+    let n = last.saturating_sub(col).max(1);
+    let marks: String = std::iter::repeat_n(mark, n).collect();
+    let sep = if label.is_empty() { "" } else { " " };
+    let _ = writeln!(out, "{pad} | {}{marks}{sep}{label}", " ".repeat(col - 1));
+}
+
+/// Renders several diagnostics, errors and warnings in source order, with a closing count.
+pub fn render_all(diags: &[Diagnostic], src: &Source) -> String {
+    let mut sorted: Vec<&Diagnostic> = diags.iter().collect();
+    sorted.sort_by_key(|d| (d.span.start, d.span.end));
+    let mut out = String::new();
+    for d in &sorted {
+        out.push_str(&d.render(src));
+        out.push('\n');
+    }
+    let errors = diags.iter().filter(|d| d.is_error()).count();
+    if errors > 0 {
+        let _ = writeln!(
+            out,
+            "error: {} could not be checked: {errors} error{} found",
+            src.path,
+            if errors == 1 { "" } else { "s" }
+        );
+    }
+    out
+}
+
+/// Levenshtein distance, for "did you mean" suggestions.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, &cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != cb);
+            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The closest candidate within a small edit distance, if any.
+pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let limit = (name.chars().count() / 3).max(1);
+    candidates
+        .into_iter()
+        .map(|c| (edit_distance(name, c), c))
+        .filter(|&(d, c)| d <= limit && c != name)
+        .min()
+        .map(|(_, c)| c)
+}

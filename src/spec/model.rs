@@ -1,0 +1,318 @@
+//! The checked problem: every name resolved, every expression lowered into one shared
+//! [`Graph`]. Downstream stages (compile, train, fv, analysis) read only this.
+
+use std::path::PathBuf;
+
+use super::ast::Span;
+use crate::expr::{Graph, Id};
+
+/// A coordinate of the domain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coord {
+    /// Name (`x`, `t`).
+    pub name: String,
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+}
+
+/// Network activation functions the engine implements.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Activation {
+    /// tanh
+    Tanh,
+    /// sin
+    Sin,
+    /// softplus (β = 1)
+    Softplus,
+}
+
+impl Activation {
+    /// Spec name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Tanh => "tanh",
+            Activation::Sin => "sin",
+            Activation::Softplus => "softplus",
+        }
+    }
+}
+
+/// Weight initialisation schemes.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Init {
+    /// Xavier/Glorot uniform weights, zero biases.
+    Xavier,
+}
+
+/// The network of the spec.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NetworkSpec {
+    /// Coordinate index of each input.
+    pub inputs: Vec<usize>,
+    /// Raw output names.
+    pub outputs: Vec<String>,
+    /// Hidden layer widths.
+    pub hidden: Vec<usize>,
+    /// Activation.
+    pub activation: Activation,
+    /// Initialisation.
+    pub init: Init,
+}
+
+impl NetworkSpec {
+    /// Number of trainable parameters.
+    pub fn n_params(&self) -> usize {
+        let mut dims = vec![self.inputs.len()];
+        dims.extend(&self.hidden);
+        dims.push(self.outputs.len());
+        dims.windows(2).map(|w| w[0] * w[1] + w[1]).sum()
+    }
+}
+
+/// A named residual `lhs - rhs`.
+#[derive(Clone, Debug)]
+pub struct Equation {
+    /// Name.
+    pub name: String,
+    /// The residual, expanded in network leaves.
+    pub residual: Id,
+    /// Where it was defined.
+    pub span: Span,
+}
+
+/// A declared observation table.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    /// Name in the spec.
+    pub name: String,
+    /// Path as written in the spec.
+    pub path_text: String,
+    /// Path resolved against the spec's directory.
+    pub path: PathBuf,
+    /// Column names (declared, or read from the header).
+    pub columns: Vec<String>,
+    /// The table, if the file exists and parsed.
+    pub table: Option<super::data::Table>,
+    /// Where it was declared.
+    pub span: Span,
+}
+
+/// A selection of rows of a dataset by the values of one column.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RowSelect {
+    /// Dataset index.
+    pub dataset: usize,
+    /// `Some((column, values))` selects the rows whose column equals one of the values;
+    /// `None` selects every row.
+    pub by: Option<(String, Vec<f64>)>,
+    /// Where it was written.
+    pub span: Span,
+}
+
+/// Where a loss term's points come from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PointSet {
+    /// Uniform points in the domain (time limited to the window).
+    Interior {
+        /// Count.
+        n: usize,
+    },
+    /// Points on the slice where coordinate `coord` equals `at`.
+    Slice {
+        /// The fixed coordinate.
+        coord: usize,
+        /// Its value.
+        at: f64,
+        /// Count.
+        n: usize,
+    },
+    /// Data rows.
+    Rows(RowSelect),
+    /// `times` sampled times, each with a uniform `grid`-point grid over coordinate `space`.
+    Slices {
+        /// Number of times.
+        times: usize,
+        /// Grid points per time.
+        grid: usize,
+        /// The gridded coordinate.
+        space: usize,
+        /// The sampled coordinate (time).
+        time: usize,
+    },
+}
+
+impl PointSet {
+    /// Short description, e.g. `interior(12000)`.
+    pub fn describe(&self, m: &Model) -> String {
+        match self {
+            PointSet::Interior { n } => format!("interior({n})"),
+            PointSet::Slice { coord, at, n } => {
+                format!(
+                    "{} = {} ({n})",
+                    m.coords[*coord].name,
+                    crate::expr::print::fmt_num(*at)
+                )
+            }
+            PointSet::Rows(sel) => {
+                let ds = &m.datasets[sel.dataset];
+                match &sel.by {
+                    None => format!("rows({}) [all]", ds.name),
+                    Some((col, vals)) => {
+                        format!("rows({}, {col} in {} values)", ds.name, vals.len())
+                    }
+                }
+            }
+            PointSet::Slices { times, grid, .. } => format!("times({times}) x grid({grid})"),
+        }
+    }
+}
+
+/// One term of the loss: `mean over points of weight * body`, over points passing `gate`.
+#[derive(Clone, Debug)]
+pub struct LossTerm {
+    /// Name.
+    pub name: String,
+    /// Points.
+    pub points: PointSet,
+    /// Indicator selecting points/rows (e.g. `t <= window`).
+    pub gate: Option<Id>,
+    /// Per-point weight (coordinates, data columns, `window`).
+    pub weight: Id,
+    /// The body, expanded in network leaves.
+    pub body: Id,
+    /// Where it was defined.
+    pub span: Span,
+}
+
+/// Learning-rate schedule of an Adam phase.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LrSchedule {
+    /// Constant.
+    Constant(f64),
+    /// Cosine annealing from `from` to `to` over the phase.
+    Cosine {
+        /// Initial rate.
+        from: f64,
+        /// Final rate.
+        to: f64,
+    },
+}
+
+/// The optimiser of a phase.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Optimizer {
+    /// Adam.
+    Adam {
+        /// Steps in the phase.
+        steps: u64,
+        /// Learning rate.
+        lr: LrSchedule,
+    },
+    /// L-BFGS.
+    Lbfgs {
+        /// Maximum iterations.
+        max_iter: u64,
+        /// History size.
+        history: usize,
+        /// Strong-Wolfe line search (otherwise fixed step `lr`).
+        strong_wolfe: bool,
+        /// Gradient tolerance.
+        tolerance_grad: f64,
+        /// Loss / parameter change tolerance.
+        tolerance_change: f64,
+        /// Step length without line search / initial step.
+        lr: f64,
+    },
+}
+
+/// Curriculum windows of a phase.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Windows {
+    /// One window for the whole phase.
+    Fixed(f64),
+    /// Stages: (window, steps) pairs in order.
+    Stages(Vec<(f64, u64)>),
+}
+
+/// One phase of the schedule.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Phase {
+    /// Name.
+    pub name: String,
+    /// Optimiser.
+    pub optimizer: Optimizer,
+    /// Windows.
+    pub windows: Windows,
+    /// Active loss terms (indices); all when the spec does not say.
+    pub losses: Vec<usize>,
+    /// Points redrawn every step (false: one fixed batch).
+    pub resample: bool,
+    /// Where it was defined.
+    pub span: Span,
+}
+
+/// The evaluation block.
+#[derive(Clone, Debug)]
+pub struct Evaluation {
+    /// The field whose edges are tracked (expanded in network leaves).
+    pub edge_field: Option<Id>,
+    /// Name of that field.
+    pub edge_field_name: String,
+    /// Edge threshold.
+    pub threshold: f64,
+    /// Edge sampling grid size.
+    pub grid: usize,
+    /// Held-out rows.
+    pub holdout: Option<RowSelect>,
+    /// Snapshot times for figures.
+    pub snapshots: Vec<f64>,
+}
+
+/// A checked spec.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// The shared expression graph.
+    pub graph: Graph,
+    /// Coordinates.
+    pub coords: Vec<Coord>,
+    /// Index of the time coordinate, if any.
+    pub time: Option<usize>,
+    /// Constants, in source order.
+    pub constants: Vec<(String, f64)>,
+    /// User functions (names and parameter lists), in source order.
+    pub functions: Vec<(String, Vec<String>)>,
+    /// The network.
+    pub network: NetworkSpec,
+    /// Fields (named sub-expressions), expanded in network leaves, in source order.
+    pub fields: Vec<(String, Id)>,
+    /// Equations.
+    pub equations: Vec<Equation>,
+    /// Datasets.
+    pub datasets: Vec<Dataset>,
+    /// Loss terms.
+    pub losses: Vec<LossTerm>,
+    /// Training phases.
+    pub phases: Vec<Phase>,
+    /// Evaluation settings.
+    pub evaluation: Evaluation,
+}
+
+impl Model {
+    /// Looks up a field by name.
+    pub fn field(&self, name: &str) -> Option<Id> {
+        self.fields
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|&(_, id)| id)
+    }
+
+    /// Looks up a constant by name.
+    pub fn constant(&self, name: &str) -> Option<f64> {
+        self.constants
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|&(_, v)| v)
+    }
+}

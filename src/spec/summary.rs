@@ -1,0 +1,140 @@
+//! The one-screen summary `talus check` prints for a valid spec.
+
+use std::fmt::Write;
+
+use super::model::{LrSchedule, Model, Optimizer, Windows};
+use crate::compile::jet_set;
+use crate::expr::print::fmt_num;
+
+/// A short overview: domain, network, fields, equations, losses, data, schedule and jets.
+pub fn summary(m: &Model) -> String {
+    let g = &m.graph;
+    let mut out = String::new();
+    let coords: Vec<String> = m
+        .coords
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let t = if m.time == Some(i) { "time " } else { "" };
+            format!("{t}{} in [{}, {}]", c.name, fmt_num(c.lo), fmt_num(c.hi))
+        })
+        .collect();
+    let _ = writeln!(out, "  domain     {}", coords.join(", "));
+    let consts: Vec<String> = m
+        .constants
+        .iter()
+        .map(|(n, v)| format!("{n} = {}", fmt_num(*v)))
+        .collect();
+    let _ = writeln!(out, "  constants  {}", consts.join(", "));
+    let funcs: Vec<String> = m
+        .functions
+        .iter()
+        .map(|(n, ps)| format!("{n}({})", ps.join(", ")))
+        .collect();
+    let _ = writeln!(out, "  functions  {}", funcs.join(", "));
+    let net = &m.network;
+    let ins: Vec<&str> = net
+        .inputs
+        .iter()
+        .map(|&c| m.coords[c].name.as_str())
+        .collect();
+    let hidden: Vec<String> = net.hidden.iter().map(|h| h.to_string()).collect();
+    let _ = writeln!(
+        out,
+        "  network    ({}) -> ({}): mlp [{}], {}, xavier; {} parameters",
+        ins.join(", "),
+        net.outputs.join(", "),
+        hidden.join(", "),
+        net.activation.name(),
+        net.n_params()
+    );
+    let fields: Vec<&str> = m.fields.iter().map(|(n, _)| n.as_str()).collect();
+    let _ = writeln!(out, "  fields     {}", fields.join(", "));
+    let eqs: Vec<&str> = m.equations.iter().map(|e| e.name.as_str()).collect();
+    let _ = writeln!(out, "  equations  {}", eqs.join(", "));
+    for (i, t) in m.losses.iter().enumerate() {
+        let head = if i == 0 { "  losses   " } else { "           " };
+        let gate = if t.gate.is_some() { " (gated)" } else { "" };
+        let _ = writeln!(
+            out,
+            "{head} {:<6} on {}{gate}; jets {}",
+            t.name,
+            t.points.describe(m),
+            jet_set(g, &[t.body]).describe(g)
+        );
+    }
+    for d in &m.datasets {
+        let state = match &d.table {
+            Some(t) => format!("{} rows", t.rows.len()),
+            None => "missing".into(),
+        };
+        let _ = writeln!(
+            out,
+            "  data       {}: {} [{}] ({state})",
+            d.name,
+            d.path_text,
+            d.columns.join(", ")
+        );
+    }
+    let mut adam = 0u64;
+    let mut lbfgs = 0u64;
+    for p in &m.phases {
+        match p.optimizer {
+            Optimizer::Adam { steps, .. } => adam += steps,
+            Optimizer::Lbfgs { max_iter, .. } => lbfgs += max_iter,
+        }
+    }
+    let _ = writeln!(
+        out,
+        "  schedule   {} phases: {adam} Adam steps, up to {lbfgs} L-BFGS iterations",
+        m.phases.len()
+    );
+    for p in &m.phases {
+        let opt = match &p.optimizer {
+            Optimizer::Adam { steps, lr } => {
+                let lr = match lr {
+                    LrSchedule::Constant(v) => format!("lr {}", fmt_num(*v)),
+                    LrSchedule::Cosine { from, to } => {
+                        format!("lr cosine {} -> {}", fmt_num(*from), fmt_num(*to))
+                    }
+                };
+                format!("adam {steps} steps, {lr}")
+            }
+            Optimizer::Lbfgs {
+                max_iter,
+                history,
+                strong_wolfe,
+                ..
+            } => {
+                let ls = if *strong_wolfe {
+                    "strong Wolfe"
+                } else {
+                    "no line search"
+                };
+                format!("lbfgs <= {max_iter} iterations, history {history}, {ls}")
+            }
+        };
+        let win = match &p.windows {
+            Windows::Fixed(w) => format!("window {}", fmt_num(*w)),
+            Windows::Stages(s) => {
+                let ws: Vec<String> = s.iter().map(|(w, _)| fmt_num(*w)).collect();
+                format!("windows [{}]", ws.join(", "))
+            }
+        };
+        let losses: Vec<&str> = p
+            .losses
+            .iter()
+            .map(|&i| m.losses[i].name.as_str())
+            .collect();
+        let batch = if p.resample { "" } else { ", fixed batch" };
+        let _ = writeln!(
+            out,
+            "             {:<11} {opt}; {win}; terms {}{batch}",
+            p.name,
+            losses.join(", ")
+        );
+    }
+    let all: Vec<_> = m.losses.iter().map(|t| t.body).collect();
+    let _ = writeln!(out, "  jets       {}", jet_set(g, &all).describe(g));
+    out
+}
