@@ -394,6 +394,19 @@ impl Graph {
             let p = self.mul(a, nb);
             return self.neg(p);
         }
+        // The same for negatively scaled operands: a * (-c r) = -(a * (c r)).
+        if self.as_const(a).is_none() {
+            if let Some((c, r)) = self.negative_scaled(b) {
+                let m = self.mul(c, r);
+                let p = self.mul(a, m);
+                return self.neg(p);
+            }
+            if let Some((c, r)) = self.negative_scaled(a) {
+                let m = self.mul(c, r);
+                let p = self.mul(m, b);
+                return self.neg(p);
+            }
+        }
         if a == b {
             let two = self.constant(2.0);
             return self.pow(a, two);

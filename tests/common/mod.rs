@@ -1,0 +1,28 @@
+//! Helpers shared by integration tests: build small models from spec text.
+#![allow(dead_code)]
+
+use std::path::Path;
+
+use talus::spec::{Model, Source, check_source};
+
+/// Checks spec text (data paths relative to `specs/`); panics with the rendered diagnostics
+/// if it has errors, since a test fixture must be valid.
+pub fn model(text: &str) -> Model {
+    let src = Source::new("test.pinn", text);
+    let (m, diags) = check_source(&src, Path::new("specs"));
+    match m {
+        Some(m) => m,
+        None => panic!("{}", talus::spec::diag::render_all(&diags, &src)),
+    }
+}
+
+/// A model with coordinates x in [0, 1], t in [0, 1], outputs zh and u, and the given
+/// definitions (one per line).
+pub fn model_with(defs: &str) -> Model {
+    model(&format!(
+        "domain x in [0, 1], time t in [0, 1]\n\
+         network (x, t) -> (zh, u): mlp(hidden = [4], activation = tanh, init = xavier)\n\
+         {defs}\n\
+         loss l on interior(1): zh^2\n"
+    ))
+}
