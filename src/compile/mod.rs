@@ -3,5 +3,7 @@
 
 pub mod jets;
 pub mod report;
+pub mod tape;
 
 pub use jets::{JetSet, jet_set};
+pub use tape::{Level, Op, Tape, lower_term};

@@ -2,5 +2,7 @@
 //! program on column buffers, forward and reverse.
 
 pub mod float;
+pub mod tape;
 
 pub use float::Float;
+pub use tape::{Groups, TapeInputs, TapeRun};

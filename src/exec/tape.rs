@@ -1,0 +1,433 @@
+//! Running a [`Tape`] on column buffers: forward stores every slot, reverse walks the same
+//! instructions backwards and accumulates adjoints, ending in the adjoint of each network
+//! leaf column. Buffers are sized on the first run for a batch size and reused afterwards,
+//! so a training loop allocates nothing here.
+//!
+//! The term value is `Σ_i gate_i · weight_i · body_i / count`, where `count` is the number
+//! of points passing the gate (all points without a gate); a term whose gate passes nothing
+//! is 0 with zero gradient. Indicators and weights carry no gradient by construction.
+
+use crate::compile::tape::{Level, Op, Tape};
+use crate::exec::Float;
+use crate::expr::{CmpOp, Fun};
+
+/// What a run of a tape reads.
+#[derive(Clone, Copy, Debug)]
+pub struct TapeInputs<'a, F> {
+    /// Number of points.
+    pub n_points: usize,
+    /// Point-level coordinate columns, by coordinate index (each `n_points` long).
+    pub coords: &'a [&'a [F]],
+    /// Data columns, by graph input index (each `n_points` long).
+    pub inputs: &'a [&'a [F]],
+    /// Network leaf columns, in [`Tape::leaves`] order (each `n_points` long).
+    pub leaves: &'a [&'a [F]],
+    /// The curriculum window.
+    pub window: F,
+    /// Integral terms: the time of each group, and the trapezoid weights of the grid
+    /// (points are laid out group-major: point `g * m + k` is grid node `k` at time `g`).
+    pub groups: Option<Groups<'a, F>>,
+}
+
+/// The group structure of an integral term.
+#[derive(Clone, Copy, Debug)]
+pub struct Groups<'a, F> {
+    /// Coordinate columns at group level (by coordinate index; only the time coordinate is
+    /// read), each `n_groups` long.
+    pub coords: &'a [&'a [F]],
+    /// Trapezoid weights of the grid (length m).
+    pub weights: &'a [F],
+}
+
+/// Reusable buffers for running one tape.
+#[derive(Clone, Debug)]
+pub struct TapeRun<F> {
+    vals: Vec<Vec<F>>,
+    adj: Vec<Vec<F>>,
+    count: F,
+    len: usize,
+}
+
+fn sigmoid<F: Float>(a: F) -> F {
+    let one = <F as Float>::one();
+    if a >= <F as Float>::zero() {
+        one / (one + (-a).exp())
+    } else {
+        let e = a.exp();
+        e / (one + e)
+    }
+}
+
+fn softplus<F: Float>(z: F, beta: F) -> F {
+    (beta * z).ln_1p_exp() / beta
+}
+
+fn pow<F: Float>(a: F, p: f64) -> F {
+    if p.fract() == 0.0 && p.abs() <= 64.0 {
+        a.powi(p as i32)
+    } else {
+        a.powf(F::from_f64(p))
+    }
+}
+
+fn ind<F: Float>(b: bool) -> F {
+    if b {
+        <F as Float>::one()
+    } else {
+        <F as Float>::zero()
+    }
+}
+
+fn call1<F: Float>(f: Fun, a: F) -> F {
+    match f {
+        Fun::Sin => a.sin(),
+        Fun::Cos => a.cos(),
+        Fun::Tan => a.tan(),
+        Fun::Exp => a.exp(),
+        Fun::Log => a.ln(),
+        Fun::Sqrt => a.sqrt(),
+        Fun::Abs => a.abs(),
+        Fun::Tanh => a.tanh(),
+        Fun::Sigmoid => sigmoid(a),
+        _ => unreachable!("{} takes two arguments", f.name()),
+    }
+}
+
+fn call2<F: Float>(f: Fun, a: F, b: F) -> F {
+    match f {
+        Fun::Softplus => softplus(a, b),
+        Fun::Max => a.max(b),
+        Fun::Min => a.min(b),
+        _ => unreachable!("{} takes one argument", f.name()),
+    }
+}
+
+/// d f(a) / da given a and the stored value out = f(a).
+fn dcall1<F: Float>(f: Fun, a: F, out: F) -> F {
+    let one = <F as Float>::one();
+    match f {
+        Fun::Sin => a.cos(),
+        Fun::Cos => -a.sin(),
+        Fun::Tan => one + out * out,
+        Fun::Exp => out,
+        Fun::Log => one / a,
+        Fun::Sqrt => F::from_f64(0.5) / out,
+        Fun::Abs => ind::<F>(a > <F as Float>::zero()) - ind::<F>(a < <F as Float>::zero()),
+        Fun::Tanh => one - out * out,
+        Fun::Sigmoid => out * (one - out),
+        _ => unreachable!(),
+    }
+}
+
+/// (∂/∂a, ∂/∂b) of f(a, b) given the stored value.
+fn dcall2<F: Float>(f: Fun, a: F, b: F, out: F) -> (F, F) {
+    match f {
+        Fun::Softplus => {
+            let s = sigmoid(b * a);
+            (s, (a * s - out) / b)
+        }
+        Fun::Max => (ind(a >= b), ind(a < b)),
+        Fun::Min => (ind(a <= b), ind(a > b)),
+        _ => unreachable!(),
+    }
+}
+
+/// Element `i` of a slot that is either a scalar or a column.
+#[inline(always)]
+fn at<F: Float>(v: &[F], i: usize) -> F {
+    if v.len() == 1 { v[0] } else { v[i] }
+}
+
+impl<F: Float> Default for TapeRun<F> {
+    fn default() -> Self {
+        TapeRun {
+            vals: vec![],
+            adj: vec![],
+            count: <F as Float>::zero(),
+            len: usize::MAX,
+        }
+    }
+}
+
+impl<F: Float> TapeRun<F> {
+    fn size(&mut self, tape: &Tape, n_points: usize, n_groups: usize) {
+        if self.vals.len() == tape.instrs.len() && self.len == n_points {
+            return;
+        }
+        let len = |l: Level| match l {
+            Level::Scalar => 1,
+            Level::Point => n_points,
+            Level::Group => n_groups,
+        };
+        self.vals = tape
+            .instrs
+            .iter()
+            .map(|i| vec![<F as Float>::zero(); len(i.level)])
+            .collect();
+        self.adj = tape
+            .instrs
+            .iter()
+            .map(|i| {
+                if i.grad {
+                    vec![<F as Float>::zero(); len(i.level)]
+                } else {
+                    vec![]
+                }
+            })
+            .collect();
+        self.len = n_points;
+    }
+
+    /// Values of a slot after `forward` (a scalar slot has length 1).
+    pub fn slot(&self, s: u32) -> &[F] {
+        &self.vals[s as usize]
+    }
+
+    /// Runs the tape forward and returns the term value.
+    pub fn forward(&mut self, tape: &Tape, inp: &TapeInputs<'_, F>) -> F {
+        let n_groups = match (&inp.groups, tape.level) {
+            (Some(g), _) => inp.n_points / g.weights.len(),
+            (None, Level::Group) => panic!("an integral term needs its group structure"),
+            (None, _) => 0,
+        };
+        self.size(tape, inp.n_points, n_groups);
+        for (k, ins) in tape.instrs.iter().enumerate() {
+            let mut out = std::mem::take(&mut self.vals[k]);
+            let v = &self.vals;
+            let s = |x: u32| -> &[F] { &v[x as usize] };
+            macro_rules! un {
+                ($a:expr, |$x:ident| $e:expr) => {{
+                    let a = s($a);
+                    for (o, &$x) in out.iter_mut().zip(a.iter().cycle()) {
+                        *o = $e;
+                    }
+                }};
+            }
+            macro_rules! bin {
+                ($a:expr, $b:expr, |$x:ident, $y:ident| $e:expr) => {{
+                    let (a, b) = (s($a), s($b));
+                    match (a.len() == 1, b.len() == 1) {
+                        (false, false) => {
+                            for ((o, &$x), &$y) in out.iter_mut().zip(a).zip(b) {
+                                *o = $e;
+                            }
+                        }
+                        (true, false) => {
+                            let $x = a[0];
+                            for (o, &$y) in out.iter_mut().zip(b) {
+                                *o = $e;
+                            }
+                        }
+                        (false, true) => {
+                            let $y = b[0];
+                            for (o, &$x) in out.iter_mut().zip(a) {
+                                *o = $e;
+                            }
+                        }
+                        (true, true) => {
+                            let ($x, $y) = (a[0], b[0]);
+                            for o in out.iter_mut() {
+                                *o = $e;
+                            }
+                        }
+                    }
+                }};
+            }
+            match ins.op {
+                Op::Const(c) => out[0] = F::from_f64(c),
+                Op::Window => out[0] = inp.window,
+                Op::Coord(c) => match ins.level {
+                    Level::Group => {
+                        out.copy_from_slice(inp.groups.expect("groups").coords[c as usize])
+                    }
+                    _ => out.copy_from_slice(inp.coords[c as usize]),
+                },
+                Op::Input(c) => out.copy_from_slice(inp.inputs[c as usize]),
+                Op::Leaf(l) => out.copy_from_slice(inp.leaves[l as usize]),
+                Op::Neg(a) => un!(a, |x| -x),
+                Op::Add(a, b) => bin!(a, b, |x, y| x + y),
+                Op::Sub(a, b) => bin!(a, b, |x, y| x - y),
+                Op::Mul(a, b) => bin!(a, b, |x, y| x * y),
+                Op::Div(a, b) => bin!(a, b, |x, y| x / y),
+                Op::PowConst(a, p) => {
+                    if p == 2.0 {
+                        un!(a, |x| x * x)
+                    } else {
+                        un!(a, |x| pow(x, p))
+                    }
+                }
+                Op::Pow(a, b) => bin!(a, b, |x, y| x.powf(y)),
+                Op::Call1(f, a) => un!(a, |x| call1(f, x)),
+                Op::Call2(f, a, b) => bin!(a, b, |x, y| call2(f, x, y)),
+                Op::Cmp(op, a, b) => {
+                    let o = op;
+                    bin!(a, b, |x, y| ind(match o {
+                        CmpOp::Lt => x < y,
+                        CmpOp::Le => x <= y,
+                        CmpOp::Gt => x > y,
+                        CmpOp::Ge => x >= y,
+                        CmpOp::Eq => x == y,
+                        CmpOp::Ne => x != y,
+                    }))
+                }
+                Op::And(a, b) => bin!(a, b, |x, y| ind(
+                    x != <F as Float>::zero() && y != <F as Float>::zero()
+                )),
+                Op::Or(a, b) => bin!(a, b, |x, y| ind(
+                    x != <F as Float>::zero() || y != <F as Float>::zero()
+                )),
+                Op::Not(a) => un!(a, |x| ind(x == <F as Float>::zero())),
+                Op::Integral(a) => {
+                    let w = inp.groups.expect("groups").weights;
+                    let col = s(a);
+                    for (g, o) in out.iter_mut().enumerate() {
+                        let mut acc = <F as Float>::zero();
+                        for (k, &wk) in w.iter().enumerate() {
+                            acc += wk * at(col, g * w.len() + k);
+                        }
+                        *o = acc;
+                    }
+                }
+            }
+            self.vals[k] = out;
+        }
+        let n = match tape.level {
+            Level::Group => n_groups,
+            _ => inp.n_points,
+        };
+        let body = &self.vals[tape.body as usize];
+        let weight = &self.vals[tape.weight as usize];
+        let mut total = <F as Float>::zero();
+        let mut count = <F as Float>::zero();
+        match tape.gate {
+            Some(gs) => {
+                let gate = &self.vals[gs as usize];
+                for i in 0..n {
+                    let g = at(gate, i);
+                    if g != <F as Float>::zero() {
+                        total += at(weight, i) * at(body, i);
+                        count += <F as Float>::one();
+                    }
+                }
+            }
+            None => {
+                for i in 0..n {
+                    total += at(weight, i) * at(body, i);
+                }
+                count = F::from_f64(n as f64);
+            }
+        }
+        self.count = count;
+        if count == <F as Float>::zero() {
+            <F as Float>::zero()
+        } else {
+            total / count
+        }
+    }
+
+    /// After `forward`, accumulates d(term value)/d(leaf column) into `leaf_adj` (one
+    /// column per tape leaf, each `n_points` long; added to, not overwritten).
+    pub fn reverse(&mut self, tape: &Tape, inp: &TapeInputs<'_, F>, leaf_adj: &mut [&mut [F]]) {
+        for a in self.adj.iter_mut() {
+            a.iter_mut().for_each(|x| *x = <F as Float>::zero());
+        }
+        if self.count == <F as Float>::zero() || !tape.instrs[tape.body as usize].grad {
+            return;
+        }
+        let inv = <F as Float>::one() / self.count;
+        {
+            let weight = &self.vals[tape.weight as usize];
+            let gate = tape.gate.map(|g| &self.vals[g as usize]);
+            let seed = &mut self.adj[tape.body as usize];
+            for (i, s) in seed.iter_mut().enumerate() {
+                let g = gate.map_or(<F as Float>::one(), |g| at(g, i));
+                *s = if g != <F as Float>::zero() {
+                    at(weight, i) * inv
+                } else {
+                    <F as Float>::zero()
+                };
+            }
+        }
+        for k in (0..tape.instrs.len()).rev() {
+            let ins = tape.instrs[k];
+            if !ins.grad {
+                continue;
+            }
+            let ak = std::mem::take(&mut self.adj[k]);
+            let v = &self.vals;
+            let out = &v[k];
+            let adj = &mut self.adj;
+            // Accumulate into operand slot `x` (skipped when it carries no gradient).
+            macro_rules! acc {
+                ($x:expr, |$i:ident| $e:expr) => {{
+                    let x = $x as usize;
+                    if tape.instrs[x].grad {
+                        let dst = &mut adj[x];
+                        for ($i, d) in dst.iter_mut().enumerate() {
+                            *d += $e;
+                        }
+                    }
+                }};
+            }
+            match ins.op {
+                Op::Const(_) | Op::Window | Op::Coord(_) | Op::Input(_) => {}
+                Op::Cmp(..) | Op::And(..) | Op::Or(..) | Op::Not(_) => {}
+                Op::Leaf(l) => {
+                    for (d, &a) in leaf_adj[l as usize].iter_mut().zip(&ak) {
+                        *d += a;
+                    }
+                }
+                Op::Neg(a) => acc!(a, |i| -ak[i]),
+                Op::Add(a, b) => {
+                    acc!(a, |i| ak[i]);
+                    acc!(b, |i| ak[i]);
+                }
+                Op::Sub(a, b) => {
+                    acc!(a, |i| ak[i]);
+                    acc!(b, |i| -ak[i]);
+                }
+                Op::Mul(a, b) => {
+                    let (va, vb) = (&v[a as usize], &v[b as usize]);
+                    acc!(a, |i| ak[i] * at(vb, i));
+                    acc!(b, |i| ak[i] * at(va, i));
+                }
+                Op::Div(a, b) => {
+                    let vb = &v[b as usize];
+                    acc!(a, |i| ak[i] / at(vb, i));
+                    acc!(b, |i| -ak[i] * out[i] / at(vb, i));
+                }
+                Op::PowConst(a, p) => {
+                    let va = &v[a as usize];
+                    let c = F::from_f64(p);
+                    if p == 2.0 {
+                        acc!(a, |i| ak[i] * c * va[i]);
+                    } else {
+                        acc!(a, |i| ak[i] * c * pow(va[i], p - 1.0));
+                    }
+                }
+                Op::Pow(a, b) => {
+                    let (va, vb) = (&v[a as usize], &v[b as usize]);
+                    acc!(a, |i| ak[i]
+                        * at(vb, i)
+                        * at(va, i).powf(at(vb, i) - <F as Float>::one()));
+                    acc!(b, |i| ak[i] * out[i] * at(va, i).ln());
+                }
+                Op::Call1(f, a) => {
+                    let va = &v[a as usize];
+                    acc!(a, |i| ak[i] * dcall1(f, va[i], out[i]));
+                }
+                Op::Call2(f, a, b) => {
+                    let (va, vb) = (&v[a as usize], &v[b as usize]);
+                    acc!(a, |i| ak[i] * dcall2(f, at(va, i), at(vb, i), out[i]).0);
+                    acc!(b, |i| ak[i] * dcall2(f, at(va, i), at(vb, i), out[i]).1);
+                }
+                Op::Integral(a) => {
+                    let w = inp.groups.expect("groups").weights;
+                    let m = w.len();
+                    acc!(a, |i| ak[i / m] * w[i % m]);
+                }
+            }
+            self.adj[k] = ak;
+        }
+    }
+}
