@@ -59,6 +59,9 @@ pub trait Float:
     fn tan(self) -> Self;
     /// Hyperbolic tangent.
     fn tanh(self) -> Self;
+    /// Hyperbolic tangent in branch-free, call-free arithmetic (within a few ulps of `tanh`),
+    /// so loops over slices vectorise; the network's activation uses it.
+    fn tanh_fast(self) -> Self;
     /// self^p for a float exponent.
     fn powf(self, p: Self) -> Self;
     /// self^n for an integer exponent.
@@ -74,7 +77,7 @@ pub trait Float:
 }
 
 macro_rules! impl_float {
-    ($t:ty, $name:literal) => {
+    ($t:ty, $name:literal, $tanh_fast:path) => {
         impl Float for $t {
             const NAME: &'static str = $name;
             const EPSILON: Self = <$t>::EPSILON;
@@ -119,6 +122,10 @@ macro_rules! impl_float {
                 <$t>::tanh(self)
             }
             #[inline(always)]
+            fn tanh_fast(self) -> Self {
+                $tanh_fast(self)
+            }
+            #[inline(always)]
             fn powf(self, p: Self) -> Self {
                 <$t>::powf(self, p)
             }
@@ -150,5 +157,5 @@ macro_rules! impl_float {
         }
     };
 }
-impl_float!(f32, "f32");
-impl_float!(f64, "f64");
+impl_float!(f32, "f32", super::simd::tanh_f32);
+impl_float!(f64, "f64", super::simd::tanh_f64);

@@ -1,0 +1,291 @@
+//! Activation functions and their Taylor-jet rules, forward and adjoint, on one chunk of
+//! stacked jet rows.
+//!
+//! A chunk holds `len` points and K jet components of a layer: a column-major matrix of
+//! K·len rows (component k of the chunk's points in rows [k·len, (k+1)·len)) and one column per
+//! unit. Forward, from the pre-activation jets z:
+//!   a = σ(z),  a_i = σ'(z) z_i,  a_ij = σ''(z) z_i z_j + σ'(z) z_ij.
+//! Adjoint (z̄ from ā), including the dependence of σ', σ'' on z:
+//!   z̄_i = σ' ā_i + Σ_j σ'' z_j ā_ij (over the second-order components containing i),
+//!   z̄_ij = σ' ā_ij,
+//!   z̄ = σ' ā + Σ_i σ'' z_i ā_i + Σ_ij (σ''' z_i z_j + σ'' z_ij) ā_ij.
+//! Each rule is one streaming loop over the points of a column, so the loops vectorise; they
+//! run through [`run_best`] to get the widest instruction set.
+
+use super::Float;
+use super::jets::JetPlan;
+use super::simd::{Kernel, run_best};
+use serde::{Deserialize, Serialize};
+use std::marker::PhantomData;
+
+/// The hidden-layer nonlinearity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// tanh(z) (σ' = 1 - a², σ'' = -2aσ').
+    Tanh,
+    /// sin(z).
+    Sin,
+    /// ln(1 + e^z).
+    Softplus,
+}
+
+impl Activation {
+    /// σ(z), scalar (for references and tests; the network uses the chunk kernels).
+    pub fn eval<F: Float>(self, z: F) -> F {
+        match self {
+            Activation::Tanh => Tanh::eval(z).0,
+            Activation::Sin => Sin::eval(z).0,
+            Activation::Softplus => Softplus::eval(z).0,
+        }
+    }
+}
+
+/// σ and its derivatives at a point.
+trait Act<F: Float> {
+    /// (σ(z), σ'(z), σ''(z)).
+    fn eval(z: F) -> (F, F, F);
+    /// (σ', σ'', σ''') at z, given also a = σ(z) (whichever is cheaper to use).
+    fn derivs(z: F, a: F) -> (F, F, F);
+}
+
+struct Tanh;
+impl<F: Float> Act<F> for Tanh {
+    #[inline(always)]
+    fn eval(z: F) -> (F, F, F) {
+        let a = z.tanh_fast();
+        let d1 = <F as Float>::one() - a * a;
+        (a, d1, F::from_f64(-2.0) * a * d1)
+    }
+    #[inline(always)]
+    fn derivs(_z: F, a: F) -> (F, F, F) {
+        let two = F::from_f64(2.0);
+        let d1 = <F as Float>::one() - a * a;
+        let d2 = -two * a * d1;
+        (d1, d2, -two * d1 * (d1 - two * a * a))
+    }
+}
+
+struct Sin;
+impl<F: Float> Act<F> for Sin {
+    #[inline(always)]
+    fn eval(z: F) -> (F, F, F) {
+        let a = z.sin();
+        (a, z.cos(), -a)
+    }
+    #[inline(always)]
+    fn derivs(z: F, a: F) -> (F, F, F) {
+        let c = z.cos();
+        (c, -a, -c)
+    }
+}
+
+struct Softplus;
+impl<F: Float> Act<F> for Softplus {
+    #[inline(always)]
+    fn eval(z: F) -> (F, F, F) {
+        let s = <F as Float>::one() / (<F as Float>::one() + (-z).exp());
+        (z.ln_1p_exp(), s, s * (<F as Float>::one() - s))
+    }
+    #[inline(always)]
+    fn derivs(z: F, _a: F) -> (F, F, F) {
+        let one = <F as Float>::one();
+        let s = one / (one + (-z).exp());
+        let d2 = s * (one - s);
+        (s, d2, d2 * (one - F::from_f64(2.0) * s))
+    }
+}
+
+/// Forward through the activation for one chunk: adds `bias` to the value rows of `z` (so `z`
+/// then holds the full pre-activation jets, which the adjoint reads) and writes the activation
+/// jets to `a`. `z`, `a`: (K·len) × units column-major; `scratch`: at least 2·len.
+pub(crate) fn forward_chunk<F: Float>(
+    act: Activation,
+    plan: &JetPlan,
+    len: usize,
+    bias: &[F],
+    z: &mut [F],
+    a: &mut [F],
+    scratch: &mut [F],
+) {
+    macro_rules! go {
+        ($t:ty) => {
+            run_best(Forward::<F, $t> {
+                plan,
+                len,
+                bias,
+                z,
+                a,
+                scratch,
+                act: PhantomData,
+            })
+        };
+    }
+    match act {
+        Activation::Tanh => go!(Tanh),
+        Activation::Sin => go!(Sin),
+        Activation::Softplus => go!(Softplus),
+    }
+}
+
+/// Adjoint of [`forward_chunk`] for one chunk: `g` holds ā on entry and z̄ on exit (same
+/// layout); `z`, `a` are what forward stored. `scratch`: at least 3·len.
+pub(crate) fn backward_chunk<F: Float>(
+    act: Activation,
+    plan: &JetPlan,
+    len: usize,
+    z: &[F],
+    a: &[F],
+    g: &mut [F],
+    scratch: &mut [F],
+) {
+    macro_rules! go {
+        ($t:ty) => {
+            run_best(Backward::<F, $t> {
+                plan,
+                len,
+                z,
+                a,
+                g,
+                scratch,
+                act: PhantomData,
+            })
+        };
+    }
+    match act {
+        Activation::Tanh => go!(Tanh),
+        Activation::Sin => go!(Sin),
+        Activation::Softplus => go!(Softplus),
+    }
+}
+
+struct Forward<'a, F, A> {
+    plan: &'a JetPlan,
+    len: usize,
+    bias: &'a [F],
+    z: &'a mut [F],
+    a: &'a mut [F],
+    scratch: &'a mut [F],
+    act: PhantomData<A>,
+}
+
+impl<F: Float, A: Act<F>> Kernel for Forward<'_, F, A> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = self.plan.len() * len;
+        let (d1, rest) = self.scratch.split_at_mut(len);
+        let d2 = &mut rest[..len];
+        let jets = rows > len;
+        for (u, &b) in self.bias.iter().enumerate() {
+            let zc = &mut self.z[u * rows..(u + 1) * rows];
+            let ac = &mut self.a[u * rows..(u + 1) * rows];
+            let (zv, av) = (&mut zc[..len], &mut ac[..len]);
+            if jets {
+                for q in 0..len {
+                    let zz = zv[q] + b;
+                    zv[q] = zz;
+                    let (s0, s1, s2) = A::eval(zz);
+                    av[q] = s0;
+                    d1[q] = s1;
+                    d2[q] = s2;
+                }
+            } else {
+                for q in 0..len {
+                    let zz = zv[q] + b;
+                    zv[q] = zz;
+                    av[q] = A::eval(zz).0;
+                }
+                continue;
+            }
+            let zc = &*zc;
+            for &(k, _) in &self.plan.first {
+                let zk = &zc[k * len..(k + 1) * len];
+                let ak = &mut ac[k * len..(k + 1) * len];
+                for q in 0..len {
+                    ak[q] = d1[q] * zk[q];
+                }
+            }
+            for &(k, i, j) in &self.plan.second {
+                let zk = &zc[k * len..(k + 1) * len];
+                let zi = &zc[i * len..(i + 1) * len];
+                let zj = &zc[j * len..(j + 1) * len];
+                let ak = &mut ac[k * len..(k + 1) * len];
+                for q in 0..len {
+                    ak[q] = d2[q] * zi[q] * zj[q] + d1[q] * zk[q];
+                }
+            }
+        }
+    }
+}
+
+struct Backward<'a, F, A> {
+    plan: &'a JetPlan,
+    len: usize,
+    z: &'a [F],
+    a: &'a [F],
+    g: &'a mut [F],
+    scratch: &'a mut [F],
+    act: PhantomData<A>,
+}
+
+impl<F: Float, A: Act<F>> Kernel for Backward<'_, F, A> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = self.plan.len() * len;
+        let units = self.z.len() / rows;
+        let (d1, rest) = self.scratch.split_at_mut(len);
+        let (d2, d3) = rest.split_at_mut(len);
+        let d3 = &mut d3[..len];
+        let r = |k: usize| k * len..(k + 1) * len;
+        for u in 0..units {
+            let zc = &self.z[u * rows..(u + 1) * rows];
+            let ac = &self.a[u * rows..(u + 1) * rows];
+            let gc = &mut self.g[u * rows..(u + 1) * rows];
+            let (zv, av) = (&zc[..len], &ac[..len]);
+            {
+                let gv = &mut gc[..len];
+                for q in 0..len {
+                    let (s1, s2, s3) = A::derivs(zv[q], av[q]);
+                    gv[q] *= s1;
+                    d1[q] = s1;
+                    d2[q] = s2;
+                    d3[q] = s3;
+                }
+            }
+            for &(k, _) in &self.plan.first {
+                let zk = &zc[r(k)];
+                let [gv, gk] = gc.get_disjoint_mut([r(0), r(k)]).expect("distinct");
+                for q in 0..len {
+                    let t = gk[q];
+                    gk[q] = t * d1[q];
+                    gv[q] += t * d2[q] * zk[q];
+                }
+            }
+            for &(k, i, j) in &self.plan.second {
+                let (zk, zi, zj) = (&zc[r(k)], &zc[r(i)], &zc[r(j)]);
+                if i == j {
+                    let [gv, gk, gi] = gc.get_disjoint_mut([r(0), r(k), r(i)]).expect("distinct");
+                    for q in 0..len {
+                        let t = gk[q];
+                        gk[q] = t * d1[q];
+                        gi[q] += (t + t) * d2[q] * zi[q];
+                        gv[q] += t * (d3[q] * zi[q] * zi[q] + d2[q] * zk[q]);
+                    }
+                } else {
+                    let [gv, gk, gi, gj] = gc
+                        .get_disjoint_mut([r(0), r(k), r(i), r(j)])
+                        .expect("distinct");
+                    for q in 0..len {
+                        let t = gk[q];
+                        gk[q] = t * d1[q];
+                        gi[q] += t * d2[q] * zj[q];
+                        gj[q] += t * d2[q] * zi[q];
+                        gv[q] += t * (d3[q] * zi[q] * zj[q] + d2[q] * zk[q]);
+                    }
+                }
+            }
+        }
+    }
+}

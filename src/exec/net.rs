@@ -1,0 +1,814 @@
+//! The MLP: parameters, Xavier initialisation, and the Taylor-jet forward pass with its
+//! stacked adjoint, at GEMM speed.
+//!
+//! Forward carries, for every point, the value and exactly the jet components a [`JetSet`]
+//! asks for. Because z_ij = W a_ij is linear like z = W a + b, all K components of a chunk of
+//! points are stacked as rows and each layer is ONE GEMM `Z = A Wᵀ` over the K·len rows (bias on
+//! the value rows only), followed by the jet rules of the activation ([`super::activation`]).
+//! Backward is the adjoint of exactly that: per layer `W̄ += Z̄ᵀ A` and `Ā = Z̄ W`, two GEMMs,
+//! with the activation's jet adjoint in between; no reverse-over-reverse.
+//!
+//! The first layer has n_in (≈ 2) inputs, so it is elementwise rather than a GEMM: its input
+//! jets are constants (∂x̂_i/∂x_i = 2/(hi_i - lo_i), second derivatives 0).
+//!
+//! Threads: the batch is split into one range of points per thread (the `Par` of the
+//! [`Workspace`]), each range into chunks; every GEMM is a sequential faer GEMM on one chunk,
+//! so its output is still in cache for the activation loop (a fused GEMM + elementwise
+//! pipeline), and threads only meet to sum their gradient accumulators. Results are
+//! deterministic for a given thread count and chunk size.
+
+use super::Float;
+use super::activation::{self, Activation};
+use super::jets::{Deriv, JetPlan, JetSet};
+use super::simd::{self, Kernel, run_best};
+use super::workspace::{Shape, ThreadState, Workspace, chunks};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+use serde::{Deserialize, Serialize};
+
+/// Shape and input box of an MLP `n_in → hidden… → n_out`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetConfig {
+    /// Number of inputs (coordinates).
+    pub n_in: usize,
+    /// Number of outputs.
+    pub n_out: usize,
+    /// Widths of the hidden layers, in order (at least one).
+    pub hidden: Vec<usize>,
+    /// Nonlinearity of every hidden layer (the output layer is affine).
+    pub activation: Activation,
+    /// Lower bound of each input; input i is mapped linearly from [lo_i, hi_i] to [-1, 1]
+    /// inside the network, and jets are derivatives w.r.t. the unmapped (physical) inputs.
+    pub input_lo: Vec<f64>,
+    /// Upper bound of each input.
+    pub input_hi: Vec<f64>,
+}
+
+/// Where one affine layer's parameters sit in the flat parameter vector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LayerShape {
+    /// Inputs of the layer.
+    pub fan_in: usize,
+    /// Outputs (units) of the layer.
+    pub fan_out: usize,
+    /// Offset of W (fan_out × fan_in, column-major: W[o, i] at `weight + i·fan_out + o`).
+    pub weight: usize,
+    /// Offset of b (fan_out entries), right after W.
+    pub bias: usize,
+}
+
+/// An error a caller can cause: a bad configuration or mismatched buffers.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum NetError {
+    /// No inputs, outputs or hidden layers, or a layer of width 0.
+    #[error(
+        "network shape {0}: needs n_in ≥ 1, n_out ≥ 1 and at least one hidden layer, all widths ≥ 1"
+    )]
+    BadShape(String),
+    /// Input bounds of the wrong count or not finite with lo < hi.
+    #[error("input {index}: bounds [{lo}, {hi}] must be finite with lo < hi")]
+    BadBounds {
+        /// Input index.
+        index: usize,
+        /// Lower bound (NaN if missing).
+        lo: f64,
+        /// Upper bound (NaN if missing).
+        hi: f64,
+    },
+    /// Wrong number of input columns.
+    #[error("expected {expected} input columns, got {got}")]
+    InputCount {
+        /// n_in.
+        expected: usize,
+        /// Columns given.
+        got: usize,
+    },
+    /// Input columns of different lengths.
+    #[error("input column {index} has {got} points, column 0 has {expected}")]
+    InputLen {
+        /// Column index.
+        index: usize,
+        /// Length of column 0.
+        expected: usize,
+        /// Length of this column.
+        got: usize,
+    },
+    /// A jet component differentiates by an input the network does not have.
+    #[error("jet component {comp} refers to input {input}, but the network has {n_in} inputs")]
+    JetInput {
+        /// The component.
+        comp: Deriv,
+        /// Its largest input index.
+        input: usize,
+        /// n_in.
+        n_in: usize,
+    },
+    /// A parameter or gradient slice of the wrong length.
+    #[error("{what} has {got} entries, the network has {expected} parameters")]
+    ParamLen {
+        /// "parameter slice" or "gradient".
+        what: &'static str,
+        /// n_params.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// An output adjoint whose shape differs from the forward output.
+    #[error(
+        "output adjoint is {rows}×{cols}, the forward output was {expected_rows}×{expected_cols}"
+    )]
+    AdjointShape {
+        /// Rows given.
+        rows: usize,
+        /// Columns given.
+        cols: usize,
+        /// Rows of the forward output.
+        expected_rows: usize,
+        /// Columns of the forward output.
+        expected_cols: usize,
+    },
+    /// Backward on a workspace that holds no forward pass of this network.
+    #[error("backward needs a forward pass of the same network on this workspace first")]
+    NoForward,
+}
+
+/// A multilayer perceptron over float type `F`, with its parameters in one flat vector.
+///
+/// Parameter layout: the layers in order (hidden layers, then the output layer), each as its
+/// weight matrix W (fan_out × fan_in, column-major) followed by its bias b (see
+/// [`Net::layers`]).
+#[derive(Clone, Debug)]
+pub struct Net<F: Float = f32> {
+    config: NetConfig,
+    layers: Vec<LayerShape>,
+    params: Vec<F>,
+    /// Input map x̂ = (x - lo)·scale - 1.
+    lo: Vec<F>,
+    scale: Vec<F>,
+}
+
+/// Whether a pass does all its work or only its GEMMs (for the GEMM floor).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Mode {
+    Full,
+    GemmOnly,
+}
+
+impl NetConfig {
+    fn check(&self) -> Result<(), NetError> {
+        if self.n_in == 0 || self.n_out == 0 || self.hidden.is_empty() || self.hidden.contains(&0) {
+            return Err(NetError::BadShape(format!(
+                "{} → {:?} → {}",
+                self.n_in, self.hidden, self.n_out
+            )));
+        }
+        for i in 0..self.n_in.max(self.input_lo.len()).max(self.input_hi.len()) {
+            let lo = self.input_lo.get(i).copied().unwrap_or(f64::NAN);
+            let hi = self.input_hi.get(i).copied().unwrap_or(f64::NAN);
+            let ok = i < self.n_in && lo.is_finite() && hi.is_finite() && lo < hi;
+            if !ok {
+                return Err(NetError::BadBounds { index: i, lo, hi });
+            }
+        }
+        Ok(())
+    }
+
+    /// Layer sizes: n_in, hidden…, n_out.
+    pub fn dims(&self) -> Vec<usize> {
+        let mut d = vec![self.n_in];
+        d.extend(&self.hidden);
+        d.push(self.n_out);
+        d
+    }
+
+    /// Total number of parameters.
+    pub fn n_params(&self) -> usize {
+        self.dims().windows(2).map(|w| (w[0] + 1) * w[1]).sum()
+    }
+}
+
+/// SplitMix64 (Steele, Lea, Flood 2014): the whole generator is these few lines, so the
+/// initial weights are the same on every platform and every version of every dependency.
+struct SplitMix64(u64);
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform on [0, 1) with 53 random bits.
+    fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+}
+
+impl<F: Float> Net<F> {
+    /// Builds the network with Xavier-uniform weights and zero biases.
+    ///
+    /// Weights are drawn in parameter order (layer by layer, W column-major) as
+    /// a·(2u - 1), a = √(6 / (fan_in + fan_out)), u uniform on [0, 1) from SplitMix64 seeded
+    /// with `seed` (53-bit doubles, then rounded to `F`); so nets of either float type built
+    /// from one seed hold the same weights up to rounding.
+    pub fn new(config: NetConfig, seed: u64) -> Result<Self, NetError> {
+        config.check()?;
+        let dims = config.dims();
+        let mut layers = Vec::with_capacity(dims.len() - 1);
+        let mut off = 0;
+        for w in dims.windows(2) {
+            let (fan_in, fan_out) = (w[0], w[1]);
+            layers.push(LayerShape {
+                fan_in,
+                fan_out,
+                weight: off,
+                bias: off + fan_in * fan_out,
+            });
+            off += (fan_in + 1) * fan_out;
+        }
+        let mut rng = SplitMix64(seed);
+        let mut params = vec![<F as Float>::zero(); off];
+        for l in &layers {
+            let a = (6.0 / (l.fan_in + l.fan_out) as f64).sqrt();
+            for p in &mut params[l.weight..l.bias] {
+                *p = F::from_f64(a * (2.0 * rng.next_f64() - 1.0));
+            }
+        }
+        let lo = config.input_lo.iter().map(|&v| F::from_f64(v)).collect();
+        let scale = (config.input_lo.iter().zip(&config.input_hi))
+            .map(|(&l, &h)| F::from_f64(2.0 / (h - l)))
+            .collect();
+        Ok(Net {
+            config,
+            layers,
+            params,
+            lo,
+            scale,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NetConfig {
+        &self.config
+    }
+
+    /// Where each layer's W and b sit in [`Net::params`].
+    pub fn layers(&self) -> &[LayerShape] {
+        &self.layers
+    }
+
+    /// All parameters (layout in [`Net::layers`]).
+    pub fn params(&self) -> &[F] {
+        &self.params
+    }
+
+    /// All parameters, mutable (for optimisers).
+    pub fn params_mut(&mut self) -> &mut [F] {
+        &mut self.params
+    }
+
+    /// Number of parameters.
+    pub fn n_params(&self) -> usize {
+        self.params.len()
+    }
+
+    /// Overwrites all parameters from a slice of length [`Net::n_params`].
+    pub fn set_params(&mut self, p: &[F]) -> Result<(), NetError> {
+        if p.len() != self.params.len() {
+            return Err(NetError::ParamLen {
+                what: "parameter slice",
+                expected: self.params.len(),
+                got: p.len(),
+            });
+        }
+        self.params.copy_from_slice(p);
+        Ok(())
+    }
+
+    /// The same network over another float type (parameters rounded or widened).
+    pub fn cast<G: Float>(&self) -> Net<G> {
+        let conv = |v: &[F]| {
+            v.iter()
+                .map(|x| G::from_f64(x.to_f64()))
+                .collect::<Vec<G>>()
+        };
+        Net {
+            config: self.config.clone(),
+            layers: self.layers.clone(),
+            params: conv(&self.params),
+            lo: conv(&self.lo),
+            scale: conv(&self.scale),
+        }
+    }
+
+    fn weight(&self, l: usize) -> MatRef<'_, F> {
+        let s = self.layers[l];
+        MatRef::from_column_major_slice(&self.params[s.weight..s.bias], s.fan_out, s.fan_in)
+    }
+
+    fn bias(&self, l: usize) -> &[F] {
+        let s = self.layers[l];
+        &self.params[s.bias..s.bias + s.fan_out]
+    }
+
+    /// Evaluates the jets `jets` of every output at the N points `inputs` (one slice of N
+    /// physical coordinates per input) and returns them as a (K·N) × n_out column-major
+    /// matrix: output j's component k (in `jets` order) is rows [k·N, (k+1)·N) of column j.
+    /// Stores in `ws` what [`Net::backward`] needs.
+    pub fn forward<'w>(
+        &self,
+        ws: &'w mut Workspace<F>,
+        inputs: &[&[F]],
+        jets: &JetSet,
+    ) -> Result<MatRef<'w, F>, NetError> {
+        self.run_forward(ws, inputs, jets, Mode::Full)?;
+        Ok(ws.output())
+    }
+
+    /// Given the adjoint (∂L/∂output) of the last forward output on `ws` (same shape, any
+    /// strides), ADDS ∂L/∂parameters to `grad` (layout of [`Net::params`]), so several batches
+    /// accumulate into one gradient. The parameters must not have changed since that forward.
+    pub fn backward(
+        &self,
+        ws: &mut Workspace<F>,
+        adjoint: MatRef<'_, F>,
+        grad: &mut [F],
+    ) -> Result<(), NetError> {
+        self.run_backward(ws, adjoint, grad, Mode::Full)
+    }
+
+    pub(crate) fn run_forward(
+        &self,
+        ws: &mut Workspace<F>,
+        inputs: &[&[F]],
+        jets: &JetSet,
+        mode: Mode,
+    ) -> Result<(), NetError> {
+        let n_in = self.config.n_in;
+        if inputs.len() != n_in {
+            return Err(NetError::InputCount {
+                expected: n_in,
+                got: inputs.len(),
+            });
+        }
+        let n = inputs[0].len();
+        if let Some((index, c)) = inputs.iter().enumerate().find(|(_, c)| c.len() != n) {
+            return Err(NetError::InputLen {
+                index,
+                expected: n,
+                got: c.len(),
+            });
+        }
+        for &comp in jets.comps() {
+            if let Some(input) = comp.max_input().filter(|&i| i >= n_in) {
+                return Err(NetError::JetInput { comp, input, n_in });
+            }
+        }
+        let plan = JetPlan::new(jets);
+        let k = plan.len();
+        let chunk = ws.chunk_rows.div_ceil(k).max(1);
+        let threads = ws.par.degree().max(1).min(n.div_ceil(chunk).max(1));
+        let shape = Shape {
+            n,
+            comps: k,
+            requested: plan.n_requested,
+            dims: self.config.dims(),
+            n_params: self.params.len(),
+            threads,
+            chunk,
+        };
+        ws.prepare(shape, plan, jets);
+        let plan = ws.plan.as_ref().expect("prepared");
+        for_each_thread(&mut ws.threads, |ts| {
+            self.forward_thread(ts, plan, inputs, chunk, mode)
+        });
+        if mode == Mode::Full {
+            let req = plan.n_requested;
+            for o in 0..self.config.n_out {
+                for kk in 0..req {
+                    for ts in &ws.threads {
+                        let dst = o * req * n + kk * n + ts.p0;
+                        let src = (o * req + kk) * ts.np;
+                        ws.out[dst..dst + ts.np].copy_from_slice(&ts.out[src..src + ts.np]);
+                    }
+                }
+            }
+        }
+        ws.ready = true;
+        Ok(())
+    }
+
+    fn forward_thread(
+        &self,
+        ts: &mut ThreadState<F>,
+        plan: &JetPlan,
+        inputs: &[&[F]],
+        chunk: usize,
+        mode: Mode,
+    ) {
+        let ThreadState {
+            p0,
+            np,
+            xhat,
+            z,
+            a,
+            out,
+            o,
+            s,
+            ..
+        } = ts;
+        let (p0, np) = (*p0, *np);
+        let full = mode == Mode::Full;
+        let k = plan.len();
+        let n_hidden = self.layers.len() - 1;
+        let act = self.config.activation;
+        if full {
+            for (i, x) in inputs.iter().enumerate() {
+                run_best(Normalise {
+                    x: &x[p0..p0 + np],
+                    lo: self.lo[i],
+                    scale: self.scale[i],
+                    out: &mut xhat[i * np..(i + 1) * np],
+                });
+            }
+        }
+        for (start, len) in chunks(np, chunk) {
+            let rows = k * len;
+            for h in 0..n_hidden {
+                let lay = self.layers[h];
+                let (wi, w) = (lay.fan_in, lay.fan_out);
+                let zh = &mut z[h][k * start * w..k * (start + len) * w];
+                if h == 0 {
+                    if full {
+                        run_best(FirstLayer {
+                            plan,
+                            len,
+                            w: &self.params[lay.weight..lay.bias],
+                            scale: &self.scale,
+                            xhat,
+                            np,
+                            start,
+                            z: zh,
+                        });
+                    }
+                } else {
+                    let ap = &a[h - 1][k * start * wi..k * (start + len) * wi];
+                    matmul(
+                        MatMut::from_column_major_slice_mut(zh, rows, w),
+                        Accum::Replace,
+                        MatRef::from_column_major_slice(ap, rows, wi),
+                        self.weight(h).transpose(),
+                        <F as Float>::one(),
+                        Par::Seq,
+                    );
+                }
+                if full {
+                    let ah = &mut a[h][k * start * w..k * (start + len) * w];
+                    activation::forward_chunk(act, plan, len, self.bias(h), zh, ah, s);
+                }
+            }
+            let l = n_hidden;
+            let (wi, n_out) = (self.layers[l].fan_in, self.layers[l].fan_out);
+            let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
+            let oc = &mut o[..rows * n_out];
+            matmul(
+                MatMut::from_column_major_slice_mut(oc, rows, n_out),
+                Accum::Replace,
+                MatRef::from_column_major_slice(ap, rows, wi),
+                self.weight(l).transpose(),
+                <F as Float>::one(),
+                Par::Seq,
+            );
+            if full {
+                let req = plan.n_requested;
+                for (j, &b) in self.bias(l).iter().enumerate() {
+                    let col = &oc[j * rows..(j + 1) * rows];
+                    for kk in 0..req {
+                        let dst = &mut out[(j * req + kk) * np + start..][..len];
+                        dst.copy_from_slice(&col[kk * len..(kk + 1) * len]);
+                        if kk == 0 {
+                            dst.iter_mut().for_each(|v| *v += b);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    pub(crate) fn run_backward(
+        &self,
+        ws: &mut Workspace<F>,
+        adjoint: MatRef<'_, F>,
+        grad: &mut [F],
+        mode: Mode,
+    ) -> Result<(), NetError> {
+        let shape = match (&ws.shape, ws.ready) {
+            (Some(s), true) if s.dims == self.config.dims() => s.clone(),
+            _ => return Err(NetError::NoForward),
+        };
+        if grad.len() != self.params.len() {
+            return Err(NetError::ParamLen {
+                what: "gradient",
+                expected: self.params.len(),
+                got: grad.len(),
+            });
+        }
+        let (er, ec) = (shape.requested * shape.n, self.config.n_out);
+        if adjoint.nrows() != er || adjoint.ncols() != ec {
+            return Err(NetError::AdjointShape {
+                rows: adjoint.nrows(),
+                cols: adjoint.ncols(),
+                expected_rows: er,
+                expected_cols: ec,
+            });
+        }
+        let plan = ws.plan.as_ref().expect("prepared");
+        for_each_thread(&mut ws.threads, |ts| {
+            self.backward_thread(ts, plan, adjoint, shape.n, shape.chunk, mode)
+        });
+        // Sum the batch's gradient first, then add it, so `grad` gets exactly + ∂L/∂θ.
+        let (first, rest) = ws.threads.split_first_mut().expect("at least one thread");
+        for ts in rest {
+            for (g, t) in first.grad.iter_mut().zip(&ts.grad) {
+                *g += *t;
+            }
+        }
+        for (g, t) in grad.iter_mut().zip(&first.grad) {
+            *g += *t;
+        }
+        Ok(())
+    }
+
+    fn backward_thread(
+        &self,
+        ts: &mut ThreadState<F>,
+        plan: &JetPlan,
+        adjoint: MatRef<'_, F>,
+        n: usize,
+        chunk: usize,
+        mode: Mode,
+    ) {
+        let ThreadState {
+            p0,
+            np,
+            xhat,
+            z,
+            a,
+            g1,
+            g2,
+            o,
+            s,
+            grad,
+            ..
+        } = ts;
+        let (p0, np) = (*p0, *np);
+        let full = mode == Mode::Full;
+        let k = plan.len();
+        let req = plan.n_requested;
+        let n_hidden = self.layers.len() - 1;
+        let act = self.config.activation;
+        grad.fill(<F as Float>::zero());
+        for (start, len) in chunks(np, chunk) {
+            let rows = k * len;
+            let l = n_hidden;
+            let lay = self.layers[l];
+            let (wi, n_out) = (lay.fan_in, lay.fan_out);
+            let oc = &mut o[..rows * n_out];
+            if full {
+                for j in 0..n_out {
+                    let src = adjoint.col(j);
+                    for kk in 0..k {
+                        let dst = &mut oc[j * rows + kk * len..][..len];
+                        if kk >= req {
+                            dst.fill(<F as Float>::zero());
+                            continue;
+                        }
+                        let r0 = kk * n + p0 + start;
+                        match src.try_as_col_major() {
+                            Some(c) => dst.copy_from_slice(&c.as_slice()[r0..r0 + len]),
+                            None => dst
+                                .iter_mut()
+                                .enumerate()
+                                .for_each(|(q, v)| *v = src[r0 + q]),
+                        }
+                    }
+                }
+            }
+            let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
+            let (gw, gb) = grad[lay.weight..lay.bias + n_out].split_at_mut(lay.bias - lay.weight);
+            let om = MatRef::from_column_major_slice(&*oc, rows, n_out);
+            matmul(
+                MatMut::from_column_major_slice_mut(gw, n_out, wi),
+                Accum::Add,
+                om.transpose(),
+                MatRef::from_column_major_slice(ap, rows, wi),
+                <F as Float>::one(),
+                Par::Seq,
+            );
+            if full {
+                run_best(BiasGrad {
+                    g: &*oc,
+                    rows,
+                    len,
+                    out: gb,
+                });
+            }
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut g1[..rows * wi], rows, wi),
+                Accum::Replace,
+                om,
+                self.weight(l),
+                <F as Float>::one(),
+                Par::Seq,
+            );
+            let (mut cur, mut other) = (&mut *g1, &mut *g2);
+            for h in (0..n_hidden).rev() {
+                let lay = self.layers[h];
+                let (wi, w) = (lay.fan_in, lay.fan_out);
+                let range = k * start * w..k * (start + len) * w;
+                let g = &mut cur[..rows * w];
+                if full {
+                    activation::backward_chunk(
+                        act,
+                        plan,
+                        len,
+                        &z[h][range.clone()],
+                        &a[h][range],
+                        g,
+                        s,
+                    );
+                }
+                let (gw, gb) = grad[lay.weight..lay.bias + w].split_at_mut(lay.bias - lay.weight);
+                if h == 0 {
+                    if full {
+                        run_best(FirstLayerGrad {
+                            plan,
+                            len,
+                            g,
+                            scale: &self.scale,
+                            xhat,
+                            np,
+                            start,
+                            gw,
+                            gb,
+                        });
+                    }
+                    break;
+                }
+                let ap = &a[h - 1][k * start * wi..k * (start + len) * wi];
+                let gm = MatRef::from_column_major_slice(&*g, rows, w);
+                matmul(
+                    MatMut::from_column_major_slice_mut(gw, w, wi),
+                    Accum::Add,
+                    gm.transpose(),
+                    MatRef::from_column_major_slice(ap, rows, wi),
+                    <F as Float>::one(),
+                    Par::Seq,
+                );
+                if full {
+                    run_best(BiasGrad {
+                        g,
+                        rows,
+                        len,
+                        out: gb,
+                    });
+                }
+                matmul(
+                    MatMut::from_column_major_slice_mut(&mut other[..rows * wi], rows, wi),
+                    Accum::Replace,
+                    gm,
+                    self.weight(h),
+                    <F as Float>::one(),
+                    Par::Seq,
+                );
+                std::mem::swap(&mut cur, &mut other);
+            }
+        }
+    }
+}
+
+/// Runs `f` on every thread's state: inline for one, on the rayon pool for more.
+fn for_each_thread<F: Float>(
+    threads: &mut [ThreadState<F>],
+    f: impl Fn(&mut ThreadState<F>) + Sync + Send,
+) {
+    if let [one] = threads {
+        f(one);
+    } else {
+        use rayon::prelude::*;
+        threads.par_iter_mut().for_each(f);
+    }
+}
+
+/// x̂ = (x - lo)·scale - 1.
+struct Normalise<'a, F> {
+    x: &'a [F],
+    lo: F,
+    scale: F,
+    out: &'a mut [F],
+}
+impl<F: Float> Kernel for Normalise<'_, F> {
+    #[inline(always)]
+    fn run(self) {
+        for (o, &x) in self.out.iter_mut().zip(self.x) {
+            *o = (x - self.lo) * self.scale - <F as Float>::one();
+        }
+    }
+}
+
+/// Pre-activation jets of the first layer for one chunk: z = W x̂ (bias is added by the
+/// activation kernel), z_i = W[:, i]·scale_i (constant), z_ij = 0.
+struct FirstLayer<'a, F> {
+    plan: &'a JetPlan,
+    len: usize,
+    /// W, units × n_in column-major.
+    w: &'a [F],
+    scale: &'a [F],
+    xhat: &'a [F],
+    np: usize,
+    start: usize,
+    z: &'a mut [F],
+}
+impl<F: Float> Kernel for FirstLayer<'_, F> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = self.plan.len() * len;
+        let n_in = self.scale.len();
+        let units = self.w.len() / n_in;
+        let x = |i: usize| &self.xhat[i * self.np + self.start..][..len];
+        for u in 0..units {
+            let col = &mut self.z[u * rows..(u + 1) * rows];
+            let zv = &mut col[..len];
+            let w0 = self.w[u];
+            for (v, &x0) in zv.iter_mut().zip(x(0)) {
+                *v = w0 * x0;
+            }
+            for i in 1..n_in {
+                let wu = self.w[i * units + u];
+                for (v, &xi) in zv.iter_mut().zip(x(i)) {
+                    *v += wu * xi;
+                }
+            }
+            for &(kk, i) in &self.plan.first {
+                col[kk * len..(kk + 1) * len].fill(self.w[i * units + u] * self.scale[i]);
+            }
+            for &(kk, _, _) in &self.plan.second {
+                col[kk * len..(kk + 1) * len].fill(<F as Float>::zero());
+            }
+        }
+    }
+}
+
+/// First-layer parameter gradient for one chunk, from z̄ (`g`): W̄[u, i] += Σ z̄ x̂_i +
+/// scale_i Σ z̄_i, b̄[u] += Σ z̄ (z_ij = 0 does not depend on the parameters).
+struct FirstLayerGrad<'a, F> {
+    plan: &'a JetPlan,
+    len: usize,
+    g: &'a [F],
+    scale: &'a [F],
+    xhat: &'a [F],
+    np: usize,
+    start: usize,
+    gw: &'a mut [F],
+    gb: &'a mut [F],
+}
+impl<F: Float> Kernel for FirstLayerGrad<'_, F> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = self.plan.len() * len;
+        let units = self.gb.len();
+        for u in 0..units {
+            let col = &self.g[u * rows..(u + 1) * rows];
+            let gv = &col[..len];
+            self.gb[u] += simd::sum(gv);
+            for (i, &sc) in self.scale.iter().enumerate() {
+                let xi = &self.xhat[i * self.np + self.start..][..len];
+                let mut acc = simd::dot(gv, xi);
+                for &(kk, ii) in &self.plan.first {
+                    if ii == i {
+                        acc += sc * simd::sum(&col[kk * len..(kk + 1) * len]);
+                    }
+                }
+                self.gw[i * units + u] += acc;
+            }
+        }
+    }
+}
+
+/// b̄[u] += Σ over the chunk's value rows of z̄[:, u].
+struct BiasGrad<'a, F> {
+    g: &'a [F],
+    rows: usize,
+    len: usize,
+    out: &'a mut [F],
+}
+impl<F: Float> Kernel for BiasGrad<'_, F> {
+    #[inline(always)]
+    fn run(self) {
+        for (u, b) in self.out.iter_mut().enumerate() {
+            *b += simd::sum(&self.g[u * self.rows..u * self.rows + self.len]);
+        }
+    }
+}

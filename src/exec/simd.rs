@@ -1,0 +1,178 @@
+//! Straight-line elementwise code, compiled for the best instruction set the CPU has.
+//!
+//! The crate is built for baseline x86-64 (SSE2), where the compiler vectorises the network's
+//! activation loops 4 lanes wide at best. [`run_best`] re-compiles a kernel body inside
+//! `#[target_feature]` functions (AVX-512, AVX2+FMA) and picks one at run time, so the same
+//! generic loops run 16 lanes wide where the machine allows. The elementary functions here
+//! ([`tanh_f32`], [`tanh_f64`]) contain no calls and no branches, so they vectorise inside
+//! such loops (libm's `tanh` is an opaque call and would serialise the loop).
+//!
+//! Results do not depend on the instruction set chosen: no FMA contraction is requested, so
+//! every lane performs the same IEEE operations as the scalar code.
+
+use super::Float;
+
+/// A kernel body: loops over slices, written so the compiler can vectorise them. Implementors
+/// mark `run` `#[inline(always)]` so it is compiled inside each target-feature wrapper.
+pub(crate) trait Kernel {
+    /// Executes the body.
+    fn run(self);
+}
+
+/// Runs `k` compiled for AVX-512 or AVX2 when the CPU supports it, else for the baseline.
+#[inline]
+pub(crate) fn run_best<K: Kernel>(k: K) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports every feature the wrapper is compiled with.
+            unsafe { run_avx512(k) };
+            return;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: as above.
+            unsafe { run_avx2(k) };
+            return;
+        }
+    }
+    k.run()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+unsafe fn run_avx512<K: Kernel>(k: K) {
+    k.run()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn run_avx2<K: Kernel>(k: K) {
+    k.run()
+}
+
+// tanh(x) = E / (E + 2) with E = expm1(2|x|), sign restored at the end. expm1 by the usual
+// reduction 2|x| = n ln2 + r, |r| <= ln2/2, E = 2^n expm1(r) + (2^n - 1); expm1(r) by its
+// Taylor series (exact rational coefficients, truncated below half an ulp), so E, and hence
+// tanh, keeps full relative accuracy near 0 where (e^2x - 1) would cancel. The integer n is
+// read from the low mantissa bits of `y log2e + MAGIC` (MAGIC = 1.5 * 2^mantissa_bits), which
+// is branch-free and needs no float-to-int conversion. |x| is clamped where tanh rounds to 1,
+// so 2^n never overflows; `if ax > CLAMP` (not `min`) lets NaN through.
+
+/// tanh for f32, within a few ulps of the correctly rounded value, vectorisable.
+#[inline(always)]
+pub(crate) fn tanh_f32(x: f32) -> f32 {
+    // tanh(9) = 1 - 3.0e-8 rounds to 1 in f32.
+    const CLAMP: f32 = 9.0;
+    const MAGIC: f32 = 12_582_912.0;
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    // Cody–Waite split of ln 2: LN2_HI has 9 significant bits, so n * LN2_HI is exact.
+    const LN2_HI: f32 = 0.693_359_375;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let ax = x.abs();
+    let ax = if ax > CLAMP { CLAMP } else { ax };
+    let y = ax + ax;
+    let m = y * LOG2E + MAGIC;
+    let n = m - MAGIC;
+    let r = (y - n * LN2_HI) - n * LN2_LO;
+    // expm1(r) = r + r^2 (1/2! + r/3! + ... + r^5/7!); the r^8 term is < 2^-26 relative.
+    let mut q = 1.0 / 5040.0;
+    q = q * r + 1.0 / 720.0;
+    q = q * r + 1.0 / 120.0;
+    q = q * r + 1.0 / 24.0;
+    q = q * r + 1.0 / 6.0;
+    q = q * r + 0.5;
+    let p = r + r * r * q;
+    let k = m.to_bits().wrapping_sub(MAGIC.to_bits());
+    let s = f32::from_bits(k.wrapping_add(127) << 23);
+    let e = s * p + (s - 1.0);
+    (e / (e + 2.0)).copysign(x)
+}
+
+/// tanh for f64, within a few ulps of the correctly rounded value, vectorisable.
+#[inline(always)]
+pub(crate) fn tanh_f64(x: f64) -> f64 {
+    // tanh(19.5) = 1 - 2.3e-17 rounds to 1 in f64.
+    const CLAMP: f64 = 19.5;
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    // fdlibm's split: LN2_HI has its low 32 bits zero, so n * LN2_HI is exact.
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    let ax = x.abs();
+    let ax = if ax > CLAMP { CLAMP } else { ax };
+    let y = ax + ax;
+    let m = y * LOG2E + MAGIC;
+    let n = m - MAGIC;
+    let r = (y - n * LN2_HI) - n * LN2_LO;
+    // expm1(r) = r + r^2 (1/2! + ... + r^11/13!); the r^14 term is < 2^-55 relative.
+    const C: [f64; 12] = [
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    let mut q = C[11];
+    let mut i = 11;
+    while i > 0 {
+        i -= 1;
+        q = q * r + C[i];
+    }
+    let p = r + r * r * q;
+    let k = m.to_bits().wrapping_sub(MAGIC.to_bits());
+    let s = f64::from_bits(k.wrapping_add(1023) << 52);
+    let e = s * p + (s - 1.0);
+    (e / (e + 2.0)).copysign(x)
+}
+
+/// Independent partial sums per reduction: enough to fill a 512-bit register twice for f32,
+/// so a strict (non-reassociated) reduction still vectorises and hides add latency.
+const LANES: usize = 32;
+
+/// Σ x, in `LANES` interleaved partial sums (vectorisable without reassociation).
+#[inline(always)]
+pub(crate) fn sum<F: Float>(x: &[F]) -> F {
+    let mut acc = [<F as Float>::zero(); LANES];
+    let mut it = x.chunks_exact(LANES);
+    for c in &mut it {
+        for l in 0..LANES {
+            acc[l] += c[l];
+        }
+    }
+    let mut s = it
+        .remainder()
+        .iter()
+        .fold(<F as Float>::zero(), |s, &v| s + v);
+    for v in acc {
+        s += v;
+    }
+    s
+}
+
+/// Σ x·y over the common length, like [`sum`].
+#[inline(always)]
+pub(crate) fn dot<F: Float>(x: &[F], y: &[F]) -> F {
+    let n = x.len().min(y.len());
+    let (x, y) = (&x[..n], &y[..n]);
+    let mut acc = [<F as Float>::zero(); LANES];
+    let (mut ix, mut iy) = (x.chunks_exact(LANES), y.chunks_exact(LANES));
+    for (a, b) in (&mut ix).zip(&mut iy) {
+        for l in 0..LANES {
+            acc[l] += a[l] * b[l];
+        }
+    }
+    let mut s = (ix.remainder().iter().zip(iy.remainder()))
+        .fold(<F as Float>::zero(), |s, (&a, &b)| s + a * b);
+    for v in acc {
+        s += v;
+    }
+    s
+}

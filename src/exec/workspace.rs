@@ -1,0 +1,185 @@
+//! The buffers one forward pass of the network stores for its backward pass, kept between
+//! training steps so the hot loop does not allocate.
+//!
+//! The batch is split into one contiguous range of points per thread, and each thread's range
+//! into chunks of a few hundred points. A thread owns everything about its points (normalised
+//! inputs, every layer's pre-activation and activation jets, its share of the output, its own
+//! gradient accumulator, and chunk-sized scratch), so the threads share nothing mutable and
+//! each chunk's GEMM output is still in cache when its activation loop runs. Within a thread
+//! buffer, the chunk starting at point `s` with `len` points of a layer with `w` units is the
+//! column-major (K·len) × w matrix at offset K·s·w (K = propagated jet components).
+
+use super::Float;
+use super::jets::{JetPlan, JetSet};
+use faer::{MatRef, Par};
+
+/// Default number of stacked rows (points × jet components) per chunk; see
+/// [`Workspace::with_chunk_rows`].
+pub const DEFAULT_CHUNK_ROWS: usize = 768;
+
+/// Reusable buffers for [`Net::forward`](super::Net::forward) /
+/// [`Net::backward`](super::Net::backward), and the threads to run them on.
+///
+/// Sized on first use for a batch size, jet set and network shape; later calls with the same
+/// sizes allocate nothing. Holds one batch: use one workspace per batch kind (e.g. PDE points
+/// and initial-condition points).
+#[derive(Debug)]
+pub struct Workspace<F: Float> {
+    pub(crate) par: Par,
+    pub(crate) chunk_rows: usize,
+    pub(crate) shape: Option<Shape>,
+    pub(crate) plan: Option<JetPlan>,
+    pub(crate) jets: Option<JetSet>,
+    pub(crate) threads: Vec<ThreadState<F>>,
+    /// (K_requested·N) × n_out, column-major.
+    pub(crate) out: Vec<F>,
+    /// A forward pass has filled the buffers (backward may run).
+    pub(crate) ready: bool,
+}
+
+/// What the buffers are sized for.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct Shape {
+    pub n: usize,
+    pub comps: usize,
+    pub requested: usize,
+    /// n_in, hidden widths…, n_out.
+    pub dims: Vec<usize>,
+    pub n_params: usize,
+    pub threads: usize,
+    pub chunk: usize,
+}
+
+/// One thread's points and buffers.
+#[derive(Debug, Default)]
+pub(crate) struct ThreadState<F> {
+    /// First point (global index) and number of points.
+    pub p0: usize,
+    pub np: usize,
+    /// Normalised inputs, input i at [i·np, (i+1)·np).
+    pub xhat: Vec<F>,
+    /// Per hidden layer: pre-activation jets (bias included) and activation jets.
+    pub z: Vec<Vec<F>>,
+    pub a: Vec<Vec<F>>,
+    /// This thread's share of the output: output o, component k at [(o·K_req + k)·np, …+np).
+    pub out: Vec<F>,
+    /// Chunk scratch: two adjoint buffers (K·chunk × widest layer), the output chunk
+    /// (K·chunk × n_out), and activation derivatives (3·chunk).
+    pub g1: Vec<F>,
+    pub g2: Vec<F>,
+    pub o: Vec<F>,
+    pub s: Vec<F>,
+    /// Gradient accumulator (n_params).
+    pub grad: Vec<F>,
+}
+
+impl<F: Float> Workspace<F> {
+    /// An empty workspace that runs on `par` (faer's `Par::Seq` or `Par::rayon(n)`: the batch
+    /// is split over that many threads of the current rayon pool).
+    pub fn new(par: Par) -> Self {
+        Workspace {
+            par,
+            chunk_rows: DEFAULT_CHUNK_ROWS,
+            shape: None,
+            plan: None,
+            jets: None,
+            threads: Vec::new(),
+            out: Vec::new(),
+            ready: false,
+        }
+    }
+
+    /// Sets the chunk size in stacked rows (points × jet components). Chunks should fit in
+    /// L2 cache together with a layer's weights; a few hundred to a thousand rows is right
+    /// for 128-wide layers.
+    pub fn with_chunk_rows(mut self, rows: usize) -> Self {
+        self.chunk_rows = rows.max(1);
+        self.shape = None;
+        self
+    }
+
+    /// The threading the workspace runs on.
+    pub fn par(&self) -> Par {
+        self.par
+    }
+
+    /// Number of points of the last forward pass.
+    pub fn n_points(&self) -> usize {
+        self.shape.as_ref().map_or(0, |s| s.n)
+    }
+
+    /// The jet set of the last forward pass.
+    pub fn jets(&self) -> Option<&JetSet> {
+        self.jets.as_ref()
+    }
+
+    /// The output of the last forward pass: (K·N) × n_out, column-major; output j's jet
+    /// component k (in jet-set order) is rows [k·N, (k+1)·N) of column j.
+    pub fn output(&self) -> MatRef<'_, F> {
+        let (rows, cols) = match &self.shape {
+            Some(s) => (s.requested * s.n, *s.dims.last().expect("dims")),
+            None => (0, 0),
+        };
+        MatRef::from_column_major_slice(&self.out[..rows * cols], rows, cols)
+    }
+
+    /// Output `j`'s jet component `k` from the last forward pass: N contiguous values.
+    pub fn output_jet(&self, j: usize, k: usize) -> &[F] {
+        let s = self.shape.as_ref().expect("forward has run");
+        let rows = s.requested * s.n;
+        &self.out[j * rows + k * s.n..j * rows + (k + 1) * s.n]
+    }
+
+    /// Sizes every buffer for `shape`, reusing capacity; does nothing if already sized so.
+    pub(crate) fn prepare(&mut self, shape: Shape, plan: JetPlan, jets: &JetSet) {
+        self.ready = false;
+        if self.jets.as_ref() != Some(jets) {
+            self.jets = Some(jets.clone());
+            self.plan = Some(plan);
+        }
+        if self.shape.as_ref() == Some(&shape) {
+            return;
+        }
+        let Shape {
+            n,
+            comps,
+            requested,
+            ref dims,
+            n_params,
+            threads,
+            chunk,
+        } = shape;
+        let n_in = dims[0];
+        let n_out = *dims.last().expect("dims");
+        let hidden = &dims[1..dims.len() - 1];
+        let widest = hidden.iter().copied().max().unwrap_or(0);
+        self.threads.resize_with(threads, ThreadState::default);
+        for (t, ts) in self.threads.iter_mut().enumerate() {
+            ts.p0 = t * n / threads;
+            ts.np = (t + 1) * n / threads - ts.p0;
+            let np = ts.np;
+            ts.xhat.resize(n_in * np, <F as Float>::zero());
+            ts.z.resize_with(hidden.len(), Vec::new);
+            ts.a.resize_with(hidden.len(), Vec::new);
+            for (h, &w) in hidden.iter().enumerate() {
+                ts.z[h].resize(comps * np * w, <F as Float>::zero());
+                ts.a[h].resize(comps * np * w, <F as Float>::zero());
+            }
+            ts.out.resize(requested * np * n_out, <F as Float>::zero());
+            ts.g1.resize(comps * chunk * widest, <F as Float>::zero());
+            ts.g2.resize(comps * chunk * widest, <F as Float>::zero());
+            ts.o.resize(comps * chunk * n_out, <F as Float>::zero());
+            ts.s.resize(3 * chunk, <F as Float>::zero());
+            ts.grad.resize(n_params, <F as Float>::zero());
+        }
+        self.out.resize(requested * n * n_out, <F as Float>::zero());
+        self.shape = Some(shape);
+    }
+}
+
+/// The chunks of a thread's `np` points: (first point within the thread, number of points).
+pub(crate) fn chunks(np: usize, chunk: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..np)
+        .step_by(chunk.max(1))
+        .map(move |s| (s, chunk.min(np - s)))
+}

@@ -1,0 +1,479 @@
+//! The network's Taylor jets and stacked adjoint against independent truth: central finite
+//! differences of the network's own value (jets) and of a linear functional of its outputs
+//! (parameter gradients), f32 against f64, and the initialiser's contract.
+
+use faer::{Mat, MatRef, Par};
+use talus::exec::{
+    Activation, Deriv, Float, JetSet, JetSetError, Net, NetConfig, NetError, Workspace,
+};
+
+const ACTS: [Activation; 3] = [Activation::Tanh, Activation::Sin, Activation::Softplus];
+
+/// 2 → 5 → 4 → 2 on the box [-1, 3] × [0.5, 2.5]: two hidden layers, so one hidden GEMM.
+fn config(act: Activation) -> NetConfig {
+    NetConfig {
+        n_in: 2,
+        n_out: 2,
+        hidden: vec![5, 4],
+        activation: act,
+        input_lo: vec![-1.0, 0.5],
+        input_hi: vec![3.0, 2.5],
+    }
+}
+
+/// A net whose biases are non-zero and weights O(1), so every term of the jet rules matters.
+fn net(act: Activation, seed: u64) -> Net<f64> {
+    let mut net = Net::<f64>::new(config(act), seed).unwrap();
+    for (i, p) in net.params_mut().iter_mut().enumerate() {
+        *p = 1.3 * *p + 0.3 * ((i as f64 * 0.77).sin());
+    }
+    net
+}
+
+/// n deterministic points inside the box (x, t).
+fn points(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let x = (0..n)
+        .map(|p| -1.0 + 4.0 * ((p as f64 * 0.618_034) % 1.0))
+        .collect();
+    let t = (0..n)
+        .map(|p| 0.5 + 2.0 * ((p as f64 * 0.414_214 + 0.1) % 1.0))
+        .collect();
+    (x, t)
+}
+
+/// Several chunks per thread, the last one partial, two threads: the general path.
+fn ws<F: Float>() -> Workspace<F> {
+    Workspace::new(Par::rayon(2)).with_chunk_rows(20)
+}
+
+fn eval(net: &Net<f64>, x: &[f64], t: &[f64], jets: &JetSet) -> Mat<f64> {
+    let mut w = ws();
+    net.forward(&mut w, &[x, t], jets).unwrap().to_owned()
+}
+
+fn all_jets() -> JetSet {
+    JetSet::new([
+        Deriv::Value,
+        Deriv::D1(0),
+        Deriv::D1(1),
+        Deriv::d2(0, 0),
+        Deriv::d2(0, 1),
+        Deriv::d2(1, 1),
+    ])
+    .unwrap()
+}
+
+/// |a - b| relative to |b|, floored at 1e-2 of the component's largest magnitude (so a jet
+/// that happens to be ~0 at one point is judged on the component's scale).
+fn assert_close(got: &[f64], want: &[f64], rel: f64, what: &str) {
+    let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 0.0, "{what}: reference is identically zero");
+    for (p, (&g, &w)) in got.iter().zip(want).enumerate() {
+        let err = (g - w).abs() / w.abs().max(1e-2 * scale);
+        assert!(
+            err < rel,
+            "{what} point {p}: got {g}, want {w}, rel err {err:e}"
+        );
+    }
+}
+
+fn comp(m: &Mat<f64>, n: usize, j: usize, k: usize) -> Vec<f64> {
+    (0..n).map(|p| m[(k * n + p, j)]).collect()
+}
+
+#[test]
+fn jets_match_finite_differences_of_the_value() {
+    let n = 37;
+    let (x, t) = points(n);
+    let jets = all_jets();
+    let first = JetSet::first_order(2);
+    for act in ACTS {
+        let net = net(act, 3);
+        let out = eval(&net, &x, &t, &jets);
+        // Steps ~1e-5 of each input's range: truncation ~h², rounding ~ε/h, both ≪ 1e-6.
+        let hs = [4e-5, 2e-5];
+        let shifted = |i: usize, s: f64| {
+            let mut c = [x.clone(), t.clone()];
+            c[i].iter_mut().for_each(|v| *v += s * hs[i]);
+            c
+        };
+        for i in 0..2 {
+            let [xp, tp] = shifted(i, 1.0);
+            let [xm, tm] = shifted(i, -1.0);
+            let vp = eval(&net, &xp, &tp, &JetSet::value());
+            let vm = eval(&net, &xm, &tm, &JetSet::value());
+            let jp = eval(&net, &xp, &tp, &first);
+            let jm = eval(&net, &xm, &tm, &first);
+            for j in 0..2 {
+                let fd: Vec<f64> = (0..n)
+                    .map(|p| (vp[(p, j)] - vm[(p, j)]) / (2.0 * hs[i]))
+                    .collect();
+                let k = jets.index_of(Deriv::D1(i)).unwrap();
+                assert_close(
+                    &comp(&out, n, j, k),
+                    &fd,
+                    1e-6,
+                    &format!("{act:?} out{j} d{i}"),
+                );
+                // ∂i of the first-order jets gives every second-order component ∂i∂m.
+                for m in 0..2 {
+                    let fd: Vec<f64> = (0..n)
+                        .map(|p| {
+                            (jp[((1 + m) * n + p, j)] - jm[((1 + m) * n + p, j)]) / (2.0 * hs[i])
+                        })
+                        .collect();
+                    let k = jets.index_of(Deriv::d2(i, m)).unwrap();
+                    assert_close(
+                        &comp(&out, n, j, k),
+                        &fd,
+                        1e-6,
+                        &format!("{act:?} out{j} d{i}d{m}"),
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn second_order_without_its_first_order_components() {
+    // ∂x∂t and ∂x∂x requested alone: ∂x, ∂t are carried internally and not returned.
+    let n = 23;
+    let (x, t) = points(n);
+    let net = net(Activation::Tanh, 5);
+    let sparse = JetSet::new([Deriv::Value, Deriv::d2(1, 0), Deriv::d2(0, 0)]).unwrap();
+    let full = all_jets();
+    let a = eval(&net, &x, &t, &sparse);
+    let b = eval(&net, &x, &t, &full);
+    assert_eq!(a.nrows(), 3 * n);
+    for j in 0..2 {
+        for (ka, d) in sparse.comps().iter().enumerate() {
+            let kb = full.index_of(*d).unwrap();
+            assert_close(
+                &comp(&a, n, j, ka),
+                &comp(&b, n, j, kb),
+                1e-12,
+                &format!("{d}"),
+            );
+        }
+    }
+}
+
+/// L(θ) = Σ c ⊙ output(θ), with c fixed pseudo-random.
+fn functional(net: &Net<f64>, x: &[f64], t: &[f64], jets: &JetSet, c: MatRef<'_, f64>) -> f64 {
+    let out = eval(net, x, t, jets);
+    let mut s = 0.0;
+    for j in 0..out.ncols() {
+        for r in 0..out.nrows() {
+            s += c[(r, j)] * out[(r, j)];
+        }
+    }
+    s
+}
+
+#[test]
+fn parameter_gradient_matches_finite_differences() {
+    let n = 29;
+    let (x, t) = points(n);
+    for (act, jets) in ACTS
+        .iter()
+        .flat_map(|&a| [(a, all_jets()), (a, JetSet::value())])
+    {
+        let net0 = net(act, 11);
+        let c = Mat::<f64>::from_fn(jets.len() * n, 2, |r, j| {
+            ((r * 31 + j * 17) as f64 * 0.37).sin()
+        });
+        let mut w = ws();
+        net0.forward(&mut w, &[&x, &t], &jets).unwrap();
+        let mut grad = vec![0.0; net0.n_params()];
+        net0.backward(&mut w, c.as_ref(), &mut grad).unwrap();
+        let h = 1e-6;
+        let fd: Vec<f64> = (0..net0.n_params())
+            .map(|i| {
+                let mut p = net0.clone();
+                p.params_mut()[i] += h;
+                let lp = functional(&p, &x, &t, &jets, c.as_ref());
+                p.params_mut()[i] -= 2.0 * h;
+                let lm = functional(&p, &x, &t, &jets, c.as_ref());
+                (lp - lm) / (2.0 * h)
+            })
+            .collect();
+        assert_close(
+            &grad,
+            &fd,
+            1e-5,
+            &format!("{act:?} K={} gradient", jets.len()),
+        );
+    }
+}
+
+#[test]
+fn backward_accumulates() {
+    let n = 31;
+    let (x, t) = points(n);
+    let net = net(Activation::Tanh, 2);
+    let jets = all_jets();
+    let c = Mat::<f64>::from_fn(jets.len() * n, 2, |r, j| ((r + 5 * j) as f64).cos());
+    let mut w = ws();
+    net.forward(&mut w, &[&x, &t], &jets).unwrap();
+    let mut once = vec![0.0; net.n_params()];
+    net.backward(&mut w, c.as_ref(), &mut once).unwrap();
+    let mut twice = vec![0.0; net.n_params()];
+    net.backward(&mut w, c.as_ref(), &mut twice).unwrap();
+    net.backward(&mut w, c.as_ref(), &mut twice).unwrap();
+    assert!(once.iter().any(|&g| g != 0.0));
+    for (a, b) in once.iter().zip(&twice) {
+        assert_eq!(2.0 * a, *b);
+    }
+    // A second batch (value only, its own workspace) adds its own gradient on top.
+    let mut wv = ws();
+    net.forward(&mut wv, &[&x, &t], &JetSet::value()).unwrap();
+    let cv = Mat::<f64>::from_fn(n, 2, |r, j| (r * 3 + j) as f64 * 0.01);
+    let mut only_v = vec![0.0; net.n_params()];
+    net.backward(&mut wv, cv.as_ref(), &mut only_v).unwrap();
+    let mut both = once.clone();
+    net.backward(&mut wv, cv.as_ref(), &mut both).unwrap();
+    for ((a, b), s) in once.iter().zip(&only_v).zip(&both) {
+        assert!((a + b - s).abs() <= 1e-14 * (a.abs() + b.abs()));
+    }
+}
+
+#[test]
+fn f32_and_f64_agree_to_f32_precision() {
+    let n = 41;
+    let (x, t) = points(n);
+    let (x32, t32): (Vec<f32>, Vec<f32>) = (
+        x.iter().map(|&v| v as f32).collect(),
+        t.iter().map(|&v| v as f32).collect(),
+    );
+    let jets = all_jets();
+    for act in ACTS {
+        // Parameters rounded to f32 first, so both nets hold the same numbers.
+        let n32: Net<f32> = net(act, 7).cast();
+        let n64: Net<f64> = n32.cast();
+        let mut w32 = ws::<f32>();
+        let mut w64 = ws::<f64>();
+        let o32 = n32
+            .forward(&mut w32, &[&x32, &t32], &jets)
+            .unwrap()
+            .to_owned();
+        let o64 = n64.forward(&mut w64, &[&x, &t], &jets).unwrap().to_owned();
+        let scale = (0..o64.ncols())
+            .flat_map(|j| o64.col(j).iter().map(|v| v.abs()).collect::<Vec<_>>())
+            .fold(0.0, f64::max);
+        for j in 0..2 {
+            for r in 0..jets.len() * n {
+                let err = (o32[(r, j)] as f64 - o64[(r, j)]).abs();
+                assert!(
+                    err < 1e-5 * scale,
+                    "{act:?} row {r} col {j}: {} vs {}",
+                    o32[(r, j)],
+                    o64[(r, j)]
+                );
+            }
+        }
+        let c64 = Mat::<f64>::from_fn(jets.len() * n, 2, |r, j| ((r * 7 + j) as f64 * 0.11).sin());
+        let c32 = Mat::<f32>::from_fn(jets.len() * n, 2, |r, j| c64[(r, j)] as f32);
+        let mut g32 = vec![0.0f32; n32.n_params()];
+        let mut g64 = vec![0.0f64; n64.n_params()];
+        n32.backward(&mut w32, c32.as_ref(), &mut g32).unwrap();
+        n64.backward(&mut w64, c64.as_ref(), &mut g64).unwrap();
+        let gs = g64.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, b) in g32.iter().zip(&g64) {
+            assert!((*a as f64 - b).abs() < 1e-5 * gs, "{act:?} grad {a} vs {b}");
+        }
+    }
+}
+
+#[test]
+fn fast_tanh_is_accurate() {
+    let xs: Vec<f64> = (-4000..=4000)
+        .map(|i| i as f64 * 0.00625)
+        .chain((0..60).map(|e| 10f64.powi(-e / 2) * 0.731))
+        .chain([0.0, 1e-300, 30.0, -700.0])
+        .collect();
+    for &x in &xs {
+        let want = x.tanh();
+        let got = x.tanh_fast();
+        assert!(
+            (got - want).abs() <= 4.0 * f64::EPSILON * want.abs(),
+            "f64 tanh({x}) = {got}, want {want}"
+        );
+        let x32 = x as f32;
+        let want = (x32 as f64).tanh();
+        let got = x32.tanh_fast() as f64;
+        assert!(
+            (got - want).abs() <= 4.0 * f32::EPSILON as f64 * want.abs(),
+            "f32 tanh({x32}) = {got}, want {want}"
+        );
+    }
+    assert!(f32::NAN.tanh_fast().is_nan() && f64::NAN.tanh_fast().is_nan());
+}
+
+#[test]
+fn xavier_init_bounds_and_seed_determinism() {
+    let cfg = NetConfig {
+        n_in: 2,
+        n_out: 2,
+        hidden: vec![128; 6],
+        activation: Activation::Tanh,
+        input_lo: vec![0.0, 0.0],
+        input_hi: vec![22.0, 14.0],
+    };
+    let a = Net::<f64>::new(cfg.clone(), 42).unwrap();
+    assert_eq!(a.n_params(), cfg.n_params());
+    assert_eq!(a.n_params(), 3 * 128 + 5 * 129 * 128 + 129 * 2);
+    for l in a.layers() {
+        let bound = (6.0 / (l.fan_in + l.fan_out) as f64).sqrt();
+        let w = &a.params()[l.weight..l.bias];
+        assert!(w.iter().all(|v| v.abs() <= bound));
+        // Uniform on [-a, a]: E|w| = a/2 and the extremes come close to ±a.
+        let mean_abs = w.iter().map(|v| v.abs()).sum::<f64>() / w.len() as f64;
+        assert!(
+            (mean_abs / bound - 0.5).abs() < 0.05,
+            "mean |w|/a = {}",
+            mean_abs / bound
+        );
+        if w.len() > 1000 {
+            assert!(w.iter().cloned().fold(f64::MIN, f64::max) > 0.99 * bound);
+            assert!(w.iter().cloned().fold(f64::MAX, f64::min) < -0.99 * bound);
+        }
+        assert!(
+            a.params()[l.bias..l.bias + l.fan_out]
+                .iter()
+                .all(|&b| b == 0.0)
+        );
+    }
+    let b = Net::<f64>::new(cfg.clone(), 42).unwrap();
+    assert_eq!(a.params(), b.params());
+    let c = Net::<f64>::new(cfg.clone(), 43).unwrap();
+    let same = a
+        .params()
+        .iter()
+        .zip(c.params())
+        .filter(|(x, y)| x == y && **x != 0.0)
+        .count();
+    assert_eq!(same, 0);
+    // The f32 net of the same seed holds the same weights, rounded.
+    let d = Net::<f32>::new(cfg, 42).unwrap();
+    assert!(
+        a.params()
+            .iter()
+            .zip(d.params())
+            .all(|(x, y)| *y == *x as f32)
+    );
+}
+
+#[test]
+fn threads_and_chunks_do_not_change_results() {
+    let n = 53;
+    let (x, t) = points(n);
+    let net = net(Activation::Sin, 9);
+    let jets = all_jets();
+    let c = Mat::<f64>::from_fn(jets.len() * n, 2, |r, j| ((r * 13 + j) as f64 * 0.3).cos());
+    let run = |mut w: Workspace<f64>| {
+        let out = net.forward(&mut w, &[&x, &t], &jets).unwrap().to_owned();
+        let mut g = vec![0.0; net.n_params()];
+        net.backward(&mut w, c.as_ref(), &mut g).unwrap();
+        (out, g)
+    };
+    let (o1, g1) = run(Workspace::new(Par::Seq));
+    let (o2, g2) = run(Workspace::new(Par::rayon(2)).with_chunk_rows(7));
+    for j in 0..2 {
+        let a = comp(&o1, n * jets.len(), j, 0);
+        let b = comp(&o2, n * jets.len(), j, 0);
+        assert_close(&b, &a, 1e-13, "output");
+    }
+    assert_close(&g2, &g1, 1e-12, "gradient");
+}
+
+#[test]
+fn workspace_is_reused_across_sizes_and_jet_sets() {
+    // One workspace, alternating batch sizes and jet sets, gives the same as fresh ones.
+    let net = net(Activation::Tanh, 4);
+    let mut w = ws::<f64>();
+    for &(n, ref jets) in &[
+        (17, all_jets()),
+        (40, JetSet::value()),
+        (17, all_jets()),
+        (9, JetSet::first_order(2)),
+    ] {
+        let (x, t) = points(n);
+        let got = net.forward(&mut w, &[&x, &t], jets).unwrap().to_owned();
+        let want = eval(&net, &x, &t, jets);
+        assert_eq!(got, want);
+        assert_eq!(
+            w.output_jet(1, jets.len() - 1),
+            &comp(&want, n, 1, jets.len() - 1)[..]
+        );
+    }
+}
+
+#[test]
+fn caller_errors_are_values() {
+    assert_eq!(
+        JetSet::new([Deriv::D1(0), Deriv::Value]),
+        Err(JetSetError::ValueNotFirst)
+    );
+    assert_eq!(JetSet::new([]), Err(JetSetError::ValueNotFirst));
+    assert_eq!(
+        JetSet::new([Deriv::Value, Deriv::D2(1, 0), Deriv::D2(0, 1)]),
+        Err(JetSetError::Duplicate(Deriv::D2(0, 1)))
+    );
+    let mut bad = config(Activation::Tanh);
+    bad.input_hi[1] = 0.5;
+    assert!(matches!(
+        Net::<f64>::new(bad, 0),
+        Err(NetError::BadBounds { index: 1, .. })
+    ));
+    let mut bad = config(Activation::Tanh);
+    bad.hidden.push(0);
+    assert!(matches!(
+        Net::<f64>::new(bad, 0),
+        Err(NetError::BadShape(_))
+    ));
+
+    let net = net(Activation::Tanh, 1);
+    let (x, t) = points(5);
+    let mut w = ws::<f64>();
+    let mut g = vec![0.0; net.n_params()];
+    let adj = Mat::<f64>::zeros(5, 2);
+    assert_eq!(
+        net.backward(&mut w, adj.as_ref(), &mut g),
+        Err(NetError::NoForward)
+    );
+    assert!(matches!(
+        net.forward(&mut w, &[&x], &JetSet::value()),
+        Err(NetError::InputCount {
+            expected: 2,
+            got: 1
+        })
+    ));
+    assert!(matches!(
+        net.forward(&mut w, &[&x, &t[..4]], &JetSet::value()),
+        Err(NetError::InputLen { index: 1, .. })
+    ));
+    let j3 = JetSet::new([Deriv::Value, Deriv::D1(2)]).unwrap();
+    assert!(matches!(
+        net.forward(&mut w, &[&x, &t], &j3),
+        Err(NetError::JetInput { input: 2, .. })
+    ));
+    net.forward(&mut w, &[&x, &t], &JetSet::first_order(2))
+        .unwrap();
+    assert!(matches!(
+        net.backward(&mut w, adj.as_ref(), &mut g),
+        Err(NetError::AdjointShape {
+            expected_rows: 15,
+            ..
+        })
+    ));
+    assert!(matches!(
+        net.backward(&mut w, Mat::<f64>::zeros(15, 2).as_ref(), &mut g[1..]),
+        Err(NetError::ParamLen { .. })
+    ));
+    let mut p = net.clone();
+    assert!(matches!(
+        p.set_params(&g[1..]),
+        Err(NetError::ParamLen { .. })
+    ));
+}
