@@ -5,6 +5,7 @@ pub mod activation;
 pub mod float;
 pub mod gemm_floor;
 pub mod jets;
+pub mod loss;
 pub mod net;
 mod simd;
 pub mod tape;
