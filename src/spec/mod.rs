@@ -16,6 +16,7 @@ pub use diag::{Diagnostic, Severity, Source};
 pub mod check;
 pub mod data;
 pub mod model;
+pub mod overrides;
 pub mod summary;
 
 pub use check::{LoadError, check_source, load};

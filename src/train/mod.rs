@@ -1,1 +1,4 @@
 //! train (placeholder until its issue lands).
+
+pub mod sample;
+pub mod step;

@@ -1,0 +1,363 @@
+//! `--set name=value`: overriding a named setting of a spec before it is checked.
+//!
+//! An override replaces a piece of the syntax tree, so the result is checked exactly like a
+//! spec that had been written that way. Its text is appended to the source as a comment line
+//! (`# --set name = value`) and its spans point there, so a bad value is reported with the
+//! same rustc-style diagnostics, showing the override as written.
+//!
+//! Names: a constant or definition (`delta`, `h0`); `LOSS.weight`, `LOSS.count` (points of
+//! `interior(n)` / `x = a (n)`), `LOSS.COLUMN` (the row selection of a rows term);
+//! `network.KEY`; `PHASE.KEY` (optimiser settings such as `steps`, `lr`, `max_iter`, and phase
+//! settings such as `window`, `windows`, `split`, `losses`, `batch`); `evaluate.KEY`.
+
+use super::ast::*;
+use super::diag::{Diagnostic, suggest};
+use super::parse::parse_svalue;
+
+/// One `--set` as given on the command line.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Override {
+    /// The setting's name.
+    pub key: String,
+    /// The new value, in spec syntax.
+    pub value: String,
+}
+
+impl Override {
+    /// Splits `name=value`.
+    pub fn parse(s: &str) -> Result<Override, String> {
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| format!("--set expects name=value, got `{s}`"))?;
+        let (k, v) = (k.trim(), v.trim());
+        if k.is_empty() || v.is_empty() {
+            return Err(format!("--set expects name=value, got `{s}`"));
+        }
+        Ok(Override {
+            key: k.to_string(),
+            value: v.to_string(),
+        })
+    }
+}
+
+fn shift_span(s: &mut Span, by: usize) {
+    s.start += by;
+    s.end += by;
+}
+
+fn shift_name(n: &mut Name, by: usize) {
+    shift_span(&mut n.span, by);
+}
+
+fn shift_expr(e: &mut Expr, by: usize) {
+    shift_span(&mut e.span, by);
+    match &mut e.kind {
+        ExprKind::Num(_) => {}
+        ExprKind::Unit(a, _, s) => {
+            shift_span(s, by);
+            shift_expr(a, by);
+        }
+        ExprKind::Name(n) => shift_name(n, by),
+        ExprKind::Call(f, args) => {
+            shift_name(f, by);
+            args.iter_mut().for_each(|a| shift_expr(a, by));
+        }
+        ExprKind::Neg(a) | ExprKind::Not(a) | ExprKind::Indicator(a) => shift_expr(a, by),
+        ExprKind::Bin(_, a, b) => {
+            shift_expr(a, by);
+            shift_expr(b, by);
+        }
+    }
+}
+
+fn shift_object(o: &mut Object, by: usize) {
+    shift_span(&mut o.span, by);
+    shift_name(&mut o.name, by);
+    for a in &mut o.args {
+        if let Some(k) = &mut a.key {
+            shift_name(k, by);
+        }
+        shift_svalue(&mut a.value, by);
+    }
+}
+
+fn shift_svalue(v: &mut SValue, by: usize) {
+    match v {
+        SValue::Str(_, s) => shift_span(s, by),
+        SValue::List(items, s) => {
+            shift_span(s, by);
+            items.iter_mut().for_each(|i| shift_svalue(i, by));
+        }
+        SValue::Repeat(item, n, s) => {
+            shift_span(s, by);
+            shift_svalue(item, by);
+            shift_expr(n, by);
+        }
+        SValue::Object(o) => shift_object(o, by),
+        SValue::Expr(e) => shift_expr(e, by),
+    }
+}
+
+/// Sets `key = value` in an argument list (replacing an existing entry or adding one).
+fn set_arg(args: &mut Vec<Arg>, key: &str, value: SValue, span: Span) {
+    if let Some(a) = args
+        .iter_mut()
+        .find(|a| a.key.as_ref().is_some_and(|k| k.text == key))
+    {
+        a.value = value;
+    } else {
+        args.push(Arg {
+            key: Some(Name {
+                text: key.to_string(),
+                span,
+            }),
+            value,
+        });
+    }
+}
+
+fn as_expr(v: SValue, what: &str, span: Span) -> Result<Expr, Diagnostic> {
+    match v {
+        SValue::Expr(e) => Ok(e),
+        other => Err(
+            Diagnostic::error(other.span(), format!("expected an expression for {what}"))
+                .label("not an expression")
+                .note(span, "in this override"),
+        ),
+    }
+}
+
+const OPTIMIZER_KEYS: &[&str] = &[
+    "steps",
+    "lr",
+    "max_iter",
+    "history",
+    "line_search",
+    "tolerance_grad",
+    "tolerance_change",
+];
+
+/// Applies overrides to a parsed file. `text` is the spec source; each override is appended
+/// to it as a comment line so diagnostics can show it. Returns every problem found.
+pub fn apply(
+    file: &mut SpecFile,
+    text: &mut String,
+    overrides: &[Override],
+) -> Result<(), Vec<Diagnostic>> {
+    let mut errors = vec![];
+    if !overrides.is_empty() {
+        text.push_str("\n# ---- overrides from the command line ----\n");
+    }
+    for o in overrides {
+        let line_start = text.len();
+        let head = format!("# --set {} = ", o.key);
+        text.push_str(&head);
+        text.push_str(&o.value);
+        text.push('\n');
+        let key_span = Span {
+            start: line_start + 8,
+            end: line_start + 8 + o.key.len(),
+        };
+        let offset = line_start + head.len();
+        let mut value = match parse_svalue(&o.value) {
+            Ok(v) => v,
+            Err(mut d) => {
+                shift_span(&mut d.span, offset);
+                errors.push(d);
+                continue;
+            }
+        };
+        shift_svalue(&mut value, offset);
+        if let Err(d) = apply_one(file, &o.key, value, key_span) {
+            errors.push(d);
+        }
+    }
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        Err(errors)
+    }
+}
+
+fn apply_one(
+    file: &mut SpecFile,
+    key: &str,
+    value: SValue,
+    key_span: Span,
+) -> Result<(), Diagnostic> {
+    let unknown = |file: &SpecFile, what: String| {
+        let mut names = vec![];
+        for it in &file.items {
+            match it {
+                Item::Const { name, .. } | Item::Def { name, .. } => names.push(name.text.clone()),
+                Item::Loss { name, .. } => names.push(format!("{}.weight", name.text)),
+                Item::Train { phases, .. } => {
+                    names.extend(phases.iter().map(|p| format!("{}.steps", p.name.text)))
+                }
+                _ => {}
+            }
+        }
+        let mut d = Diagnostic::error(key_span, what).label("not a setting of this spec");
+        if let Some(s) = suggest(key, names.iter().map(String::as_str)) {
+            d = d.help(format!("did you mean `{s}`?"));
+        }
+        d
+    };
+    let Some((head, field)) = key.split_once('.') else {
+        for it in &mut file.items {
+            match it {
+                Item::Const { name, value: v } if name.text == key => {
+                    *v = as_expr(value, "a constant", key_span)?;
+                    return Ok(());
+                }
+                Item::Def { name, body, .. } if name.text == key => {
+                    *body = as_expr(value, "a definition", key_span)?;
+                    return Ok(());
+                }
+                _ => {}
+            }
+        }
+        return Err(unknown(file, format!("unknown setting `{key}`")));
+    };
+    if head == "network" {
+        for it in &mut file.items {
+            if let Item::Network { arch, .. } = it {
+                set_arg(&mut arch.args, field, value, key_span);
+                return Ok(());
+            }
+        }
+    }
+    if head == "evaluate" {
+        for it in &mut file.items {
+            if let Item::Evaluate { settings, .. } = it {
+                set_arg(settings, field, value, key_span);
+                return Ok(());
+            }
+        }
+    }
+    let mut loss_hit = false;
+    let mut phase_hit = false;
+    for it in &file.items {
+        match it {
+            Item::Loss { name, .. } if name.text == head => loss_hit = true,
+            Item::Train { phases, .. } if phases.iter().any(|p| p.name.text == head) => {
+                phase_hit = true
+            }
+            _ => {}
+        }
+    }
+    if loss_hit && phase_hit {
+        return Err(Diagnostic::error(
+            key_span,
+            format!("`{head}` names both a loss term and a phase"),
+        )
+        .label("ambiguous"));
+    }
+    if loss_hit {
+        for it in &mut file.items {
+            let Item::Loss {
+                name,
+                points,
+                weight,
+                ..
+            } = it
+            else {
+                continue;
+            };
+            if name.text != head {
+                continue;
+            }
+            match (field, points) {
+                ("weight", _) => {
+                    *weight = Some(as_expr(value, "a weight", key_span)?);
+                    return Ok(());
+                }
+                ("count", Points::Object(o)) if o.name.text == "interior" => {
+                    o.args = vec![Arg { key: None, value }];
+                    return Ok(());
+                }
+                ("count", Points::Slice { count, .. }) => {
+                    *count = as_expr(value, "a point count", key_span)?;
+                    return Ok(());
+                }
+                (col, Points::Object(o)) if o.name.text == "rows" && col != "count" => {
+                    let first = o.args.first().cloned();
+                    o.args = first.into_iter().collect();
+                    o.args.push(Arg {
+                        key: Some(Name {
+                            text: col.to_string(),
+                            span: key_span,
+                        }),
+                        value,
+                    });
+                    return Ok(());
+                }
+                _ => {
+                    return Err(Diagnostic::error(key_span, format!("loss term `{head}` has no setting `{field}`"))
+                        .label("not a setting of this term")
+                        .help("loss terms have `weight`, `count` (interior and slice terms) and a row column (rows terms)"));
+                }
+            }
+        }
+    }
+    if phase_hit {
+        for it in &mut file.items {
+            let Item::Train { phases, .. } = it else {
+                continue;
+            };
+            let Some(p) = phases.iter_mut().find(|p| p.name.text == head) else {
+                continue;
+            };
+            if OPTIMIZER_KEYS.contains(&field) {
+                let opt = p
+                    .entries
+                    .iter_mut()
+                    .find_map(|e| match (&e.key, &mut e.value) {
+                        (None, SValue::Object(o)) => Some(o),
+                        _ => None,
+                    });
+                let Some(opt) = opt else {
+                    return Err(Diagnostic::error(
+                        key_span,
+                        format!("phase `{head}` has no optimiser to set `{field}` on"),
+                    )
+                    .label("no optimiser"));
+                };
+                set_arg(&mut opt.args, field, value, key_span);
+            } else {
+                set_arg(&mut p.entries, field, value, key_span);
+            }
+            return Ok(());
+        }
+    }
+    Err(unknown(file, format!("unknown setting `{key}`")))
+}
+
+/// Reads, parses, overrides and checks a spec file. The returned source includes the
+/// override lines, so every diagnostic can be rendered against it.
+pub fn load_with(
+    path: &std::path::Path,
+    overrides: &[Override],
+) -> Result<(super::Model, super::Source, Vec<Diagnostic>), super::LoadError> {
+    use super::{LoadError, Source};
+    let mut text = std::fs::read_to_string(path)
+        .map_err(|e| LoadError::Io(format!("cannot read {}: {e}", path.display())))?;
+    let base = path
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default();
+    let shown = path.display().to_string();
+    let mut file = match super::parse::parse(&text) {
+        Ok(f) => f,
+        Err(d) => return Err(LoadError::Invalid(Source::new(shown, text), vec![d])),
+    };
+    if let Err(ds) = apply(&mut file, &mut text, overrides) {
+        return Err(LoadError::Invalid(Source::new(shown, text), ds));
+    }
+    let src = Source::new(shown, text);
+    let (model, diags) = super::check::check_file(&file, &base);
+    match model {
+        Some(m) => Ok((m, src, diags)),
+        None => Err(LoadError::Invalid(src, diags)),
+    }
+}

@@ -1,0 +1,163 @@
+//! Drawing the points of each loss term for one step, as the term's point set says.
+//!
+//! Time is restricted to the current window: interior and boundary points have
+//! t ~ U[t_lo, window], and the sampled times of integral terms too. Rows terms take their
+//! selected data rows (gating by the window happens in the tape, so a row's contribution
+//! switches on exactly when the window reaches it). Integral terms are laid out group-major:
+//! point `g * m + k` is grid node `k` at sampled time `g`.
+
+use std::fmt;
+
+use crate::exec::Float;
+use crate::exec::loss::TermBatch;
+use crate::spec::Model;
+use crate::spec::model::{PointSet, RowSelect};
+
+/// A term that cannot be sampled (its data is missing).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SampleError(pub String);
+
+impl fmt::Display for SampleError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for SampleError {}
+
+/// The rows a selection picks, in file order.
+pub fn selected_rows(m: &Model, sel: &RowSelect) -> Result<Vec<usize>, SampleError> {
+    let ds = &m.datasets[sel.dataset];
+    let table = ds.table.as_ref().ok_or_else(|| {
+        SampleError(format!(
+            "data set `{}` needs {}, which does not exist (generate the synthetic twin with `talus simulate`)",
+            ds.name, ds.path_text
+        ))
+    })?;
+    Ok(match &sel.by {
+        None => (0..table.rows.len()).collect(),
+        Some((col, vals)) => {
+            let c = table.column(col).expect("checked");
+            let mut rows: Vec<usize> = vals.iter().flat_map(|&v| table.rows_where(c, v)).collect();
+            rows.sort();
+            rows.dedup();
+            rows
+        }
+    })
+}
+
+/// Number of points term `k` draws per step, after scaling counts by `points` (≥ 1 each).
+pub fn scaled(n: usize, points: f64) -> usize {
+    ((n as f64 * points).round() as usize).max(1)
+}
+
+/// Fills `batch` with the points of term `k` at `window`; `uniform` yields U[0, 1).
+pub fn sample_term<F: Float>(
+    m: &Model,
+    k: usize,
+    window: f64,
+    points: f64,
+    uniform: &mut dyn FnMut() -> f64,
+    batch: &mut TermBatch<F>,
+) -> Result<(), SampleError> {
+    let nc = m.coords.len();
+    let time = m.time;
+    let t_hi = |c: usize| {
+        if Some(c) == time {
+            window.clamp(m.coords[c].lo, m.coords[c].hi)
+        } else {
+            m.coords[c].hi
+        }
+    };
+    let mut draw = |c: usize| {
+        let lo = m.coords[c].lo;
+        F::from_f64(lo + (t_hi(c) - lo) * uniform())
+    };
+    batch.inputs.clear();
+    batch.group_coords.clear();
+    batch.grid_weights.clear();
+    batch.coords.resize(nc, vec![]);
+    match &m.losses[k].points {
+        PointSet::Interior { n } => {
+            let n = scaled(*n, points);
+            batch.n = n;
+            for c in batch.coords.iter_mut() {
+                c.clear();
+            }
+            // Point-major draws so a point's coordinates come from consecutive numbers.
+            for _ in 0..n {
+                for c in 0..nc {
+                    let v = draw(c);
+                    batch.coords[c].push(v);
+                }
+            }
+        }
+        PointSet::Slice { coord, at, n } => {
+            let n = scaled(*n, points);
+            batch.n = n;
+            for c in batch.coords.iter_mut() {
+                c.clear();
+            }
+            for _ in 0..n {
+                for c in 0..nc {
+                    let v = if c == *coord {
+                        F::from_f64(*at)
+                    } else {
+                        draw(c)
+                    };
+                    batch.coords[c].push(v);
+                }
+            }
+        }
+        PointSet::Rows(sel) => {
+            let rows = selected_rows(m, sel)?;
+            let table = m.datasets[sel.dataset]
+                .table
+                .as_ref()
+                .expect("selected_rows checked");
+            batch.n = rows.len();
+            for c in batch.coords.iter_mut() {
+                c.clear();
+            }
+            batch.inputs = m
+                .graph
+                .input_names
+                .iter()
+                .map(|name| match table.column(name) {
+                    Some(c) => rows
+                        .iter()
+                        .map(|&r| F::from_f64(table.rows[r][c]))
+                        .collect(),
+                    None => vec![],
+                })
+                .collect();
+        }
+        PointSet::Slices {
+            times,
+            grid,
+            space,
+            time,
+        } => {
+            let (t, g) = (scaled(*times, points), *grid);
+            batch.n = t * g;
+            let (lo, hi) = (m.coords[*space].lo, m.coords[*space].hi);
+            let dx = (hi - lo) / (g - 1) as f64;
+            let ts: Vec<F> = (0..t).map(|_| draw(*time)).collect();
+            for c in batch.coords.iter_mut() {
+                c.clear();
+            }
+            for &tv in &ts {
+                for j in 0..g {
+                    batch.coords[*space].push(F::from_f64(lo + j as f64 * dx));
+                    batch.coords[*time].push(tv);
+                }
+            }
+            batch.group_coords = vec![vec![]; nc];
+            batch.group_coords[*time] = ts;
+            batch.grid_weights = (0..g)
+                .map(|j| F::from_f64(if j == 0 || j == g - 1 { dx / 2.0 } else { dx }))
+                .collect();
+        }
+    }
+    Ok(())
+}

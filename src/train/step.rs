@@ -1,0 +1,80 @@
+//! One evaluation of the loss: draw every active term's points, run each term on the
+//! network, sum the values, and accumulate the gradient. Engines and batches are built once
+//! and reused, so a step allocates nothing after the first.
+
+use faer::Par;
+
+use super::sample::{SampleError, sample_term};
+use crate::exec::loss::{TermBatch, TermEngine};
+use crate::exec::{Float, Net};
+use crate::spec::Model;
+
+/// Engines and batches of every loss term of a model.
+pub struct LossRunner<F: Float> {
+    engines: Vec<TermEngine<F>>,
+    batches: Vec<TermBatch<F>>,
+    /// The value of each term at the last evaluation (0 for inactive terms).
+    pub values: Vec<F>,
+}
+
+impl<F: Float> LossRunner<F> {
+    /// Compiles every term of `m`; networks run with `par`.
+    pub fn new(m: &Model, par: Par) -> LossRunner<F> {
+        let n = m.losses.len();
+        LossRunner {
+            engines: (0..n).map(|k| TermEngine::new(m, k, par)).collect(),
+            batches: (0..n).map(|_| TermBatch::default()).collect(),
+            values: vec![<F as Float>::zero(); n],
+        }
+    }
+
+    /// Draws fresh points for the `active` terms.
+    pub fn sample(
+        &mut self,
+        m: &Model,
+        active: &[usize],
+        window: f64,
+        points: f64,
+        uniform: &mut dyn FnMut() -> f64,
+    ) -> Result<(), SampleError> {
+        for &k in active {
+            sample_term(m, k, window, points, uniform, &mut self.batches[k])?;
+        }
+        Ok(())
+    }
+
+    /// Points of term `k` in its current batch.
+    pub fn batch_len(&self, k: usize) -> usize {
+        self.batches[k].n
+    }
+
+    /// Total loss over `active` terms on the current batches; with `grad`, its gradient is
+    /// written (not added) there.
+    pub fn evaluate(
+        &mut self,
+        net: &Net<F>,
+        active: &[usize],
+        window: f64,
+        mut grad: Option<&mut [F]>,
+    ) -> F {
+        if let Some(g) = grad.as_deref_mut() {
+            g.iter_mut().for_each(|x| *x = <F as Float>::zero());
+        }
+        self.values
+            .iter_mut()
+            .for_each(|v| *v = <F as Float>::zero());
+        let w = F::from_f64(window);
+        let mut total = <F as Float>::zero();
+        for &k in active {
+            let v = self.engines[k].evaluate(net, &self.batches[k], w, grad.as_deref_mut());
+            self.values[k] = v;
+            total += v;
+        }
+        total
+    }
+
+    /// The tape of term `k` (for reports).
+    pub fn engine(&self, k: usize) -> &TermEngine<F> {
+        &self.engines[k]
+    }
+}

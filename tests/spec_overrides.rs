@@ -1,0 +1,65 @@
+//! `--set name=value` overrides: each kind of setting, and bad overrides as diagnostics.
+
+use std::path::Path;
+
+use talus::expr::print::plain;
+use talus::spec::model::{LrSchedule, Optimizer, PointSet, Windows};
+use talus::spec::overrides::{Override, load_with};
+
+fn load(sets: &[&str]) -> Result<talus::spec::Model, String> {
+    let o: Vec<Override> = sets.iter().map(|s| Override::parse(s).unwrap()).collect();
+    load_with(Path::new("specs/savage_hutter_curved.pinn"), &o)
+        .map(|(m, _, _)| m)
+        .map_err(|e| e.render())
+}
+
+#[test]
+fn overrides_reach_every_kind_of_setting() {
+    let m = load(&[
+        "delta=30 deg",
+        "pde.weight=1",
+        "ic.count=100",
+        "curriculum.windows=[1, 14]",
+        "curriculum.steps=10",
+        "anneal.lr=cosine(1e-2, 1e-4)",
+        "network.hidden=[16; 2]",
+        "data.t=[0.9, 3.4]",
+    ])
+    .unwrap();
+    assert!((m.constant("delta").unwrap() - 30f64.to_radians()).abs() < 1e-15);
+    let pde = m.losses.iter().find(|t| t.name == "pde").unwrap();
+    assert_eq!(plain(&m.graph, pde.weight), "1");
+    let ic = m.losses.iter().find(|t| t.name == "ic").unwrap();
+    assert!(matches!(ic.points, PointSet::Slice { n: 100, .. }));
+    let cur = m.phases.iter().find(|p| p.name == "curriculum").unwrap();
+    assert_eq!(cur.windows, Windows::Stages(vec![(1.0, 5), (14.0, 5)]));
+    let anneal = m.phases.iter().find(|p| p.name == "anneal").unwrap();
+    assert!(
+        matches!(anneal.optimizer, Optimizer::Adam { lr: LrSchedule::Cosine { from, to }, .. } if from == 1e-2 && to == 1e-4)
+    );
+    assert_eq!(m.network.hidden, vec![16, 16]);
+    let data = m.losses.iter().find(|t| t.name == "data").unwrap();
+    match &data.points {
+        PointSet::Rows(sel) => assert_eq!(sel.by, Some(("t".to_string(), vec![0.9, 3.4]))),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn unknown_override_names_are_reported_with_a_suggestion() {
+    let err = load(&["detla=3"]).unwrap_err();
+    assert!(err.contains("unknown setting `detla`"), "{err}");
+    assert!(err.contains("did you mean `delta`?"), "{err}");
+    assert!(err.contains("# --set detla = 3"), "{err}");
+}
+
+#[test]
+fn bad_override_values_are_checked_like_spec_text() {
+    let err = load(&["curriculum.windows=[4, 2]"]).unwrap_err();
+    assert!(err.contains("curriculum windows must increase"), "{err}");
+    let err = load(&["pde.weight=1 +"]).unwrap_err();
+    assert!(err.contains("# --set pde.weight = 1 +"), "{err}");
+    let err = load(&["ic.count=0"]).unwrap_err();
+    assert!(err.contains("has no points"), "{err}");
+    assert!(Override::parse("novalue").is_err());
+}
