@@ -355,7 +355,7 @@ pub fn load_with(
         return Err(LoadError::Invalid(Source::new(shown, text), ds));
     }
     let src = Source::new(shown, text);
-    let (model, diags) = super::check::check_file(&file, &base);
+    let (model, diags) = super::check::check_file(&file, base);
     match model {
         Some(m) => Ok((m, src, diags)),
         None => Err(LoadError::Invalid(src, diags)),

@@ -2,3 +2,6 @@
 
 pub mod sample;
 pub mod step;
+pub mod plan;
+pub mod run;
+pub mod bench;

@@ -1,0 +1,429 @@
+//! `talus train`: run a spec's whole schedule, with checkpoints, history, progress and a
+//! final summary. Nothing here knows which PDE it trains.
+//!
+//! An output directory holds: `settings.json` (the run's identity: spec, overrides, seed,
+//! threads, precision, budget, points), `spec.pinn` (the spec text as run), `history.csv`
+//! (one row per optimiser step), `checkpoint.json` (the latest, written atomically),
+//! `weights.safetensors` (portable weights) and, only when the run finished, `summary.json`.
+//! A run that stopped on a non-finite loss leaves `failed.json` instead of a summary.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use faer::Par;
+use serde::{Deserialize, Serialize};
+
+use super::adam::{Adam, AdamConfig};
+use super::checkpoint::{self, Checkpoint, OptimiserState, Position, write_atomic};
+use super::export::{Tensor, write_safetensors};
+use super::lbfgs::{Lbfgs, LbfgsConfig, StopReason};
+use super::plan::{PlannedPhase, plan};
+use super::rng::TrainRng;
+use super::schedule::Schedule;
+use super::step::LossRunner;
+use crate::exec::loss::net_config;
+use crate::exec::{Float, Net};
+use crate::spec::Model;
+use crate::spec::model::{LrSchedule, Optimizer};
+use crate::spec::overrides::Override;
+
+/// The identity of a run: everything needed to reproduce or resume it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    /// The spec file as given.
+    pub spec: String,
+    /// Directory that relative data paths start from (absolute).
+    pub spec_dir: PathBuf,
+    /// `--set` overrides, in order.
+    pub overrides: Vec<(String, String)>,
+    /// Sampling and initialisation seed.
+    pub seed: u64,
+    /// Threads.
+    pub threads: usize,
+    /// "f32" or "f64".
+    pub precision: String,
+    /// Step/iteration scale (1 = the spec as written).
+    pub budget: f64,
+    /// Point-count scale.
+    pub points: f64,
+    /// Adam steps between checkpoints.
+    pub checkpoint_every: u64,
+}
+
+/// Why a run stopped early.
+#[derive(Debug)]
+pub enum TrainError {
+    /// Bad input or I/O; nothing was trained.
+    Setup(String),
+    /// A loss went non-finite; the last good checkpoint is kept.
+    NonFinite(String),
+}
+
+impl std::fmt::Display for TrainError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TrainError::Setup(m) | TrainError::NonFinite(m) => f.write_str(m),
+        }
+    }
+}
+
+/// The outcome written to `summary.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Summary {
+    /// Final value of each loss term (evaluated on the last batch), by name.
+    pub final_terms: BTreeMap<String, f64>,
+    /// Sum of the final terms.
+    pub final_total: f64,
+    /// Adam steps taken.
+    pub adam_steps: u64,
+    /// L-BFGS iterations taken.
+    pub lbfgs_iterations: u64,
+    /// Why each L-BFGS phase stopped, in words.
+    pub lbfgs_stops: Vec<String>,
+    /// Wall time of this process's part of the run (seconds).
+    pub wall_seconds: f64,
+    /// The run's settings.
+    pub settings: Settings,
+}
+
+struct History {
+    header: String,
+    rows: Vec<String>,
+}
+
+impl History {
+    fn new(m: &Model) -> History {
+        let mut header = String::from("step,phase,window");
+        for t in &m.losses {
+            let _ = write!(header, ",{}", t.name);
+        }
+        header.push_str(",total,lr");
+        History { header, rows: vec![] }
+    }
+
+    fn push(&mut self, step: u64, phase: &str, window: f64, values: &[f64], total: f64, lr: f64) {
+        let mut row = format!("{step},{phase},{window}");
+        for v in values {
+            let _ = write!(row, ",{v:e}");
+        }
+        let _ = write!(row, ",{total:e},{lr:e}");
+        self.rows.push(row);
+    }
+
+    fn write(&self, path: &Path) -> Result<(), TrainError> {
+        let mut s = self.header.clone();
+        s.push('\n');
+        for r in &self.rows {
+            s.push_str(r);
+            s.push('\n');
+        }
+        write_atomic(path, s.as_bytes()).map_err(|e| TrainError::Setup(e.to_string()))
+    }
+
+    /// Rows of an earlier run up to (not including) global step `upto`.
+    fn read(m: &Model, path: &Path, upto: u64) -> Result<History, TrainError> {
+        let mut h = History::new(m);
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| TrainError::Setup(format!("cannot read {}: {e}", path.display())))?;
+        for line in text.lines().skip(1) {
+            let step: u64 = line.split(',').next().and_then(|s| s.parse().ok()).unwrap_or(u64::MAX);
+            if step < upto {
+                h.rows.push(line.to_string());
+            }
+        }
+        Ok(h)
+    }
+}
+
+/// Progress display: a bar on a terminal, plain log lines otherwise.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: u64,
+    last_log: Instant,
+    start: Instant,
+}
+
+impl Progress {
+    fn new(total: u64, done: u64) -> Progress {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} [{elapsed_precise} eta {eta}] {msg}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b.set_position(done);
+            b
+        });
+        Progress { bar, total, last_log: Instant::now(), start: Instant::now() }
+    }
+
+    fn update(&mut self, pos: u64, msg: impl FnOnce() -> String, force: bool) {
+        match &self.bar {
+            Some(b) => {
+                b.set_position(pos);
+                if force || pos % 10 == 0 {
+                    b.set_message(msg());
+                }
+            }
+            None => {
+                if force || self.last_log.elapsed().as_secs_f64() >= 5.0 {
+                    self.last_log = Instant::now();
+                    eprintln!("[{:>7.1}s] {pos}/{} {}", self.start.elapsed().as_secs_f64(), self.total, msg());
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish();
+        }
+    }
+}
+
+fn setup<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<T, TrainError> {
+    r.map_err(|e| TrainError::Setup(e.to_string()))
+}
+
+fn term_message(m: &Model, values: &[f64], active: &[usize]) -> String {
+    active
+        .iter()
+        .map(|&k| format!("{} {:.3e}", m.losses[k].name, values[k]))
+        .collect::<Vec<_>>()
+        .join("  ")
+}
+
+/// Trains `m` in float type `F`, writing into `out`. With `resume`, continues from the
+/// checkpoint in `out`.
+pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Path, resume: bool) -> Result<Summary, TrainError> {
+    let started = Instant::now();
+    // Everything that can fail on bad input is checked before the directory is touched.
+    let phases = plan(m, settings.budget);
+    if phases.is_empty() {
+        return Err(TrainError::Setup("the spec has no train block: nothing to run".into()));
+    }
+    for p in &m.phases {
+        for &k in &p.losses {
+            if let crate::spec::model::PointSet::Rows(sel) = &m.losses[k].points {
+                setup(super::sample::selected_rows(m, sel))?;
+            }
+        }
+    }
+    let par = if settings.threads > 1 { Par::rayon(settings.threads) } else { Par::Seq };
+    let mut net: Net<F> = setup(Net::new(net_config(m), settings.seed))?;
+    let mut rng = TrainRng::from_seed(settings.seed);
+    let mut start = Position { phase: 0, step: 0 };
+    let mut adam_state = None;
+    let ckpt_path = out.join("checkpoint.json");
+    let global = |pos: Position| -> u64 { phases[..pos.phase].iter().map(PlannedPhase::steps).sum::<u64>() + pos.step };
+    let mut history = History::new(m);
+    if resume {
+        let c: Checkpoint<F> = setup(checkpoint::load(&ckpt_path, net.n_params()))?;
+        setup(net.set_params(&c.params))?;
+        rng = setup(TrainRng::from_state(&c.rng).map_err(|_| "checkpoint has an invalid RNG state"))?;
+        start = c.position;
+        if let OptimiserState::Adam(s) = c.optimiser {
+            adam_state = Some(s);
+        }
+        history = History::read(m, &out.join("history.csv"), global(start))?;
+    } else {
+        if out.exists() && std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(false) {
+            return Err(TrainError::Setup(format!(
+                "output directory {} already exists and is not empty: choose another --out, or continue it with --resume",
+                out.display()
+            )));
+        }
+        setup(std::fs::create_dir_all(out))?;
+        setup(write_atomic(&out.join("spec.pinn"), spec_text.as_bytes()))?;
+        let json = setup(serde_json::to_string_pretty(settings))?;
+        setup(write_atomic(&out.join("settings.json"), json.as_bytes()))?;
+    }
+    let _ = std::fs::remove_file(out.join("failed.json"));
+
+    let total_steps: u64 = phases.iter().map(PlannedPhase::steps).sum();
+    let mut progress = Progress::new(total_steps, global(start));
+    let mut runner = LossRunner::<F>::new(m, par);
+    let mut grad = vec![<F as Float>::zero(); net.n_params()];
+    let mut values_f64 = vec![0.0; m.losses.len()];
+    let mut adam_steps = 0u64;
+    let mut lbfgs_iterations = 0u64;
+    let mut lbfgs_stops = vec![];
+    let mut last_values = vec![0.0; m.losses.len()];
+
+    let save = |net: &Net<F>, rng: &TrainRng, pos: Position, opt: OptimiserState<F>, history: &History| -> Result<(), TrainError> {
+        let c = Checkpoint { position: pos, params: net.params().to_vec(), optimiser: opt, rng: rng.state(), labels: BTreeMap::new() };
+        setup(checkpoint::save(&ckpt_path, &c))?;
+        history.write(&out.join("history.csv"))
+    };
+    let fail = |msg: String, history: &History| -> TrainError {
+        let _ = history.write(&out.join("history.csv"));
+        let json = serde_json::json!({ "error": msg });
+        let _ = write_atomic(&out.join("failed.json"), json.to_string().as_bytes());
+        TrainError::NonFinite(msg)
+    };
+
+    for pi in start.phase..phases.len() {
+        let pp = &phases[pi];
+        let phase = &m.phases[pp.phase];
+        let active = &phase.losses;
+        let first_step = if pi == start.phase { start.step } else { 0 };
+        let n = pp.steps();
+        if !pp.lbfgs {
+            let Optimizer::Adam { lr, .. } = &phase.optimizer else { unreachable!("planned as Adam") };
+            let schedule = match lr {
+                LrSchedule::Constant(v) => setup(Schedule::constant(*v))?,
+                LrSchedule::Cosine { from, to } => setup(Schedule::cosine(*from, *to, n))?,
+            };
+            let mut adam = match adam_state.take() {
+                Some(s) if first_step > 0 => setup(Adam::resume(AdamConfig::default(), s))?,
+                _ => setup(Adam::new(net.n_params(), AdamConfig::default()))?,
+            };
+            for step in first_step..n {
+                let window = pp.window_at(step);
+                let mut uniform = || rng.uniform();
+                setup(runner.sample(m, active, window, settings.points, &mut uniform))?;
+                let total = runner.evaluate(&net, active, window, Some(&mut grad));
+                for (v, r) in values_f64.iter_mut().zip(&runner.values) {
+                    *v = r.to_f64();
+                }
+                let g = global(Position { phase: pi, step });
+                if !total.is_finite() || grad.iter().any(|x| !x.is_finite()) {
+                    let bad = active
+                        .iter()
+                        .find(|&&k| !values_f64[k].is_finite())
+                        .map_or("the gradient".to_string(), |&k| format!("loss term `{}`", m.losses[k].name));
+                    return Err(fail(
+                        format!(
+                            "{bad} became non-finite at step {step} of phase `{}` (global step {g}, window {window}); the last good checkpoint is {}",
+                            phase.name,
+                            ckpt_path.display()
+                        ),
+                        &history,
+                    ));
+                }
+                let rate = schedule.lr(step);
+                adam.step(net.params_mut(), &grad, rate);
+                adam_steps += 1;
+                history.push(g, &phase.name, window, &values_f64, total.to_f64(), rate);
+                last_values.clone_from(&values_f64);
+                let done = step + 1;
+                progress.update(g + 1, || format!("{} w={window} {}", phase.name, term_message(m, &values_f64, active)), false);
+                if done < n && done % settings.checkpoint_every == 0 {
+                    save(&net, &rng, Position { phase: pi, step: done }, OptimiserState::Adam(adam.state().clone()), &history)?;
+                }
+            }
+        } else {
+            let Optimizer::Lbfgs { history: hist, strong_wolfe, tolerance_grad, tolerance_change, lr, .. } = &phase.optimizer else {
+                unreachable!("planned as L-BFGS")
+            };
+            // L-BFGS resumes from the start of its phase: the batch is drawn from the RNG
+            // state saved there, so a resumed run repeats the same iterations.
+            let window = pp.window_at(0);
+            let mut uniform = || rng.uniform();
+            setup(runner.sample(m, active, window, settings.points, &mut uniform))?;
+            let config = LbfgsConfig {
+                lr: *lr,
+                max_iter: n as usize,
+                history_size: *hist,
+                tolerance_grad: *tolerance_grad,
+                tolerance_change: *tolerance_change,
+                max_ls: if *strong_wolfe { 25 } else { 1 },
+                ..LbfgsConfig::default()
+            };
+            let mut opt = setup(Lbfgs::new(config))?;
+            let base = global(Position { phase: pi, step: 0 });
+            let mut params = net.params().to_vec();
+            let mut shadow: Net<F> = net.clone();
+            let mut evals_vals: Vec<f64> = vec![0.0; m.losses.len()];
+            let mut it_rows: Vec<(u64, f64)> = vec![];
+            let report = opt.minimize_observed(
+                &mut params,
+                |x, g| {
+                    shadow.set_params(x).expect("same size");
+                    let v = runner.evaluate(&shadow, active, window, Some(g));
+                    for (d, r) in evals_vals.iter_mut().zip(&runner.values) {
+                        *d = r.to_f64();
+                    }
+                    v
+                },
+                |it| {
+                    it_rows.push((it.iteration, it.loss));
+                    progress.update(base + it.iteration, || format!("{} lbfgs loss {:.4e} |g| {:.2e}", phase.name, it.loss, it.grad_max), false);
+                },
+            );
+            setup(net.set_params(&params))?;
+            // Record the final per-term values on the fixed batch.
+            let total = runner.evaluate(&net, active, window, None).to_f64();
+            for (v, r) in values_f64.iter_mut().zip(&runner.values) {
+                *v = r.to_f64();
+            }
+            for (i, loss) in &it_rows {
+                history.push(base + i - 1, &phase.name, window, &values_f64, *loss, 0.0);
+            }
+            lbfgs_iterations += report.iterations as u64;
+            lbfgs_stops.push(format!("{}: {} after {} iterations ({} evaluations)", phase.name, report.reason, report.iterations, report.evaluations));
+            if report.reason == StopReason::NonFinite || !total.is_finite() {
+                return Err(fail(format!("L-BFGS phase `{}` stopped: {}", phase.name, report.reason), &history));
+            }
+            last_values.clone_from(&values_f64);
+        }
+        progress.update(global(Position { phase: pi, step: n }), || format!("{} done: {}", phase.name, term_message(m, &last_values, active)), true);
+        save(&net, &rng, Position { phase: pi + 1, step: 0 }, OptimiserState::Fresh, &history)?;
+    }
+    progress.finish();
+    export_weights(m, &net, settings, &out.join("weights.safetensors"))?;
+    let final_terms: BTreeMap<String, f64> = m.losses.iter().zip(&last_values).map(|(t, &v)| (t.name.clone(), v)).collect();
+    let summary = Summary {
+        final_total: last_values.iter().sum(),
+        final_terms,
+        adam_steps,
+        lbfgs_iterations,
+        lbfgs_stops,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        settings: settings.clone(),
+    };
+    let json = setup(serde_json::to_string_pretty(&summary))?;
+    setup(write_atomic(&out.join("summary.json"), json.as_bytes()))?;
+    Ok(summary)
+}
+
+/// Writes the weights as safetensors: `layers.{l}.weight` with shape [fan_out, fan_in]
+/// (row-major, the PyTorch convention) and `layers.{l}.bias`, plus metadata on the
+/// input normalisation and the outputs.
+pub fn export_weights<F: Float>(m: &Model, net: &Net<F>, settings: &Settings, path: &Path) -> Result<(), TrainError> {
+    let p = net.params();
+    let mut names = vec![];
+    let mut data: Vec<(Vec<usize>, Vec<F>)> = vec![];
+    for (l, s) in net.layers().iter().enumerate() {
+        let mut w = vec![<F as Float>::zero(); s.fan_in * s.fan_out];
+        for o in 0..s.fan_out {
+            for i in 0..s.fan_in {
+                w[o * s.fan_in + i] = p[s.weight + i * s.fan_out + o];
+            }
+        }
+        names.push(format!("layers.{l}.weight"));
+        data.push((vec![s.fan_out, s.fan_in], w));
+        names.push(format!("layers.{l}.bias"));
+        data.push((vec![s.fan_out], p[s.bias..s.bias + s.fan_out].to_vec()));
+    }
+    let tensors: Vec<Tensor<'_, F>> = names
+        .iter()
+        .zip(&data)
+        .map(|(n, (shape, d))| Tensor { name: n, shape, data: d })
+        .collect();
+    let mut meta = BTreeMap::new();
+    let cfg = net_config(m);
+    meta.insert("format".into(), "talus mlp: a = act(W a + b) per hidden layer, affine output layer".into());
+    meta.insert("activation".into(), m.network.activation.name().into());
+    meta.insert("inputs".into(), m.network.inputs.iter().map(|&c| m.coords[c].name.clone()).collect::<Vec<_>>().join(","));
+    meta.insert("outputs".into(), m.network.outputs.join(","));
+    meta.insert("input_lo".into(), format!("{:?}", cfg.input_lo));
+    meta.insert("input_hi".into(), format!("{:?}", cfg.input_hi));
+    meta.insert("input_map".into(), "each input mapped to [-1, 1]: 2 (x - lo) / (hi - lo) - 1".into());
+    meta.insert("spec".into(), settings.spec.clone());
+    meta.insert("seed".into(), settings.seed.to_string());
+    setup(write_safetensors(path, &tensors, &meta))
+}
