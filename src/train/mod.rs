@@ -1,1 +1,5 @@
-//! train (placeholder until its issue lands).
+//! The generic trainer: samplers, loss terms, phases, optimisers, checkpoints; knows nothing
+//! about any particular PDE.
+
+pub mod rng;
+pub mod schedule;
