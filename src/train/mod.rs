@@ -1,5 +1,8 @@
 //! The generic trainer: samplers, loss terms, phases, optimisers, checkpoints; knows nothing
 //! about any particular PDE.
 
+pub mod adam;
+pub mod checkpoint;
+pub mod lbfgs;
 pub mod rng;
 pub mod schedule;
