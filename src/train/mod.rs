@@ -3,6 +3,7 @@
 
 pub mod adam;
 pub mod checkpoint;
+pub mod export;
 pub mod lbfgs;
 pub mod rng;
 pub mod schedule;
