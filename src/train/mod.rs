@@ -1,7 +1,20 @@
-//! train (placeholder until its issue lands).
+//! The generic trainer: samplers, loss terms, phases, optimisers, checkpoints; knows nothing
+//! about any particular PDE.
+//!
+//! - [`sample`]: points of each term per step; [`step`]: loss + gradient over active terms;
+//! - [`plan`]: the schedule flattened and scaled by the budget; [`run`]: the whole run;
+//! - [`adam`], [`lbfgs`], [`schedule`]: optimisers and learning rates;
+//! - [`rng`], [`checkpoint`], [`export`]: reproducibility and outputs;
+//! - [`bench`]: step time against the GEMM floor.
 
-pub mod sample;
-pub mod step;
-pub mod plan;
-pub mod run;
+pub mod adam;
 pub mod bench;
+pub mod checkpoint;
+pub mod export;
+pub mod lbfgs;
+pub mod plan;
+pub mod rng;
+pub mod run;
+pub mod sample;
+pub mod schedule;
+pub mod step;
