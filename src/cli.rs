@@ -6,7 +6,7 @@ use clap::{Parser, Subcommand};
 
 use crate::compile::report::{Format, compile_report};
 use crate::spec::diag::render_all;
-use crate::spec::overrides::{Override, load_with};
+use crate::spec::overrides::Override;
 use crate::spec::{LoadError, load};
 use crate::train::run::Settings;
 
@@ -120,6 +120,8 @@ pub fn main() -> i32 {
         Command::Compile { spec, latex } => {
             compile(&spec, if latex { Format::Latex } else { Format::Plain })
         }
+        Command::Train(a) => train(a),
+        Command::Bench(a) => bench(a),
     }
 }
 
@@ -153,4 +155,170 @@ fn compile(spec: &PathBuf, format: Format) -> i32 {
     };
     print!("{}", compile_report(&model, format));
     0
+}
+
+fn parse_sets(sets: &[String]) -> Result<Vec<Override>, String> {
+    sets.iter().map(|s| Override::parse(s)).collect()
+}
+
+fn init_threads(threads: usize) -> Result<(), String> {
+    if threads == 0 {
+        return Err("--threads must be at least 1".into());
+    }
+    // A second initialisation keeps the first pool (only one per process).
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(threads).build_global();
+    Ok(())
+}
+
+/// Loads a spec with overrides; relative data paths start at `base`.
+fn load_spec(spec: &Path, base: &Path, overrides: &[Override]) -> Option<crate::spec::Model> {
+    match crate::spec::overrides::load_with_base(spec, base, overrides) {
+        Ok((model, src, warnings)) => {
+            if !warnings.is_empty() {
+                eprint!("{}", render_all(&warnings, &src));
+            }
+            Some(model)
+        }
+        Err(e) => {
+            eprint!("{}", e.render());
+            None
+        }
+    }
+}
+
+fn spec_dir(spec: &Path) -> Result<PathBuf, String> {
+    let dir = match spec.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    dir.canonicalize().map_err(|e| format!("cannot read {}: {e}", spec.display()))
+}
+
+/// Runs a command body; an empty error message means the diagnostics were already shown.
+fn exit_code(r: Result<(), String>) -> i32 {
+    match r {
+        Ok(()) => 0,
+        Err(e) => {
+            if !e.is_empty() {
+                eprintln!("error: {e}");
+            }
+            1
+        }
+    }
+}
+
+fn train(a: TrainArgs) -> i32 {
+    exit_code((|| -> Result<(), String> {
+        if !(a.budget > 0.0 && a.budget.is_finite()) || !(a.points > 0.0 && a.points.is_finite()) {
+            return Err("--budget and --points must be positive numbers".into());
+        }
+        if a.checkpoint_every == 0 {
+            return Err("--checkpoint-every must be at least 1".into());
+        }
+        let (settings, out, resume) = match &a.resume {
+            Some(dir) => {
+                let text = std::fs::read_to_string(dir.join("settings.json"))
+                    .map_err(|e| format!("cannot resume {}: {e}", dir.display()))?;
+                let s: Settings = serde_json::from_str(&text).map_err(|e| {
+                    format!("cannot resume {}: settings.json is not valid: {e}", dir.display())
+                })?;
+                (s, dir.clone(), true)
+            }
+            None => {
+                let spec = a.spec.clone().ok_or("talus train needs a SPEC (or --resume DIR)")?;
+                let stem = spec
+                    .file_stem()
+                    .map_or("run".into(), |s| s.to_string_lossy().into_owned());
+                let out = a
+                    .out
+                    .clone()
+                    .unwrap_or_else(|| PathBuf::from(format!("runs/{stem}-seed{}", a.seed)));
+                let overrides = parse_sets(&a.sets)?;
+                let s = Settings {
+                    spec: spec.display().to_string(),
+                    spec_dir: spec_dir(&spec)?,
+                    overrides: overrides.iter().map(|o| (o.key.clone(), o.value.clone())).collect(),
+                    seed: a.seed,
+                    threads: a.threads,
+                    precision: if a.precision == Precision::F64 { "f64" } else { "f32" }.into(),
+                    budget: a.budget,
+                    points: a.points,
+                    checkpoint_every: a.checkpoint_every,
+                };
+                (s, out, false)
+            }
+        };
+        init_threads(settings.threads)?;
+        let overrides: Vec<Override> = settings
+            .overrides
+            .iter()
+            .map(|(k, v)| Override { key: k.clone(), value: v.clone() })
+            .collect();
+        // A resumed run reads the spec as it was run, from its own directory.
+        let spec_path = if resume { out.join("spec.pinn") } else { PathBuf::from(&settings.spec) };
+        let model = load_spec(&spec_path, &settings.spec_dir, &overrides).ok_or_else(String::new)?;
+        let original = std::fs::read_to_string(&spec_path).map_err(|e| e.to_string())?;
+        let summary = if settings.precision == "f64" {
+            crate::train::run::train::<f64>(&model, &settings, &original, &out, resume)
+        } else {
+            crate::train::run::train::<f32>(&model, &settings, &original, &out, resume)
+        }
+        .map_err(|e| e.to_string())?;
+        println!("trained: {}", out.display());
+        for (name, v) in &summary.final_terms {
+            println!("  {name:<8} {v:.4e}");
+        }
+        println!("  total    {:.4e}", summary.final_total);
+        for s in &summary.lbfgs_stops {
+            println!("  {s}");
+        }
+        println!("  wall time {:.1} s", summary.wall_seconds);
+        Ok(())
+    })())
+}
+
+fn bench(a: BenchArgs) -> i32 {
+    exit_code((|| -> Result<(), String> {
+        init_threads(a.threads)?;
+        let overrides = parse_sets(&a.sets)?;
+        let model = load_spec(&a.spec, &spec_dir(&a.spec)?, &overrides).ok_or_else(String::new)?;
+        let terms: Vec<usize> = if a.terms.is_empty() {
+            (0..model.losses.len()).collect()
+        } else {
+            a.terms
+                .iter()
+                .map(|n| {
+                    model
+                        .losses
+                        .iter()
+                        .position(|t| t.name == *n)
+                        .ok_or(format!("no loss term named `{n}`"))
+                })
+                .collect::<Result<_, _>>()?
+        };
+        let par = if a.threads > 1 { faer::Par::rayon(a.threads) } else { faer::Par::Seq };
+        let cfg = crate::train::bench::BenchConfig {
+            terms,
+            steps: a.steps.max(1),
+            warmup: 3,
+            points: a.points,
+            par,
+        };
+        let hidden: Vec<String> = model.network.hidden.iter().map(|h| h.to_string()).collect();
+        let label = format!(
+            "{} hidden [{}], {} threads, {}",
+            a.spec.display(),
+            hidden.join(", "),
+            a.threads,
+            if a.precision == Precision::F64 { "f64" } else { "f32" }
+        );
+        let r = if a.precision == Precision::F64 {
+            crate::train::bench::bench::<f64>(&model, &cfg)
+        } else {
+            crate::train::bench::bench::<f32>(&model, &cfg)
+        }
+        .map_err(|e| e.to_string())?;
+        print!("{}", r.table(&label));
+        Ok(())
+    })())
 }

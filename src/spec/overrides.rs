@@ -339,13 +339,20 @@ pub fn load_with(
     path: &std::path::Path,
     overrides: &[Override],
 ) -> Result<(super::Model, super::Source, Vec<Diagnostic>), super::LoadError> {
+    let base = path.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+    load_with_base(path, &base, overrides)
+}
+
+/// [`load_with`], with relative data paths starting at `base` instead of the spec's
+/// directory (a resumed run reads its own copy of the spec).
+pub fn load_with_base(
+    path: &std::path::Path,
+    base: &std::path::Path,
+    overrides: &[Override],
+) -> Result<(super::Model, super::Source, Vec<Diagnostic>), super::LoadError> {
     use super::{LoadError, Source};
     let mut text = std::fs::read_to_string(path)
         .map_err(|e| LoadError::Io(format!("cannot read {}: {e}", path.display())))?;
-    let base = path
-        .parent()
-        .map(std::path::Path::to_path_buf)
-        .unwrap_or_default();
     let shown = path.display().to_string();
     let mut file = match super::parse::parse(&text) {
         Ok(f) => f,

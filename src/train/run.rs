@@ -28,7 +28,6 @@ use crate::exec::loss::net_config;
 use crate::exec::{Float, Net};
 use crate::spec::Model;
 use crate::spec::model::{LrSchedule, Optimizer};
-use crate::spec::overrides::Override;
 
 /// The identity of a run: everything needed to reproduce or resume it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
