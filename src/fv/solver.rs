@@ -180,72 +180,96 @@ fn validate_scalars(p: &Problem) -> Result<(), FvError> {
     Ok(())
 }
 
-/// Cell averages of h0 and h0·u0 by composite Gauss–Legendre (4 sub-intervals × 3 points), so
-/// a kink of h0 (the edge of a pile) costs accuracy only in the one cell that holds it.
+/// Cell averages of h0 and h0·u0 by adaptive Gauss–Legendre quadrature: a kink of h0 (the
+/// edge of a pile) is bisected down to round-off instead of costing O(Δx²) in its cell, so
+/// the discrete initial mass equals ∫h0 dx.
 fn initial_state(p: &Problem, grid: Grid, dry: f64) -> Result<State, FvError> {
-    const SUB: usize = 4;
-    let nodes = [-(0.6f64).sqrt(), 0.0, (0.6f64).sqrt()];
-    let weights = [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0];
     let dx = grid.dx();
-    let w = dx / SUB as f64;
     let mut state = State::zeros(grid.cells);
-    let (h, q) = (&mut state.h, &mut state.q);
     for i in 0..grid.cells {
-        let left = grid.x_min + i as f64 * dx;
-        let (mut hs, mut qs) = (0.0, 0.0);
-        for j in 0..SUB {
-            let mid = left + (j as f64 + 0.5) * w;
-            for (z, wt) in nodes.iter().zip(weights) {
-                let x = mid + 0.5 * w * z;
-                let hx = (p.h0)(x);
-                if !(hx.is_finite() && hx >= 0.0) {
-                    return Err(FvError::BadProfile {
-                        name: "h0",
-                        x,
-                        value: hx,
-                        requirement: "finite and >= 0",
-                    });
-                }
-                let ux = (p.u0)(x);
-                if !ux.is_finite() {
-                    return Err(FvError::BadProfile {
-                        name: "u0",
-                        x,
-                        value: ux,
-                        requirement: "finite",
-                    });
-                }
-                hs += wt * hx;
-                qs += wt * hx * ux;
+        let a = grid.x_min + i as f64 * dx;
+        let b = if i + 1 == grid.cells {
+            grid.x_max
+        } else {
+            a + dx
+        };
+        let mut f = |x: f64| -> Result<[f64; 2], FvError> {
+            let hx = (p.h0)(x);
+            if !(hx.is_finite() && hx >= 0.0) {
+                return Err(FvError::BadProfile {
+                    name: "h0",
+                    x,
+                    value: hx,
+                    requirement: "finite and >= 0",
+                });
             }
-        }
-        h[i] = hs / SUB as f64;
-        q[i] = desingularise(h[i], qs / SUB as f64, dry);
+            let ux = (p.u0)(x);
+            if !ux.is_finite() {
+                return Err(FvError::BadProfile {
+                    name: "u0",
+                    x,
+                    value: ux,
+                    requirement: "finite",
+                });
+            }
+            Ok([hx, hx * ux])
+        };
+        let whole = gauss3(&mut f, a, b)?;
+        let [hs, qs] = adaptive(&mut f, a, b, whole, 1e-15 * dx, 30)?;
+        state.h[i] = hs / (b - a);
+        state.q[i] = desingularise(state.h[i], qs / (b - a), dry);
     }
     Ok(state)
+}
+
+type Integrand<'a> = dyn FnMut(f64) -> Result<[f64; 2], FvError> + 'a;
+
+/// Three-point Gauss–Legendre rule on [a, b] (exact for quintics).
+fn gauss3(f: &mut Integrand<'_>, a: f64, b: f64) -> Result<[f64; 2], FvError> {
+    let (m, r) = (0.5 * (a + b), 0.5 * (b - a));
+    let z = (0.6f64).sqrt();
+    let (l, c, h) = (f(m - r * z)?, f(m)?, f(m + r * z)?);
+    let w = [5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0];
+    Ok([0, 1].map(|k| r * (w[0] * l[k] + w[1] * c[k] + w[2] * h[k])))
+}
+
+/// Bisects until the halves agree with the whole to `tol` (or `depth` runs out).
+fn adaptive(
+    f: &mut Integrand<'_>,
+    a: f64,
+    b: f64,
+    whole: [f64; 2],
+    tol: f64,
+    depth: u32,
+) -> Result<[f64; 2], FvError> {
+    let m = 0.5 * (a + b);
+    let (left, right) = (gauss3(f, a, m)?, gauss3(f, m, b)?);
+    let split = [left[0] + right[0], left[1] + right[1]];
+    let scale = 1.0 + whole[0].abs().max(whole[1].abs()) / (b - a);
+    let converged = (0..2).all(|k| (split[k] - whole[k]).abs() <= tol * scale);
+    if converged || depth == 0 {
+        return Ok(split);
+    }
+    let l = adaptive(f, a, m, left, 0.5 * tol, depth - 1)?;
+    let r = adaptive(f, m, b, right, 0.5 * tol, depth - 1)?;
+    Ok([l[0] + r[0], l[1] + r[1]])
 }
 
 fn mass(h: &[f64], dx: f64) -> f64 {
     compensated_sum(h) * dx
 }
 
-/// Kurganov–Petrova desingularisation: u = q/h where h ≥ dry, and u = 2hq/(h² + dry²) → 0
-/// below it, so round-off momentum in a nearly dry cell cannot produce a huge velocity.
-/// Returns the momentum h·u consistent with that velocity.
+/// Momentum of a cell after the dry cutoff: a cell with h ≤ `dry` is dry and has no velocity
+/// (so round-off momentum in a vanishing layer cannot turn into a huge one, and a film left
+/// behind on a steep bed does not keep gathering momentum it cannot act on).
 #[inline]
 fn desingularise(h: f64, q: f64, dry: f64) -> f64 {
-    if h >= dry { q } else { h * velocity(h, q, dry) }
+    if h > dry { q } else { 0.0 }
 }
 
 #[inline]
 fn velocity(h: f64, q: f64, dry: f64) -> f64 {
-    if h >= dry {
-        q / h
-    } else if h > 0.0 {
-        2.0 * h * q / (h * h + dry * dry)
-    } else {
-        0.0
-    }
+    if h > dry { q / h } else { 0.0 }
 }
 
 /// Negative depths (round-off) set to zero in one Euler stage, and the mass that added.
