@@ -138,7 +138,7 @@ fn run(cells: usize, friction: FrictionLaw) -> Run {
 }
 
 /// Observed order of the L1 error of h against the exact cell averages, cells 100 → 800
-/// (measured: 1.63, 1.71, 1.76; 1.74, 1.77 on to 3,200 cells). The threshold-edge spread is
+/// (measured: 1.63, 1.71, 1.74; 1.72, 1.79 on to 3,200 cells). The threshold-edge spread is
 /// printed too but not asserted on: its error is about first order on coarse grids (0.89,
 /// 0.95) and then erratic (it changes sign), because the limiter is first order in the few
 /// cells at each dry front where h crosses the threshold.

@@ -17,7 +17,7 @@ fn pile(x_min: f64, mirrored: bool) -> Problem {
         x_max: L,
         bed_angle: Box::new(|_| 0.0),
         h0: Box::new(move |x| if mirrored { shape(x.abs()) } else { shape(x) }),
-        u0: Box::new(move |x| speed(x)),
+        u0: Box::new(speed),
         earth_pressure: Box::new(|ux| {
             let s = 1.0 / (1.0 + (-5.0 * ux).exp());
             s * 1.3 + (1.0 - s) * 5.6

@@ -1,5 +1,121 @@
-//! fv: finite-volume reference solver for the depth-averaged Savage–Hutter model
-//! (docs to be completed with measurements).
+//! fv: a finite-volume reference solver for the depth-averaged Savage–Hutter model, independent
+//! of the PINN. It generates the synthetic "twin" observation record (front and rear edges at
+//! the observation times) and the fields h(x, t), u(x, t) that trained networks are checked
+//! against.
+//!
+//! # Model and API
+//!
+//! `h_t + (hu)_x = 0`, `u_t + u u_x = sin ζ − tan δ cos ζ [sgn u] − β0 h_x`,
+//! `β0 = ε k(u_x) cos ζ`, on `[x_min, x_max]` with a rigid wall at `x_min` and open outflow at
+//! `x_max`. A [`Problem`] holds ζ(x), h0(x), u0(x) and k(u_x) as closures and tan δ, ε, the
+//! domain and the [`FrictionLaw`] as numbers, so a spec (or a test) supplies every value; a
+//! [`SolverConfig`] holds cells, Courant number, final and output times and scheme options.
+//! [`simulate`] returns a [`Solution`]: [`Snapshot`]s at the output times (landed on exactly),
+//! the mass budget after every step, and health counters. [`Snapshot::edges`] and
+//! [`edge_trajectory`] read edges the paper's way ([`EdgeSampling`]: n uniform points, outermost
+//! points with h > threshold), reporting [`Edges::Dry`] and [`Edges::Fragmented`] as such. The
+//! `write_*_csv` functions write snapshots (`t,x,h,u`), edges (`t,x_front,x_rear,segments`)
+//! and the mass budget.
+//!
+//! # Scheme
+//!
+//! Conservative variables (h, q = hu) as cell averages (initial averages by adaptive Gauss
+//! quadrature, so a kink of h0 costs nothing). Each stage reconstructs h and u piecewise
+//! linearly with a limiter ([`Limiter`], MC by default; the u slope is dropped next to a dry
+//! cell), solves an HLL Riemann problem at each face with Davis speeds `u ± sqrt(β0 h)` (β0
+//! the larger of the two cells') and, against a dry state, the exact dam-break front speed
+//! `u ± 2c`, and advances with SSP-RK2 (Heun). Δt = cfl Δx / max signal speed of the first
+//! stage; if the second stage's speeds break the positivity bound (Courant ½), the step is
+//! redone shorter. Output times are hit exactly (the remainder is split evenly rather than
+//! leaving a sliver step).
+//!
+//! **Pressure.** The paper's term is non-conservative, `−β0 h h_x`, with β0 varying in x
+//! (through ζ) and with the flow (through k). The flux form `(½β0h²)_x` equals
+//! `β0 h h_x + ½h² ∂xβ0`, i.e. it adds a force `−½h² ∂xβ0` the paper does not have. Instead
+//! the momentum flux is split: HLL supplies an advective part and a face value P of "½h²"
+//! (its HLL average), and cell i applies its own coefficient, frozen in the cell:
+//! `−β0_i (P_{i+½} − P_{i−½}) / Δx`. Since ∂x(½h²) = h h_x exactly, this is a consistent
+//! (second-order) discretisation of `−β0 h h_x` with no ∂xβ0 term. Equivalently it is the
+//! flux form with face coefficients plus the compensating source
+//! `[(β0_{i+½} − β0_i) P_{i+½} − (β0_{i−½} − β0_i) P_{i−½}] / Δx`, evaluated with the same
+//! face values, so the two cancel exactly. Mass fluxes are single-valued, so mass is
+//! conserved to round-off; momentum is not a conserved quantity of this model anyway. A
+//! wedge resting against the wall on a curved bed (h_x = (tan ζ − tan δ)/(εk)) stays put to
+//! 2e-5 in L1 with 800 cells, over 2,000 times closer than the flux-form equilibrium is
+//! (tests/fv_positivity.rs).
+//!
+//! **k(u_x).** Per cell, from the central difference of the neighbouring cell velocities
+//! (one-sided next to a dry cell; a dry cell takes its wet neighbour's value). The limited
+//! slope is not used: at every velocity extremum the limiter returns 0 and would switch k to
+//! k(0) there, which the equation does not ask for. Then `β0_i = ε k_i cos ζ_i`.
+//!
+//! **Sources and friction.** Gravity and `AsPrinted` friction, `h_i (sin ζ_i − tan δ cos ζ_i)`,
+//! are explicit. `Coulomb` friction is implicit in its sign and explicit in h: after each
+//! Euler stage `q* = q + Δt (fluxes + gravity)`, then `q = 0` if `|q*| ≤ Δt h μ cos ζ`, else
+//! `q* ∓ Δt h μ cos ζ` — friction stops material but never reverses it, and wherever u keeps
+//! its sign the step equals the AsPrinted one. A cell held in both stages is at rest (the RK
+//! average would otherwise only halve its momentum each step), and no mass or momentum
+//! crosses a face between held (or dry) cells: HLL's dissipation there would collapse the
+//! reconstruction jump that static friction holds, making a deposit creep. A Coulomb pile
+//! inside the friction cone settles by < 3e-4 and then does not change at all.
+//!
+//! **Wet/dry and boundaries.** Limited face depths lie between neighbouring averages, so HLL
+//! with the dry-front speeds at Courant ≤ ½ keeps h ≥ 0 ([`RunStats::depth_clamps`] counts
+//! any round-off negative; it was 0 in every run measured here). A cell with h ≤ `dry_depth` is dry:
+//! zero velocity and no outgoing flux. The wall is a mirror ghost (h even, u odd), which makes
+//! the wall mass flux exactly zero; the outlet copies the last cell.
+//!
+//! # Measured
+//!
+//! Parabolic cap on a 40° plane, δ = 29°, k = 1.2988, t = 4 (tests/fv_exact.rs), L1 error of h:
+//!
+//! | cells | 100 | 200 | 400 | 800 | 1,600 | 3,200 |
+//! |---|---|---|---|---|---|---|
+//! | L1 | 1.33e-2 | 4.30e-3 | 1.32e-3 | 3.93e-4 | 1.19e-4 | 3.45e-5 |
+//! | order | | 1.63 | 1.71 | 1.74 | 1.72 | 1.79 |
+//!
+//! The threshold-edge spread converges at about first order (0.89, 0.95, then erratic below
+//! 1e-3), the limiter being first order in the few cells at a dry front. Ritter's dam break:
+//! L1 order 1.0.
+//!
+//! The paper's chute (ζ = 60° e^{−0.1x}, δ = 29°, ε = 0.1, sigmoid k, t ≤ 14), edges on
+//! 1,200 points (step 0.018) at the 16 observation times: 1,100 → 2,200 cells moves the rear
+//! by one sample at 6 of 16 times and the front never; 2,200 → 4,400 moves one rear edge by
+//! one sample. Edges are converged at the sampling resolution from about 2,200 cells
+//! (Δx = 0.01); wall time ≈ 0.25 s / 0.9 s / 3.6 s for 1,100 / 2,200 / 4,400 cells to t = 14
+//! (release build, one core of a shared machine). Both friction laws give this same table:
+//!
+//! | t | rear 1,100 | front 1,100 | rear 2,200 | front 2,200 | rear 4,400 | front 4,400 |
+//! |---|---|---|---|---|---|---|
+//! | 0.9 | 0.147 | 2.752 | 0.165 | 2.752 | 0.165 | 2.752 |
+//! | 1.7 | 0.495 | 3.394 | 0.495 | 3.394 | 0.495 | 3.394 |
+//! | 2.5 | 1.064 | 4.330 | 1.064 | 4.330 | 1.064 | 4.330 |
+//! | 3.4 | 1.927 | 5.633 | 1.945 | 5.633 | 1.945 | 5.633 |
+//! | 4.2 | 2.881 | 6.972 | 2.881 | 6.972 | 2.899 | 6.972 |
+//! | 5.1 | 4.073 | 8.569 | 4.092 | 8.569 | 4.092 | 8.569 |
+//! | 6.0 | 5.358 | 10.202 | 5.376 | 10.202 | 5.376 | 10.202 |
+//! | 6.8 | 6.514 | 11.615 | 6.514 | 11.615 | 6.514 | 11.615 |
+//! | 7.6 | 7.615 | 12.954 | 7.633 | 12.954 | 7.633 | 12.954 |
+//! | 8.5 | 8.771 | 14.349 | 8.771 | 14.349 | 8.771 | 14.349 |
+//! | 9.3 | 9.670 | 15.431 | 9.670 | 15.431 | 9.670 | 15.431 |
+//! | 10.1 | 10.440 | 16.367 | 10.440 | 16.367 | 10.440 | 16.367 |
+//! | 11.0 | 11.101 | 17.211 | 11.119 | 17.211 | 11.119 | 17.211 |
+//! | 11.8 | 11.523 | 17.761 | 11.523 | 17.761 | 11.523 | 17.761 |
+//! | 12.4 | 11.725 | 18.055 | 11.725 | 18.055 | 11.725 | 18.055 |
+//! | 13.2 | 11.817 | 18.275 | 11.817 | 18.275 | 11.817 | 18.275 |
+//!
+//! **AsPrinted vs Coulomb on the chute.** Until t ≈ 13.2 every wet parcel moves downslope, so
+//! the laws coincide: all 16 observation-time edges are identical (at t = 13.2 the states
+//! differ in two rear cells thinner than 0.01). The twin record does not depend on the choice.
+//! Then (1,100 cells): with `AsPrinted` the slowest parcels turn upslope at t ≈ 13.22, the
+//! total momentum changes sign at t ≈ 13.43, the front peaks at 18.29 and the rear retreats
+//! from t ≈ 13.5; at t = 14 all wet material slides upslope (u ∈ [−0.22, −0.11]), rear 11.73 /
+//! front 18.28. Left running, the mass slides back over the transition (ζ = δ at x ≈ 7.27),
+//! reaches the back wall at t ≈ 26.5 and swings out again, almost undamped (front 18.09 at
+//! t = 39.5). With `Coulomb` the slowest parcels have stopped by t ≈ 13.3 and the whole deposit is at rest by
+//! t ≈ 13.7 (rear 11.82, front 18.29), bitwise unchanged to t = 40. So the paper's
+//! "final deposit" at T = 14 exists only under Coulomb friction; under the equation as
+//! printed the mass has just begun to slide back.
 
 mod config;
 mod csv;
