@@ -450,6 +450,12 @@ impl<'a> Stepper<'a> {
             self.f_mass[j] = f.mass;
             self.f_adv[j] = f.advect;
             self.f_prs[j] = f.pressure;
+            if !f.speed.is_finite() {
+                return Err(FvError::NonFinite {
+                    t,
+                    cell: j.min(n - 1),
+                });
+            }
             max_speed = max_speed.max(f.speed);
         }
 
