@@ -8,9 +8,11 @@
 use faer::{Mat, Par};
 
 use crate::compile::tape::{Level, Tape, lower_term};
-use crate::exec::{Deriv as NetDeriv, Float, JetSet, Net, NetConfig, TapeInputs, TapeRun, Workspace};
-use crate::expr::eval::{Point, PointEval};
+use crate::exec::{
+    Deriv as NetDeriv, Float, JetSet, Net, NetConfig, TapeInputs, TapeRun, Workspace,
+};
 use crate::expr::Deriv;
+use crate::expr::eval::{Point, PointEval};
 use crate::spec::Model;
 use crate::spec::model::{Activation as SpecActivation, PointSet};
 
@@ -103,28 +105,56 @@ impl<F: Float> TermEngine<F> {
             comps.push(Deriv::VALUE);
             comps.sort();
             comps.dedup();
-            let jets = JetSet::new(comps.into_iter().map(net_deriv)).expect("value first, order <= 2");
+            let jets =
+                JetSet::new(comps.into_iter().map(net_deriv)).expect("value first, order <= 2");
             let coord_eval = (s != 0).then(|| {
-                PointEval::new(&m.graph, &m.graph.sites[s].coords).expect("site coordinates are network-free")
+                PointEval::new(&m.graph, &m.graph.sites[s].coords)
+                    .expect("site coordinates are network-free")
             });
-            sites.push(SiteRun { site: s, jets, ws: Workspace::new(par), coord_eval, coords: vec![], adjoint: Mat::zeros(0, 0) });
+            sites.push(SiteRun {
+                site: s,
+                jets,
+                ws: Workspace::new(par),
+                coord_eval,
+                coords: vec![],
+                adjoint: Mat::zeros(0, 0),
+            });
         }
         let leaf_map = tape
             .leaves
             .iter()
             .map(|l| {
-                let si = sites.iter().position(|s| s.site == l.site as usize).expect("site");
-                let k = sites[si].jets.index_of(net_deriv(l.deriv)).expect("component");
+                let si = sites
+                    .iter()
+                    .position(|s| s.site == l.site as usize)
+                    .expect("site");
+                let k = sites[si]
+                    .jets
+                    .index_of(net_deriv(l.deriv))
+                    .expect("component");
                 (si, l.output as usize, k)
             })
             .collect();
         let n_leaves = tape.leaves.len();
-        TermEngine { tape, run: TapeRun::default(), sites, leaf_map, leaf_adj: vec![vec![]; n_leaves], n_coords: m.coords.len() }
+        TermEngine {
+            tape,
+            run: TapeRun::default(),
+            sites,
+            leaf_map,
+            leaf_adj: vec![vec![]; n_leaves],
+            n_coords: m.coords.len(),
+        }
     }
 
     /// The term value at `window`; with `grad`, also ADDS its gradient w.r.t. the network
     /// parameters to `grad`.
-    pub fn evaluate(&mut self, net: &Net<F>, batch: &TermBatch<F>, window: F, grad: Option<&mut [F]>) -> F {
+    pub fn evaluate(
+        &mut self,
+        net: &Net<F>,
+        batch: &TermBatch<F>,
+        window: F,
+        grad: Option<&mut [F]>,
+    ) -> F {
         let n = batch.n;
         // Network passes, one per site.
         for s in &mut self.sites {
@@ -139,28 +169,47 @@ impl<F: Float> TermEngine<F> {
                 let mut pc = vec![0.0; batch.coords.len()];
                 let mut pi = vec![0.0; batch.inputs.len()];
                 for i in 0..n {
+                    // Rows terms have no own coordinates: only data columns are read.
                     for (v, col) in pc.iter_mut().zip(&batch.coords) {
-                        *v = col[i].to_f64();
+                        *v = col.get(i).map_or(0.0, |x| x.to_f64());
                     }
                     for (v, col) in pi.iter_mut().zip(&batch.inputs) {
                         *v = col.get(i).map_or(0.0, |x| x.to_f64());
                     }
-                    let vals = ev.eval(Point { coords: &pc, window: window.to_f64(), inputs: &pi });
+                    let vals = ev.eval(Point {
+                        coords: &pc,
+                        window: window.to_f64(),
+                        inputs: &pi,
+                    });
                     for (c, v) in s.coords.iter_mut().zip(vals) {
                         c[i] = F::from_f64(v);
                     }
                 }
                 s.coords.iter().map(Vec::as_slice).collect()
             };
-            net.forward(&mut s.ws, &cols, &s.jets).expect("batch shapes match the network");
+            net.forward(&mut s.ws, &cols, &s.jets)
+                .expect("batch shapes match the network");
         }
-        let leaves: Vec<&[F]> = self.leaf_map.iter().map(|&(si, j, k)| self.sites[si].ws.output_jet(j, k)).collect();
+        let leaves: Vec<&[F]> = self
+            .leaf_map
+            .iter()
+            .map(|&(si, j, k)| self.sites[si].ws.output_jet(j, k))
+            .collect();
         let coords: Vec<&[F]> = batch.coords.iter().map(Vec::as_slice).collect();
         let inputs: Vec<&[F]> = batch.inputs.iter().map(Vec::as_slice).collect();
         let gcoords: Vec<&[F]> = batch.group_coords.iter().map(Vec::as_slice).collect();
-        let groups = (self.tape.level == Level::Group)
-            .then(|| crate::exec::Groups { coords: &gcoords, weights: &batch.grid_weights });
-        let inp = TapeInputs { n_points: n, coords: &coords, inputs: &inputs, leaves: &leaves, window, groups };
+        let groups = (self.tape.level == Level::Group).then(|| crate::exec::Groups {
+            coords: &gcoords,
+            weights: &batch.grid_weights,
+        });
+        let inp = TapeInputs {
+            n_points: n,
+            coords: &coords,
+            inputs: &inputs,
+            leaves: &leaves,
+            window,
+            groups,
+        };
         let value = self.run.forward(&self.tape, &inp);
         let Some(grad) = grad else { return value };
         for a in self.leaf_adj.iter_mut() {
@@ -184,10 +233,16 @@ impl<F: Float> TermEngine<F> {
                 if lsi != si {
                     continue;
                 }
-                let col = s.adjoint.col_mut(j).try_as_col_major_mut().expect("contiguous column").as_slice_mut();
+                let col = s
+                    .adjoint
+                    .col_mut(j)
+                    .try_as_col_major_mut()
+                    .expect("contiguous column")
+                    .as_slice_mut();
                 col[k * n..(k + 1) * n].copy_from_slice(&self.leaf_adj[l]);
             }
-            net.backward(&mut s.ws, s.adjoint.as_ref(), grad).expect("adjoint matches the forward");
+            net.backward(&mut s.ws, s.adjoint.as_ref(), grad)
+                .expect("adjoint matches the forward");
         }
         value
     }

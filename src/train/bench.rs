@@ -48,7 +48,8 @@ pub struct BenchResult {
     pub gemm_floor: f64,
     /// GEMM FLOPs per step.
     pub gemm_flops: f64,
-    /// Peak resident set size of the process, bytes (from /proc; 0 where unavailable).
+    /// Peak resident set size of the process during the timed steps, bytes (from /proc; 0
+    /// where unavailable).
     pub peak_rss: u64,
     /// Network passes per step: (term, points, jet components).
     pub passes: Vec<(String, usize, usize)>,
@@ -105,6 +106,8 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
             ts.push((t3 - t0).as_secs_f64());
         }
     }
+    // Before the floor measurement, whose whole-layer buffers would inflate it.
+    let rss = peak_rss();
     // The floor: the same network passes, GEMMs only, on all stacked rows at once.
     let config = net_config(m);
     let mut floor = 0.0;
@@ -140,7 +143,7 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
         adam: median(ta),
         gemm_floor: floor,
         gemm_flops: flops,
-        peak_rss: peak_rss(),
+        peak_rss: rss,
         passes,
     })
 }

@@ -67,11 +67,20 @@ pub fn plan(m: &Model, budget: f64) -> Vec<PlannedPhase> {
         .enumerate()
         .map(|(i, p)| {
             let (stages, lbfgs) = match (&p.optimizer, &p.windows) {
-                (Optimizer::Adam { steps, .. }, Windows::Fixed(w)) => {
-                    (vec![Stage { window: *w, steps: scale(*steps, budget) }], false)
-                }
+                (Optimizer::Adam { steps, .. }, Windows::Fixed(w)) => (
+                    vec![Stage {
+                        window: *w,
+                        steps: scale(*steps, budget),
+                    }],
+                    false,
+                ),
                 (Optimizer::Adam { .. }, Windows::Stages(st)) => (
-                    st.iter().map(|&(w, n)| Stage { window: w, steps: scale(n, budget) }).collect(),
+                    st.iter()
+                        .map(|&(w, n)| Stage {
+                            window: w,
+                            steps: scale(n, budget),
+                        })
+                        .collect(),
                     false,
                 ),
                 (Optimizer::Lbfgs { max_iter, .. }, w) => {
@@ -79,10 +88,20 @@ pub fn plan(m: &Model, budget: f64) -> Vec<PlannedPhase> {
                         Windows::Fixed(w) => *w,
                         Windows::Stages(s) => s.last().map_or(0.0, |x| x.0),
                     };
-                    (vec![Stage { window, steps: scale(*max_iter, budget) }], true)
+                    (
+                        vec![Stage {
+                            window,
+                            steps: scale(*max_iter, budget),
+                        }],
+                        true,
+                    )
                 }
             };
-            PlannedPhase { phase: i, stages, lbfgs }
+            PlannedPhase {
+                phase: i,
+                stages,
+                lbfgs,
+            }
         })
         .collect()
 }

@@ -59,12 +59,16 @@ pub enum TrainError {
     Setup(String),
     /// A loss went non-finite; the last good checkpoint is kept.
     NonFinite(String),
+    /// The run stopped where it was asked to (a checkpoint was written there).
+    Stopped(String),
 }
 
 impl std::fmt::Display for TrainError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            TrainError::Setup(m) | TrainError::NonFinite(m) => f.write_str(m),
+            TrainError::Setup(m) | TrainError::NonFinite(m) | TrainError::Stopped(m) => {
+                f.write_str(m)
+            }
         }
     }
 }
@@ -100,7 +104,10 @@ impl History {
             let _ = write!(header, ",{}", t.name);
         }
         header.push_str(",total,lr");
-        History { header, rows: vec![] }
+        History {
+            header,
+            rows: vec![],
+        }
     }
 
     fn push(&mut self, step: u64, phase: &str, window: f64, values: &[f64], total: f64, lr: f64) {
@@ -128,7 +135,11 @@ impl History {
         let text = std::fs::read_to_string(path)
             .map_err(|e| TrainError::Setup(format!("cannot read {}: {e}", path.display())))?;
         for line in text.lines().skip(1) {
-            let step: u64 = line.split(',').next().and_then(|s| s.parse().ok()).unwrap_or(u64::MAX);
+            let step: u64 = line
+                .split(',')
+                .next()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(u64::MAX);
             if step < upto {
                 h.rows.push(line.to_string());
             }
@@ -150,13 +161,20 @@ impl Progress {
         let bar = std::io::stderr().is_terminal().then(|| {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
-                indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} [{elapsed_precise} eta {eta}] {msg}")
-                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                indicatif::ProgressStyle::with_template(
+                    "{bar:30} {pos}/{len} [{elapsed_precise} eta {eta}] {msg}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
             );
             b.set_position(done);
             b
         });
-        Progress { bar, total, last_log: Instant::now(), start: Instant::now() }
+        Progress {
+            bar,
+            total,
+            last_log: Instant::now(),
+            start: Instant::now(),
+        }
     }
 
     fn update(&mut self, pos: u64, msg: impl FnOnce() -> String, force: bool) {
@@ -170,7 +188,12 @@ impl Progress {
             None => {
                 if force || self.last_log.elapsed().as_secs_f64() >= 5.0 {
                     self.last_log = Instant::now();
-                    eprintln!("[{:>7.1}s] {pos}/{} {}", self.start.elapsed().as_secs_f64(), self.total, msg());
+                    eprintln!(
+                        "[{:>7.1}s] {pos}/{} {}",
+                        self.start.elapsed().as_secs_f64(),
+                        self.total,
+                        msg()
+                    );
                 }
             }
         }
@@ -197,12 +220,33 @@ fn term_message(m: &Model, values: &[f64], active: &[usize]) -> String {
 
 /// Trains `m` in float type `F`, writing into `out`. With `resume`, continues from the
 /// checkpoint in `out`.
-pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Path, resume: bool) -> Result<Summary, TrainError> {
+pub fn train<F: Float>(
+    m: &Model,
+    settings: &Settings,
+    spec_text: &str,
+    out: &Path,
+    resume: bool,
+) -> Result<Summary, TrainError> {
+    train_until::<F>(m, settings, spec_text, out, resume, None)
+}
+
+/// [`train`], stopping with [`TrainError::Stopped`] after global Adam step `stop_after`
+/// (a checkpoint is written there, so `--resume` continues exactly).
+pub fn train_until<F: Float>(
+    m: &Model,
+    settings: &Settings,
+    spec_text: &str,
+    out: &Path,
+    resume: bool,
+    stop_after: Option<u64>,
+) -> Result<Summary, TrainError> {
     let started = Instant::now();
     // Everything that can fail on bad input is checked before the directory is touched.
     let phases = plan(m, settings.budget);
     if phases.is_empty() {
-        return Err(TrainError::Setup("the spec has no train block: nothing to run".into()));
+        return Err(TrainError::Setup(
+            "the spec has no train block: nothing to run".into(),
+        ));
     }
     for p in &m.phases {
         for &k in &p.losses {
@@ -211,25 +255,40 @@ pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Pa
             }
         }
     }
-    let par = if settings.threads > 1 { Par::rayon(settings.threads) } else { Par::Seq };
+    let par = if settings.threads > 1 {
+        Par::rayon(settings.threads)
+    } else {
+        Par::Seq
+    };
     let mut net: Net<F> = setup(Net::new(net_config(m), settings.seed))?;
     let mut rng = TrainRng::from_seed(settings.seed);
     let mut start = Position { phase: 0, step: 0 };
     let mut adam_state = None;
     let ckpt_path = out.join("checkpoint.json");
-    let global = |pos: Position| -> u64 { phases[..pos.phase].iter().map(PlannedPhase::steps).sum::<u64>() + pos.step };
+    let global = |pos: Position| -> u64 {
+        phases[..pos.phase]
+            .iter()
+            .map(PlannedPhase::steps)
+            .sum::<u64>()
+            + pos.step
+    };
     let mut history = History::new(m);
     if resume {
         let c: Checkpoint<F> = setup(checkpoint::load(&ckpt_path, net.n_params()))?;
         setup(net.set_params(&c.params))?;
-        rng = setup(TrainRng::from_state(&c.rng).map_err(|_| "checkpoint has an invalid RNG state"))?;
+        rng =
+            setup(TrainRng::from_state(&c.rng).map_err(|_| "checkpoint has an invalid RNG state"))?;
         start = c.position;
         if let OptimiserState::Adam(s) = c.optimiser {
             adam_state = Some(s);
         }
         history = History::read(m, &out.join("history.csv"), global(start))?;
     } else {
-        if out.exists() && std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(false) {
+        if out.exists()
+            && std::fs::read_dir(out)
+                .map(|mut d| d.next().is_some())
+                .unwrap_or(false)
+        {
             return Err(TrainError::Setup(format!(
                 "output directory {} already exists and is not empty: choose another --out, or continue it with --resume",
                 out.display()
@@ -252,8 +311,19 @@ pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Pa
     let mut lbfgs_stops = vec![];
     let mut last_values = vec![0.0; m.losses.len()];
 
-    let save = |net: &Net<F>, rng: &TrainRng, pos: Position, opt: OptimiserState<F>, history: &History| -> Result<(), TrainError> {
-        let c = Checkpoint { position: pos, params: net.params().to_vec(), optimiser: opt, rng: rng.state(), labels: BTreeMap::new() };
+    let save = |net: &Net<F>,
+                rng: &TrainRng,
+                pos: Position,
+                opt: OptimiserState<F>,
+                history: &History|
+     -> Result<(), TrainError> {
+        let c = Checkpoint {
+            position: pos,
+            params: net.params().to_vec(),
+            optimiser: opt,
+            rng: rng.state(),
+            labels: BTreeMap::new(),
+        };
         setup(checkpoint::save(&ckpt_path, &c))?;
         history.write(&out.join("history.csv"))
     };
@@ -271,7 +341,9 @@ pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Pa
         let first_step = if pi == start.phase { start.step } else { 0 };
         let n = pp.steps();
         if !pp.lbfgs {
-            let Optimizer::Adam { lr, .. } = &phase.optimizer else { unreachable!("planned as Adam") };
+            let Optimizer::Adam { lr, .. } = &phase.optimizer else {
+                unreachable!("planned as Adam")
+            };
             let schedule = match lr {
                 LrSchedule::Constant(v) => setup(Schedule::constant(*v))?,
                 LrSchedule::Cosine { from, to } => setup(Schedule::cosine(*from, *to, n))?,
@@ -293,7 +365,9 @@ pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Pa
                     let bad = active
                         .iter()
                         .find(|&&k| !values_f64[k].is_finite())
-                        .map_or("the gradient".to_string(), |&k| format!("loss term `{}`", m.losses[k].name));
+                        .map_or("the gradient".to_string(), |&k| {
+                            format!("loss term `{}`", m.losses[k].name)
+                        });
                     return Err(fail(
                         format!(
                             "{bad} became non-finite at step {step} of phase `{}` (global step {g}, window {window}); the last good checkpoint is {}",
@@ -309,13 +383,56 @@ pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Pa
                 history.push(g, &phase.name, window, &values_f64, total.to_f64(), rate);
                 last_values.clone_from(&values_f64);
                 let done = step + 1;
-                progress.update(g + 1, || format!("{} w={window} {}", phase.name, term_message(m, &values_f64, active)), false);
+                progress.update(
+                    g + 1,
+                    || {
+                        format!(
+                            "{} w={window} {}",
+                            phase.name,
+                            term_message(m, &values_f64, active)
+                        )
+                    },
+                    false,
+                );
                 if done < n && done % settings.checkpoint_every == 0 {
-                    save(&net, &rng, Position { phase: pi, step: done }, OptimiserState::Adam(adam.state().clone()), &history)?;
+                    save(
+                        &net,
+                        &rng,
+                        Position {
+                            phase: pi,
+                            step: done,
+                        },
+                        OptimiserState::Adam(adam.state().clone()),
+                        &history,
+                    )?;
+                }
+                if stop_after == Some(g + 1) {
+                    save(
+                        &net,
+                        &rng,
+                        Position {
+                            phase: pi,
+                            step: done,
+                        },
+                        OptimiserState::Adam(adam.state().clone()),
+                        &history,
+                    )?;
+                    return Err(TrainError::Stopped(format!(
+                        "stopped after global step {}",
+                        g + 1
+                    )));
                 }
             }
         } else {
-            let Optimizer::Lbfgs { history: hist, strong_wolfe, tolerance_grad, tolerance_change, lr, .. } = &phase.optimizer else {
+            let Optimizer::Lbfgs {
+                history: hist,
+                strong_wolfe,
+                tolerance_grad,
+                tolerance_change,
+                lr,
+                ..
+            } = &phase.optimizer
+            else {
                 unreachable!("planned as L-BFGS")
             };
             // L-BFGS resumes from the start of its phase: the batch is drawn from the RNG
@@ -350,7 +467,16 @@ pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Pa
                 },
                 |it| {
                     it_rows.push((it.iteration, it.loss));
-                    progress.update(base + it.iteration, || format!("{} lbfgs loss {:.4e} |g| {:.2e}", phase.name, it.loss, it.grad_max), false);
+                    progress.update(
+                        base + it.iteration,
+                        || {
+                            format!(
+                                "{} lbfgs loss {:.4e} |g| {:.2e}",
+                                phase.name, it.loss, it.grad_max
+                            )
+                        },
+                        false,
+                    );
                 },
             );
             setup(net.set_params(&params))?;
@@ -363,18 +489,48 @@ pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Pa
                 history.push(base + i - 1, &phase.name, window, &values_f64, *loss, 0.0);
             }
             lbfgs_iterations += report.iterations as u64;
-            lbfgs_stops.push(format!("{}: {} after {} iterations ({} evaluations)", phase.name, report.reason, report.iterations, report.evaluations));
+            lbfgs_stops.push(format!(
+                "{}: {} after {} iterations ({} evaluations)",
+                phase.name, report.reason, report.iterations, report.evaluations
+            ));
             if report.reason == StopReason::NonFinite || !total.is_finite() {
-                return Err(fail(format!("L-BFGS phase `{}` stopped: {}", phase.name, report.reason), &history));
+                return Err(fail(
+                    format!("L-BFGS phase `{}` stopped: {}", phase.name, report.reason),
+                    &history,
+                ));
             }
             last_values.clone_from(&values_f64);
         }
-        progress.update(global(Position { phase: pi, step: n }), || format!("{} done: {}", phase.name, term_message(m, &last_values, active)), true);
-        save(&net, &rng, Position { phase: pi + 1, step: 0 }, OptimiserState::Fresh, &history)?;
+        progress.update(
+            global(Position { phase: pi, step: n }),
+            || {
+                format!(
+                    "{} done: {}",
+                    phase.name,
+                    term_message(m, &last_values, active)
+                )
+            },
+            true,
+        );
+        save(
+            &net,
+            &rng,
+            Position {
+                phase: pi + 1,
+                step: 0,
+            },
+            OptimiserState::Fresh,
+            &history,
+        )?;
     }
     progress.finish();
     export_weights(m, &net, settings, &out.join("weights.safetensors"))?;
-    let final_terms: BTreeMap<String, f64> = m.losses.iter().zip(&last_values).map(|(t, &v)| (t.name.clone(), v)).collect();
+    let final_terms: BTreeMap<String, f64> = m
+        .losses
+        .iter()
+        .zip(&last_values)
+        .map(|(t, &v)| (t.name.clone(), v))
+        .collect();
     let summary = Summary {
         final_total: last_values.iter().sum(),
         final_terms,
@@ -392,7 +548,12 @@ pub fn train<F: Float>(m: &Model, settings: &Settings, spec_text: &str, out: &Pa
 /// Writes the weights as safetensors: `layers.{l}.weight` with shape [fan_out, fan_in]
 /// (row-major, the PyTorch convention) and `layers.{l}.bias`, plus metadata on the
 /// input normalisation and the outputs.
-pub fn export_weights<F: Float>(m: &Model, net: &Net<F>, settings: &Settings, path: &Path) -> Result<(), TrainError> {
+pub fn export_weights<F: Float>(
+    m: &Model,
+    net: &Net<F>,
+    settings: &Settings,
+    path: &Path,
+) -> Result<(), TrainError> {
     let p = net.params();
     let mut names = vec![];
     let mut data: Vec<(Vec<usize>, Vec<F>)> = vec![];
@@ -411,17 +572,35 @@ pub fn export_weights<F: Float>(m: &Model, net: &Net<F>, settings: &Settings, pa
     let tensors: Vec<Tensor<'_, F>> = names
         .iter()
         .zip(&data)
-        .map(|(n, (shape, d))| Tensor { name: n, shape, data: d })
+        .map(|(n, (shape, d))| Tensor {
+            name: n,
+            shape,
+            data: d,
+        })
         .collect();
     let mut meta = BTreeMap::new();
     let cfg = net_config(m);
-    meta.insert("format".into(), "talus mlp: a = act(W a + b) per hidden layer, affine output layer".into());
+    meta.insert(
+        "format".into(),
+        "talus mlp: a = act(W a + b) per hidden layer, affine output layer".into(),
+    );
     meta.insert("activation".into(), m.network.activation.name().into());
-    meta.insert("inputs".into(), m.network.inputs.iter().map(|&c| m.coords[c].name.clone()).collect::<Vec<_>>().join(","));
+    meta.insert(
+        "inputs".into(),
+        m.network
+            .inputs
+            .iter()
+            .map(|&c| m.coords[c].name.clone())
+            .collect::<Vec<_>>()
+            .join(","),
+    );
     meta.insert("outputs".into(), m.network.outputs.join(","));
     meta.insert("input_lo".into(), format!("{:?}", cfg.input_lo));
     meta.insert("input_hi".into(), format!("{:?}", cfg.input_hi));
-    meta.insert("input_map".into(), "each input mapped to [-1, 1]: 2 (x - lo) / (hi - lo) - 1".into());
+    meta.insert(
+        "input_map".into(),
+        "each input mapped to [-1, 1]: 2 (x - lo) / (hi - lo) - 1".into(),
+    );
     meta.insert("spec".into(), settings.spec.clone());
     meta.insert("seed".into(), settings.seed.to_string());
     setup(write_safetensors(path, &tensors, &meta))

@@ -116,9 +116,7 @@ pub fn sample_term<F: Float>(
                 .as_ref()
                 .expect("selected_rows checked");
             batch.n = rows.len();
-            for c in batch.coords.iter_mut() {
-                c.clear();
-            }
+            batch.coords.clear();
             batch.inputs = m
                 .graph
                 .input_names

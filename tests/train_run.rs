@@ -1,0 +1,220 @@
+//! The trainer on a tiny spec: the loss falls, runs are reproducible from their seed, a
+//! resumed run ends bit-identical to an uninterrupted one, rows enter with the window, and
+//! bad input leaves no output directory behind.
+
+use std::path::{Path, PathBuf};
+
+use talus::spec::overrides::{Override, load_with};
+use talus::train::run::{Settings, TrainError, train};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("talus-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn settings(seed: u64, sets: &[(&str, &str)]) -> Settings {
+    Settings {
+        spec: "tests/specs/tiny.pinn".into(),
+        spec_dir: PathBuf::from("tests/specs"),
+        overrides: sets
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect(),
+        seed,
+        threads: 1,
+        precision: "f64".into(),
+        budget: 1.0,
+        points: 1.0,
+        checkpoint_every: 25,
+    }
+}
+
+fn run(s: &Settings, out: &Path, resume: bool) -> Result<talus::train::run::Summary, TrainError> {
+    let o: Vec<Override> = s
+        .overrides
+        .iter()
+        .map(|(k, v)| Override {
+            key: k.clone(),
+            value: v.clone(),
+        })
+        .collect();
+    let spec = if resume {
+        out.join("spec.pinn")
+    } else {
+        PathBuf::from(&s.spec)
+    };
+    let (m, _, _) = talus::spec::overrides::load_with_base(&spec, &s.spec_dir, &o)
+        .map_err(|e| TrainError::Setup(e.render()))?;
+    let text = std::fs::read_to_string(&spec).unwrap();
+    train::<f64>(&m, s, &text, out, resume)
+}
+
+/// (step, phase, window, term values by name, total) per history row.
+fn history(out: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    (
+        header,
+        lines
+            .map(|l| l.split(',').map(String::from).collect())
+            .collect(),
+    )
+}
+
+fn column(h: &(Vec<String>, Vec<Vec<String>>), name: &str) -> Vec<f64> {
+    let c = h.0.iter().position(|x| x == name).unwrap();
+    h.1.iter().map(|r| r[c].parse().unwrap()).collect()
+}
+
+#[test]
+fn loss_falls_and_same_seed_gives_the_same_history() {
+    let (a, b) = (tmp("a"), tmp("b"));
+    let s = settings(3, &[]);
+    let sa = run(&s, &a, false).unwrap();
+    run(&s, &b, false).unwrap();
+    let ha = std::fs::read_to_string(a.join("history.csv")).unwrap();
+    let hb = std::fs::read_to_string(b.join("history.csv")).unwrap();
+    assert_eq!(ha, hb, "same seed, same history");
+    let h = history(&a);
+    let pde = column(&h, "pde");
+    // The residual loss at the end is at least 20x below its first value.
+    let (first, last) = (pde[0], *pde.last().unwrap());
+    assert!(last * 20.0 < first, "pde loss {first} -> {last}");
+    assert!(sa.final_total.is_finite());
+    assert!(a.join("summary.json").exists() && a.join("weights.safetensors").exists());
+    let other = tmp("c");
+    run(&settings(4, &[]), &other, false).unwrap();
+    assert_ne!(
+        ha,
+        std::fs::read_to_string(other.join("history.csv")).unwrap(),
+        "seed changes the run"
+    );
+}
+
+#[test]
+fn resumed_run_is_bit_identical() {
+    let (full, stopped) = (tmp("full"), tmp("stopped"));
+    let s = settings(5, &[]);
+    run(&s, &full, false).unwrap();
+    // The same run, interrupted mid-curriculum (global step 55, between checkpoints), then
+    // resumed from what it left on disk.
+    let r = talus::train::run::train_until::<f64>(
+        &load(&s),
+        &s,
+        &spec_text(),
+        &stopped,
+        false,
+        Some(55),
+    );
+    assert!(matches!(r, Err(TrainError::Stopped(_))), "{r:?}");
+    assert!(
+        !stopped.join("summary.json").exists(),
+        "an interrupted run must not look complete"
+    );
+    run(&s, &stopped, true).unwrap();
+    for f in ["history.csv", "weights.safetensors"] {
+        assert_eq!(
+            std::fs::read(full.join(f)).unwrap(),
+            std::fs::read(stopped.join(f)).unwrap(),
+            "{f} differs after resume"
+        );
+    }
+}
+
+fn load(s: &Settings) -> talus::spec::Model {
+    let o: Vec<Override> = s
+        .overrides
+        .iter()
+        .map(|(k, v)| Override {
+            key: k.clone(),
+            value: v.clone(),
+        })
+        .collect();
+    load_with(Path::new(&s.spec), &o)
+        .map_err(|e| e.render())
+        .unwrap()
+        .0
+}
+
+fn spec_text() -> String {
+    std::fs::read_to_string("tests/specs/tiny.pinn").unwrap()
+}
+
+#[test]
+fn a_data_row_enters_exactly_when_the_window_reaches_it() {
+    let out = tmp("gate");
+    run(&settings(1, &[]), &out, false).unwrap();
+    let h = history(&out);
+    let (win, data) = (column(&h, "window"), column(&h, "data"));
+    let phase_col = h.0.iter().position(|x| x == "phase").unwrap();
+    for (i, row) in h.1.iter().enumerate() {
+        if row[phase_col] == "warm" {
+            assert_eq!(data[i], 0.0, "the warm phase does not train the data term");
+        } else if win[i] < 0.2 {
+            assert_eq!(
+                data[i], 0.0,
+                "step {i}: window {} is before the first row",
+                win[i]
+            );
+        } else {
+            assert!(data[i] > 0.0, "step {i}: window {} has a row", win[i]);
+        }
+    }
+    assert!(win.iter().any(|&w| w < 0.2) && win.iter().any(|&w| w >= 0.2));
+}
+
+#[test]
+fn bad_input_leaves_no_output_directory() {
+    let out = tmp("bad");
+    let s = Settings {
+        spec_dir: PathBuf::from("tests/specs/missing-dir"),
+        ..settings(1, &[])
+    };
+    // Data path resolves against a directory without the CSV: the checker warns, the
+    // trainer refuses before creating anything.
+    let o: Vec<Override> = vec![];
+    let (m, _, _) =
+        talus::spec::overrides::load_with_base(Path::new(&s.spec), &s.spec_dir, &o).unwrap();
+    let r = train::<f64>(&m, &s, &spec_text(), &out, false);
+    match r {
+        Err(TrainError::Setup(msg)) => assert!(msg.contains("does not exist"), "{msg}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(!out.exists());
+}
+
+#[test]
+fn non_finite_loss_names_the_term_and_keeps_the_checkpoint() {
+    let out = tmp("nan");
+    // A term that is NaN wherever u < 1000, i.e. at once: sqrt of a negative number.
+    let dir = tmp("nan-spec");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = spec_text().replace(
+        "loss pde ",
+        "loss blow on interior(8): sqrt(u - 1000)\nloss pde ",
+    );
+    std::fs::write(dir.join("tiny.pinn"), &text).unwrap();
+    std::fs::copy("tests/specs/tiny_obs.csv", dir.join("tiny_obs.csv")).unwrap();
+    let s = Settings {
+        spec: dir.join("tiny.pinn").display().to_string(),
+        spec_dir: dir.clone(),
+        ..settings(1, &[("stages.losses", "[pde, blow]")])
+    };
+    match run(&s, &out, false) {
+        Err(TrainError::NonFinite(msg)) => {
+            assert!(
+                msg.contains("loss term `blow` became non-finite at step 0 of phase `stages`"),
+                "{msg}"
+            );
+        }
+        other => panic!("expected a non-finite stop, got {other:?}"),
+    }
+    assert!(out.join("failed.json").exists());
+    assert!(
+        out.join("checkpoint.json").exists(),
+        "the checkpoint from the end of `warm` is kept"
+    );
+    assert!(!out.join("summary.json").exists());
+}
