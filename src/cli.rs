@@ -166,7 +166,9 @@ fn init_threads(threads: usize) -> Result<(), String> {
         return Err("--threads must be at least 1".into());
     }
     // A second initialisation keeps the first pool (only one per process).
-    let _ = rayon::ThreadPoolBuilder::new().num_threads(threads).build_global();
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global();
     Ok(())
 }
 
@@ -191,7 +193,8 @@ fn spec_dir(spec: &Path) -> Result<PathBuf, String> {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    dir.canonicalize().map_err(|e| format!("cannot read {}: {e}", spec.display()))
+    dir.canonicalize()
+        .map_err(|e| format!("cannot read {}: {e}", spec.display()))
 }
 
 /// Runs a command body; an empty error message means the diagnostics were already shown.
@@ -220,12 +223,18 @@ fn train(a: TrainArgs) -> i32 {
                 let text = std::fs::read_to_string(dir.join("settings.json"))
                     .map_err(|e| format!("cannot resume {}: {e}", dir.display()))?;
                 let s: Settings = serde_json::from_str(&text).map_err(|e| {
-                    format!("cannot resume {}: settings.json is not valid: {e}", dir.display())
+                    format!(
+                        "cannot resume {}: settings.json is not valid: {e}",
+                        dir.display()
+                    )
                 })?;
                 (s, dir.clone(), true)
             }
             None => {
-                let spec = a.spec.clone().ok_or("talus train needs a SPEC (or --resume DIR)")?;
+                let spec = a
+                    .spec
+                    .clone()
+                    .ok_or("talus train needs a SPEC (or --resume DIR)")?;
                 let stem = spec
                     .file_stem()
                     .map_or("run".into(), |s| s.to_string_lossy().into_owned());
@@ -237,10 +246,18 @@ fn train(a: TrainArgs) -> i32 {
                 let s = Settings {
                     spec: spec.display().to_string(),
                     spec_dir: spec_dir(&spec)?,
-                    overrides: overrides.iter().map(|o| (o.key.clone(), o.value.clone())).collect(),
+                    overrides: overrides
+                        .iter()
+                        .map(|o| (o.key.clone(), o.value.clone()))
+                        .collect(),
                     seed: a.seed,
                     threads: a.threads,
-                    precision: if a.precision == Precision::F64 { "f64" } else { "f32" }.into(),
+                    precision: if a.precision == Precision::F64 {
+                        "f64"
+                    } else {
+                        "f32"
+                    }
+                    .into(),
                     budget: a.budget,
                     points: a.points,
                     checkpoint_every: a.checkpoint_every,
@@ -252,11 +269,19 @@ fn train(a: TrainArgs) -> i32 {
         let overrides: Vec<Override> = settings
             .overrides
             .iter()
-            .map(|(k, v)| Override { key: k.clone(), value: v.clone() })
+            .map(|(k, v)| Override {
+                key: k.clone(),
+                value: v.clone(),
+            })
             .collect();
         // A resumed run reads the spec as it was run, from its own directory.
-        let spec_path = if resume { out.join("spec.pinn") } else { PathBuf::from(&settings.spec) };
-        let model = load_spec(&spec_path, &settings.spec_dir, &overrides).ok_or_else(String::new)?;
+        let spec_path = if resume {
+            out.join("spec.pinn")
+        } else {
+            PathBuf::from(&settings.spec)
+        };
+        let model =
+            load_spec(&spec_path, &settings.spec_dir, &overrides).ok_or_else(String::new)?;
         let original = std::fs::read_to_string(&spec_path).map_err(|e| e.to_string())?;
         let summary = if settings.precision == "f64" {
             crate::train::run::train::<f64>(&model, &settings, &original, &out, resume)
@@ -296,7 +321,11 @@ fn bench(a: BenchArgs) -> i32 {
                 })
                 .collect::<Result<_, _>>()?
         };
-        let par = if a.threads > 1 { faer::Par::rayon(a.threads) } else { faer::Par::Seq };
+        let par = if a.threads > 1 {
+            faer::Par::rayon(a.threads)
+        } else {
+            faer::Par::Seq
+        };
         let cfg = crate::train::bench::BenchConfig {
             terms,
             steps: a.steps.max(1),
@@ -310,7 +339,11 @@ fn bench(a: BenchArgs) -> i32 {
             a.spec.display(),
             hidden.join(", "),
             a.threads,
-            if a.precision == Precision::F64 { "f64" } else { "f32" }
+            if a.precision == Precision::F64 {
+                "f64"
+            } else {
+                "f32"
+            }
         );
         let r = if a.precision == Precision::F64 {
             crate::train::bench::bench::<f64>(&model, &cfg)

@@ -16,8 +16,14 @@ fn small_model() -> Model {
     let text = std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap();
     let text = text
         .replace("hidden = [128; 6]", "hidden = [8, 6]")
-        .replace("\"../data/exp73_twin.csv\"", "\"../tests/data/obs_small.csv\"")
-        .replace("t = [0.9, 3.4, 4.2, 6.8, 7.6, 10.1, 11.0, 13.2]", "t = [0.9, 1.7, 3.4, 5.1]")
+        .replace(
+            "\"../data/exp73_twin.csv\"",
+            "\"../tests/data/obs_small.csv\"",
+        )
+        .replace(
+            "t = [0.9, 3.4, 4.2, 6.8, 7.6, 10.1, 11.0, 13.2]",
+            "t = [0.9, 1.7, 3.4, 5.1]",
+        )
         .replace("t = [1.7, 5.1, 8.5, 11.8]", "t = [1.7]");
     let src = Source::new("small.pinn", text);
     let (m, d) = check_source(&src, Path::new("specs"));
@@ -32,7 +38,10 @@ fn term(m: &Model, name: &str) -> usize {
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
@@ -150,7 +159,11 @@ fn batches(m: &Model, net: &Net<f64>, window: f64) -> Batches {
     let mut w = vec![dx; grid];
     w[0] = dx / 2.0;
     w[grid - 1] = dx / 2.0;
-    let mass = TermBatch { group_coords: vec![vec![], times.clone()], grid_weights: w, ..mk(&mass_pts) };
+    let mass = TermBatch {
+        group_coords: vec![vec![], times.clone()],
+        grid_weights: w,
+        ..mk(&mass_pts)
+    };
     // Rows term: the fixture's selected rows, data columns by graph input index.
     let ds = &m.datasets[0];
     let table = ds.table.as_ref().unwrap();
@@ -160,8 +173,18 @@ fn batches(m: &Model, net: &Net<f64>, window: f64) -> Batches {
             inputs[k] = table.rows.iter().map(|r| r[c]).collect();
         }
     }
-    let data = TermBatch { n: table.rows.len(), inputs, ..TermBatch::default() };
-    Batches { pde: mk(&pde), ic: mk(&ic), wall: mk(&wall), mass, data }
+    let data = TermBatch {
+        n: table.rows.len(),
+        inputs,
+        ..TermBatch::default()
+    };
+    Batches {
+        pde: mk(&pde),
+        ic: mk(&ic),
+        wall: mk(&wall),
+        mass,
+        data,
+    }
 }
 
 fn new_net<F: Float>(m: &Model) -> Net<F> {
@@ -178,10 +201,23 @@ fn term_values_match_a_scalar_implementation() {
     let mut eng = |name: &str, batch: &TermBatch<f64>| {
         TermEngine::<f64>::new(&m, term(&m, name), Par::Seq).evaluate(&net, batch, window, None)
     };
-    let close = |a: f64, b: f64, what: &str| assert!((a - b).abs() <= 1e-10 * b.abs().max(1e-12), "{what}: engine {a} vs scalar {b}");
+    let close = |a: f64, b: f64, what: &str| {
+        assert!(
+            (a - b).abs() <= 1e-10 * b.abs().max(1e-12),
+            "{what}: engine {a} vs scalar {b}"
+        )
+    };
 
-    let pts: Vec<(f64, f64)> = b.pde.coords[0].iter().copied().zip(b.pde.coords[1].iter().copied()).collect();
-    let want: f64 = pts.iter().map(|&(x, t)| pde_point(&scalar_mlp(p, &dims, x, t), x, t)).sum::<f64>() / pts.len() as f64;
+    let pts: Vec<(f64, f64)> = b.pde.coords[0]
+        .iter()
+        .copied()
+        .zip(b.pde.coords[1].iter().copied())
+        .collect();
+    let want: f64 = pts
+        .iter()
+        .map(|&(x, t)| pde_point(&scalar_mlp(p, &dims, x, t), x, t))
+        .sum::<f64>()
+        / pts.len() as f64;
     close(eng("pde", &b.pde), want, "pde");
 
     let ic_w = (1.0 - 0.7 * window / T_MAX).max(0.2);
@@ -222,14 +258,28 @@ fn term_values_match_a_scalar_implementation() {
     close(eng("mass", &b.mass), want, "mass");
 
     // Data: rows with t <= window (gated), h at both edges, weight 2, mean over gated rows.
-    let rows = [(0.9, 3.1, 0.4), (1.7, 4.6, 0.9), (3.4, 7.2, 1.6), (5.1, 9.0, 2.4)];
+    let rows = [
+        (0.9, 3.1, 0.4),
+        (1.7, 4.6, 0.9),
+        (3.4, 7.2, 1.6),
+        (5.1, 9.0, 2.4),
+    ];
     let gated: Vec<_> = rows.iter().filter(|r| r.0 <= window).collect();
     let hh = |x: f64, t: f64| softplus3(scalar_mlp(p, &dims, x, t)[0][0]).powi(2);
-    let want: f64 = gated.iter().map(|&&(t, f, r)| 2.0 * (hh(f, t).powi(2) + hh(r, t).powi(2))).sum::<f64>() / gated.len() as f64;
+    let want: f64 = gated
+        .iter()
+        .map(|&&(t, f, r)| 2.0 * (hh(f, t).powi(2) + hh(r, t).powi(2)))
+        .sum::<f64>()
+        / gated.len() as f64;
     close(eng("data", &b.data), want, "data");
     // A window before every row: the term is exactly zero, with zero gradient.
     let mut g = vec![0.0; net.n_params()];
-    let v = TermEngine::<f64>::new(&m, term(&m, "data"), Par::Seq).evaluate(&net, &b.data, 0.5, Some(&mut g));
+    let v = TermEngine::<f64>::new(&m, term(&m, "data"), Par::Seq).evaluate(
+        &net,
+        &b.data,
+        0.5,
+        Some(&mut g),
+    );
     assert_eq!(v, 0.0);
     assert!(g.iter().all(|&x| x == 0.0));
 }
@@ -271,10 +321,17 @@ fn gradient_matches_finite_differences_for_every_parameter() {
         let scale = grad[i].abs().max(fd.abs()).max(1e-3 * gmax);
         let rel = (grad[i] - fd).abs() / scale;
         worst = worst.max(rel);
-        assert!(rel <= 1e-5, "parameter {i}: engine {} vs finite difference {fd} (rel {rel:.2e})", grad[i]);
+        assert!(
+            rel <= 1e-5,
+            "parameter {i}: engine {} vs finite difference {fd} (rel {rel:.2e})",
+            grad[i]
+        );
     }
     net.set_params(&p0).unwrap();
-    eprintln!("worst relative gradient error over {} parameters: {worst:.2e}", p0.len());
+    eprintln!(
+        "worst relative gradient error over {} parameters: {worst:.2e}",
+        p0.len()
+    );
 }
 
 #[test]
@@ -286,21 +343,51 @@ fn f32_and_f64_agree_to_f32_precision() {
     let b = batches(&m, &net64, window);
     let to32 = |t: &TermBatch<f64>| TermBatch::<f32> {
         n: t.n,
-        coords: t.coords.iter().map(|c| c.iter().map(|&v| v as f32).collect()).collect(),
-        inputs: t.inputs.iter().map(|c| c.iter().map(|&v| v as f32).collect()).collect(),
-        group_coords: t.group_coords.iter().map(|c| c.iter().map(|&v| v as f32).collect()).collect(),
+        coords: t
+            .coords
+            .iter()
+            .map(|c| c.iter().map(|&v| v as f32).collect())
+            .collect(),
+        inputs: t
+            .inputs
+            .iter()
+            .map(|c| c.iter().map(|&v| v as f32).collect())
+            .collect(),
+        group_coords: t
+            .group_coords
+            .iter()
+            .map(|c| c.iter().map(|&v| v as f32).collect())
+            .collect(),
         grid_weights: t.grid_weights.iter().map(|&v| v as f32).collect(),
     };
-    for (name, batch) in [("pde", &b.pde), ("ic", &b.ic), ("wall", &b.wall), ("mass", &b.mass), ("data", &b.data)] {
+    for (name, batch) in [
+        ("pde", &b.pde),
+        ("ic", &b.ic),
+        ("wall", &b.wall),
+        ("mass", &b.mass),
+        ("data", &b.data),
+    ] {
         let k = term(&m, name);
         let mut g64 = vec![0.0f64; net64.n_params()];
         let mut g32 = vec![0.0f32; net32.n_params()];
-        let v64 = TermEngine::<f64>::new(&m, k, Par::Seq).evaluate(&net64, batch, window, Some(&mut g64));
-        let v32 = TermEngine::<f32>::new(&m, k, Par::Seq).evaluate(&net32, &to32(batch), window as f32, Some(&mut g32));
-        assert!(((v32 as f64) - v64).abs() <= 1e-4 * v64.abs().max(1e-6), "{name}: f32 {v32} vs f64 {v64}");
+        let v64 =
+            TermEngine::<f64>::new(&m, k, Par::Seq).evaluate(&net64, batch, window, Some(&mut g64));
+        let v32 = TermEngine::<f32>::new(&m, k, Par::Seq).evaluate(
+            &net32,
+            &to32(batch),
+            window as f32,
+            Some(&mut g32),
+        );
+        assert!(
+            ((v32 as f64) - v64).abs() <= 1e-4 * v64.abs().max(1e-6),
+            "{name}: f32 {v32} vs f64 {v64}"
+        );
         let gmax = g64.iter().fold(0.0f64, |a, g| a.max(g.abs()));
         for (i, (&a, &b)) in g32.iter().zip(&g64).enumerate() {
-            assert!(((a as f64) - b).abs() <= 1e-3 * gmax.max(1e-9), "{name} grad {i}: f32 {a} vs f64 {b}");
+            assert!(
+                ((a as f64) - b).abs() <= 1e-3 * gmax.max(1e-9),
+                "{name} grad {i}: f32 {a} vs f64 {b}"
+            );
         }
     }
 }

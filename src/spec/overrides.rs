@@ -339,7 +339,10 @@ pub fn load_with(
     path: &std::path::Path,
     overrides: &[Override],
 ) -> Result<(super::Model, super::Source, Vec<Diagnostic>), super::LoadError> {
-    let base = path.parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+    let base = path
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default();
     load_with_base(path, &base, overrides)
 }
 
