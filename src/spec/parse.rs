@@ -42,8 +42,10 @@ static PRATT: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {
 /// first error; everything after it is unreliable anyway).
 pub fn parse(text: &str) -> Result<SpecFile, Diagnostic> {
     pest::set_error_detail(true);
+    check_nesting(text)?;
     let mut pairs = PinnParser::parse(Rule::file, text).map_err(|e| syntax_error(text, e))?;
     let file = pairs.next().expect("file rule yields one pair");
+    check_depth(&file)?;
     let items = file
         .into_inner()
         .filter(|p| p.as_rule() != Rule::EOI)
@@ -57,8 +59,10 @@ pub fn parse_expr(text: &str) -> Result<Expr, Diagnostic> {
     pest::set_error_detail(true);
     // Parse "expr EOI" by wrapping: the grammar's `svalue` would also do, but an expression
     // is what overrides of numbers and weights need.
+    check_nesting(text)?;
     let mut pairs = PinnParser::parse(Rule::expr_only, text).map_err(|e| syntax_error(text, e))?;
     let top = pairs.next().expect("expr_only yields one pair");
+    check_depth(&top)?;
     let e = top.into_inner().next().expect("expr_only holds an expr");
     Ok(expr(e))
 }
@@ -66,14 +70,141 @@ pub fn parse_expr(text: &str) -> Result<Expr, Diagnostic> {
 /// Parses a settings value (for `--set` overrides of lists and objects).
 pub fn parse_svalue(text: &str) -> Result<SValue, Diagnostic> {
     pest::set_error_detail(true);
+    check_nesting(text)?;
     let mut pairs =
         PinnParser::parse(Rule::svalue_only, text).map_err(|e| syntax_error(text, e))?;
     let top = pairs.next().expect("svalue_only yields one pair");
+    check_depth(&top)?;
     let v = top
         .into_inner()
         .next()
         .expect("svalue_only holds an svalue");
     Ok(svalue(v))
+}
+
+// ---------------------------------------------------------------- nesting limits ------------
+//
+// The parser, the syntax tree and the checker are recursive, so a pathological input (ten
+// thousand `(` or `-`, a sum of fifty thousand terms) would overflow the stack: a crash, not
+// an error. Both limits are far beyond any expression a person writes and keep the recursion
+// within a small thread stack (2 MiB, the default for spawned threads).
+
+/// Most brackets open at once.
+pub const MAX_BRACKETS: usize = 64;
+/// Most levels of operators and brackets in one expression.
+pub const MAX_EXPR_DEPTH: usize = 256;
+
+fn check_nesting(text: &str) -> Result<(), Diagnostic> {
+    let mut depth = 0usize;
+    let mut chars = text.char_indices();
+    while let Some((i, c)) = chars.next() {
+        match c {
+            '#' => {
+                for (_, c) in chars.by_ref() {
+                    if c == '\n' {
+                        break;
+                    }
+                }
+            }
+            '"' => {
+                for (_, c) in chars.by_ref() {
+                    if c == '"' || c == '\n' {
+                        break;
+                    }
+                }
+            }
+            '(' | '[' | '{' => {
+                depth += 1;
+                if depth > MAX_BRACKETS {
+                    return Err(Diagnostic::error(
+                        Span {
+                            start: i,
+                            end: i + 1,
+                        },
+                        format!("brackets nested more than {MAX_BRACKETS} deep"),
+                    )
+                    .label("too deep")
+                    .help("split the expression into named definitions (`name = ...`)"));
+                }
+            }
+            ')' | ']' | '}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// An upper bound on the depth of the syntax tree below `p`: each operator of an expression
+/// may add a level (a left-associated sum of n terms is n deep).
+fn expr_depth(p: &Pair<Rule>) -> (usize, Span) {
+    let mut deepest = (0, span(p));
+    let mut ops = 0;
+    for c in p.clone().into_inner() {
+        if matches!(
+            c.as_rule(),
+            Rule::op_or
+                | Rule::op_and
+                | Rule::op_le
+                | Rule::op_ge
+                | Rule::op_ne
+                | Rule::op_eq
+                | Rule::op_lt
+                | Rule::op_gt
+                | Rule::op_add
+                | Rule::op_sub
+                | Rule::op_mul
+                | Rule::op_div
+                | Rule::op_pow
+                | Rule::op_neg
+                | Rule::op_not
+                | Rule::unit
+        ) {
+            ops += 1;
+        } else {
+            let d = expr_depth(&c);
+            if d.0 > deepest.0 {
+                deepest = d;
+            }
+        }
+    }
+    if p.as_rule() == Rule::expr {
+        let d = ops + 1 + deepest.0;
+        // Point at the outermost expression that is too deep.
+        (
+            d,
+            if d > MAX_EXPR_DEPTH {
+                span(p)
+            } else {
+                deepest.1
+            },
+        )
+    } else {
+        deepest
+    }
+}
+
+fn check_depth(p: &Pair<Rule>) -> Result<(), Diagnostic> {
+    // Recursion over the pest tree is bounded by the bracket limit checked before parsing.
+    let mut worst: Option<Span> = None;
+    for c in p.clone().into_inner() {
+        let (d, sp) = expr_depth(&c);
+        if d > MAX_EXPR_DEPTH {
+            worst = Some(sp);
+            break;
+        }
+    }
+    match worst {
+        None => Ok(()),
+        Some(sp) => Err(Diagnostic::error(
+            Span {
+                start: sp.start,
+                end: sp.start + 1,
+            },
+            format!("expression nested more than {MAX_EXPR_DEPTH} levels deep"),
+        )
+        .label("this expression has too many operators")
+        .help("split it into named definitions (`name = ...`)")),
+    }
 }
 
 fn span(p: &Pair<Rule>) -> Span {
@@ -429,33 +560,156 @@ fn primary(p: Pair<Rule>) -> Expr {
     Expr { kind, span: sp }
 }
 
+// ---------------------------------------------------------------- syntax errors -------------
+//
+// pest reports the furthest position it reached and the rules and literal tokens it tried
+// there. Listed raw, that set names grammar internals and repeats itself (`op_add`, `+`,
+// `-`, `*`, ...), so it is grouped into what a user thinks in: an expression, an operator, a
+// new item, and the few punctuation marks that could come next.
+
+/// What the parser wanted at the error position, in the words of the message.
+#[derive(Default)]
+struct Wants {
+    /// Literal punctuation and keywords, e.g. `)` or `where`.
+    tokens: Vec<String>,
+    /// Other constructs, already in words.
+    other: Vec<&'static str>,
+    name: bool,
+    expression: bool,
+    operator: bool,
+    item: bool,
+    end: bool,
+}
+
+impl Wants {
+    fn add_rule(&mut self, r: Rule) {
+        match r {
+            Rule::op_or
+            | Rule::op_and
+            | Rule::op_le
+            | Rule::op_ge
+            | Rule::op_ne
+            | Rule::op_eq
+            | Rule::op_lt
+            | Rule::op_gt
+            | Rule::op_add
+            | Rule::op_sub
+            | Rule::op_mul
+            | Rule::op_div
+            | Rule::op_pow
+            | Rule::unit => self.operator = true,
+            Rule::ident | Rule::ident_list => self.name = true,
+            Rule::number
+            | Rule::op_neg
+            | Rule::op_not
+            | Rule::paren
+            | Rule::indicator
+            | Rule::call
+            | Rule::expr
+            | Rule::expr_only => self.expression = true,
+            Rule::kw_domain
+            | Rule::kw_const
+            | Rule::kw_network
+            | Rule::kw_equation
+            | Rule::kw_loss
+            | Rule::kw_data
+            | Rule::kw_train
+            | Rule::kw_evaluate
+            | Rule::domain
+            | Rule::constant
+            | Rule::network
+            | Rule::equation
+            | Rule::loss
+            | Rule::data_decl
+            | Rule::train
+            | Rule::evaluate
+            | Rule::definition => self.item = true,
+            Rule::EOI => self.end = true,
+            r => {
+                if let Some(d) = describe(r)
+                    && !self.other.contains(&d)
+                {
+                    self.other.push(d);
+                }
+            }
+        }
+    }
+
+    fn add_token(&mut self, token: &str) {
+        // Lexical details (whitespace, comment and string markers, character ranges, the
+        // pieces of numbers) and tokens already covered by a group are left out.
+        const COVERED: &[&str] = &[
+            "+", "-", "*", "/", "^", "<", "<=", ">", ">=", "==", "!=", "and", "or", "not", "deg",
+            "rad", "domain", "const", "network", "equation", "loss", "data", "train", "evaluate",
+            "#", "_", ".", "E", "e", "\"",
+        ];
+        if token.trim().is_empty()
+            || token == "BUILTIN_RULE"
+            || token.contains("..")
+            || COVERED.contains(&token)
+        {
+            return;
+        }
+        let t = format!("`{token}`");
+        if !self.tokens.contains(&t) {
+            self.tokens.push(t);
+        }
+    }
+
+    /// The alternatives in reading order: punctuation first, the broad groups last.
+    fn phrases(&self) -> Vec<String> {
+        let rank = |t: &str| {
+            [
+                "`)`", "`]`", "`}`", "`,`", "`;`", "`:`", "`=`", "`->`", "`(`", "`[`", "`{`",
+            ]
+            .iter()
+            .position(|p| *p == t)
+            .unwrap_or(usize::MAX)
+        };
+        let mut tokens: Vec<&String> = self
+            .tokens
+            .iter()
+            .filter(|t| {
+                // `(` and `[` open expressions, and `(` after a name would make it a call:
+                // both are implied by the groups.
+                !((self.expression || self.operator) && (*t == "`(`" || *t == "`[`"))
+                    // `,` is listed as part of `, weight`.
+                    && !(*t == "`,`" && self.other.contains(&"`, weight`"))
+                    && !self.other.iter().any(|o| o == t)
+            })
+            .collect();
+        tokens.sort_by_key(|t| rank(t));
+        let mut out: Vec<String> = tokens.into_iter().cloned().collect();
+        out.extend(self.other.iter().map(|s| s.to_string()));
+        if self.expression {
+            out.push("an expression".into());
+        } else if self.name && !self.item {
+            out.push("a name".into());
+        }
+        if self.operator {
+            out.push("an operator".into());
+        }
+        if self.item {
+            out.push("a new item".into());
+        } else if self.end {
+            out.push("the end of the file".into());
+        }
+        out
+    }
+}
+
 /// What a grammar rule is, in words, for "expected …" messages.
 fn describe(r: Rule) -> Option<&'static str> {
     Some(match r {
-        Rule::ident => "a name",
-        Rule::number => "a number",
         Rule::string => "a quoted string",
-        Rule::expr | Rule::expr_only => "an expression",
-        Rule::call => "a function call",
-        Rule::indicator => "an indicator `[...]`",
-        Rule::paren => "`(`",
         Rule::svalue | Rule::svalue_only => "a value",
         Rule::setting => "a setting `name = value`",
         Rule::sobject => "an object like `name(...)`",
         Rule::slist | Rule::srepeat => "a list `[...]`",
-        Rule::domain | Rule::kw_domain => "`domain`",
-        Rule::constant | Rule::kw_const => "`const`",
-        Rule::network | Rule::kw_network => "`network`",
-        Rule::equation | Rule::kw_equation => "`equation`",
-        Rule::loss | Rule::kw_loss => "`loss`",
-        Rule::data_decl | Rule::kw_data => "`data`",
-        Rule::train | Rule::kw_train => "`train`",
-        Rule::evaluate | Rule::kw_evaluate => "`evaluate`",
-        Rule::definition => "a definition `name = ...`",
         Rule::phase | Rule::kw_phase => "`phase`",
         Rule::kw_on => "`on`",
-        Rule::kw_where => "`where`",
-        Rule::kw_weight => "`weight`",
+        Rule::kw_where | Rule::gate => "`where`",
+        Rule::kw_weight | Rule::weight => "`, weight`",
         Rule::kw_in => "`in`",
         Rule::kw_times => "`times`",
         Rule::kw_grid => "`grid`",
@@ -463,85 +717,353 @@ fn describe(r: Rule) -> Option<&'static str> {
         Rule::points | Rule::slices | Rule::slice_pts => {
             "a point set (`interior(n)`, `t = 0 (n)`, `rows(...)`, `times(n) x grid(m)`)"
         }
-        Rule::gate => "`where`",
-        Rule::weight => "`, weight`",
         Rule::coord_decl => "a coordinate `x in [a, b]`",
         Rule::params => "`(`",
-        Rule::ident_list => "a name",
-        Rule::op_add | Rule::op_sub | Rule::op_mul | Rule::op_div | Rule::op_pow => "an operator",
-        Rule::op_lt | Rule::op_le | Rule::op_gt | Rule::op_ge | Rule::op_eq | Rule::op_ne => {
-            "a comparison"
-        }
-        Rule::op_and | Rule::op_or => "`and`/`or`",
-        Rule::op_neg => "`-`",
-        Rule::op_not => "`not`",
-        Rule::unit => "a unit (`deg`, `rad`)",
-        Rule::EOI => "the end of the file",
         Rule::slice_at => "a number or a constant",
         _ => return None,
     })
 }
 
+/// Whether `s` is exactly one number literal of the grammar.
+fn is_number_literal(s: &str) -> bool {
+    let b = s.as_bytes();
+    let mut i = 0;
+    let digits = |i: &mut usize| {
+        let s = *i;
+        while *i < b.len() && b[*i].is_ascii_digit() {
+            *i += 1;
+        }
+        *i - s
+    };
+    let int = digits(&mut i);
+    let mut frac = 0;
+    if i < b.len() && b[i] == b'.' {
+        i += 1;
+        frac = digits(&mut i);
+    }
+    if int == 0 && frac == 0 {
+        return false;
+    }
+    if i < b.len() && (b[i] == b'e' || b[i] == b'E') {
+        i += 1;
+        if i < b.len() && (b[i] == b'+' || b[i] == b'-') {
+            i += 1;
+        }
+        if digits(&mut i) == 0 {
+            return false;
+        }
+    }
+    i == b.len()
+}
+
+/// The byte length of the token that starts `rest`, for the caret and the "found" text.
+fn token_len(rest: &str) -> usize {
+    let Some(first) = rest.chars().next() else {
+        return 0;
+    };
+    let word = |c: char| c.is_alphanumeric() || c == '_';
+    if first.is_ascii_digit() || first == '.' && rest[1..].starts_with(|c: char| c.is_ascii_digit())
+    {
+        // A number with whatever is glued to it (`1.5.2`, `2x`, `1e-3.5`).
+        let b = rest.as_bytes();
+        let mut i = 0;
+        while i < b.len() {
+            let c = b[i];
+            let sign_of_exponent = (c == b'+' || c == b'-')
+                && i > 0
+                && (b[i - 1] == b'e' || b[i - 1] == b'E')
+                && b.get(i + 1).is_some_and(u8::is_ascii_digit);
+            if c.is_ascii_alphanumeric() || c == b'_' || c == b'.' || sign_of_exponent {
+                i += 1;
+            } else {
+                break;
+            }
+        }
+        return i;
+    }
+    if word(first) {
+        return rest.find(|c: char| !word(c)).unwrap_or(rest.len());
+    }
+    for op in ["<=", ">=", "==", "!=", "->"] {
+        if rest.starts_with(op) {
+            return 2;
+        }
+    }
+    first.len_utf8()
+}
+
+/// The end of the last token before `pos` (skipping whitespace and comments) and that
+/// token's trailing operator characters, if any.
+fn previous_token(text: &str, pos: usize) -> Option<(usize, &str)> {
+    let mut end = pos;
+    loop {
+        let line_start = text[..end].rfind('\n').map_or(0, |i| i + 1);
+        let line = &text[line_start..end];
+        // A `#` outside a string starts a comment.
+        let mut code_end = line.len();
+        let mut in_string = false;
+        for (i, c) in line.char_indices() {
+            match c {
+                '"' => in_string = !in_string,
+                '#' if !in_string => {
+                    code_end = i;
+                    break;
+                }
+                _ => {}
+            }
+        }
+        let code = line[..code_end].trim_end();
+        if !code.is_empty() {
+            let op_start = code
+                .rfind(|c: char| !"+-*/^<>=!,:(".contains(c))
+                .map_or(0, |i| {
+                    i + code[i..].chars().next().map_or(1, char::len_utf8)
+                });
+            return Some((line_start + code.len(), &code[op_start..]));
+        }
+        if line_start == 0 {
+            return None;
+        }
+        end = line_start - 1;
+    }
+}
+
+/// How an item is written, for syntax errors inside it.
+fn reads_like(r: Rule) -> Option<&'static str> {
+    Some(match r {
+        Rule::domain | Rule::coord_decl => "a domain reads `domain x in [0, 1], time t in [0, 2]`",
+        Rule::constant => "a constant reads `const name = value`",
+        Rule::network => {
+            "a network reads `network (x, t) -> (u, v): mlp(hidden = [64; 4], activation = tanh)`"
+        }
+        Rule::definition | Rule::params => {
+            "a definition reads `name = expression`, a function `name(a, b) = expression`"
+        }
+        Rule::equation => "an equation reads `equation name: left side = right side`",
+        Rule::data_decl => "a data set reads `data name = csv(\"file.csv\", columns = [t, x])`",
+        Rule::loss | Rule::points | Rule::slice_pts | Rule::slices | Rule::gate | Rule::weight => {
+            "a loss term reads `loss name on points [where condition] [, weight w]: body`"
+        }
+        Rule::train | Rule::phase => {
+            "a phase reads `phase name: adam(steps = 1000, lr = 1e-3), window = 1`"
+        }
+        Rule::evaluate => "evaluate reads `evaluate { name = value, ... }`",
+        _ => return None,
+    })
+}
+
+const ITEM_KEYWORDS: &[&str] = &[
+    "domain", "const", "network", "equation", "loss", "data", "train", "evaluate",
+];
+
+/// The name that starts the line of `pos` (unindented), the item's first word.
+fn first_word(text: &str, pos: usize) -> Option<&str> {
+    let line_start = text[..pos].rfind('\n').map_or(0, |i| i + 1);
+    let line = &text[line_start..];
+    let end = line
+        .find(|c: char| !(c.is_alphanumeric() || c == '_'))
+        .unwrap_or(line.len());
+    (end > 0).then_some(&line[..end])
+}
+
+/// The innermost bracket still open at `pos` (comments and strings skipped).
+fn unclosed_bracket(text: &str, pos: usize) -> Option<(char, usize)> {
+    let mut stack: Vec<(char, usize)> = Vec::new();
+    let mut chars = text[..pos].char_indices();
+    while let Some((i, c)) = chars.next() {
+        match c {
+            '#' => {
+                for (_, c) in chars.by_ref() {
+                    if c == '\n' {
+                        break;
+                    }
+                }
+            }
+            '"' => {
+                for (_, c) in chars.by_ref() {
+                    if c == '"' || c == '\n' {
+                        break;
+                    }
+                }
+            }
+            '(' | '[' | '{' => stack.push((c, i)),
+            ')' | ']' | '}' => {
+                let open = match c {
+                    ')' => '(',
+                    ']' => '[',
+                    _ => '{',
+                };
+                if stack.last().is_some_and(|&(o, _)| o == open) {
+                    stack.pop();
+                }
+            }
+            _ => {}
+        }
+    }
+    stack.pop()
+}
+
 fn syntax_error(text: &str, e: pest::error::Error<Rule>) -> Diagnostic {
     use pest::error::{ErrorVariant, InputLocation};
-    let pos = match e.location {
+    let mut pos = match e.location {
         InputLocation::Pos(p) => p,
         InputLocation::Span((s, _)) => s,
-    };
-    let mut expected: Vec<String> = Vec::new();
-    let mut push = |s: String| {
-        if !expected.contains(&s) {
-            expected.push(s);
-        }
-    };
-    if let ErrorVariant::ParsingError { positives, .. } = &e.variant {
-        for r in positives {
-            if let Some(d) = describe(*r) {
-                push(d.to_string());
-            }
-        }
     }
-    if let Some(attempts) = e.parse_attempts() {
-        for t in attempts.expected_tokens() {
-            // Only punctuation and keywords: ranges, whitespace and the exponent marker are
-            // implementation details of the lexical rules.
-            let token = t.to_string();
-            let useful = !token.trim().is_empty()
-                && token != "BUILTIN_RULE"
-                && !token.contains("..")
-                && !matches!(
-                    token.as_str(),
-                    "E" | "e" | "#" | "_" | "." | "\"" | "+" | "-"
-                );
-            if useful {
-                push(format!("`{token}`"));
-            }
+    .min(text.len());
+    let mut wants = Wants::default();
+    // The item being parsed when the error happened, for a "reads like" help line.
+    let mut context = None;
+    let attempts = e.parse_attempts();
+    // pest's error position is the furthest place a *rule* was tried; a literal (the `:` of
+    // `equation name: ...`) may have been tried further on, and that is where the text went
+    // wrong. Inside a lexical rule (the digits of a number) the literals say nothing useful.
+    let further = attempts.as_ref().and_then(|a| {
+        if a.max_position <= pos || a.max_position > text.len() {
+            return None;
         }
-    }
-    // Point at the offending token, not at the whitespace before it.
-    let rest = &text[pos.min(text.len())..];
-    let found_len = rest
-        .char_indices()
-        .find(|&(i, c)| i > 0 && (c.is_whitespace() || !c.is_alphanumeric() && c != '_'))
-        .map(|(i, _)| i)
-        .unwrap_or(rest.len())
-        .max(rest.chars().next().map_or(0, char::len_utf8));
-    let found = if rest.is_empty() {
-        "the end of the file".to_string()
+        let mut w = Wants::default();
+        for t in a.expected_tokens() {
+            w.add_token(&t.to_string());
+        }
+        let rule = a
+            .call_stacks
+            .iter()
+            .find_map(|s| s.deepest.get_rule().copied());
+        (!w.tokens.is_empty()).then_some((a.max_position, w, rule))
+    });
+    if let Some((p, w, rule)) = further {
+        pos = p;
+        wants = w;
+        context = rule;
     } else {
-        format!("`{}`", &rest[..found_len])
+        if let ErrorVariant::ParsingError { positives, .. } = &e.variant {
+            for r in positives {
+                wants.add_rule(*r);
+            }
+        }
+        if let Some(a) = &attempts
+            && a.max_position == pos
+        {
+            for t in a.expected_tokens() {
+                wants.add_token(&t.to_string());
+            }
+        }
+        if wants.other.contains(&"`, weight`") {
+            context = Some(Rule::loss);
+        }
+    }
+
+    // Point at the offending token, not at the whitespace before it.
+    let skipped = text[pos..].len() - text[pos..].trim_start().len();
+    pos += skipped;
+    let rest = &text[pos..];
+    let len = token_len(rest);
+
+    if rest.starts_with('"') && !rest[1..].split('\n').next().unwrap_or("").contains('"') {
+        return Diagnostic::error(
+            Span {
+                start: pos,
+                end: pos + 1,
+            },
+            "unterminated string",
+        )
+        .label("expected a closing `\"` on this line")
+        .help("a string ends with `\"` on the same line, e.g. csv(\"../data/obs.csv\")");
+    }
+    let numberish = rest.starts_with(|c: char| c.is_ascii_digit())
+        || rest.starts_with('.') && rest[1..].starts_with(|c: char| c.is_ascii_digit());
+    if numberish && !is_number_literal(&rest[..len]) {
+        return Diagnostic::error(
+            Span {
+                start: pos,
+                end: pos + len,
+            },
+            format!("invalid number `{}`", &rest[..len]),
+        )
+        .label("expected a number like `3`, `0.25` or `1e-3`")
+        .help("a unit needs a space (`29 deg`), and a product needs `*` (`2 * x`)");
+    }
+
+    let prev = previous_token(text, pos);
+    let (found, span) = if rest.is_empty() {
+        // At the end of the file, point just after the last token.
+        let at = prev.map_or(pos, |(end, _)| end);
+        (
+            "the end of the file".to_string(),
+            Span { start: at, end: at },
+        )
+    } else {
+        (
+            format!("`{}`", &rest[..len]),
+            Span {
+                start: pos,
+                end: pos + len,
+            },
+        )
     };
-    let sp = Span {
-        start: pos,
-        end: pos + found_len,
+    let after = match prev {
+        Some((_, op)) if wants.expression && !wants.operator && !op.is_empty() => {
+            format!(" after `{op}`")
+        }
+        _ => String::new(),
     };
-    let msg = match expected.len() {
+    let mut phrases = wants.phrases();
+    let msg = match phrases.len() {
         0 => format!("unexpected {found}"),
-        1 => format!("expected {}, found {found}", expected[0]),
+        1 => format!("expected {}{after}, found {found}", phrases[0]),
         _ => {
-            let last = expected.pop().unwrap_or_default();
-            format!("expected {} or {last}, found {found}", expected.join(", "))
+            let last = phrases.pop().unwrap_or_default();
+            format!(
+                "expected {} or {last}{after}, found {found}",
+                phrases.join(", ")
+            )
         }
     };
-    Diagnostic::error(sp, msg).label("here")
+    let open_of = |c: &str| match c {
+        ")" => Some('('),
+        "]" => Some('['),
+        "}" => Some('{'),
+        _ => None,
+    };
+    let unclosed = unclosed_bracket(text, pos);
+    let label = match open_of(&rest[..len]) {
+        // A closing bracket with nothing open to close.
+        Some(open) if unclosed.is_none_or(|(o, _)| o != open) => {
+            format!("this `{}` has no matching `{open}`", &rest[..len])
+        }
+        _ if wants.expression && !wants.operator => "expected an expression here".to_string(),
+        _ => "unexpected here".to_string(),
+    };
+    let mut d = Diagnostic::error(span, msg).label(label);
+    if let Some((open, at)) = unclosed {
+        let close = match open {
+            '(' => "`)`",
+            '[' => "`]`",
+            _ => "`}`",
+        };
+        if wants.tokens.iter().any(|t| t == close) {
+            d = d.note(
+                Span {
+                    start: at,
+                    end: at + 1,
+                },
+                format!("this `{open}` is not closed"),
+            );
+        }
+    }
+    if let Some(h) = context.and_then(reads_like) {
+        d = d.help(h);
+    }
+    // `lose pde on ...` parses `lose` as the start of a definition `lose = ...`: say which
+    // keyword it resembles.
+    if wants.tokens.iter().any(|t| t == "`=`")
+        && let Some(word) = first_word(text, pos)
+        && let Some(k) = super::diag::suggest(word, ITEM_KEYWORDS.iter().copied())
+    {
+        d = d.help(format!("`{word}` is not a keyword: did you mean `{k}`?"));
+    }
+    if wants.item {
+        d = d.help("an item starts with `domain`, `const`, `network`, `equation`, `loss`, `data`, `train`, `evaluate`, or `name =` for a definition");
+    }
+    d
 }
