@@ -163,23 +163,44 @@ impl Diagnostic {
     }
 }
 
+/// Source lines longer than this are shown as a window around the caret.
+const MAX_SHOWN: usize = 100;
+
 fn snippet(out: &mut String, src: &Source, span: Span, label: &str, mark: char, width: usize) {
     let (line, col) = src.line_col(span.start);
-    let text = src.line(line);
+    let chars: Vec<char> = src
+        .line(line)
+        .chars()
+        .map(|c| if c == '\t' { ' ' } else { c })
+        .collect();
     let pad = " ".repeat(width);
-    let _ = writeln!(out, "{line:>width$} | {}", text.replace('\t', " "));
     // Underline to the span's end or the end of this line, at least one caret.
     let (end_line, end_col) = src.line_col(span.end);
-    let line_len = text.chars().count();
     let last = if end_line == line {
         end_col
     } else {
-        line_len + 1
+        chars.len() + 1
     };
     let n = last.saturating_sub(col).max(1);
+    // The shown part of the line: all of it, or a window that starts a little before the
+    // caret, with `...` where it was cut.
+    let (first, end) = if chars.len() <= MAX_SHOWN {
+        (0, chars.len())
+    } else {
+        let first = (col - 1)
+            .saturating_sub(MAX_SHOWN / 4)
+            .min(chars.len() - MAX_SHOWN);
+        (first, first + MAX_SHOWN)
+    };
+    let before = if first > 0 { "..." } else { "" };
+    let after = if end < chars.len() { "..." } else { "" };
+    let shown: String = chars[first..end].iter().collect();
+    let _ = writeln!(out, "{line:>width$} | {before}{shown}{after}");
+    let caret_at = col - 1 - first + before.len();
+    let n = n.min((end + 1).saturating_sub(col)).max(1);
     let marks: String = std::iter::repeat_n(mark, n).collect();
     let sep = if label.is_empty() { "" } else { " " };
-    let _ = writeln!(out, "{pad} | {}{marks}{sep}{label}", " ".repeat(col - 1));
+    let _ = writeln!(out, "{pad} | {}{marks}{sep}{label}", " ".repeat(caret_at));
 }
 
 /// Renders several diagnostics, errors and warnings in source order, with a closing count.
@@ -203,19 +224,32 @@ pub fn render_all(diags: &[Diagnostic], src: &Source) -> String {
     out
 }
 
-/// Levenshtein distance, for "did you mean" suggestions.
+/// Edit distance with adjacent transpositions (optimal string alignment), for "did you
+/// mean" suggestions: `alpah` is one typo away from `alpha`, not two.
 pub fn edit_distance(a: &str, b: &str) -> usize {
+    let a: Vec<char> = a.chars().collect();
     let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, &cb) in b.iter().enumerate() {
-            let sub = prev[j] + usize::from(ca != cb);
-            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
-        }
-        prev = cur;
+    // d[i][j]: distance between the first i chars of a and the first j chars of b.
+    let mut d = vec![vec![0usize; b.len() + 1]; a.len() + 1];
+    for (i, row) in d.iter_mut().enumerate() {
+        row[0] = i;
     }
-    prev[b.len()]
+    for j in 0..=b.len() {
+        d[0][j] = j;
+    }
+    for i in 1..=a.len() {
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            let mut v = (d[i - 1][j] + 1)
+                .min(d[i][j - 1] + 1)
+                .min(d[i - 1][j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                v = v.min(d[i - 2][j - 2] + 1);
+            }
+            d[i][j] = v;
+        }
+    }
+    d[a.len()][b.len()]
 }
 
 /// The closest candidate within a small edit distance, if any (never for one-letter names,
