@@ -170,7 +170,30 @@ struct Checker<'a> {
     stack: Vec<String>,
     datasets: Vec<Dataset>,
     losses_names: Vec<String>,
+    /// Set when the spec has no network: names that are not defined are then most likely
+    /// its missing outputs, so they are collected for one help line instead of one error each.
+    no_network: Option<usize>,
+    unresolved: Vec<String>,
+    /// Inlined function calls by callee and argument ids: a chain of functions that each
+    /// call the next twice would otherwise be expanded exponentially often.
+    inlined: HashMap<(String, Vec<Id>), Id>,
+    /// Current recursion depth of [`Checker::expr`], and whether exceeding it was reported.
+    depth: usize,
+    too_deep: bool,
 }
+
+/// Most nested expression levels, counted through expanded definitions. Each level costs a
+/// few recursive calls; this bound keeps them within a 2 MiB thread stack.
+const MAX_CHECK_DEPTH: usize = 1024;
+
+/// Highest derivative order written or reached by nesting. The engine's network jets stop at
+/// order 2 (checked where a residual or loss uses them); this bound keeps symbolic
+/// differentiation of everything else finite.
+const MAX_DERIVATIVE_ORDER: u64 = 8;
+
+/// Longest `[value; n]` list: a repeat count is a layer count or a list of stages, and a
+/// huge one would only exhaust memory.
+const MAX_REPEAT: u64 = 10_000;
 
 const RESERVED: &[&str] = &["window", "d", "integral", "pi"];
 
@@ -195,6 +218,11 @@ impl<'a> Checker<'a> {
             stack: vec![],
             datasets: vec![],
             losses_names: vec![],
+            no_network: None,
+            unresolved: vec![],
+            inlined: HashMap::new(),
+            depth: 0,
+            too_deep: false,
         }
     }
 
@@ -210,8 +238,9 @@ impl<'a> Checker<'a> {
                 Diagnostic::error(name.span, format!("`{}` is a built-in function", name.text))
                     .label("cannot be redefined")
                     .help(format!(
-                        "built-in `{}` takes {} argument(s); pick another name",
-                        b.name, b.arity
+                        "built-in `{}` takes {}; pick another name",
+                        b.name,
+                        arguments(b.arity)
                     )),
             );
             return;
@@ -298,7 +327,7 @@ impl<'a> Checker<'a> {
         let Some((coord_decls, domain_span)) = domain else {
             self.err(
                 Diagnostic::error(Span::default(), "the spec has no `domain`")
-                    .label("expected a domain before anything else")
+                    .label("no `domain` item in this file")
                     .help("e.g. `domain x in [0, 22], time t in [0, 14]`"),
             );
             return None;
@@ -309,6 +338,7 @@ impl<'a> Checker<'a> {
         if let Some((inputs, outputs, _, span)) = network {
             self.network_names(inputs, outputs, span);
         } else {
+            self.no_network = Some(self.diags.len());
             self.err(
                 Diagnostic::error(domain_span, "the spec has no `network`")
                     .label("a network must map these coordinates to outputs")
@@ -344,6 +374,8 @@ impl<'a> Checker<'a> {
                 _ => {}
             }
         }
+
+        self.function_cycles();
 
         // Pass 2: resolve in source order.
         let mut constants = vec![];
@@ -431,6 +463,23 @@ impl<'a> Checker<'a> {
         };
         let evaluation = self.evaluation(evaluate.map(|(s, _)| s).unwrap_or(&[]));
 
+        if let Some(i) = self.no_network
+            && !self.unresolved.is_empty()
+        {
+            let names: Vec<String> = self.unresolved.iter().map(|n| format!("`{n}`")).collect();
+            let help = format!(
+                "{} {} used but not defined: declare {} as {}",
+                names.join(", "),
+                if names.len() == 1 { "is" } else { "are" },
+                if names.len() == 1 { "it" } else { "them" },
+                if names.len() == 1 {
+                    "a network output"
+                } else {
+                    "network outputs"
+                },
+            );
+            self.diags[i].help.push(help);
+        }
         let network = net?;
         Some(Model {
             graph: std::mem::take(&mut self.g),
@@ -451,10 +500,20 @@ impl<'a> Checker<'a> {
     fn domain(&mut self, decls: &'a [ast::CoordDecl], span: Span) {
         let mut seen = vec![];
         if decls.len() > MAX_COORDS {
-            self.err(Diagnostic::error(
-                span,
-                format!("at most {MAX_COORDS} coordinates are supported"),
-            ));
+            let extra = &decls[MAX_COORDS..];
+            let names: Vec<&str> = extra.iter().map(|d| d.name.text.as_str()).collect();
+            self.err(
+                Diagnostic::error(
+                    extra[0].name.span,
+                    format!("at most {MAX_COORDS} coordinates are supported"),
+                )
+                .label(format!("{} more", names.len()))
+                .note(span, "in this domain")
+                .help(format!(
+                    "the engine takes the first {MAX_COORDS}; remove {}",
+                    names.join(", ")
+                )),
+            );
         }
         for (i, d) in decls.iter().take(MAX_COORDS).enumerate() {
             self.unique_in(&mut seen, &d.name, "coordinate");
@@ -568,6 +627,77 @@ impl<'a> Checker<'a> {
     }
 
     // ---------------------------------------------------------------- lazy definitions ------
+
+    /// Reports recursion among functions (`f` calling itself, or `f` -> `g` -> `f`), once per
+    /// cycle, at the call that closes it. Function calls are inlined, so recursion has no
+    /// meaning; calls met again while inlining are then silently poisoned.
+    fn function_cycles(&mut self) {
+        // Edges: function -> the user functions its body calls (parameters shadow).
+        let mut edges: Vec<(&'a str, Vec<&'a Name>)> = vec![];
+        for item in &self.file.items {
+            if let Item::Def {
+                name,
+                params: Some(ps),
+                body,
+            } = item
+                && matches!(self.symbols.get(&name.text), Some((Symbol::Function(p, _), _)) if std::ptr::eq(*p, ps.as_slice()))
+            {
+                let mut calls = vec![];
+                calls_in(body, &mut calls);
+                calls.retain(|c| {
+                    !ps.iter().any(|p| p.text == c.text)
+                        && matches!(self.symbols.get(&c.text), Some((Symbol::Function(..), _)))
+                });
+                edges.push((name.text.as_str(), calls));
+            }
+        }
+        let index: HashMap<&str, usize> = edges
+            .iter()
+            .enumerate()
+            .map(|(i, (n, _))| (*n, i))
+            .collect();
+        let mut reported: Vec<Vec<usize>> = vec![];
+        for start in 0..edges.len() {
+            // Depth-first search for a path back to `start`; `path` holds (function, next
+            // edge to try).
+            let mut seen = vec![false; edges.len()];
+            let mut path: Vec<(usize, usize)> = vec![(start, 0)];
+            seen[start] = true;
+            while let Some(&mut (f, ref mut next)) = path.last_mut() {
+                let Some(call) = edges[f].1.get(*next).copied() else {
+                    path.pop();
+                    continue;
+                };
+                *next += 1;
+                let g = index[call.text.as_str()];
+                if g == start {
+                    let mut members: Vec<usize> = path.iter().map(|&(f, _)| f).collect();
+                    let names: Vec<&str> = members
+                        .iter()
+                        .map(|&f| edges[f].0)
+                        .chain([edges[start].0])
+                        .collect();
+                    members.sort_unstable();
+                    if !reported.contains(&members) {
+                        reported.push(members);
+                        let def_span = self.symbols[edges[start].0].1;
+                        self.err(
+                            Diagnostic::error(
+                                call.span,
+                                format!("function `{}` calls itself", edges[start].0),
+                            )
+                            .label(format!("cycle: {}", names.join(" -> ")))
+                            .note(def_span, format!("`{}` is defined here", edges[start].0))
+                            .help("functions are expanded where they are called, so they cannot be recursive"),
+                        );
+                    }
+                } else if !seen[g] {
+                    seen[g] = true;
+                    path.push((g, 0));
+                }
+            }
+        }
+    }
 
     fn cycle(&mut self, name: &str, span: Span) {
         let start = self.stack.iter().position(|n| n == name).unwrap_or(0);
@@ -710,14 +840,39 @@ impl<'a> Checker<'a> {
 
     // ---------------------------------------------------------------- expressions -----------
 
+    /// Lowers an expression. The recursion also runs through the definitions it uses (a
+    /// field's body is lowered where the field is first used, a function's where it is
+    /// called), so its depth is bounded here, not only per expression by the parser.
     fn expr(&mut self, e: &Expr, cx: &Cx) -> Id {
+        if self.depth >= MAX_CHECK_DEPTH {
+            if !self.too_deep {
+                self.too_deep = true;
+                let chain = self.stack.join(" -> ");
+                self.err(
+                    Diagnostic::error(
+                        e.span,
+                        format!("definitions nest more than {MAX_CHECK_DEPTH} levels deep"),
+                    )
+                    .label("too deep once the definitions it uses are expanded")
+                    .help(format!("expanding {chain}")),
+                );
+            }
+            return poison(&mut self.g);
+        }
+        self.depth += 1;
+        let id = self.expr_inner(e, cx);
+        self.depth -= 1;
+        id
+    }
+
+    fn expr_inner(&mut self, e: &Expr, cx: &Cx) -> Id {
         match &e.kind {
             ExprKind::Num(v) => self.g.constant(*v),
             ExprKind::Unit(inner, unit, uspan) => {
                 if !cx.units_ok() {
                     self.err(
                         Diagnostic::error(*uspan, "a unit is not allowed here")
-                            .label(format!("{} is a plain number", cx_setting_name(cx)))
+                            .label("counts and settings are plain numbers")
                             .help("units (`deg`, `rad`) belong to angles in constants, functions and equations"),
                     );
                     return poison(&mut self.g);
@@ -864,6 +1019,12 @@ impl<'a> Checker<'a> {
     }
 
     fn undefined(&mut self, n: &Name, cx: &Cx) {
+        if self.no_network.is_some() && cx.columns.is_none() {
+            if !self.unresolved.contains(&n.text) {
+                self.unresolved.push(n.text.clone());
+            }
+            return;
+        }
         let cands = self.candidates(cx);
         let mut d = if let Some(ds) = cx.columns {
             let ds = &self.datasets[ds];
@@ -913,7 +1074,7 @@ impl<'a> Checker<'a> {
             if let Some(b) = Fun::by_name(&n.text) {
                 self.err(
                     Diagnostic::error(n.span, format!("`{}` is a built-in function", n.text))
-                        .label(format!("call it with {} argument(s)", b.arity)),
+                        .label(format!("call it with {}", arguments(b.arity))),
                 );
             } else {
                 self.undefined(n, cx);
@@ -929,8 +1090,10 @@ impl<'a> Checker<'a> {
                 if !cx.coords_ok() {
                     let help = if cx.what == What::Function {
                         "a function body may use only its parameters and constants: add the coordinate as a parameter"
+                    } else if cx.what == What::Const {
+                        "a constant is one number; for a quantity that varies in space or time define a field (`name = ...`) or a function (`name(x) = ...`)"
                     } else {
-                        "constants and settings must be numbers known before training"
+                        "settings must be numbers known before training"
                     };
                     self.err(
                         Diagnostic::error(
@@ -956,7 +1119,7 @@ impl<'a> Checker<'a> {
                 self.err(
                     Diagnostic::error(
                         n.span,
-                        format!("`{}` is a function of {} argument(s)", n.text, ps.len()),
+                        format!("`{}` is a function of {}", n.text, arguments(ps.len())),
                     )
                     .label("used without arguments")
                     .help(format!(
@@ -1070,14 +1233,22 @@ impl<'a> Checker<'a> {
         {
             return Some(c);
         }
-        self.err(
-            Diagnostic::error(
-                e.span,
-                format!("{what} with respect to something that is not a coordinate"),
-            )
-            .label("not a coordinate")
-            .help(format!("coordinates: {}", coords.join(", "))),
-        );
+        let msg = match &e.kind {
+            ExprKind::Name(n) => format!(
+                "{what} with respect to `{}`, which is not a coordinate",
+                n.text
+            ),
+            _ => format!("{what} with respect to an expression"),
+        };
+        let mut d = Diagnostic::error(e.span, msg)
+            .label("expected a coordinate name")
+            .help(format!("the coordinates are {}", coords.join(", ")));
+        if let ExprKind::Name(n) = &e.kind
+            && let Some(s) = suggest(&n.text, coords.iter().map(String::as_str))
+        {
+            d = d.help(format!("did you mean `{s}`?"));
+        }
+        self.err(d);
         None
     }
 
@@ -1118,9 +1289,21 @@ impl<'a> Checker<'a> {
                 }
                 let c = self.coordinate_arg(&args[1], "derivative");
                 let n = match args.get(2) {
-                    Some(a) => self
-                        .setting_count(a, "a derivative order", false)
-                        .unwrap_or(1),
+                    Some(a) => match self.setting_count(a, "a derivative order", false) {
+                        Some(n) if n > MAX_DERIVATIVE_ORDER => {
+                            self.err(
+                                Diagnostic::error(
+                                    a.span,
+                                    format!("derivative order {n} is too high"),
+                                )
+                                .label(format!("at most {MAX_DERIVATIVE_ORDER}"))
+                                .help("the engine computes network derivatives up to order 2"),
+                            );
+                            return poison(&mut self.g);
+                        }
+                        Some(n) => n,
+                        None => 1,
+                    },
                     None => 1,
                 };
                 (c, n)
@@ -1130,6 +1313,24 @@ impl<'a> Checker<'a> {
                 return poison(&mut self.g);
             };
             for _ in 0..order {
+                // Nested derivatives add up; bound them before the jet's per-coordinate order
+                // (a small integer) could overflow.
+                if self
+                    .g
+                    .leaves(&[id])
+                    .iter()
+                    .any(|l| l.deriv.order() >= MAX_DERIVATIVE_ORDER as u32)
+                {
+                    self.err(
+                        Diagnostic::error(
+                            span,
+                            format!("derivatives nested beyond order {MAX_DERIVATIVE_ORDER}"),
+                        )
+                        .label("too high an order")
+                        .help("the engine computes network derivatives up to order 2"),
+                    );
+                    return poison(&mut self.g);
+                }
                 match derivative(&mut self.g, id, c) {
                     Ok(d) => id = d,
                     Err(e) => {
@@ -1144,32 +1345,57 @@ impl<'a> Checker<'a> {
             }
             return id;
         }
-        if name.starts_with('d')
-            && name.len() > 1
+        // `dy(e)` for a `y` that is not a coordinate, or `dxx(e)` for a second derivative:
+        // say what the derivative operators are rather than "undefined name". Longer names
+        // starting with `d` (`dist`, `drag`) are more likely undefined functions.
+        if let Some(rest) = name.strip_prefix('d')
+            && !rest.is_empty()
             && !self.symbols.contains_key(name)
             && Fun::by_name(name).is_none()
         {
             let coords: Vec<&str> = self.coords.iter().map(|c| c.name.as_str()).collect();
-            self.err(
-                Diagnostic::error(
-                    f.span,
-                    format!(
-                        "derivative with respect to `{}`, which is not a coordinate",
-                        &name[1..]
-                    ),
-                )
-                .label(format!("`{name}` is not a derivative operator"))
-                .help(format!(
-                    "the coordinates are {}: use {}",
-                    coords.join(", "),
-                    coords
-                        .iter()
-                        .map(|c| format!("d{c}(...)"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                )),
-            );
-            return poison(&mut self.g);
+            let ops = coords
+                .iter()
+                .map(|c| format!("`d{c}(...)`"))
+                .collect::<Vec<_>>()
+                .join(", ");
+            let repeated = rest.chars().count() > 1
+                && rest
+                    .chars()
+                    .all(|c| coords.contains(&c.to_string().as_str()));
+            if repeated {
+                let first = rest.chars().next().unwrap_or('x');
+                let n = rest.chars().count();
+                let nested = rest
+                    .chars()
+                    .fold("e".to_string(), |acc, c| format!("d{c}({acc})"));
+                let help = if rest.chars().all(|c| c == first) {
+                    format!("write `d(e, {first}, {n})`, or nest: `{nested}`")
+                } else {
+                    format!("nest the derivatives: `{nested}`")
+                };
+                self.err(
+                    Diagnostic::error(f.span, format!("`{name}` is not a derivative operator"))
+                        .label("only first derivatives have a shorthand")
+                        .help(help),
+                );
+                return poison(&mut self.g);
+            }
+            if rest.chars().count() <= 2 {
+                self.err(
+                    Diagnostic::error(
+                        f.span,
+                        format!("derivative with respect to `{rest}`, which is not a coordinate"),
+                    )
+                    .label(format!("`{name}` is not a derivative operator"))
+                    .help(format!(
+                        "the coordinates are {}: use {ops}, or `d(e, {})`",
+                        coords.join(", "),
+                        coords.first().copied().unwrap_or("x")
+                    )),
+                );
+                return poison(&mut self.g);
+            }
         }
         if name == "integral" {
             if args.len() != 2 {
@@ -1183,7 +1409,8 @@ impl<'a> Checker<'a> {
             if cx.integral != Some(c) {
                 self.err(
                     Diagnostic::error(span, "`integral` is only available in a `times(n) x grid(m)` term, over its grid coordinate")
-                        .label("no grid to integrate over here"),
+                        .label("no grid to integrate over here")
+                        .help("integrate on a grid term, e.g. `loss mass on times(16) x grid(256): (integral(h, x) - 1)^2`"),
                 );
                 return poison(&mut self.g);
             }
@@ -1231,7 +1458,7 @@ impl<'a> Checker<'a> {
                     return poison(&mut self.g);
                 }
                 if self.stack.iter().any(|s| s == name) {
-                    self.cycle(name, f.span);
+                    // Recursion; reported once by `function_cycles`.
                     return poison(&mut self.g);
                 }
                 let vals: Vec<(String, Id)> = params
@@ -1239,6 +1466,10 @@ impl<'a> Checker<'a> {
                     .zip(args)
                     .map(|(p, a)| (p.text.clone(), self.expr(a, &ncx)))
                     .collect();
+                let key = (name.to_string(), vals.iter().map(|(_, id)| *id).collect());
+                if let Some(&id) = self.inlined.get(&key) {
+                    return id;
+                }
                 self.stack.push(name.to_string());
                 // The body was checked on its own; errors found again while inlining are
                 // duplicates, so they are dropped.
@@ -1253,6 +1484,7 @@ impl<'a> Checker<'a> {
                 let id = self.expr(body, &fcx);
                 self.diags.truncate(n_before);
                 self.stack.pop();
+                self.inlined.insert(key, id);
                 id
             }
             Symbol::Field(_) | Symbol::Output(_) | Symbol::Equation(..) => {
@@ -1346,6 +1578,18 @@ impl<'a> Checker<'a> {
         Some(v as u64)
     }
 
+    fn repeat_count(&mut self, e: &Expr) -> Option<u64> {
+        let n = self.setting_count(e, "a repeat count", false)?;
+        if n > MAX_REPEAT {
+            self.err(
+                Diagnostic::error(e.span, format!("repeat count {n} is too large"))
+                    .label(format!("at most {MAX_REPEAT}")),
+            );
+            return None;
+        }
+        Some(n)
+    }
+
     fn svalue_expr<'v>(&mut self, v: &'v SValue, what: &str) -> Option<&'v Expr> {
         match v {
             SValue::Expr(e) => Some(e),
@@ -1374,7 +1618,7 @@ impl<'a> Checker<'a> {
             SValue::List(items, _) => items.iter().map(|i| self.svalue_number(i, what)).collect(),
             SValue::Repeat(item, n, _) => {
                 let x = self.svalue_number(item, what)?;
-                let n = self.setting_count(n, "a repeat count", false)?;
+                let n = self.repeat_count(n)?;
                 Some(vec![x; n as usize])
             }
             SValue::Expr(_) => Some(vec![self.svalue_number(v, what)?]),
@@ -1392,7 +1636,7 @@ impl<'a> Checker<'a> {
         let items: Vec<&SValue> = match v {
             SValue::List(items, _) => items.iter().collect(),
             SValue::Repeat(item, n, _) => {
-                let n = self.setting_count(n, "a repeat count", false)?;
+                let n = self.repeat_count(n)?;
                 vec![item.as_ref(); n as usize]
             }
             SValue::Expr(_) => vec![v],
@@ -1435,13 +1679,20 @@ impl<'a> Checker<'a> {
     }
 
     fn unknown_key(&mut self, key: &Name, of: &str, known: &[&str]) {
+        self.unknown_key_suggesting(key, of, known);
+    }
+
+    /// Reports an unknown key and returns the known key it was suggested to be.
+    fn unknown_key_suggesting(&mut self, key: &Name, of: &str, known: &[&str]) -> Option<String> {
         let mut d = Diagnostic::error(key.span, format!("unknown setting `{}` for {of}", key.text))
             .label("not a setting here")
             .help(format!("expected one of: {}", known.join(", ")));
-        if let Some(s) = suggest(&key.text, known.iter().copied()) {
+        let s = suggest(&key.text, known.iter().copied()).map(str::to_string);
+        if let Some(s) = &s {
             d = d.help(format!("did you mean `{s}`?"));
         }
         self.err(d);
+        s
     }
 
     fn name_list(&mut self, v: &SValue, what: &str) -> Option<Vec<Name>> {
@@ -1506,19 +1757,24 @@ impl<'a> Checker<'a> {
         let resolved = self.base_dir.join(&path_text);
         let mut columns: Vec<String> = declared.iter().flatten().map(|n| n.text.clone()).collect();
         let mut table = None;
-        if resolved.exists() {
-            match Table::read(&resolved) {
+        // Messages name the file as written in the spec: the resolved path depends on where
+        // the spec was loaded from, and diagnostics must read the same on every machine.
+        match std::fs::read_to_string(&resolved) {
+            Ok(text) => match Table::parse(&path_text, &text) {
                 Ok(t) => {
                     for n in declared.iter().flatten() {
                         if t.column(&n.text).is_none() {
-                            self.err(
-                                Diagnostic::error(
-                                    n.span,
-                                    format!("data column `{}` is not in {path_text}", n.text),
-                                )
-                                .label("declared here")
-                                .help(format!("the file's columns are: {}", t.columns.join(", "))),
-                            );
+                            let mut d = Diagnostic::error(
+                                n.span,
+                                format!("data column `{}` is not in {path_text}", n.text),
+                            )
+                            .label("declared here")
+                            .help(format!("the file's columns are: {}", t.columns.join(", ")));
+                            if let Some(s) = suggest(&n.text, t.columns.iter().map(String::as_str))
+                            {
+                                d = d.help(format!("did you mean `{s}`?"));
+                            }
+                            self.err(d);
                         }
                     }
                     if declared.is_none() {
@@ -1532,13 +1788,21 @@ impl<'a> Checker<'a> {
                             .label("this file"),
                     );
                 }
+            },
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                self.err(
+                    Diagnostic::warning(path_span, format!("data file {path_text} does not exist"))
+                        .label("referenced here")
+                        .help("the path is relative to the spec file's directory")
+                        .help("`talus simulate` generates the synthetic twin record; commands that need the data refuse until it exists"),
+                );
             }
-        } else {
-            self.err(
-                Diagnostic::warning(path_span, format!("data file {path_text} does not exist (looked for {})", resolved.display()))
-                    .label("referenced here")
-                    .help("`talus simulate` generates the synthetic twin record; commands that need the data refuse until it exists"),
-            );
+            Err(e) => {
+                self.err(
+                    Diagnostic::error(path_span, format!("cannot read data file {path_text}: {e}"))
+                        .label("this file"),
+                );
+            }
         }
         self.datasets.push(Dataset {
             name: name.text.clone(),
@@ -1631,10 +1895,11 @@ impl<'a> Checker<'a> {
                             format!("no row of `{}` has {} = {v}", ds_name.text, k.text),
                         )
                         .label("selects nothing")
-                        .help(format!(
-                            "{} has {} rows",
-                            self.datasets[ds].path_text,
-                            t.rows.len()
+                        .help(column_values(
+                            t,
+                            col,
+                            &k.text,
+                            &self.datasets[ds].path_text,
                         ));
                         missing.push(d);
                     }
@@ -1924,8 +2189,11 @@ impl<'a> Checker<'a> {
         for p in ps {
             self.unique_in(&mut seen, &p.name, "phase");
             let mut optimizer = None;
+            // An optimiser that was given but is wrong has been reported already.
+            let mut optimizer_given = false;
             let mut window: Option<(f64, Span)> = None;
-            let mut windows: Option<(Vec<f64>, Span)> = None;
+            // The windows, the list's span and each window's span.
+            let mut windows: Option<(Vec<f64>, Span, Vec<Span>)> = None;
             let mut split: Option<(Vec<u64>, Span)> = None;
             let mut losses: Option<Vec<usize>> = None;
             let mut resample = true;
@@ -1938,6 +2206,7 @@ impl<'a> Checker<'a> {
                                     .label("second optimiser"),
                             );
                         } else {
+                            optimizer_given = true;
                             optimizer = self.optimizer(o);
                         }
                     }
@@ -1952,7 +2221,8 @@ impl<'a> Checker<'a> {
                         }
                         "windows" => {
                             if let Some(ws) = self.number_list(v, "curriculum windows") {
-                                windows = Some((ws, v.span()));
+                                let at = item_spans(v, ws.len());
+                                windows = Some((ws, v.span(), at));
                             }
                         }
                         "split" => {
@@ -2000,6 +2270,9 @@ impl<'a> Checker<'a> {
                 }
             }
             let Some(optimizer) = optimizer else {
+                if optimizer_given {
+                    continue;
+                }
                 self.err(
                     Diagnostic::error(
                         p.name.span,
@@ -2011,7 +2284,7 @@ impl<'a> Checker<'a> {
             };
             let in_range = |w: f64| w >= t_lo && w <= t_hi;
             let windows = match (window, windows) {
-                (Some(_), Some((_, sp))) => {
+                (Some(_), Some((_, sp, _))) => {
                     self.err(
                         Diagnostic::error(sp, "give either `window` or `windows`, not both")
                             .label("second window setting"),
@@ -2031,7 +2304,7 @@ impl<'a> Checker<'a> {
                     Windows::Fixed(w)
                 }
                 (None, None) => Windows::Fixed(t_hi),
-                (None, Some((ws, sp))) => {
+                (None, Some((ws, sp, at))) => {
                     let Optimizer::Adam { steps, .. } = optimizer else {
                         self.err(
                             Diagnostic::error(
@@ -2046,19 +2319,23 @@ impl<'a> Checker<'a> {
                         self.err(Diagnostic::error(sp, "empty list of windows").label("no stages"));
                         continue;
                     }
-                    if let Some(w) = ws.iter().find(|w| !in_range(**w)) {
+                    if let Some(i) = ws.iter().position(|w| !in_range(*w)) {
                         self.err(
                             Diagnostic::error(
-                                sp,
-                                format!("window {w} is outside the time domain [{t_lo}, {t_hi}]"),
+                                at[i],
+                                format!(
+                                    "window {} is outside the time domain [{t_lo}, {t_hi}]",
+                                    ws[i]
+                                ),
                             )
                             .label("out of range"),
                         );
                     }
-                    if ws.windows(2).any(|p| p[1] <= p[0]) {
+                    if let Some(i) = (1..ws.len()).find(|&i| ws[i] <= ws[i - 1]) {
                         self.err(
-                            Diagnostic::error(sp, "curriculum windows must increase")
-                                .label("not increasing"),
+                            Diagnostic::error(at[i], "curriculum windows must increase")
+                                .label(format!("{} is not above the window before it, {}", ws[i], ws[i - 1]))
+                                .help("each stage widens the time window: list the windows in increasing order"),
                         );
                     }
                     let per = match split {
@@ -2116,14 +2393,17 @@ impl<'a> Checker<'a> {
     }
 
     fn optimizer(&mut self, o: &Object) -> Option<Optimizer> {
-        let get = |this: &mut Self, keys: &[&str]| -> Vec<(String, SValue)> {
+        // The known settings given, and the ones a misspelt key was taken for: a missing
+        // `steps` is not reported again when `setps` was already suggested to be it.
+        let mut suggested: Vec<String> = vec![];
+        let mut get = |this: &mut Self, keys: &[&str]| -> Vec<(String, SValue)> {
             let mut out = vec![];
             for a in &o.args {
                 match &a.key {
                     Some(k) if keys.contains(&k.text.as_str()) => {
                         out.push((k.text.clone(), a.value.clone()))
                     }
-                    Some(k) => this.unknown_key(k, &o.name.text, keys),
+                    Some(k) => suggested.extend(this.unknown_key_suggesting(k, &o.name.text, keys)),
                     None => {
                         this.err(
                             Diagnostic::error(a.value.span(), "expected `name = value`")
@@ -2146,7 +2426,9 @@ impl<'a> Checker<'a> {
                     }
                 }
                 let Some(steps) = steps else {
-                    if !args.iter().any(|(k, _)| k == "steps") {
+                    if !args.iter().any(|(k, _)| k == "steps")
+                        && !suggested.iter().any(|k| k == "steps")
+                    {
                         self.err(
                             Diagnostic::error(o.span, "adam(...) needs `steps`")
                                 .label("how many steps?"),
@@ -2188,7 +2470,9 @@ impl<'a> Checker<'a> {
                     }
                 }
                 let Some(max_iter) = max_iter else {
-                    if !args.iter().any(|(k, _)| k == "max_iter") {
+                    if !args.iter().any(|(k, _)| k == "max_iter")
+                        && !suggested.iter().any(|k| k == "max_iter")
+                    {
                         self.err(
                             Diagnostic::error(o.span, "lbfgs(...) needs `max_iter`")
                                 .label("how many iterations?"),
@@ -2344,6 +2628,64 @@ impl<'a> Checker<'a> {
     }
 }
 
+/// "1 argument", "2 arguments".
+fn arguments(n: usize) -> String {
+    format!("{n} argument{}", if n == 1 { "" } else { "s" })
+}
+
+/// The span of each of the `n` values of a list setting (the whole value's span when it is
+/// not written as a list).
+fn item_spans(v: &SValue, n: usize) -> Vec<Span> {
+    match v {
+        SValue::List(items, _) if items.len() == n => items.iter().map(SValue::span).collect(),
+        v => vec![v.span(); n],
+    }
+}
+
+/// "the values of t in obs.csv are: 0, 0.5, 1", for a row selection that matched nothing.
+fn column_values(t: &Table, col: usize, name: &str, path: &str) -> String {
+    const SHOWN: usize = 12;
+    let mut distinct: Vec<f64> = vec![];
+    for r in &t.rows {
+        if !distinct.contains(&r[col]) {
+            distinct.push(r[col]);
+        }
+    }
+    if distinct.is_empty() {
+        return format!("{path} has no rows");
+    }
+    let shown: Vec<String> = distinct.iter().take(SHOWN).map(f64::to_string).collect();
+    let more = if distinct.len() > SHOWN {
+        format!(", ... ({} values in all)", distinct.len())
+    } else {
+        String::new()
+    };
+    format!(
+        "the values of {name} in {path} are: {}{more}",
+        shown.join(", ")
+    )
+}
+
+/// Every call in an expression, in source order.
+fn calls_in<'e>(e: &'e Expr, out: &mut Vec<&'e Name>) {
+    match &e.kind {
+        ExprKind::Num(_) | ExprKind::Name(_) => {}
+        ExprKind::Call(f, args) => {
+            out.push(f);
+            for a in args {
+                calls_in(a, out);
+            }
+        }
+        ExprKind::Unit(a, ..) | ExprKind::Neg(a) | ExprKind::Not(a) | ExprKind::Indicator(a) => {
+            calls_in(a, out)
+        }
+        ExprKind::Bin(_, a, b) => {
+            calls_in(a, out);
+            calls_in(b, out);
+        }
+    }
+}
+
 fn once_only(what: &str, span: Span, first: Span) -> Diagnostic {
     Diagnostic::error(span, format!("a spec has one `{what}` block"))
         .label("second one")
@@ -2355,11 +2697,4 @@ fn names_of(ps: &[Name]) -> String {
         .map(|p| p.text.as_str())
         .collect::<Vec<_>>()
         .join(", ")
-}
-
-fn cx_setting_name(cx: &Cx) -> &'static str {
-    match cx.what {
-        What::Setting => "this setting",
-        _ => "this",
-    }
 }
