@@ -40,6 +40,29 @@ enum Command {
     Train(TrainArgs),
     /// Time one training step against the GEMM floor of the same step.
     Bench(BenchArgs),
+    /// Solve the spec's model with the finite-volume reference solver.
+    Simulate(SimulateArgs),
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// The .pinn file (its evaluate block names the reference solver's roles).
+    spec: PathBuf,
+    /// Grid cells (default: the spec's).
+    #[arg(long)]
+    cells: Option<usize>,
+    /// Output times, comma-separated (default: the spec's snapshot times).
+    #[arg(long, value_delimiter = ',')]
+    times: Vec<f64>,
+    /// Directory for snapshots.csv (t,x,h,u), edges.csv and mass.csv.
+    #[arg(long, default_value = "runs/simulate")]
+    out: PathBuf,
+    /// Instead, write the synthetic twin edge record (t,x_front,x_rear) at --times to FILE.
+    #[arg(long, value_name = "FILE")]
+    twin: Option<PathBuf>,
+    /// Override a named setting (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    sets: Vec<String>,
 }
 
 #[derive(clap::Args)]
@@ -122,6 +145,7 @@ pub fn main() -> i32 {
         }
         Command::Train(a) => train(a),
         Command::Bench(a) => bench(a),
+        Command::Simulate(a) => simulate(a),
     }
 }
 
@@ -352,6 +376,72 @@ fn bench(a: BenchArgs) -> i32 {
         }
         .map_err(|e| e.to_string())?;
         print!("{}", r.table(&label));
+        Ok(())
+    })())
+}
+
+fn simulate(a: SimulateArgs) -> i32 {
+    use crate::train::checkpoint::write_atomic;
+    exit_code((|| -> Result<(), String> {
+        let overrides = parse_sets(&a.sets)?;
+        let model = load_spec(&a.spec, &spec_dir(&a.spec)?, &overrides).ok_or_else(String::new)?;
+        if a.cells == Some(0) {
+            return Err("--cells must be at least 1".into());
+        }
+        if let Some(path) = &a.twin {
+            if a.times.is_empty() {
+                return Err("--twin needs the observation --times".into());
+            }
+            let command: Vec<String> = std::env::args().collect();
+            let command = format!("talus {}", command[1..].join(" "));
+            let (text, warnings) =
+                crate::fv::twin::twin_record(&model, &a.times, a.cells, &command)?;
+            for w in warnings {
+                eprintln!("warning: {w}");
+            }
+            write_atomic(path, text.as_bytes()).map_err(|e| e.to_string())?;
+            println!(
+                "wrote {} ({} rows, SYNTHETIC)",
+                path.display(),
+                a.times.len()
+            );
+            return Ok(());
+        }
+        let (problem, mut config) = crate::fv::from_spec::problem(&model)?;
+        if let Some(c) = a.cells {
+            config.cells = c;
+        }
+        let times = if a.times.is_empty() {
+            model.evaluation.snapshots.clone()
+        } else {
+            a.times.clone()
+        };
+        let config = config.with_output_times(&times);
+        let solution = crate::fv::simulate(&problem, &config).map_err(|e| e.to_string())?;
+        std::fs::create_dir_all(&a.out)
+            .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+        let mut buf = vec![];
+        crate::fv::write_snapshots_csv(&mut buf, &solution.snapshots).map_err(|e| e.to_string())?;
+        write_atomic(&a.out.join("snapshots.csv"), &buf).map_err(|e| e.to_string())?;
+        let sampling = crate::fv::EdgeSampling {
+            n_points: model.evaluation.grid.max(2),
+            threshold: model.evaluation.threshold,
+        };
+        let rows = solution.edge_rows(&sampling).map_err(|e| e.to_string())?;
+        let mut buf = vec![];
+        crate::fv::write_edges_csv(&mut buf, &rows).map_err(|e| e.to_string())?;
+        write_atomic(&a.out.join("edges.csv"), &buf).map_err(|e| e.to_string())?;
+        let mut buf = vec![];
+        crate::fv::write_mass_csv(&mut buf, &solution.mass).map_err(|e| e.to_string())?;
+        write_atomic(&a.out.join("mass.csv"), &buf).map_err(|e| e.to_string())?;
+        println!(
+            "simulated to t = {} on {} cells: {} snapshots, mass budget error {:.1e}; wrote {}",
+            config.t_final,
+            config.cells,
+            solution.snapshots.len(),
+            solution.max_mass_budget_error(),
+            a.out.display()
+        );
         Ok(())
     })())
 }

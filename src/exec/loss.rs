@@ -90,7 +90,31 @@ impl<F: Float> TermEngine<F> {
     pub fn new(m: &Model, k: usize, par: Par) -> TermEngine<F> {
         let t = &m.losses[k];
         let integral = matches!(t.points, PointSet::Slices { .. });
-        let tape = lower_term(&m.graph, t.body, t.weight, t.gate, integral);
+        TermEngine::compile(m, t.body, t.weight, t.gate, integral, par)
+    }
+
+    /// An engine for any expression of the model's graph at the term's own points (a field
+    /// such as `h`, for evaluation): its values are [`TermEngine::body_values`].
+    pub fn for_field(m: &Model, field: crate::expr::Id, par: Par) -> TermEngine<F> {
+        let mut g = m.graph.clone();
+        let one = g.constant(1.0);
+        let tape = lower_term(&g, field, one, None, false);
+        TermEngine::from_tape(m, tape, par)
+    }
+
+    fn compile(
+        m: &Model,
+        body: crate::expr::Id,
+        weight: crate::expr::Id,
+        gate: Option<crate::expr::Id>,
+        integral: bool,
+        par: Par,
+    ) -> TermEngine<F> {
+        let tape = lower_term(&m.graph, body, weight, gate, integral);
+        TermEngine::from_tape(m, tape, par)
+    }
+
+    fn from_tape(m: &Model, tape: Tape, par: Par) -> TermEngine<F> {
         let mut site_ids: Vec<usize> = tape.leaves.iter().map(|l| l.site as usize).collect();
         site_ids.sort();
         site_ids.dedup();
@@ -144,6 +168,11 @@ impl<F: Float> TermEngine<F> {
             leaf_adj: vec![vec![]; n_leaves],
             n_coords: m.coords.len(),
         }
+    }
+
+    /// The body's value at every point of the last evaluation.
+    pub fn body_values(&self) -> &[F] {
+        self.run.slot(self.tape.body)
     }
 
     /// The term value at `window`; with `grad`, also ADDS its gradient w.r.t. the network

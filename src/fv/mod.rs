@@ -121,11 +121,13 @@ mod config;
 mod csv;
 mod edges;
 mod error;
+pub mod from_spec;
 mod hll;
 mod limiter;
 mod problem;
 mod solution;
 mod solver;
+pub mod twin;
 
 pub use config::SolverConfig;
 pub use csv::{write_edges_csv, write_mass_csv, write_snapshots_csv};

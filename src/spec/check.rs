@@ -2549,6 +2549,160 @@ impl<'a> Checker<'a> {
 
     // ---------------------------------------------------------------- evaluation ------------
 
+    /// `reference = savage_hutter(bed_angle = zeta, initial_height = h0, earth_pressure = k_of,
+    /// friction_angle = delta, aspect_ratio = eps, friction = coulomb, cells = 2200)`: which
+    /// names of the spec play which role in the finite-volume reference solver. Function roles
+    /// name one-argument functions; they are lowered with a placeholder argument.
+    fn reference(&mut self, o: &Object) -> Option<Reference> {
+        if o.name.text != "savage_hutter" {
+            self.err(
+                Diagnostic::error(
+                    o.name.span,
+                    format!("unknown reference solver `{}`", o.name.text),
+                )
+                .label("expected savage_hutter(...)"),
+            );
+            return None;
+        }
+        const KEYS: &[&str] = &[
+            "bed_angle",
+            "initial_height",
+            "initial_velocity",
+            "earth_pressure",
+            "friction_angle",
+            "aspect_ratio",
+            "friction",
+            "cells",
+            "cfl",
+        ];
+        let arg_name = "#reference-argument";
+        let arg = self.g.input(arg_name);
+        let arg_index = self
+            .g
+            .input_names
+            .iter()
+            .position(|n| n == arg_name)
+            .expect("just added") as u16;
+        let (mut bed, mut h0, mut u0, mut k) = (None, None, None, None);
+        let (mut delta, mut eps, mut friction, mut cells, mut cfl) =
+            (None, None, ReferenceFriction::Coulomb, 2200usize, None);
+        for a in &o.args {
+            let Some(key) = &a.key else {
+                self.err(
+                    Diagnostic::error(a.value.span(), "expected `role = name`")
+                        .label("reference settings are named"),
+                );
+                continue;
+            };
+            match key.text.as_str() {
+                "bed_angle" | "initial_height" | "initial_velocity" | "earth_pressure" => {
+                    let SValue::Expr(Expr {
+                        kind: ExprKind::Name(f),
+                        ..
+                    }) = &a.value
+                    else {
+                        self.err(
+                            Diagnostic::error(
+                                a.value.span(),
+                                "expected the name of a one-argument function",
+                            )
+                            .label("e.g. zeta"),
+                        );
+                        continue;
+                    };
+                    match self.symbols.get(&f.text).copied() {
+                        Some((Symbol::Function(ps, _), _)) if ps.len() == 1 => {}
+                        _ => {
+                            self.err(
+                                Diagnostic::error(
+                                    f.span,
+                                    format!("`{}` is not a function of one argument", f.text),
+                                )
+                                .label(format!("{} needs f(x)", key.text))
+                                .help("define it as e.g. `zeta(x) = ...` and name it here"),
+                            );
+                            continue;
+                        }
+                    }
+                    let placeholder = Expr {
+                        kind: ExprKind::Name(Name {
+                            text: arg_name.into(),
+                            span: f.span,
+                        }),
+                        span: f.span,
+                    };
+                    let locals = [(arg_name.to_string(), arg)];
+                    let cx = Cx {
+                        what: What::Function,
+                        locals: &locals,
+                        columns: None,
+                        truth: false,
+                        integral: None,
+                    };
+                    let id = self.call(f, std::slice::from_ref(&placeholder), f.span, &cx);
+                    match key.text.as_str() {
+                        "bed_angle" => bed = Some(id),
+                        "initial_height" => h0 = Some(id),
+                        "initial_velocity" => u0 = Some(id),
+                        _ => k = Some(id),
+                    }
+                }
+                "friction_angle" => delta = self.svalue_number(&a.value, "the friction angle"),
+                "aspect_ratio" => eps = self.svalue_number(&a.value, "the aspect ratio"),
+                "friction" => {
+                    if let Some(w) = self.word(&a.value, &["coulomb", "as_printed"]) {
+                        friction = if w == "coulomb" {
+                            ReferenceFriction::Coulomb
+                        } else {
+                            ReferenceFriction::AsPrinted
+                        };
+                    }
+                }
+                "cells" => {
+                    cells = self
+                        .svalue_count(&a.value, "the number of cells")
+                        .unwrap_or(2200) as usize
+                }
+                "cfl" => cfl = self.svalue_number(&a.value, "the CFL number"),
+                _ => self.unknown_key(key, "savage_hutter", KEYS),
+            }
+        }
+        let missing: Vec<&str> = [
+            ("bed_angle", bed.is_some()),
+            ("initial_height", h0.is_some()),
+            ("earth_pressure", k.is_some()),
+            ("friction_angle", delta.is_some()),
+            ("aspect_ratio", eps.is_some()),
+        ]
+        .iter()
+        .filter(|(_, ok)| !ok)
+        .map(|(n, _)| *n)
+        .collect();
+        if !missing.is_empty() {
+            self.err(
+                Diagnostic::error(
+                    o.span,
+                    format!("the reference solver needs {}", missing.join(", ")),
+                )
+                .label("incomplete"),
+            );
+            return None;
+        }
+        Some(Reference {
+            bed_angle: bed?,
+            initial_height: h0?,
+            initial_velocity: u0,
+            earth_pressure: k?,
+            argument: arg_index,
+            friction_angle: delta?,
+            aspect_ratio: eps?,
+            friction,
+            cells,
+            cfl,
+            span: o.span,
+        })
+    }
+
     fn evaluation(&mut self, settings: &[ast::Arg]) -> Evaluation {
         let mut ev = Evaluation {
             edge_field: None,
@@ -2557,6 +2711,7 @@ impl<'a> Checker<'a> {
             grid: 0,
             holdout: None,
             snapshots: vec![],
+            reference: None,
         };
         for a in settings {
             let Some(k) = &a.key else { continue };
@@ -2621,7 +2776,18 @@ impl<'a> Checker<'a> {
                 ("snapshots", v) => {
                     ev.snapshots = self.number_list(v, "snapshot times").unwrap_or_default()
                 }
-                _ => self.unknown_key(k, "evaluate", &["edges", "holdout", "snapshots"]),
+                ("reference", SValue::Object(o)) => ev.reference = self.reference(o),
+                ("reference", v) => {
+                    self.err(
+                        Diagnostic::error(v.span(), "expected savage_hutter(bed_angle = ..., ...)")
+                            .label("not a reference solver"),
+                    );
+                }
+                _ => self.unknown_key(
+                    k,
+                    "evaluate",
+                    &["edges", "holdout", "snapshots", "reference"],
+                ),
             }
         }
         ev

@@ -268,6 +268,45 @@ pub struct Evaluation {
     pub holdout: Option<RowSelect>,
     /// Snapshot times for figures.
     pub snapshots: Vec<f64>,
+    /// The finite-volume reference solver's roles, if the spec names them.
+    pub reference: Option<Reference>,
+}
+
+/// Friction law of the reference solver.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum ReferenceFriction {
+    /// The paper's equation as printed (no sign of u).
+    AsPrinted,
+    /// Coulomb friction opposing motion (material can come to rest).
+    Coulomb,
+}
+
+/// Which names of the spec play which role in the Savage–Hutter reference solver. Function
+/// roles are graph expressions in one placeholder input (graph input `argument`).
+#[derive(Clone, Debug)]
+pub struct Reference {
+    /// ζ(x), bed angle in radians.
+    pub bed_angle: Id,
+    /// h0(x).
+    pub initial_height: Id,
+    /// u0(x) (zero when absent).
+    pub initial_velocity: Option<Id>,
+    /// k(u_x), the earth-pressure closure.
+    pub earth_pressure: Id,
+    /// Graph input index of the placeholder argument.
+    pub argument: u16,
+    /// δ in radians.
+    pub friction_angle: f64,
+    /// ε.
+    pub aspect_ratio: f64,
+    /// Friction law.
+    pub friction: ReferenceFriction,
+    /// Cells of the grid.
+    pub cells: usize,
+    /// CFL number (solver default when absent).
+    pub cfl: Option<f64>,
+    /// Where it was written.
+    pub span: Span,
 }
 
 /// A checked spec.

@@ -1,0 +1,87 @@
+//! The synthetic twin observation record: front and rear edges from the reference solver at
+//! given observation times, written in the same CSV format a real record uses, and labelled
+//! SYNTHETIC in its header.
+
+use std::fmt::Write as _;
+
+use super::edges::{EdgeSampling, Edges, edge_trajectory};
+use super::from_spec::problem;
+use crate::spec::Model;
+
+/// The record as CSV text, with header comments saying how it was made. `command` is the
+/// command line that produced it; `cells` overrides the spec's cell count when given.
+pub fn twin_record(
+    m: &Model,
+    times: &[f64],
+    cells: Option<usize>,
+    command: &str,
+) -> Result<(String, Vec<String>), String> {
+    let (problem, mut config) = problem(m)?;
+    if let Some(c) = cells {
+        config.cells = c;
+    }
+    let ev = &m.evaluation;
+    if ev.grid < 2 {
+        return Err(
+            "the evaluate block needs edges(field, threshold = ..., grid = ...) to read edges"
+                .into(),
+        );
+    }
+    let sampling = EdgeSampling {
+        n_points: ev.grid,
+        threshold: ev.threshold,
+    };
+    let (rows, solution) =
+        edge_trajectory(&problem, &config, times, &sampling).map_err(|e| e.to_string())?;
+    let r = m.evaluation.reference.as_ref().expect("problem() checked");
+    let mut warnings = vec![];
+    let mut out = String::new();
+    let _ = writeln!(out, "# SYNTHETIC twin of an edge record: NOT measurements.");
+    let _ = writeln!(
+        out,
+        "# The real Experiment 73 measurements (Hutter & Koch 1991) are not public; this record"
+    );
+    let _ = writeln!(
+        out,
+        "# comes from talus's finite-volume reference solver of the same model, and a real record"
+    );
+    let _ = writeln!(
+        out,
+        "# drops in with the same columns (t, x_front, x_rear)."
+    );
+    let _ = writeln!(out, "# made by: {command}");
+    let _ = writeln!(
+        out,
+        "# solver: MUSCL-HLL finite volumes, {} cells, CFL {}, friction {:?}; edges: {}-point grid, h > {}",
+        config.cells, config.cfl, r.friction, ev.grid, ev.threshold
+    );
+    let _ = writeln!(
+        out,
+        "# mass budget error of the run: {:.1e}",
+        solution.max_mass_budget_error()
+    );
+    let _ = writeln!(out, "t,x_front,x_rear");
+    for row in &rows {
+        match &row.edges {
+            Edges::Dry => {
+                return Err(format!(
+                    "the reference solution is dry at t = {}: no edges to record",
+                    row.t
+                ));
+            }
+            Edges::Single { rear, front } => {
+                let _ = writeln!(out, "{},{front:.4},{rear:.4}", row.t);
+            }
+            e @ Edges::Fragmented { .. } => {
+                let (rear, front) = e.outermost().expect("wet");
+                warnings.push(format!(
+                    "t = {}: the flow is split into {} wet segments; recording the outermost edges",
+                    row.t,
+                    e.segment_count()
+                ));
+                let _ = writeln!(out, "{},{front:.4},{rear:.4}", row.t);
+            }
+        }
+    }
+    Ok((out, warnings))
+}
