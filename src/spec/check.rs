@@ -180,6 +180,8 @@ struct Checker<'a> {
     /// Current recursion depth of [`Checker::expr`], and whether exceeding it was reported.
     depth: usize,
     too_deep: bool,
+    /// Placeholders handed out so far, see [`Checker::poison`].
+    poisons: usize,
 }
 
 /// Most nested expression levels, counted through expanded definitions. Each level costs a
@@ -196,10 +198,6 @@ const MAX_DERIVATIVE_ORDER: u64 = 8;
 const MAX_REPEAT: u64 = 10_000;
 
 const RESERVED: &[&str] = &["window", "d", "integral", "pi"];
-
-fn poison(g: &mut Graph) -> Id {
-    g.constant(f64::NAN)
-}
 
 impl<'a> Checker<'a> {
     fn new(file: &'a SpecFile, base_dir: &Path) -> Self {
@@ -223,11 +221,20 @@ impl<'a> Checker<'a> {
             inlined: HashMap::new(),
             depth: 0,
             too_deep: false,
+            poisons: 0,
         }
     }
 
     fn err(&mut self, d: Diagnostic) {
         self.diags.push(d);
+    }
+
+    /// The placeholder for an expression that could not be lowered (the reason was
+    /// reported, here or where a definition it uses failed). Counting them lets a value
+    /// check tell "not a finite number" from "built on something already reported".
+    fn poison(&mut self) -> Id {
+        self.poisons += 1;
+        self.g.constant(f64::NAN)
     }
 
     // ---------------------------------------------------------------- declarations ----------
@@ -376,6 +383,7 @@ impl<'a> Checker<'a> {
         }
 
         self.function_cycles();
+        self.domain_bounds(coord_decls);
 
         // Pass 2: resolve in source order.
         let mut constants = vec![];
@@ -517,17 +525,6 @@ impl<'a> Checker<'a> {
         }
         for (i, d) in decls.iter().take(MAX_COORDS).enumerate() {
             self.unique_in(&mut seen, &d.name, "coordinate");
-            let lo = self.setting_number(&d.lo, "a domain bound").unwrap_or(0.0);
-            let hi = self.setting_number(&d.hi, "a domain bound").unwrap_or(1.0);
-            if !(lo < hi) {
-                self.err(
-                    Diagnostic::error(
-                        d.lo.span.to(d.hi.span),
-                        format!("empty interval for `{}`", d.name.text),
-                    )
-                    .label(format!("lower bound {lo} is not below upper bound {hi}")),
-                );
-            }
             if d.is_time {
                 if let Some(prev) = self.time {
                     self.err(
@@ -538,15 +535,48 @@ impl<'a> Checker<'a> {
                     self.time = Some(i);
                 }
             }
+            // The bounds may use constants, which are declared later: see `domain_bounds`.
             self.coords.push(Coord {
                 name: d.name.text.clone(),
-                lo,
-                hi,
+                lo: 0.0,
+                hi: 1.0,
             });
             self.declare(&d.name, Symbol::Coord(i));
         }
         if self.time.is_none() {
             self.time = self.coords.iter().position(|c| c.name == "t");
+        }
+    }
+
+    fn domain_bounds(&mut self, decls: &'a [ast::CoordDecl]) {
+        // The bounds are plain numbers: lower them on a scratch graph, so the problem's graph
+        // holds only what its terms use (and ids from the scratch graph cannot leak through
+        // the inlining memo).
+        let graph = std::mem::take(&mut self.g);
+        self.domain_bounds_on_scratch(decls);
+        self.g = graph;
+        self.inlined.clear();
+    }
+
+    fn domain_bounds_on_scratch(&mut self, decls: &'a [ast::CoordDecl]) {
+        for (i, d) in decls.iter().take(MAX_COORDS).enumerate() {
+            let lo = self.setting_number(&d.lo, "a domain bound");
+            let hi = self.setting_number(&d.hi, "a domain bound");
+            let (Some(lo), Some(hi)) = (lo, hi) else {
+                continue;
+            };
+            if !(lo < hi) {
+                self.err(
+                    Diagnostic::error(
+                        d.lo.span.to(d.hi.span),
+                        format!("empty interval for `{}`", d.name.text),
+                    )
+                    .label(format!("lower bound {lo} is not below upper bound {hi}")),
+                );
+                continue;
+            }
+            self.coords[i].lo = lo;
+            self.coords[i].hi = hi;
         }
     }
 
@@ -584,6 +614,8 @@ impl<'a> Checker<'a> {
             return None;
         }
         let mut hidden = None;
+        // A `hidden` that is given but wrong has been reported already.
+        let mut hidden_given = false;
         let mut activation = Activation::Tanh;
         let mut init = Init::Xavier;
         for a in &arch.args {
@@ -595,7 +627,10 @@ impl<'a> Checker<'a> {
                 continue;
             };
             match key.text.as_str() {
-                "hidden" => hidden = self.count_list(&a.value, "a layer width"),
+                "hidden" => {
+                    hidden_given = true;
+                    hidden = self.count_list(&a.value, "a layer width");
+                }
                 "activation" => match self.word(&a.value, &["tanh", "sin", "softplus"]) {
                     Some("sin") => activation = Activation::Sin,
                     Some("softplus") => activation = Activation::Softplus,
@@ -611,6 +646,9 @@ impl<'a> Checker<'a> {
             }
         }
         let Some(hidden) = hidden else {
+            if hidden_given {
+                return None;
+            }
             self.err(
                 Diagnostic::error(arch.span, "the network has no `hidden` layers")
                     .label("add e.g. hidden = [128; 6]"),
@@ -713,7 +751,8 @@ impl<'a> Checker<'a> {
 
     fn const_value(&mut self, name: &str, span: Span) -> Option<f64> {
         match self.consts.get(name) {
-            Some(Slot::Done(v)) => return Some(*v),
+            // NaN marks a constant that failed (and was reported).
+            Some(Slot::Done(v)) => return Some(*v).filter(|v| !v.is_nan()),
             Some(Slot::InProgress) => {
                 self.cycle(name, span);
                 return None;
@@ -732,24 +771,24 @@ impl<'a> Checker<'a> {
             truth: false,
             integral: None,
         };
+        let poisons = self.poisons;
         let id = self.expr(e, &cx);
         self.stack.pop();
-        let v = self.g.as_const(id);
-        match v {
-            Some(v) if v.is_finite() => {
+        match self.g.as_const(id) {
+            Some(v) if v.is_finite() && self.poisons == poisons => {
                 self.consts.insert(name.to_string(), Slot::Done(v));
                 Some(v)
             }
-            Some(v) if !v.is_nan() => {
-                self.err(
-                    Diagnostic::error(e.span, format!("constant `{name}` is not finite"))
-                        .label(format!("evaluates to {v}")),
-                );
-                self.consts.insert(name.to_string(), Slot::Done(f64::NAN));
-                None
-            }
-            _ => {
-                // An error was already reported inside, or the value is NaN from it.
+            v => {
+                // Built on something already reported: nothing more to say.
+                if self.poisons == poisons {
+                    let value =
+                        v.map_or("not a number".to_string(), |v| format!("evaluates to {v}"));
+                    self.err(
+                        Diagnostic::error(e.span, format!("constant `{name}` is not finite"))
+                            .label(value),
+                    );
+                }
                 self.consts.insert(name.to_string(), Slot::Done(f64::NAN));
                 None
             }
@@ -857,7 +896,7 @@ impl<'a> Checker<'a> {
                     .help(format!("expanding {chain}")),
                 );
             }
-            return poison(&mut self.g);
+            return self.poison();
         }
         self.depth += 1;
         let id = self.expr_inner(e, cx);
@@ -875,7 +914,7 @@ impl<'a> Checker<'a> {
                             .label("counts and settings are plain numbers")
                             .help("units (`deg`, `rad`) belong to angles in constants, functions and equations"),
                     );
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 let ExprKind::Num(v) = inner.kind else {
                     self.err(
@@ -883,7 +922,7 @@ impl<'a> Checker<'a> {
                             .label("this unit follows an expression")
                             .help("write `29 deg`, or multiply: `(a + b) * 1 deg`"),
                     );
-                    return poison(&mut self.g);
+                    return self.poison();
                 };
                 let scale = match unit {
                     ast::Unit::Deg => std::f64::consts::PI / 180.0,
@@ -906,7 +945,7 @@ impl<'a> Checker<'a> {
             ExprKind::Not(a) => {
                 if !cx.truth {
                     self.not_number(e.span);
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 let x = self.condition(a, cx);
                 self.g.not(x)
@@ -916,7 +955,7 @@ impl<'a> Checker<'a> {
                 if op.is_logical() {
                     if !cx.truth {
                         self.not_number(e.span);
-                        return poison(&mut self.g);
+                        return self.poison();
                     }
                     return self.logical(*op, a, b, cx);
                 }
@@ -967,7 +1006,7 @@ impl<'a> Checker<'a> {
                             "conditions compare values, e.g. `[h > 0.01]` or `where t <= window`",
                         ),
                 );
-                poison(&mut self.g)
+                self.poison()
             }
         }
     }
@@ -1063,7 +1102,7 @@ impl<'a> Checker<'a> {
                         .label("the curriculum window")
                         .help("`window` may appear in loss bodies, weights and `where` conditions; residuals and definitions must not change with the curriculum"),
                 );
-                return poison(&mut self.g);
+                return self.poison();
             }
             return self.g.window();
         }
@@ -1079,13 +1118,13 @@ impl<'a> Checker<'a> {
             } else {
                 self.undefined(n, cx);
             }
-            return poison(&mut self.g);
+            return self.poison();
         };
         match sym {
             Symbol::Coord(c) => {
                 if cx.columns.is_some() {
                     self.undefined(n, cx);
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 if !cx.coords_ok() {
                     let help = if cx.what == What::Function {
@@ -1107,13 +1146,13 @@ impl<'a> Checker<'a> {
                         .label("a coordinate")
                         .help(help),
                     );
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 self.g.coord(c)
             }
             Symbol::Const(_) => match self.const_value(&n.text, n.span) {
                 Some(v) => self.g.constant(v),
-                None => poison(&mut self.g),
+                None => self.poison(),
             },
             Symbol::Function(ps, _) => {
                 self.err(
@@ -1128,15 +1167,15 @@ impl<'a> Checker<'a> {
                         names_of(ps)
                     )),
                 );
-                poison(&mut self.g)
+                self.poison()
             }
             Symbol::Field(_) | Symbol::Output(_) | Symbol::Equation(..) => {
                 if !cx.network_ok() {
                     self.network_not_allowed(n, sym, cx);
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 let Some(id) = self.network_symbol(n, sym) else {
-                    return poison(&mut self.g);
+                    return self.poison();
                 };
                 if let Some(d) = cx.columns {
                     // In a rows term a bare field means "at the row's coordinates", which
@@ -1162,7 +1201,7 @@ impl<'a> Checker<'a> {
                                 eg.join(", ")
                             )),
                         );
-                        return poison(&mut self.g);
+                        return self.poison();
                     }
                     let coords: Vec<Id> = self
                         .coords
@@ -1263,7 +1302,7 @@ impl<'a> Checker<'a> {
                 Diagnostic::error(f.span, format!("`{name}` is a parameter, not a function"))
                     .label("cannot be called"),
             );
-            return poison(&mut self.g);
+            return self.poison();
         }
         // Derivatives: d(e, x), d(e, x, n), and the shorthand dx(e) for each coordinate.
         let shorthand = name
@@ -1274,7 +1313,7 @@ impl<'a> Checker<'a> {
             let (coord, order) = if let Some(c) = shorthand {
                 if args.len() != 1 {
                     self.arity(f, span, "1 argument", args.len());
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 (Some(c), 1)
             } else {
@@ -1285,7 +1324,7 @@ impl<'a> Checker<'a> {
                         "2 or 3 arguments (`d(e, x)` or `d(e, x, n)`)",
                         args.len(),
                     );
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 let c = self.coordinate_arg(&args[1], "derivative");
                 let n = match args.get(2) {
@@ -1299,7 +1338,7 @@ impl<'a> Checker<'a> {
                                 .label(format!("at most {MAX_DERIVATIVE_ORDER}"))
                                 .help("the engine computes network derivatives up to order 2"),
                             );
-                            return poison(&mut self.g);
+                            return self.poison();
                         }
                         Some(n) => n,
                         None => 1,
@@ -1310,7 +1349,7 @@ impl<'a> Checker<'a> {
             };
             let mut id = self.expr(&args[0], &ncx);
             let Some(c) = coord else {
-                return poison(&mut self.g);
+                return self.poison();
             };
             for _ in 0..order {
                 // Nested derivatives add up; bound them before the jet's per-coordinate order
@@ -1329,7 +1368,7 @@ impl<'a> Checker<'a> {
                         .label("too high an order")
                         .help("the engine computes network derivatives up to order 2"),
                     );
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 match derivative(&mut self.g, id, c) {
                     Ok(d) => id = d,
@@ -1339,7 +1378,7 @@ impl<'a> Checker<'a> {
                                 .label(e.to_string())
                                 .help("differentiate inside a field definition and evaluate that field at the data coordinates"),
                         );
-                        return poison(&mut self.g);
+                        return self.poison();
                     }
                 }
             }
@@ -1379,7 +1418,7 @@ impl<'a> Checker<'a> {
                         .label("only first derivatives have a shorthand")
                         .help(help),
                 );
-                return poison(&mut self.g);
+                return self.poison();
             }
             if rest.chars().count() <= 2 {
                 self.err(
@@ -1394,17 +1433,17 @@ impl<'a> Checker<'a> {
                         coords.first().copied().unwrap_or("x")
                     )),
                 );
-                return poison(&mut self.g);
+                return self.poison();
             }
         }
         if name == "integral" {
             if args.len() != 2 {
                 self.arity(f, span, "2 arguments (`integral(e, x)`)", args.len());
-                return poison(&mut self.g);
+                return self.poison();
             }
             let c = self.coordinate_arg(&args[1], "integral");
             let Some(c) = c else {
-                return poison(&mut self.g);
+                return self.poison();
             };
             if cx.integral != Some(c) {
                 self.err(
@@ -1412,7 +1451,7 @@ impl<'a> Checker<'a> {
                         .label("no grid to integrate over here")
                         .help("integrate on a grid term, e.g. `loss mass on times(16) x grid(256): (integral(h, x) - 1)^2`"),
                 );
-                return poison(&mut self.g);
+                return self.poison();
             }
             let icx = Cx {
                 integral: None,
@@ -1433,14 +1472,14 @@ impl<'a> Checker<'a> {
                     ),
                     args.len(),
                 );
-                return poison(&mut self.g);
+                return self.poison();
             }
             let ids: Vec<Id> = args.iter().map(|a| self.expr(a, &ncx)).collect();
             return self.g.call(b.fun, &ids);
         }
         let Some((sym, _)) = self.symbols.get(name).copied() else {
             self.undefined(f, cx);
-            return poison(&mut self.g);
+            return self.poison();
         };
         match sym {
             Symbol::Function(params, body) => {
@@ -1455,11 +1494,11 @@ impl<'a> Checker<'a> {
                         ),
                         args.len(),
                     );
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 if self.stack.iter().any(|s| s == name) {
                     // Recursion; reported once by `function_cycles`.
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 let vals: Vec<(String, Id)> = params
                     .iter()
@@ -1490,7 +1529,7 @@ impl<'a> Checker<'a> {
             Symbol::Field(_) | Symbol::Output(_) | Symbol::Equation(..) => {
                 if !cx.network_ok() {
                     self.network_not_allowed(f, sym, cx);
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 if args.len() != self.coords.len() {
                     let names: Vec<&str> = self.coords.iter().map(|c| c.name.as_str()).collect();
@@ -1500,7 +1539,7 @@ impl<'a> Checker<'a> {
                         &format!("{} coordinates ({})", names.len(), names.join(", ")),
                         args.len(),
                     );
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 let coords: Vec<Id> = args.iter().map(|a| self.expr(a, &ncx)).collect();
                 if coords
@@ -1514,10 +1553,10 @@ impl<'a> Checker<'a> {
                         )
                         .label("evaluated at network-dependent coordinates"),
                     );
-                    return poison(&mut self.g);
+                    return self.poison();
                 }
                 let Some(id) = self.network_symbol(f, sym) else {
-                    return poison(&mut self.g);
+                    return self.poison();
                 };
                 let site = self.g.site(coords);
                 self.g.at_site(id, site)
@@ -1530,7 +1569,7 @@ impl<'a> Checker<'a> {
                     )
                     .label("cannot be called"),
                 );
-                poison(&mut self.g)
+                self.poison()
             }
         }
     }
@@ -1545,9 +1584,9 @@ impl<'a> Checker<'a> {
             truth: false,
             integral: None,
         };
-        let n_before = self.diags.len();
+        let (n_before, poisons) = (self.diags.len(), self.poisons);
         let id = self.expr(e, &cx);
-        if self.diags.len() > n_before {
+        if self.diags.len() > n_before || self.poisons > poisons {
             return None;
         }
         match self.g.as_const(id) {
