@@ -218,3 +218,27 @@ fn non_finite_loss_names_the_term_and_keeps_the_checkpoint() {
     );
     assert!(!out.join("summary.json").exists());
 }
+
+#[test]
+fn a_finished_run_loads_back_and_evaluates_its_fields() {
+    let out = tmp("load");
+    let s = settings(2, &[]);
+    run(&s, &out, false).unwrap();
+    let tr = talus::train::trained::TrainedRun::load(&out).unwrap();
+    assert!(tr.finished);
+    // The field u evaluated through the run equals the network's raw output at the same points.
+    let u = tr.model.graph.leaves(&[tr.model.equations[0].residual]);
+    assert!(!u.is_empty());
+    let mut g = tr.model.graph.clone();
+    let u_id = g.leaf(0, talus::expr::Deriv::VALUE, 0);
+    let xs = vec![0.1, 0.7, 1.9];
+    let ts = vec![0.0, 0.5, 1.0];
+    let mut m2 = tr.model.clone();
+    m2.graph = g;
+    let tr2 = talus::train::trained::TrainedRun { model: m2, ..tr };
+    let vals = tr2.field_at(u_id, vec![xs.clone(), ts.clone()]);
+    let mut ws = talus::exec::Workspace::new(faer::Par::Seq);
+    let jets = talus::exec::JetSet::value();
+    tr2.net.forward(&mut ws, &[&xs, &ts], &jets).unwrap();
+    assert_eq!(vals, ws.output_jet(0, 0).to_vec());
+}

@@ -18,3 +18,4 @@ pub mod run;
 pub mod sample;
 pub mod schedule;
 pub mod step;
+pub mod trained;

@@ -1,0 +1,98 @@
+//! A finished (or interrupted) run read back from its directory: the model as it was run,
+//! its settings, and the network with its last checkpointed parameters — what evaluation
+//! needs. Evaluation runs in f64 whatever the training precision.
+
+use std::path::Path;
+
+use faer::Par;
+
+use super::checkpoint;
+use super::run::Settings;
+use crate::exec::loss::{TermBatch, TermEngine, net_config};
+use crate::exec::{Float, Net};
+use crate::expr::Id;
+use crate::spec::Model;
+use crate::spec::overrides::{Override, load_with_base};
+
+/// A run directory, loaded.
+pub struct TrainedRun {
+    /// The model as run (the run's own copy of the spec, with its overrides).
+    pub model: Model,
+    /// The run's settings.
+    pub settings: Settings,
+    /// The network at the last checkpoint, in f64.
+    pub net: Net<f64>,
+    /// Whether the run finished (has a summary).
+    pub finished: bool,
+}
+
+fn read_params<F: Float>(path: &Path, m: &Model) -> Result<Net<f64>, String> {
+    let mut net: Net<F> = Net::new(net_config(m), 0).map_err(|e| e.to_string())?;
+    let c = checkpoint::load::<F>(path, net.n_params()).map_err(|e| e.to_string())?;
+    net.set_params(&c.params).map_err(|e| e.to_string())?;
+    Ok(net.cast())
+}
+
+impl TrainedRun {
+    /// Loads `dir` (written by `talus train`).
+    pub fn load(dir: &Path) -> Result<TrainedRun, String> {
+        let text = std::fs::read_to_string(dir.join("settings.json"))
+            .map_err(|e| format!("{} is not a run directory: {e}", dir.display()))?;
+        let settings: Settings = serde_json::from_str(&text)
+            .map_err(|e| format!("{}/settings.json is not valid: {e}", dir.display()))?;
+        let overrides: Vec<Override> = settings
+            .overrides
+            .iter()
+            .map(|(k, v)| Override {
+                key: k.clone(),
+                value: v.clone(),
+            })
+            .collect();
+        let (model, _, _) = load_with_base(&dir.join("spec.pinn"), &settings.spec_dir, &overrides)
+            .map_err(|e| e.render())?;
+        let ck = dir.join("checkpoint.json");
+        let net = if settings.precision == "f64" {
+            read_params::<f64>(&ck, &model)?
+        } else {
+            read_params::<f32>(&ck, &model)?
+        };
+        Ok(TrainedRun {
+            model,
+            settings,
+            net,
+            finished: dir.join("summary.json").exists(),
+        })
+    }
+
+    /// Values of a field (an expression of the model's graph at its own points) at the
+    /// points `(coords[0][i], coords[1][i], ...)`.
+    pub fn field_at(&self, field: Id, coords: Vec<Vec<f64>>) -> Vec<f64> {
+        let n = coords.first().map_or(0, Vec::len);
+        let mut eng = TermEngine::<f64>::for_field(&self.model, field, Par::Seq);
+        let batch = TermBatch {
+            n,
+            coords,
+            ..TermBatch::default()
+        };
+        eng.evaluate(&self.net, &batch, 0.0, None);
+        let v = eng.body_values();
+        if v.len() == 1 {
+            vec![v[0]; n]
+        } else {
+            v.to_vec()
+        }
+    }
+
+    /// A field on the points `xs` of the space coordinate at time `t`.
+    pub fn field_on_grid(&self, field: Id, xs: &[f64], t: f64) -> Result<Vec<f64>, String> {
+        let time = self.model.time.ok_or("the model has no time coordinate")?;
+        let nc = self.model.coords.len();
+        if nc != 2 {
+            return Err("grid evaluation needs one space coordinate and time".into());
+        }
+        let mut coords = vec![vec![]; nc];
+        coords[1 - time] = xs.to_vec();
+        coords[time] = vec![t; xs.len()];
+        Ok(self.field_at(field, coords))
+    }
+}
