@@ -1,0 +1,326 @@
+//! Diagnostics for bad specs, as a user reads them.
+//!
+//! Each case is one small file in tests/bad_specs/ (a minimal valid spec with one thing
+//! broken, or several for the multi-error case). The full rendered text is an insta
+//! snapshot; independently of the snapshot, the code asserts every error's location and the
+//! gist of its message, so a snapshot accepted by mistake cannot hide a regression.
+
+use std::path::PathBuf;
+
+use talus::spec::diag::render_all;
+use talus::spec::{Source, check_source};
+
+const DIR: &str = "tests/bad_specs";
+
+/// Grammar rule names: none may reach a user.
+const RULE_NAMES: &[&str] = &[
+    "op_or",
+    "op_and",
+    "op_le",
+    "op_ge",
+    "op_ne",
+    "op_eq",
+    "op_lt",
+    "op_gt",
+    "op_add",
+    "op_sub",
+    "op_mul",
+    "op_div",
+    "op_pow",
+    "op_neg",
+    "op_not",
+    "svalue",
+    "sobject",
+    "sarg",
+    "slist",
+    "srepeat",
+    "ident",
+    "ident_char",
+    "ident_list",
+    "EOI",
+    "SOI",
+    "expr",
+    "expr_only",
+    "svalue_only",
+    "infix",
+    "prefix",
+    "postfix",
+    "primary",
+    "slice_pts",
+    "slice_at",
+    "coord_decl",
+    "data_decl",
+    "phase_entry",
+    "string_body",
+    "kw_domain",
+    "kw_const",
+    "kw_network",
+    "kw_equation",
+    "kw_loss",
+    "kw_data",
+    "kw_train",
+    "kw_evaluate",
+    "kw_phase",
+    "kw_on",
+    "kw_where",
+    "kw_weight",
+    "kw_in",
+    "kw_times",
+    "kw_grid",
+    "kw_time",
+    "BUILTIN_RULE",
+    "WHITESPACE",
+    "COMMENT",
+];
+
+/// One expected error: 1-based line and column of its primary span, and a fragment of its
+/// headline.
+type Want = (usize, usize, &'static str);
+
+/// Checks `tests/bad_specs/{name}.pinn` and returns the rendered diagnostics after asserting
+/// that the errors are exactly `want` (in source order) and that each renders as promised.
+fn check(name: &str, want: &[Want]) -> String {
+    let rel = format!("{DIR}/{name}.pinn");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join(&rel)).expect("read bad spec");
+    let src = Source::new(rel.clone(), text);
+    // An absolute base directory: messages must not depend on it.
+    let (model, diags) = check_source(&src, &root.join(DIR));
+    assert!(model.is_none(), "{name}: a bad spec must not yield a model");
+
+    let mut errors: Vec<_> = diags.iter().filter(|d| d.is_error()).collect();
+    errors.sort_by_key(|d| (d.span.start, d.span.end));
+    assert!(!errors.is_empty(), "{name}: no error reported");
+    let got: Vec<(usize, usize, &str)> = errors
+        .iter()
+        .map(|d| {
+            let (l, c) = src.line_col(d.span.start);
+            (l, c, d.message.as_str())
+        })
+        .collect();
+    assert_eq!(
+        got.len(),
+        want.len(),
+        "{name}: expected {} errors, got {got:#?}",
+        want.len()
+    );
+    for (g, w) in got.iter().zip(want) {
+        assert_eq!(
+            (g.0, g.1),
+            (w.0, w.1),
+            "{name}: error at the wrong place: {g:?}"
+        );
+        assert!(
+            g.2.contains(w.2),
+            "{name}: message {:?} does not say {:?}",
+            g.2,
+            w.2
+        );
+    }
+
+    let rendered = render_all(&diags, &src);
+    for d in &diags {
+        assert!(d.span.start <= d.span.end && d.span.end <= src.text.len());
+        let one = d.render(&src);
+        let (l, c) = src.line_col(d.span.start);
+        assert!(
+            one.contains(&format!("--> {rel}:{l}:{c}\n")),
+            "{name}: no location line in\n{one}"
+        );
+        // The source line, then a caret line under it.
+        let lines: Vec<&str> = one.lines().collect();
+        let at = lines
+            .iter()
+            .position(|s| s.starts_with(&format!("{l} | ")))
+            .unwrap_or_else(|| panic!("{name}: source line {l} not shown in\n{one}"));
+        assert_eq!(&lines[at][format!("{l} | ").len()..], src.line(l));
+        let marks = lines.get(at + 1).copied().unwrap_or("");
+        assert!(
+            marks.contains('^'),
+            "{name}: no caret under the line in\n{one}"
+        );
+    }
+    for word in rendered.split(|c: char| !(c.is_alphanumeric() || c == '_')) {
+        assert!(
+            !RULE_NAMES.contains(&word),
+            "{name}: grammar rule name `{word}` in\n{rendered}"
+        );
+    }
+    assert!(
+        !rendered.contains(env!("CARGO_MANIFEST_DIR")),
+        "{name}: machine-dependent path in\n{rendered}"
+    );
+    assert!(
+        rendered.ends_with(&format!(
+            "error: {rel} could not be checked: {} error{} found\n",
+            want.len(),
+            if want.len() == 1 { "" } else { "s" }
+        )),
+        "{name}: no closing count in\n{rendered}"
+    );
+    rendered
+}
+
+/// A syntax error: exactly one, and it says what was expected in words.
+fn check_syntax(name: &str, want: Want) -> String {
+    let rendered = check(name, &[want]);
+    assert!(
+        rendered.contains("expected "),
+        "{name}: does not say what was expected:\n{rendered}"
+    );
+    rendered
+}
+
+macro_rules! cases {
+    ($( $name:ident => [ $( ($l:expr, $c:expr, $msg:expr) ),+ $(,)? ] ),+ $(,)?) => {
+        $(
+            #[test]
+            fn $name() {
+                let rendered = check(stringify!($name), &[$(($l, $c, $msg)),+]);
+                insta::assert_snapshot!(stringify!($name), rendered);
+            }
+        )+
+        const CASES: &[&str] = &[$(stringify!($name)),+];
+    };
+}
+
+macro_rules! syntax_cases {
+    ($( $name:ident => ($l:expr, $c:expr, $msg:expr) ),+ $(,)?) => {
+        $(
+            #[test]
+            fn $name() {
+                let rendered = check_syntax(stringify!($name), ($l, $c, $msg));
+                insta::assert_snapshot!(stringify!($name), rendered);
+            }
+        )+
+        const SYNTAX_CASES: &[&str] = &[$(stringify!($name)),+];
+    };
+}
+
+cases! {
+    undefined_name => [(4, 24, "undefined name `alpah`")],
+    duplicate_const => [(4, 7, "`c` is defined twice")],
+    duplicate_field => [(4, 1, "`flux` is defined twice")],
+    duplicate_equation => [(4, 10, "`heat` is defined twice")],
+    duplicate_loss => [(5, 6, "loss term `pde` is defined twice")],
+    arity_builtin => [(3, 37, "`sin` takes 1 argument, but 2 were given")],
+    arity_function => [(4, 37, "`source` takes 1 argument, but 2 were given")],
+    arity_field => [(5, 26, "`u` takes 2 coordinates (x, t), but 1 was given")],
+    deriv_d_not_coord => [(3, 29, "derivative with respect to `y`, which is not a coordinate")],
+    deriv_shorthand_not_coord => [(3, 24, "derivative with respect to `y`, which is not a coordinate")],
+    dxx_shorthand => [(3, 24, "`dxx` is not a derivative operator")],
+    cycle_fields => [(4, 9, "`a` is defined in terms of itself")],
+    cycle_consts => [(4, 12, "`c1` is defined in terms of itself")],
+    cycle_function => [(3, 15, "function `fact` calls itself")],
+    failed_const_used => [(3, 16, "undefined name `nn`")],
+    const_not_finite => [(3, 11, "constant `c` is not finite")],
+    data_missing_column => [(3, 50, "data column `x_mid` is not in obs.csv")],
+    rows_no_match => [(6, 35, "no row of `obs` has t = 0.75")],
+    no_points_interior => [(4, 22, "loss term `pde` has no points")],
+    no_points_slice => [(5, 19, "loss term `ic` has no points")],
+    unit_in_count => [(4, 26, "a unit is not allowed here")],
+    unit_in_setting => [(6, 45, "a unit is not allowed here")],
+    unit_after_expr => [(4, 23, "a unit must follow a number literal")],
+    coord_in_const => [(3, 15, "coordinate `x` cannot appear in a constant")],
+    builtin_redefined => [(3, 1, "`sin` is a built-in function")],
+    window_in_equation => [(3, 37, "`window` cannot appear in an equation")],
+    comparison_as_number => [(4, 38, "a comparison is a truth value, not a number")],
+    network_in_weight => [(4, 39, "a network output `u` cannot appear in a loss weight")],
+    integral_outside_grid => [(5, 30, "`integral` is only available in a `times(n) x grid(m)` term")],
+    missing_domain => [(1, 1, "the spec has no `domain`")],
+    missing_network => [(1, 1, "the spec has no `network`")],
+    unknown_setting => [(6, 22, "unknown setting `setps` for adam")],
+    unknown_optimiser => [(6, 17, "unknown optimiser `adma`")],
+    windows_decreasing => [(6, 67, "curriculum windows must increase")],
+    split_sum => [(6, 75, "the split must give one step count per window (2)")],
+    lbfgs_windows => [(6, 51, "L-BFGS runs on one fixed batch")],
+    slice_outside => [(5, 18, "x = 2 is outside the domain")],
+    several_errors => [
+        (4, 24, "undefined name `k`"),
+        (6, 31, "a network output `u` cannot appear in a loss weight"),
+        (8, 46, "unknown setting `beta` for adam"),
+    ],
+}
+
+syntax_cases! {
+    syntax_missing_paren => (3, 21, "expected `)`, `,` or an operator, found `=`"),
+    syntax_unclosed_bracket => (1, 18, "expected `]` or an operator, found `,`"),
+    syntax_missing_colon => (4, 27, "expected `:`, `where` or `, weight`, found `heat`"),
+    syntax_stray_token => (4, 1, "expected an operator or a new item, found `}`"),
+    syntax_unterminated_string => (3, 16, "unterminated string"),
+    syntax_operator_eof => (4, 36, "expected an expression after `+`, found the end of the file"),
+    syntax_bad_number => (3, 11, "invalid number `1.5.2`"),
+    syntax_equation_colon => (3, 15, "expected `:`, found `dt`"),
+    syntax_keyword_typo => (4, 6, "expected `=` or `(`, found `pde`"),
+}
+
+/// Help lines are part of the promise too: the did-you-mean suggestions the cases exist for.
+#[test]
+fn suggestions_are_offered() {
+    for (name, help) in [
+        ("undefined_name", "did you mean `alpha`?"),
+        ("unknown_setting", "did you mean `steps`?"),
+        ("unknown_optimiser", "did you mean `adam`?"),
+        (
+            "missing_network",
+            "`u` is used but not defined: declare it as a network output",
+        ),
+        ("rows_no_match", "the values of t in obs.csv are: 0, 0.5, 1"),
+    ] {
+        let rel = format!("{DIR}/{name}.pinn");
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let src = Source::new(
+            rel,
+            std::fs::read_to_string(root.join(DIR).join(format!("{name}.pinn"))).unwrap(),
+        );
+        let (_, diags) = check_source(&src, &root.join(DIR));
+        assert!(
+            diags.iter().any(|d| d.help.iter().any(|h| h == help)),
+            "{name}: no help {help:?} in {diags:#?}"
+        );
+    }
+}
+
+/// Every file in tests/bad_specs/ is a case, and every case has its file.
+#[test]
+fn every_bad_spec_is_a_case() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(DIR);
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.unwrap().path();
+            (p.extension()? == "pinn")
+                .then(|| p.file_stem().unwrap().to_string_lossy().into_owned())
+        })
+        .collect();
+    files.sort();
+    let mut cases: Vec<String> = CASES
+        .iter()
+        .chain(SYNTAX_CASES)
+        .map(|s| s.to_string())
+        .collect();
+    cases.sort();
+    assert_eq!(files, cases);
+    assert!(cases.len() >= 25);
+}
+
+/// The bad specs are each one edit away from valid: the same minimal spec without the
+/// breakage checks cleanly, so the errors above are caused by the breakage alone. (Its
+/// domain is bounded by a constant, which was once an undefined name: the bounds were
+/// evaluated before constants were declared.)
+#[test]
+fn the_minimal_spec_they_break_is_valid() {
+    let text = "const one = 1\n\
+                domain x in [0, one], time t in [0, one]\n\
+                network (x, t) -> (u): mlp(hidden = [8; 2])\n\
+                data obs = csv(\"obs.csv\", columns = [t, x_front, x_rear])\n\
+                equation heat: dt(u) = d(u, x, 2)\n\
+                loss pde on interior(100): heat^2\n\
+                loss front on rows(obs, t = [0.5, 1]): u(x_front, t)^2\n\
+                train {\n    phase main: adam(steps = 300, lr = 1e-3), windows = [0.5, 1], split = [100, 200]\n}\n";
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let src = Source::new("minimal.pinn", text);
+    let (model, diags) = check_source(&src, &root.join(DIR));
+    assert!(model.is_some(), "{}", render_all(&diags, &src));
+    assert!(diags.is_empty(), "{}", render_all(&diags, &src));
+}
