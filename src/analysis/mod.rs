@@ -11,6 +11,10 @@ pub mod edges;
 pub mod error;
 pub mod mass;
 pub mod metrics;
+pub mod plot;
+mod plot_edges;
+mod plot_losses;
+mod plot_profiles;
 pub mod report;
 
 pub use compare::{Comparison, ComparisonRow, ComparisonSummary, FieldSnapshot, compare_fields};

@@ -1,0 +1,224 @@
+//! Figure (c): loss terms against step on a log axis, the total in black, phase starts as
+//! dashed vertical lines with their names in a strip above the plot.
+
+use std::ops::Range;
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::error::{AnalysisError, check_len};
+use super::plot::{
+    Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, PALETTE, Polyline, Scale,
+    chart_frame, no_data, padded_range, render, runs, thin,
+};
+
+/// Loss history for figure (c).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LossHistory {
+    /// Optimiser step of each record.
+    pub steps: Vec<f64>,
+    /// Named loss terms, one value per step (the paper: pde, ic, wall, data, mass).
+    pub terms: Vec<(String, Vec<f64>)>,
+    /// The weighted total, if recorded (drawn thick and black).
+    pub total: Option<Vec<f64>>,
+    /// Phase starts as (step, name); a labelled vertical line is drawn at each.
+    pub phases: Vec<(f64, String)>,
+}
+
+/// Figure (c): each loss term against step on a log axis; non-positive or non-finite values
+/// are left out (the line breaks there), phase starts are labelled vertical lines.
+pub fn plot_losses(
+    stem: &Path,
+    figure: &Figure,
+    data: &LossHistory,
+) -> Result<FigureFiles, AnalysisError> {
+    let n = data.steps.len();
+    for (name, v) in &data.terms {
+        if v.len() != n {
+            return Err(AnalysisError::PlotInput {
+                figure: "losses",
+                message: format!("term {name}: {} values for {n} steps", v.len()),
+            });
+        }
+    }
+    if let Some(v) = &data.total {
+        check_len("total loss", n, v.len())?;
+    }
+    let positive: Vec<f64> = data
+        .terms
+        .iter()
+        .map(|(_, v)| v)
+        .chain(data.total.as_ref())
+        .flatten()
+        .copied()
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .collect();
+    let lo = positive.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = positive.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if positive.is_empty() {
+        return Err(no_data("losses"));
+    }
+    // Pad by a fraction of a decade so the extreme curves do not sit on the frame.
+    let y_range = lo / 10f64.powf(0.15)..hi * 10f64.powf(0.15);
+    let steps: Vec<f64> = data
+        .steps
+        .iter()
+        .copied()
+        .chain(data.phases.iter().map(|p| p.0))
+        .collect();
+    let s_range = padded_range(&steps, 0.01).ok_or_else(|| no_data("losses"))?;
+    render(
+        stem,
+        figure,
+        &Losses {
+            data,
+            s_range,
+            y_range,
+        },
+    )
+}
+
+struct Losses<'a> {
+    data: &'a LossHistory,
+    s_range: Range<f64>,
+    y_range: Range<f64>,
+}
+
+impl Draw for Losses<'_> {
+    fn legend(&self) -> Vec<LegendEntry> {
+        let mut v: Vec<LegendEntry> = self
+            .data
+            .terms
+            .iter()
+            .enumerate()
+            .map(|(i, (name, _))| LegendEntry {
+                label: name.clone(),
+                glyph: Glyph::Line {
+                    color: PALETTE[i % PALETTE.len()],
+                    width: 2.0,
+                    dashed: false,
+                },
+            })
+            .collect();
+        if self.data.total.is_some() {
+            v.push(LegendEntry {
+                label: "total".into(),
+                glyph: Glyph::Line {
+                    color: BLACK,
+                    width: 3.0,
+                    dashed: false,
+                },
+            });
+        }
+        v
+    }
+
+    fn chart<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        k: &Scale,
+    ) -> DrawResult<DB> {
+        let (m, xl, yl) = chart_frame(k);
+        let d = self.data;
+
+        // Phase names go in a strip above the plot, each centred on its line (shifted inwards
+        // at the figure's edges). A name that would run into one already placed moves up a
+        // row, so names never overlap each other or the data.
+        // The plot's horizontal extent does not depend on the top margin, so the names can be
+        // placed before the chart is built and the strip sized to the rows they need.
+        let style = k
+            .font(16.0)
+            .color(&RGBColor(60, 60, 60))
+            .pos(Pos::new(HPos::Left, VPos::Top));
+        let (w, _) = area.dim_in_pixel();
+        let (px0, px1) = ((m + yl) as f64, w.saturating_sub(m) as f64);
+        let (s0, s1) = (self.s_range.start, self.s_range.end);
+        let gap = k.px(8.0) as i32;
+        let mut placed: Vec<(i32, usize, &str)> = Vec::new();
+        let mut row_ends: Vec<i32> = Vec::new();
+        for (step, name) in &d.phases {
+            if !(*step >= s0 && *step <= s1) {
+                continue;
+            }
+            let tw = area.estimate_text_size(name, &style)?.0 as i32;
+            let line_x = px0 + (step - s0) / (s1 - s0) * (px1 - px0);
+            let x = (line_x as i32 - tw / 2).min(w as i32 - tw - 2).max(2);
+            let row = match row_ends.iter().position(|&end| x > end + gap) {
+                Some(r) => r,
+                None => {
+                    row_ends.push(i32::MIN);
+                    row_ends.len() - 1
+                }
+            };
+            row_ends[row] = x + tw;
+            placed.push((x, row, name));
+        }
+        let row_h = k.px(22.0);
+        let strip = row_h * row_ends.len() as u32;
+
+        let mut chart = ChartBuilder::on(area)
+            .margin(m)
+            .margin_top(m + strip)
+            .x_label_area_size(xl)
+            .y_label_area_size(yl)
+            .build_cartesian_2d(self.s_range.clone(), self.y_range.clone().log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("step")
+            .y_desc("loss")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .label_style(k.font(18.0))
+            .axis_desc_style(k.font(22.0))
+            .max_light_lines(0)
+            .bold_line_style(GRID)
+            .draw()?;
+
+        let (y_lo, y_hi) = (self.y_range.start, self.y_range.end);
+        let phase_style = RGBColor(120, 120, 120).stroke_width(k.px(1.5));
+        for (step, _) in &d.phases {
+            if *step > s0 && *step < s1 {
+                chart.draw_series(DashedLineSeries::new(
+                    [(*step, y_lo), (*step, y_hi)],
+                    k.px(6.0),
+                    k.px(5.0),
+                    phase_style,
+                ))?;
+            }
+        }
+
+        let series = |v: &[f64]| -> Vec<Polyline> {
+            runs(v.len(), |i| {
+                v[i].is_finite() && v[i] > 0.0 && d.steps[i].is_finite()
+            })
+            .into_iter()
+            .map(|r| r.map(|i| (d.steps[i], v[i])).collect())
+            .collect()
+        };
+        for (i, (_, v)) in d.terms.iter().enumerate() {
+            for l in series(v) {
+                let l = thin(l, |p| chart.backend_coord(p));
+                chart.draw_series(LineSeries::new(
+                    l,
+                    PALETTE[i % PALETTE.len()].stroke_width(k.px(2.0)),
+                ))?;
+            }
+        }
+        if let Some(v) = &d.total {
+            for l in series(v) {
+                let l = thin(l, |p| chart.backend_coord(p));
+                chart.draw_series(LineSeries::new(l, BLACK.stroke_width(k.px(3.0))))?;
+            }
+        }
+
+        // Row 0 sits right on top of the plot, further rows above it.
+        let plot_top = (m + strip) as i32;
+        for (x, row, name) in placed {
+            let y = plot_top - (row as i32 + 1) * row_h as i32 + k.px(3.0) as i32;
+            area.draw(&Text::new(name.to_string(), (x, y), style.clone()))?;
+        }
+        Ok(())
+    }
+}
