@@ -42,6 +42,11 @@ enum Command {
     Bench(BenchArgs),
     /// Solve the spec's model with the finite-volume reference solver.
     Simulate(SimulateArgs),
+    /// Score a trained run: held-out edges, mass, the reference solver; figures.
+    Eval {
+        /// The run directory written by `talus train`.
+        run: PathBuf,
+    },
 }
 
 #[derive(clap::Args)]
@@ -146,6 +151,7 @@ pub fn main() -> i32 {
         Command::Train(a) => train(a),
         Command::Bench(a) => bench(a),
         Command::Simulate(a) => simulate(a),
+        Command::Eval { run } => eval(&run),
     }
 }
 
@@ -444,4 +450,22 @@ fn simulate(a: SimulateArgs) -> i32 {
         );
         Ok(())
     })())
+}
+
+fn eval(run: &Path) -> i32 {
+    match crate::analysis::evaluate::evaluate(run) {
+        Ok(e) => {
+            print!("{}", e.report.render_table());
+            for f in &e.files {
+                println!("wrote {}", f.display());
+            }
+            // A failed evaluation (a collapsed run) is a result, reported as such; the exit
+            // code says so for scripts.
+            if e.report.is_failed() { 3 } else { 0 }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
 }

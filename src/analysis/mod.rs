@@ -9,6 +9,7 @@
 pub mod compare;
 pub mod edges;
 pub mod error;
+pub mod evaluate;
 pub mod mass;
 pub mod metrics;
 pub mod plot;

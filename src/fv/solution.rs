@@ -46,18 +46,27 @@ impl Snapshot {
     /// Depth at any x in the domain: linear between cell centres, constant in the outer half
     /// cells. Continuous, so threshold crossings are located below the cell width.
     pub fn depth_at(&self, x: f64) -> f64 {
+        self.interpolate(&self.h, x)
+    }
+
+    /// Velocity at any x, interpolated like [`Snapshot::depth_at`].
+    pub fn velocity_at(&self, x: f64) -> f64 {
+        self.interpolate(&self.u, x)
+    }
+
+    fn interpolate(&self, v: &[f64], x: f64) -> f64 {
         let dx = self.grid.dx();
         let n = self.grid.cells;
         let s = (x - self.grid.x_min) / dx - 0.5;
         if s <= 0.0 {
-            return self.h[0];
+            return v[0];
         }
         let i = s.floor() as usize;
         if i + 1 >= n {
-            return self.h[n - 1];
+            return v[n - 1];
         }
         let w = s - i as f64;
-        (1.0 - w) * self.h[i] + w * self.h[i + 1]
+        (1.0 - w) * v[i] + w * v[i + 1]
     }
 
     /// Total mass ∫h dx (compensated sum, so the budget is checked at round-off level).
