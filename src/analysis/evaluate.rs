@@ -262,7 +262,8 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
             zeta,
             snapshots,
             wet_threshold: ev.threshold,
-            depth_scale: 1.0,
+            // h ≤ 1 on a bed 20 long: exaggerated three times (the legend says so) to be visible.
+            depth_scale: 3.0,
         };
         let f = plot_depth_profiles(&dir.join("heights"), &fig, &data).map_err(err)?;
         files.extend([f.png, f.svg]);

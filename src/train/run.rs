@@ -348,8 +348,11 @@ pub fn train_until<F: Float>(
                 LrSchedule::Constant(v) => setup(Schedule::constant(*v))?,
                 LrSchedule::Cosine { from, to } => setup(Schedule::cosine(*from, *to, n))?,
             };
+            // One Adam carries its moments from phase to phase, as a single optimiser object
+            // with a learning-rate schedule does: fresh moments at a phase start make the
+            // first steps full-size in every direction and spike the loss.
             let mut adam = match adam_state.take() {
-                Some(s) if first_step > 0 => setup(Adam::resume(AdamConfig::default(), s))?,
+                Some(s) => setup(Adam::resume(AdamConfig::default(), s))?,
                 _ => setup(Adam::new(net.n_params(), AdamConfig::default()))?,
             };
             for step in first_step..n {
@@ -423,7 +426,10 @@ pub fn train_until<F: Float>(
                     )));
                 }
             }
+            adam_state = Some(adam.state().clone());
         } else {
+            // L-BFGS moves the parameters by its own rule; Adam starts afresh after it.
+            adam_state = None;
             let Optimizer::Lbfgs {
                 history: hist,
                 strong_wolfe,
@@ -512,6 +518,10 @@ pub fn train_until<F: Float>(
             },
             true,
         );
+        let carried = match &adam_state {
+            Some(s) => OptimiserState::Adam(s.clone()),
+            None => OptimiserState::Fresh,
+        };
         save(
             &net,
             &rng,
@@ -519,7 +529,7 @@ pub fn train_until<F: Float>(
                 phase: pi + 1,
                 step: 0,
             },
-            OptimiserState::Fresh,
+            carried,
             &history,
         )?;
     }
