@@ -41,3 +41,8 @@ fn savage_hutter_needs_first_order_jets_only() {
     }
     assert_eq!(js.max_order(), 1);
 }
+
+#[test]
+fn savage_hutter_check_summary() {
+    insta::assert_snapshot!(talus::spec::summary::summary(&reference()));
+}

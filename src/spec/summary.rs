@@ -49,15 +49,21 @@ pub fn summary(m: &Model) -> String {
         net.n_params()
     );
     let fields: Vec<&str> = m.fields.iter().map(|(n, _)| n.as_str()).collect();
-    let _ = writeln!(out, "  fields     {}", fields.join(", "));
+    if !fields.is_empty() {
+        let _ = writeln!(out, "  fields     {}", fields.join(", "));
+    }
     let eqs: Vec<&str> = m.equations.iter().map(|e| e.name.as_str()).collect();
     let _ = writeln!(out, "  equations  {}", eqs.join(", "));
     for (i, t) in m.losses.iter().enumerate() {
-        let head = if i == 0 { "  losses   " } else { "           " };
+        let head = if i == 0 {
+            "  losses     "
+        } else {
+            "             "
+        };
         let gate = if t.gate.is_some() { " (gated)" } else { "" };
         let _ = writeln!(
             out,
-            "{head} {:<6} on {}{gate}; jets {}",
+            "{head}{:<6} on {}{gate}; jets {}",
             t.name,
             t.points.describe(m),
             jet_set(g, &[t.body]).describe(g)
@@ -86,8 +92,9 @@ pub fn summary(m: &Model) -> String {
     }
     let _ = writeln!(
         out,
-        "  schedule   {} phases: {adam} Adam steps, up to {lbfgs} L-BFGS iterations",
-        m.phases.len()
+        "  schedule   {} phase{}: {adam} Adam steps, up to {lbfgs} L-BFGS iterations",
+        m.phases.len(),
+        if m.phases.len() == 1 { "" } else { "s" }
     );
     for p in &m.phases {
         let opt = match &p.optimizer {
