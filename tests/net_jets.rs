@@ -175,9 +175,16 @@ fn functional(net: &Net<f64>, x: &[f64], t: &[f64], jets: &JetSet, c: MatRef<'_,
 fn parameter_gradient_matches_finite_differences() {
     let n = 29;
     let (x, t) = points(n);
+    // Second order (general kernels), and first order / value only (fused kernels).
+    let sets = [
+        all_jets(),
+        JetSet::first_order(2),
+        JetSet::new([Deriv::Value, Deriv::D1(1)]).unwrap(),
+        JetSet::value(),
+    ];
     for (act, jets) in ACTS
         .iter()
-        .flat_map(|&a| [(a, all_jets()), (a, JetSet::value())])
+        .flat_map(|&a| sets.iter().map(move |j| (a, j.clone())))
     {
         let net0 = net(act, 11);
         let c = Mat::<f64>::from_fn(jets.len() * n, 2, |r, j| {

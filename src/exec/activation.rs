@@ -31,6 +31,13 @@ pub enum Activation {
 }
 
 impl Activation {
+    /// Whether the adjoint needs the pre-activation jets z (else it works from the activation
+    /// jets a alone, and forward need not store z: for tanh, σ' = 1 - a², σ'' z_i = -2a a_i and
+    /// σ''' z_i z_j + σ'' z_ij = -2(a_i a_j + a a_ij)).
+    pub(crate) fn needs_z(self) -> bool {
+        !matches!(self, Activation::Tanh)
+    }
+
     /// σ(z), scalar (for references and tests; the network uses the chunk kernels).
     pub fn eval<F: Float>(self, z: F) -> F {
         match self {
@@ -108,17 +115,26 @@ pub(crate) fn forward_chunk<F: Float>(
     a: &mut [F],
     scratch: &mut [F],
 ) {
+    // First-order jets of up to 3 inputs (the common case) take one fused pass per unit.
+    let nf = plan.first.len();
+    let fused = plan.second.is_empty() && nf <= 3;
     macro_rules! go {
         ($t:ty) => {
-            run_best(Forward::<F, $t> {
-                plan,
-                len,
-                bias,
-                z,
-                a,
-                scratch,
-                act: PhantomData,
-            })
+            match (fused, nf) {
+                (true, 0) => run_best(ForwardFirst::<F, $t, 0>::new(len, bias, z, a)),
+                (true, 1) => run_best(ForwardFirst::<F, $t, 1>::new(len, bias, z, a)),
+                (true, 2) => run_best(ForwardFirst::<F, $t, 2>::new(len, bias, z, a)),
+                (true, 3) => run_best(ForwardFirst::<F, $t, 3>::new(len, bias, z, a)),
+                _ => run_best(Forward::<F, $t> {
+                    plan,
+                    len,
+                    bias,
+                    z,
+                    a,
+                    scratch,
+                    act: PhantomData,
+                }),
+            }
         };
     }
     match act {
@@ -129,7 +145,8 @@ pub(crate) fn forward_chunk<F: Float>(
 }
 
 /// Adjoint of [`forward_chunk`] for one chunk: `g` holds ā on entry and z̄ on exit (same
-/// layout); `z`, `a` are what forward stored. `scratch`: at least 3·len.
+/// layout); `z`, `a` are what forward stored (`z` is not read, and may be empty, if
+/// `!act.needs_z()`). `scratch`: at least 3·len.
 pub(crate) fn backward_chunk<F: Float>(
     act: Activation,
     plan: &JetPlan,
@@ -152,8 +169,22 @@ pub(crate) fn backward_chunk<F: Float>(
             })
         };
     }
+    let nf = plan.first.len();
+    let fused = plan.second.is_empty() && nf <= 3;
     match act {
-        Activation::Tanh => go!(Tanh),
+        Activation::Tanh if fused => match nf {
+            0 => run_best(TanhBackwardFirst::<F, 0> { len, a, g }),
+            1 => run_best(TanhBackwardFirst::<F, 1> { len, a, g }),
+            2 => run_best(TanhBackwardFirst::<F, 2> { len, a, g }),
+            _ => run_best(TanhBackwardFirst::<F, 3> { len, a, g }),
+        },
+        Activation::Tanh => run_best(TanhBackward {
+            plan,
+            len,
+            a,
+            g,
+            scratch,
+        }),
         Activation::Sin => go!(Sin),
         Activation::Softplus => go!(Softplus),
     }
@@ -285,6 +316,167 @@ impl<F: Float, A: Act<F>> Kernel for Backward<'_, F, A> {
                         gv[q] += t * (d3[q] * zi[q] * zj[q] + d2[q] * zk[q]);
                     }
                 }
+            }
+        }
+    }
+}
+
+/// The tanh adjoint from the activation jets alone (see [`Activation::needs_z`]):
+///   z̄ = σ' ā - 2a Σ_i a_i ā_i - 2 Σ_ij (a_i a_j + a a_ij) ā_ij,
+///   z̄_i = σ' ā_i - 2a Σ_j a_j ā_ij,  z̄_ij = σ' ā_ij.
+struct TanhBackward<'a, F> {
+    plan: &'a JetPlan,
+    len: usize,
+    a: &'a [F],
+    g: &'a mut [F],
+    scratch: &'a mut [F],
+}
+
+impl<F: Float> Kernel for TanhBackward<'_, F> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = self.plan.len() * len;
+        let units = self.a.len() / rows;
+        let (d1, rest) = self.scratch.split_at_mut(len);
+        let m2a = &mut rest[..len];
+        let r = |k: usize| k * len..(k + 1) * len;
+        let two = F::from_f64(2.0);
+        for u in 0..units {
+            let ac = &self.a[u * rows..(u + 1) * rows];
+            let gc = &mut self.g[u * rows..(u + 1) * rows];
+            {
+                let (av, gv) = (&ac[..len], &mut gc[..len]);
+                for q in 0..len {
+                    let a = av[q];
+                    let s1 = <F as Float>::one() - a * a;
+                    gv[q] *= s1;
+                    d1[q] = s1;
+                    m2a[q] = -two * a;
+                }
+            }
+            for &(k, _) in &self.plan.first {
+                let ak = &ac[r(k)];
+                let [gv, gk] = gc.get_disjoint_mut([r(0), r(k)]).expect("distinct");
+                for q in 0..len {
+                    let t = gk[q];
+                    gk[q] = t * d1[q];
+                    gv[q] += m2a[q] * t * ak[q];
+                }
+            }
+            for &(k, i, j) in &self.plan.second {
+                let (ak, ai, aj) = (&ac[r(k)], &ac[r(i)], &ac[r(j)]);
+                if i == j {
+                    let [gv, gk, gi] = gc.get_disjoint_mut([r(0), r(k), r(i)]).expect("distinct");
+                    for q in 0..len {
+                        let t = gk[q];
+                        gk[q] = t * d1[q];
+                        gi[q] += (t + t) * m2a[q] * ai[q];
+                        gv[q] += t * (m2a[q] * ak[q] - two * ai[q] * ai[q]);
+                    }
+                } else {
+                    let [gv, gk, gi, gj] = gc
+                        .get_disjoint_mut([r(0), r(k), r(i), r(j)])
+                        .expect("distinct");
+                    for q in 0..len {
+                        let t = gk[q];
+                        gk[q] = t * d1[q];
+                        gi[q] += t * m2a[q] * aj[q];
+                        gj[q] += t * m2a[q] * ai[q];
+                        gv[q] += t * (m2a[q] * ak[q] - two * ai[q] * aj[q]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Splits one unit's column (K·len rows, K = 1 + NF) into its value block and NF jet blocks.
+#[inline(always)]
+fn blocks_mut<F, const NF: usize>(col: &mut [F], len: usize) -> (&mut [F], [&mut [F]; NF]) {
+    let (v, rest) = col.split_at_mut(len);
+    let mut it = rest.chunks_exact_mut(len);
+    (v, std::array::from_fn(|_| it.next().expect("K·len rows")))
+}
+
+#[inline(always)]
+fn blocks<F, const NF: usize>(col: &[F], len: usize) -> (&[F], [&[F]; NF]) {
+    let (v, rest) = col.split_at(len);
+    let mut it = rest.chunks_exact(len);
+    (v, std::array::from_fn(|_| it.next().expect("K·len rows")))
+}
+
+/// [`Forward`] for value + NF first-order components, fused into one pass per unit.
+struct ForwardFirst<'a, F, A, const NF: usize> {
+    len: usize,
+    bias: &'a [F],
+    z: &'a mut [F],
+    a: &'a mut [F],
+    act: PhantomData<A>,
+}
+
+impl<'a, F, A, const NF: usize> ForwardFirst<'a, F, A, NF> {
+    fn new(len: usize, bias: &'a [F], z: &'a mut [F], a: &'a mut [F]) -> Self {
+        ForwardFirst {
+            len,
+            bias,
+            z,
+            a,
+            act: PhantomData,
+        }
+    }
+}
+
+impl<F: Float, A: Act<F>, const NF: usize> Kernel for ForwardFirst<'_, F, A, NF> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = (1 + NF) * len;
+        for (u, &b) in self.bias.iter().enumerate() {
+            let (zv, zk) = blocks_mut::<F, NF>(&mut self.z[u * rows..(u + 1) * rows], len);
+            let (av, ak) = blocks_mut::<F, NF>(&mut self.a[u * rows..(u + 1) * rows], len);
+            let (zv, av) = (&mut zv[..len], &mut av[..len]);
+            for q in 0..len {
+                let zz = zv[q] + b;
+                zv[q] = zz;
+                let (s0, s1, _) = A::eval(zz);
+                av[q] = s0;
+                for m in 0..NF {
+                    ak[m][q] = s1 * zk[m][q];
+                }
+            }
+        }
+    }
+}
+
+/// [`TanhBackward`] for value + NF first-order components, fused into one pass per unit.
+struct TanhBackwardFirst<'a, F, const NF: usize> {
+    len: usize,
+    a: &'a [F],
+    g: &'a mut [F],
+}
+
+impl<F: Float, const NF: usize> Kernel for TanhBackwardFirst<'_, F, NF> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = (1 + NF) * len;
+        let two = F::from_f64(2.0);
+        for u in 0..self.a.len() / rows {
+            let (av, ak) = blocks::<F, NF>(&self.a[u * rows..(u + 1) * rows], len);
+            let (gv, gk) = blocks_mut::<F, NF>(&mut self.g[u * rows..(u + 1) * rows], len);
+            let (av, gv) = (&av[..len], &mut gv[..len]);
+            for q in 0..len {
+                let a = av[q];
+                let s1 = <F as Float>::one() - a * a;
+                let m2a = -two * a;
+                let mut acc = gv[q] * s1;
+                for m in 0..NF {
+                    let t = gk[m][q];
+                    gk[m][q] = t * s1;
+                    acc += m2a * t * ak[m][q];
+                }
+                gv[q] = acc;
             }
         }
     }

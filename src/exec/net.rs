@@ -376,6 +376,7 @@ impl<F: Float> Net<F> {
             n_params: self.params.len(),
             threads,
             chunk,
+            store_z: self.config.activation.needs_z(),
         };
         ws.prepare(shape, plan, jets);
         let plan = ws.plan.as_ref().expect("prepared");
@@ -413,6 +414,7 @@ impl<F: Float> Net<F> {
             z,
             a,
             out,
+            zs,
             o,
             s,
             ..
@@ -437,7 +439,11 @@ impl<F: Float> Net<F> {
             for h in 0..n_hidden {
                 let lay = self.layers[h];
                 let (wi, w) = (lay.fan_in, lay.fan_out);
-                let zh = &mut z[h][k * start * w..k * (start + len) * w];
+                let zh = if z[h].is_empty() {
+                    &mut zs[..rows * w]
+                } else {
+                    &mut z[h][k * start * w..k * (start + len) * w]
+                };
                 if h == 0 {
                     if full {
                         run_best(FirstLayer {
@@ -632,7 +638,7 @@ impl<F: Float> Net<F> {
                         act,
                         plan,
                         len,
-                        &z[h][range.clone()],
+                        z[h].get(range.clone()).unwrap_or(&[]),
                         &a[h][range],
                         g,
                         s,

@@ -48,6 +48,8 @@ pub(crate) struct Shape {
     pub n_params: usize,
     pub threads: usize,
     pub chunk: usize,
+    /// Pre-activation jets are stored for the adjoint (else they live in chunk scratch).
+    pub store_z: bool,
 }
 
 /// One thread's points and buffers.
@@ -58,13 +60,16 @@ pub(crate) struct ThreadState<F> {
     pub np: usize,
     /// Normalised inputs, input i at [i·np, (i+1)·np).
     pub xhat: Vec<F>,
-    /// Per hidden layer: pre-activation jets (bias included) and activation jets.
+    /// Per hidden layer: pre-activation jets (bias included; empty unless the activation's
+    /// adjoint needs them) and activation jets.
     pub z: Vec<Vec<F>>,
     pub a: Vec<Vec<F>>,
     /// This thread's share of the output: output o, component k at [(o·K_req + k)·np, …+np).
     pub out: Vec<F>,
-    /// Chunk scratch: two adjoint buffers (K·chunk × widest layer), the output chunk
-    /// (K·chunk × n_out), and activation derivatives (3·chunk).
+    /// Chunk scratch: pre-activation jets when not stored, two adjoint buffers (each
+    /// K·chunk × widest layer), the output chunk (K·chunk × n_out), and activation
+    /// derivatives (3·chunk).
+    pub zs: Vec<F>,
     pub g1: Vec<F>,
     pub g2: Vec<F>,
     pub o: Vec<F>,
@@ -148,6 +153,7 @@ impl<F: Float> Workspace<F> {
             n_params,
             threads,
             chunk,
+            store_z,
         } = shape;
         let n_in = dims[0];
         let n_out = *dims.last().expect("dims");
@@ -162,10 +168,13 @@ impl<F: Float> Workspace<F> {
             ts.z.resize_with(hidden.len(), Vec::new);
             ts.a.resize_with(hidden.len(), Vec::new);
             for (h, &w) in hidden.iter().enumerate() {
-                ts.z[h].resize(comps * np * w, <F as Float>::zero());
+                let zlen = if store_z { comps * np * w } else { 0 };
+                ts.z[h].resize(zlen, <F as Float>::zero());
                 ts.a[h].resize(comps * np * w, <F as Float>::zero());
             }
             ts.out.resize(requested * np * n_out, <F as Float>::zero());
+            let zs = if store_z { 0 } else { comps * chunk * widest };
+            ts.zs.resize(zs, <F as Float>::zero());
             ts.g1.resize(comps * chunk * widest, <F as Float>::zero());
             ts.g2.resize(comps * chunk * widest, <F as Float>::zero());
             ts.o.resize(comps * chunk * n_out, <F as Float>::zero());
