@@ -5,12 +5,12 @@
 //! the residual tape and the optimiser.
 //!
 //! ```sh
-//! cargo run --release --example net_bench -- [--threads 2] [--reps 20] [--chunk-rows 768] [--f64] [--net-only]
+//! cargo run --release --example net_bench -- [--threads 2] [--reps 20] [--chunk-rows 768] [--f64]
 //! ```
 
 use faer::{Mat, Par};
 use std::time::Instant;
-use talus::exec::gemm_floor::{gemm_floor, gemm_floor_whole_layer, gemm_flops};
+use talus::exec::gemm_floor::{GemmFloor, WholeLayerFloor, gemm_flops};
 use talus::exec::{Activation, Deriv, Float, JetSet, Net, NetConfig, Workspace};
 
 struct Case {
@@ -44,11 +44,6 @@ fn arg(name: &str, default: usize) -> usize {
         .position(|a| a == name)
         .and_then(|i| args.get(i + 1))
         .map_or(default, |v| v.parse().expect("integer argument"))
-}
-
-fn median(mut t: Vec<f64>) -> f64 {
-    t.sort_by(f64::total_cmp);
-    t[t.len() / 2]
 }
 
 fn run<F: Float>(threads: usize, reps: usize, chunk_rows: usize) {
@@ -89,37 +84,59 @@ fn run<F: Float>(threads: usize, reps: usize, chunk_rows: usize) {
             net.forward(&mut wv, &[&xv, &tv], &val).expect("ok");
             net.backward(&mut wv, av.as_ref(), &mut grad).expect("ok");
         };
-        step();
-        let times: Vec<f64> = (0..reps)
-            .map(|_| {
-                let s = Instant::now();
-                step();
-                s.elapsed().as_secs_f64()
-            })
-            .collect();
-        let t_net = median(times);
-        if std::env::args().any(|a| a == "--net-only") {
-            println!("{} {:5}: net {:.3} ms", F::NAME, c.name, t_net * 1e3);
-            continue;
+        let mut floor = [
+            GemmFloor::<F>::new(&cfg, c.n_pde, &pde, par, chunk_rows).expect("ok"),
+            GemmFloor::<F>::new(&cfg, c.n_val, &val, par, chunk_rows).expect("ok"),
+        ];
+        let mut whole = [
+            WholeLayerFloor::<F>::new(&cfg, c.n_pde, &pde, par).expect("ok"),
+            WholeLayerFloor::<F>::new(&cfg, c.n_val, &val, par).expect("ok"),
+        ];
+        let time = |f: &mut dyn FnMut()| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64()
+        };
+        // Interleaved, so drifting load on a shared machine hits all three alike.
+        let (mut t_net, mut t_floor, mut t_whole) = (vec![], vec![], vec![]);
+        for r in 0..=reps {
+            let tn = time(&mut step);
+            let tf = time(&mut || floor.iter_mut().for_each(|f| f.run()));
+            let tw = time(&mut || whole.iter_mut().for_each(|f| f.run()));
+            if r > 0 {
+                t_net.push(tn);
+                t_floor.push(tf);
+                t_whole.push(tw);
+            }
         }
-        let floor = gemm_floor::<F>(&cfg, c.n_pde, &pde, par, chunk_rows, reps).expect("ok")
-            + gemm_floor::<F>(&cfg, c.n_val, &val, par, chunk_rows, reps).expect("ok");
-        let whole = gemm_floor_whole_layer::<F>(&cfg, c.n_pde, &pde, par, reps).expect("ok")
-            + gemm_floor_whole_layer::<F>(&cfg, c.n_val, &val, par, reps).expect("ok");
         let flops = gemm_flops(&cfg, c.n_pde, &pde) + gemm_flops(&cfg, c.n_val, &val);
+        let (net_med, net_min) = stats(t_net);
+        let (fl_med, fl_min) = stats(t_floor);
+        let (wh_med, wh_min) = stats(t_whole);
         println!(
-            "{} {:5} threads={threads} chunk_rows={chunk_rows}: net {:.3} ms | chunked GEMM floor {:.3} ms (ratio {:.3}) | whole-layer GEMM floor {:.3} ms (ratio {:.3}) | {:.3} GFLOP, net at {:.0} GFLOP/s",
+            "{} {:5} threads={threads} chunk_rows={chunk_rows} reps={reps}: median (min) ms: net {:.2} ({:.2}) | chunked GEMM floor {:.2} ({:.2}) ratio {:.3} ({:.3}) | whole-layer GEMM floor {:.2} ({:.2}) ratio {:.3} ({:.3}) | {:.3} GFLOP, net {:.0} GFLOP/s",
             F::NAME,
             c.name,
-            t_net * 1e3,
-            floor * 1e3,
-            t_net / floor,
-            whole * 1e3,
-            t_net / whole,
+            net_med * 1e3,
+            net_min * 1e3,
+            fl_med * 1e3,
+            fl_min * 1e3,
+            net_med / fl_med,
+            net_min / fl_min,
+            wh_med * 1e3,
+            wh_min * 1e3,
+            net_med / wh_med,
+            net_min / wh_min,
             flops / 1e9,
-            flops / t_net / 1e9
+            flops / net_med / 1e9
         );
     }
+}
+
+/// (median, min).
+fn stats(mut t: Vec<f64>) -> (f64, f64) {
+    t.sort_by(f64::total_cmp);
+    (t[t.len() / 2], t[0])
 }
 
 fn main() {

@@ -121,10 +121,8 @@ pub(crate) fn forward_chunk<F: Float>(
     macro_rules! go {
         ($t:ty) => {
             match (fused, nf) {
-                (true, 0) => run_best(ForwardFirst::<F, $t, 0>::new(len, bias, z, a)),
-                (true, 1) => run_best(ForwardFirst::<F, $t, 1>::new(len, bias, z, a)),
-                (true, 2) => run_best(ForwardFirst::<F, $t, 2>::new(len, bias, z, a)),
-                (true, 3) => run_best(ForwardFirst::<F, $t, 3>::new(len, bias, z, a)),
+                (true, _) => run_best(ForwardFirst::<F, $t>::new(nf, len, bias, z, a)),
+
                 _ => run_best(Forward::<F, $t> {
                     plan,
                     len,
@@ -172,12 +170,7 @@ pub(crate) fn backward_chunk<F: Float>(
     let nf = plan.first.len();
     let fused = plan.second.is_empty() && nf <= 3;
     match act {
-        Activation::Tanh if fused => match nf {
-            0 => run_best(TanhBackwardFirst::<F, 0> { len, a, g }),
-            1 => run_best(TanhBackwardFirst::<F, 1> { len, a, g }),
-            2 => run_best(TanhBackwardFirst::<F, 2> { len, a, g }),
-            _ => run_best(TanhBackwardFirst::<F, 3> { len, a, g }),
-        },
+        Activation::Tanh if fused => run_best(TanhBackwardFirst { nf, len, a, g }),
         Activation::Tanh => run_best(TanhBackward {
             plan,
             len,
@@ -391,23 +384,10 @@ impl<F: Float> Kernel for TanhBackward<'_, F> {
     }
 }
 
-/// Splits one unit's column (K·len rows, K = 1 + NF) into its value block and NF jet blocks.
-#[inline(always)]
-fn blocks_mut<F, const NF: usize>(col: &mut [F], len: usize) -> (&mut [F], [&mut [F]; NF]) {
-    let (v, rest) = col.split_at_mut(len);
-    let mut it = rest.chunks_exact_mut(len);
-    (v, std::array::from_fn(|_| it.next().expect("K·len rows")))
-}
-
-#[inline(always)]
-fn blocks<F, const NF: usize>(col: &[F], len: usize) -> (&[F], [&[F]; NF]) {
-    let (v, rest) = col.split_at(len);
-    let mut it = rest.chunks_exact(len);
-    (v, std::array::from_fn(|_| it.next().expect("K·len rows")))
-}
-
-/// [`Forward`] for value + NF first-order components, fused into one pass per unit.
-struct ForwardFirst<'a, F, A, const NF: usize> {
+/// [`Forward`] for value + up to 3 first-order components (plan without second order),
+/// fused into one pass per unit.
+struct ForwardFirst<'a, F, A> {
+    nf: usize,
     len: usize,
     bias: &'a [F],
     z: &'a mut [F],
@@ -415,9 +395,10 @@ struct ForwardFirst<'a, F, A, const NF: usize> {
     act: PhantomData<A>,
 }
 
-impl<'a, F, A, const NF: usize> ForwardFirst<'a, F, A, NF> {
-    fn new(len: usize, bias: &'a [F], z: &'a mut [F], a: &'a mut [F]) -> Self {
+impl<'a, F, A> ForwardFirst<'a, F, A> {
+    fn new(nf: usize, len: usize, bias: &'a [F], z: &'a mut [F], a: &'a mut [F]) -> Self {
         ForwardFirst {
+            nf,
             len,
             bias,
             z,
@@ -427,57 +408,116 @@ impl<'a, F, A, const NF: usize> ForwardFirst<'a, F, A, NF> {
     }
 }
 
-impl<F: Float, A: Act<F>, const NF: usize> Kernel for ForwardFirst<'_, F, A, NF> {
+impl<F: Float, A: Act<F>> Kernel for ForwardFirst<'_, F, A> {
     #[inline(always)]
     fn run(self) {
         let len = self.len;
-        let rows = (1 + NF) * len;
+        let rows = (1 + self.nf) * len;
         for (u, &b) in self.bias.iter().enumerate() {
-            let (zv, zk) = blocks_mut::<F, NF>(&mut self.z[u * rows..(u + 1) * rows], len);
-            let (av, ak) = blocks_mut::<F, NF>(&mut self.a[u * rows..(u + 1) * rows], len);
-            let (zv, av) = (&mut zv[..len], &mut av[..len]);
-            for q in 0..len {
-                let zz = zv[q] + b;
-                zv[q] = zz;
-                let (s0, s1, _) = A::eval(zz);
-                av[q] = s0;
-                for m in 0..NF {
-                    ak[m][q] = s1 * zk[m][q];
+            let (zv, zr) = self.z[u * rows..(u + 1) * rows].split_at_mut(len);
+            let (av, ar) = self.a[u * rows..(u + 1) * rows].split_at_mut(len);
+            match self.nf {
+                0 => fwd0::<F, A>(b, zv, av),
+                1 => fwd1::<F, A>(b, zv, av, zr, ar),
+                2 => {
+                    let ((z1, z2), (a1, a2)) = (zr.split_at(len), ar.split_at_mut(len));
+                    fwd2::<F, A>(b, zv, av, z1, a1, z2, a2)
+                }
+                _ => {
+                    let ((z1, z23), (a1, a23)) = (zr.split_at(len), ar.split_at_mut(len));
+                    let ((z2, z3), (a2, a3)) = (z23.split_at(len), a23.split_at_mut(len));
+                    fwd3::<F, A>(b, zv, av, z1, a1, z2, a2, z3, a3)
                 }
             }
         }
     }
 }
 
-/// [`TanhBackward`] for value + NF first-order components, fused into one pass per unit.
-struct TanhBackwardFirst<'a, F, const NF: usize> {
+// One function per jet count, each block a separate `&mut` parameter: Rust marks parameters
+// noalias, which survives inlining, so the fused loop vectorises without runtime alias checks
+// (with the blocks as slices of one local array it did not).
+macro_rules! fused_forward {
+    ($name:ident $(, $z:ident $a:ident)*) => {
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        fn $name<F: Float, A: Act<F>>(b: F, zv: &mut [F], av: &mut [F] $(, $z: &[F], $a: &mut [F])*) {
+            let n = zv.len();
+            let av = &mut av[..n];
+            $(let ($z, $a) = (&$z[..n], &mut $a[..n]);)*
+            for q in 0..n {
+                let zz = zv[q] + b;
+                zv[q] = zz;
+                let (s0, _s1, _) = A::eval(zz);
+                av[q] = s0;
+                $($a[q] = _s1 * $z[q];)*
+            }
+        }
+    };
+}
+fused_forward!(fwd0);
+fused_forward!(fwd1, z1 a1);
+fused_forward!(fwd2, z1 a1, z2 a2);
+fused_forward!(fwd3, z1 a1, z2 a2, z3 a3);
+
+/// [`TanhBackward`] for value + up to 3 first-order components, fused into one pass per unit.
+struct TanhBackwardFirst<'a, F> {
+    nf: usize,
     len: usize,
     a: &'a [F],
     g: &'a mut [F],
 }
 
-impl<F: Float, const NF: usize> Kernel for TanhBackwardFirst<'_, F, NF> {
+impl<F: Float> Kernel for TanhBackwardFirst<'_, F> {
     #[inline(always)]
     fn run(self) {
         let len = self.len;
-        let rows = (1 + NF) * len;
-        let two = F::from_f64(2.0);
+        let rows = (1 + self.nf) * len;
         for u in 0..self.a.len() / rows {
-            let (av, ak) = blocks::<F, NF>(&self.a[u * rows..(u + 1) * rows], len);
-            let (gv, gk) = blocks_mut::<F, NF>(&mut self.g[u * rows..(u + 1) * rows], len);
-            let (av, gv) = (&av[..len], &mut gv[..len]);
-            for q in 0..len {
-                let a = av[q];
-                let s1 = <F as Float>::one() - a * a;
-                let m2a = -two * a;
-                let mut acc = gv[q] * s1;
-                for m in 0..NF {
-                    let t = gk[m][q];
-                    gk[m][q] = t * s1;
-                    acc += m2a * t * ak[m][q];
+            let (av, ar) = self.a[u * rows..(u + 1) * rows].split_at(len);
+            let (gv, gr) = self.g[u * rows..(u + 1) * rows].split_at_mut(len);
+            match self.nf {
+                0 => bwd0(av, gv),
+                1 => bwd1(av, gv, ar, gr),
+                2 => {
+                    let ((a1, a2), (g1, g2)) = (ar.split_at(len), gr.split_at_mut(len));
+                    bwd2(av, gv, a1, g1, a2, g2)
                 }
-                gv[q] = acc;
+                _ => {
+                    let ((a1, a23), (g1, g23)) = (ar.split_at(len), gr.split_at_mut(len));
+                    let ((a2, a3), (g2, g3)) = (a23.split_at(len), g23.split_at_mut(len));
+                    bwd3(av, gv, a1, g1, a2, g2, a3, g3)
+                }
             }
         }
     }
 }
+
+macro_rules! fused_tanh_backward {
+    ($name:ident $(, $a:ident $g:ident)*) => {
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        fn $name<F: Float>(av: &[F], gv: &mut [F] $(, $a: &[F], $g: &mut [F])*) {
+            let n = gv.len();
+            let av = &av[..n];
+            $(let ($a, $g) = (&$a[..n], &mut $g[..n]);)*
+            let _m2 = F::from_f64(-2.0);
+            for q in 0..n {
+                let a = av[q];
+                let s1 = <F as Float>::one() - a * a;
+                let _m2a = _m2 * a;
+                #[allow(unused_mut)]
+                let mut acc = gv[q] * s1;
+                $(
+                    let t = $g[q];
+                    $g[q] = t * s1;
+                    acc += _m2a * t * $a[q];
+                )*
+                gv[q] = acc;
+            }
+        }
+    };
+}
+fused_tanh_backward!(bwd0);
+fused_tanh_backward!(bwd1, a1 g1);
+fused_tanh_backward!(bwd2, a1 g1, a2 g2);
+fused_tanh_backward!(bwd3, a1 g1, a2 g2, a3 g3);

@@ -1,11 +1,12 @@
 //! The GEMM floor of one network forward + backward: the time and FLOPs of its matrix
 //! products alone, the yardstick `talus bench` holds the whole pass against.
 //!
-//! [`gemm_floor`] times exactly the GEMMs [`Net::forward`] + [`Net::backward`] perform, with
+//! [`GemmFloor`] runs exactly the GEMMs [`Net::forward`] + [`Net::backward`] perform, with
 //! the same shapes, chunks, threads and buffers, by running the network's own passes with
-//! everything but the GEMMs switched off. [`gemm_floor_whole_layer`] times the textbook
-//! alternative: one faer GEMM per layer and role over all K·N stacked rows, with faer's own
-//! threading, as an unfused implementation would call them.
+//! everything but the GEMMs switched off. [`WholeLayerFloor`] runs the textbook alternative:
+//! one faer GEMM per layer and role over all K·N stacked rows, with faer's own threading, as
+//! an unfused implementation would call them. Both expose `run` (so a benchmark can
+//! interleave them with the real pass on a noisy machine) and `median_seconds`.
 //!
 //! FLOPs count 2 per multiply-add. Per layer after the first, with R = K·N stacked rows
 //! (K = propagated jet components): forward Z = A Wᵀ, backward W̄ += Z̄ᵀ A and Ā = Z̄ W, each
@@ -29,9 +30,152 @@ pub fn gemm_flops(config: &NetConfig, n: usize, jets: &JetSet) -> f64 {
         .sum()
 }
 
-/// Median seconds, over `reps` repetitions, of the GEMMs alone of one forward + backward of a
-/// network `config` on `n` points with jet set `jets`, run exactly as the network runs them
-/// (threads of `par`, chunks of `chunk_rows` stacked rows).
+/// The GEMMs of one forward + backward of a network on a batch, run exactly as
+/// [`Net::forward`] + [`Net::backward`] run them (same shapes, chunks, threads and buffers),
+/// with everything else switched off.
+pub struct GemmFloor<F: Float> {
+    net: Net<F>,
+    ws: Workspace<F>,
+    jets: JetSet,
+    cols: Vec<Vec<F>>,
+    adj: Mat<F>,
+    grad: Vec<F>,
+}
+
+impl<F: Float> GemmFloor<F> {
+    /// Sets up a network `config` on `n` points with jet set `jets`, threads of `par`, chunks
+    /// of `chunk_rows` stacked rows, and runs one full pass so the buffers hold realistic
+    /// values.
+    pub fn new(
+        config: &NetConfig,
+        n: usize,
+        jets: &JetSet,
+        par: Par,
+        chunk_rows: usize,
+    ) -> Result<Self, NetError> {
+        let net = Net::<F>::new(config.clone(), 0)?;
+        let cols: Vec<Vec<F>> = (0..config.n_in)
+            .map(|i| {
+                let (lo, hi) = (config.input_lo[i], config.input_hi[i]);
+                (0..n)
+                    .map(|p| F::from_f64(lo + (hi - lo) * ((p * (7 + i)) % 101) as f64 / 100.0))
+                    .collect()
+            })
+            .collect();
+        let adj = Mat::<F>::from_fn(jets.len() * n, config.n_out, |i, j| {
+            F::from_f64(((i + 3 * j) % 17) as f64 / 17.0 - 0.5)
+        });
+        let mut me = GemmFloor {
+            grad: vec![<F as Float>::zero(); net.n_params()],
+            net,
+            ws: Workspace::new(par).with_chunk_rows(chunk_rows),
+            jets: jets.clone(),
+            cols,
+            adj,
+        };
+        me.pass(Mode::Full)?;
+        Ok(me)
+    }
+
+    fn pass(&mut self, mode: Mode) -> Result<(), NetError> {
+        let inputs: Vec<&[F]> = self.cols.iter().map(|c| c.as_slice()).collect();
+        self.net
+            .run_forward(&mut self.ws, &inputs, &self.jets, mode)?;
+        self.net
+            .run_backward(&mut self.ws, self.adj.as_ref(), &mut self.grad, mode)
+    }
+
+    /// One forward + backward, GEMMs only.
+    pub fn run(&mut self) {
+        self.pass(Mode::GemmOnly).expect("checked in new");
+    }
+
+    /// Median seconds of [`GemmFloor::run`] over `reps` runs (after one warm-up).
+    pub fn median_seconds(&mut self, reps: usize) -> f64 {
+        median(reps, || self.run())
+    }
+}
+
+/// The textbook alternative to [`GemmFloor`]: one faer GEMM per layer and role over all K·N
+/// stacked rows, with faer's own threading — the floor of an unfused implementation.
+pub struct WholeLayerFloor<F: Float> {
+    net: Net<F>,
+    par: Par,
+    /// acts[l]: layer l's input (rows × dims[l]); zs[l]: its output adjoint.
+    acts: Vec<Mat<F>>,
+    zs: Vec<Mat<F>>,
+    grads: Vec<Mat<F>>,
+}
+
+impl<F: Float> WholeLayerFloor<F> {
+    /// Sets up the matrices for a network `config` on `n` points with jet set `jets`.
+    pub fn new(config: &NetConfig, n: usize, jets: &JetSet, par: Par) -> Result<Self, NetError> {
+        let net = Net::<F>::new(config.clone(), 0)?;
+        let rows = JetPlan::new(jets).len() * n;
+        let dims = config.dims();
+        let fill = |r: usize, c: usize| {
+            Mat::<F>::from_fn(r, c, |i, j| {
+                F::from_f64(((i * 5 + j) % 19) as f64 / 19.0 - 0.5)
+            })
+        };
+        Ok(WholeLayerFloor {
+            acts: dims.iter().map(|&d| fill(rows, d)).collect(),
+            zs: dims.iter().map(|&d| fill(rows, d)).collect(),
+            grads: dims.windows(2).map(|w| Mat::zeros(w[1], w[0])).collect(),
+            net,
+            par,
+        })
+    }
+
+    /// One forward + backward, GEMMs only (layers after the first, as [`gemm_flops`] counts).
+    pub fn run(&mut self) {
+        let (net, par) = (&self.net, self.par);
+        let weight = |l: usize| {
+            let s = net.layers()[l];
+            MatRef::from_column_major_slice(&net.params()[s.weight..s.bias], s.fan_out, s.fan_in)
+        };
+        let layers = 1..self.acts.len() - 1;
+        let one = <F as Float>::one();
+        for l in layers.clone() {
+            let (z, a) = (&mut self.zs[l + 1], &self.acts[l]);
+            matmul(
+                z.as_mut(),
+                Accum::Replace,
+                a.as_ref(),
+                weight(l).transpose(),
+                one,
+                par,
+            );
+        }
+        for l in layers.rev() {
+            let (gz, a) = (self.zs[l + 1].as_ref(), &self.acts[l]);
+            matmul(
+                self.grads[l].as_mut(),
+                Accum::Add,
+                gz.transpose(),
+                a.as_ref(),
+                one,
+                par,
+            );
+            let (lo, hi) = self.zs.split_at_mut(l + 1);
+            matmul(
+                lo[l].as_mut(),
+                Accum::Replace,
+                hi[0].as_ref(),
+                weight(l),
+                one,
+                par,
+            );
+        }
+    }
+
+    /// Median seconds of [`WholeLayerFloor::run`] over `reps` runs (after one warm-up).
+    pub fn median_seconds(&mut self, reps: usize) -> f64 {
+        median(reps, || self.run())
+    }
+}
+
+/// Median seconds of the GEMMs alone of one forward + backward ([`GemmFloor`]).
 pub fn gemm_floor<F: Float>(
     config: &NetConfig,
     n: usize,
@@ -40,35 +184,10 @@ pub fn gemm_floor<F: Float>(
     chunk_rows: usize,
     reps: usize,
 ) -> Result<f64, NetError> {
-    let net = Net::<F>::new(config.clone(), 0)?;
-    let mut ws = Workspace::new(par).with_chunk_rows(chunk_rows);
-    let cols: Vec<Vec<F>> = (0..config.n_in)
-        .map(|i| {
-            let (lo, hi) = (config.input_lo[i], config.input_hi[i]);
-            (0..n)
-                .map(|p| F::from_f64(lo + (hi - lo) * ((p * (7 + i)) % 101) as f64 / 100.0))
-                .collect()
-        })
-        .collect();
-    let inputs: Vec<&[F]> = cols.iter().map(|c| c.as_slice()).collect();
-    let mut grad = vec![<F as Float>::zero(); net.n_params()];
-    let adj = Mat::<F>::from_fn(jets.len() * n, config.n_out, |i, j| {
-        F::from_f64(((i + 3 * j) % 17) as f64 / 17.0 - 0.5)
-    });
-    // One full pass first, so the buffers hold realistic values (and are sized).
-    net.run_forward(&mut ws, &inputs, jets, Mode::Full)?;
-    net.run_backward(&mut ws, adj.as_ref(), &mut grad, Mode::Full)?;
-    median(reps, || {
-        net.run_forward(&mut ws, &inputs, jets, Mode::GemmOnly)
-            .expect("checked above");
-        net.run_backward(&mut ws, adj.as_ref(), &mut grad, Mode::GemmOnly)
-            .expect("checked above");
-    })
-    .ok_or(NetError::NoForward)
+    Ok(GemmFloor::<F>::new(config, n, jets, par, chunk_rows)?.median_seconds(reps))
 }
 
-/// Median seconds of one faer GEMM per layer and role over all K·N rows (faer threading
-/// `par`): the floor of an unfused implementation of the same forward + backward.
+/// Median seconds of the whole-layer GEMMs of one forward + backward ([`WholeLayerFloor`]).
 pub fn gemm_floor_whole_layer<F: Float>(
     config: &NetConfig,
     n: usize,
@@ -76,68 +195,13 @@ pub fn gemm_floor_whole_layer<F: Float>(
     par: Par,
     reps: usize,
 ) -> Result<f64, NetError> {
-    let net = Net::<F>::new(config.clone(), 0)?;
-    let rows = JetPlan::new(jets).len() * n;
-    let dims = config.dims();
-    let fill = |r: usize, c: usize| {
-        Mat::<F>::from_fn(r, c, |i, j| {
-            F::from_f64(((i * 5 + j) % 19) as f64 / 19.0 - 0.5)
-        })
-    };
-    // acts[l] is layer l's input (rows × dims[l]); zs[l] its output adjoint.
-    let acts: Vec<Mat<F>> = dims.iter().map(|&d| fill(rows, d)).collect();
-    let mut zs: Vec<Mat<F>> = dims.iter().map(|&d| fill(rows, d)).collect();
-    let mut grads: Vec<Mat<F>> = dims.windows(2).map(|w| Mat::zeros(w[1], w[0])).collect();
-    let weights: Vec<MatRef<'_, F>> = (0..dims.len() - 1)
-        .map(|l| {
-            let s = net.layers()[l];
-            MatRef::from_column_major_slice(&net.params()[s.weight..s.bias], s.fan_out, s.fan_in)
-        })
-        .collect();
-    let layers = 1..dims.len() - 1;
-    median(reps, || {
-        for l in layers.clone() {
-            let (z, a) = (&mut zs[l + 1], &acts[l]);
-            matmul(
-                z.as_mut(),
-                Accum::Replace,
-                a.as_ref(),
-                weights[l].transpose(),
-                <F as Float>::one(),
-                par,
-            );
-        }
-        for l in layers.clone().rev() {
-            let (gz, a) = (zs[l + 1].as_ref(), &acts[l]);
-            matmul(
-                grads[l].as_mut(),
-                Accum::Add,
-                gz.transpose(),
-                a.as_ref(),
-                <F as Float>::one(),
-                par,
-            );
-            let (lo, hi) = zs.split_at_mut(l + 1);
-            matmul(
-                lo[l].as_mut(),
-                Accum::Replace,
-                hi[0].as_ref(),
-                weights[l],
-                <F as Float>::one(),
-                par,
-            );
-        }
-    })
-    .ok_or(NetError::NoForward)
+    Ok(WholeLayerFloor::<F>::new(config, n, jets, par)?.median_seconds(reps))
 }
 
-/// Median seconds of `f` over `reps` runs, after one warm-up run; None if `reps` is 0.
-fn median(reps: usize, mut f: impl FnMut()) -> Option<f64> {
-    if reps == 0 {
-        return None;
-    }
+/// Median seconds of `f` over `reps` runs (at least one), after one warm-up run.
+fn median(reps: usize, mut f: impl FnMut()) -> f64 {
     f();
-    let mut t: Vec<f64> = (0..reps)
+    let mut t: Vec<f64> = (0..reps.max(1))
         .map(|_| {
             let s = Instant::now();
             f();
@@ -145,5 +209,5 @@ fn median(reps: usize, mut f: impl FnMut()) -> Option<f64> {
         })
         .collect();
     t.sort_by(f64::total_cmp);
-    Some(t[reps / 2])
+    t[t.len() / 2]
 }

@@ -415,6 +415,8 @@ impl<F: Float> Net<F> {
             a,
             out,
             zs,
+            acur,
+            aprev,
             o,
             s,
             ..
@@ -436,6 +438,7 @@ impl<F: Float> Net<F> {
         }
         for (start, len) in chunks(np, chunk) {
             let rows = k * len;
+            let (mut acur, mut aprev) = (&mut *acur, &mut *aprev);
             for h in 0..n_hidden {
                 let lay = self.layers[h];
                 let (wi, w) = (lay.fan_in, lay.fan_out);
@@ -458,7 +461,7 @@ impl<F: Float> Net<F> {
                         });
                     }
                 } else {
-                    let ap = &a[h - 1][k * start * wi..k * (start + len) * wi];
+                    let ap = &aprev[..rows * wi];
                     matmul(
                         MatMut::from_column_major_slice_mut(zh, rows, w),
                         Accum::Replace,
@@ -468,14 +471,19 @@ impl<F: Float> Net<F> {
                         Par::Seq,
                     );
                 }
+                // The chunk's activations go to cache-hot scratch for the next GEMM and are
+                // streamed to the stored copy backward reads.
+                let stored = &mut a[h][k * start * w..k * (start + len) * w];
                 if full {
-                    let ah = &mut a[h][k * start * w..k * (start + len) * w];
+                    let ah = &mut acur[..rows * w];
                     activation::forward_chunk(act, plan, len, self.bias(h), zh, ah, s);
+                    simd::stream_copy(stored, ah);
                 }
+                std::mem::swap(&mut acur, &mut aprev);
             }
             let l = n_hidden;
             let (wi, n_out) = (self.layers[l].fan_in, self.layers[l].fan_out);
-            let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
+            let ap = &aprev[..rows * wi];
             let oc = &mut o[..rows * n_out];
             matmul(
                 MatMut::from_column_major_slice_mut(oc, rows, n_out),

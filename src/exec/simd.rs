@@ -176,3 +176,65 @@ pub(crate) fn dot<F: Float>(x: &[F], y: &[F]) -> F {
     }
     s
 }
+
+/// Copies `src` to `dst` (same length) with non-temporal stores where the CPU has them:
+/// for buffers written once now and read back only much later (the activations forward keeps
+/// for backward), this skips reading the destination lines into cache first and keeps the
+/// hot working set in cache.
+pub(crate) fn stream_copy<F: Copy>(dst: &mut [F], src: &[F]) {
+    assert_eq!(dst.len(), src.len());
+    #[cfg(target_arch = "x86_64")]
+    {
+        let bytes = std::mem::size_of_val(src);
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F; both ranges are `bytes` long and do not overlap
+            // (`dst` is a unique borrow).
+            unsafe { stream_bytes_avx512(dst.as_mut_ptr().cast(), src.as_ptr().cast(), bytes) };
+        } else {
+            // SAFETY: SSE2 is part of x86-64; ranges as above.
+            unsafe { stream_bytes_sse2(dst.as_mut_ptr().cast(), src.as_ptr().cast(), bytes) };
+        }
+        return;
+    }
+    #[allow(unreachable_code)]
+    dst.copy_from_slice(src);
+}
+
+/// Byte copy: unaligned head and tail by memcpy, the 64-byte-aligned body by streaming stores.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn stream_bytes_avx512(d: *mut u8, s: *const u8, n: usize) {
+    use std::arch::x86_64::{__m512i, _mm_sfence, _mm512_loadu_si512, _mm512_stream_si512};
+    // SAFETY (whole body): offsets stay below n; the streamed addresses are 64-byte aligned.
+    unsafe {
+        let head = (d.align_offset(64)).min(n);
+        std::ptr::copy_nonoverlapping(s, d, head);
+        let mut i = head;
+        while i + 64 <= n {
+            let v = _mm512_loadu_si512(s.add(i).cast::<__m512i>());
+            _mm512_stream_si512(d.add(i).cast::<__m512i>(), v);
+            i += 64;
+        }
+        std::ptr::copy_nonoverlapping(s.add(i), d.add(i), n - i);
+        // Streaming stores are weakly ordered: fence before anyone else may read them.
+        _mm_sfence();
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+unsafe fn stream_bytes_sse2(d: *mut u8, s: *const u8, n: usize) {
+    use std::arch::x86_64::{__m128i, _mm_loadu_si128, _mm_sfence, _mm_stream_si128};
+    // SAFETY (whole body): as in `stream_bytes_avx512`, with 16-byte alignment.
+    unsafe {
+        let head = (d.align_offset(16)).min(n);
+        std::ptr::copy_nonoverlapping(s, d, head);
+        let mut i = head;
+        while i + 16 <= n {
+            let v = _mm_loadu_si128(s.add(i).cast::<__m128i>());
+            _mm_stream_si128(d.add(i).cast::<__m128i>(), v);
+            i += 16;
+        }
+        std::ptr::copy_nonoverlapping(s.add(i), d.add(i), n - i);
+        _mm_sfence();
+    }
+}
