@@ -97,7 +97,7 @@ fn jets_match_finite_differences_of_the_value() {
             c[i].iter_mut().for_each(|v| *v += s * hs[i]);
             c
         };
-        for i in 0..2 {
+        for (i, &h) in hs.iter().enumerate() {
             let [xp, tp] = shifted(i, 1.0);
             let [xm, tm] = shifted(i, -1.0);
             let vp = eval(&net, &xp, &tp, &JetSet::value());
@@ -106,7 +106,7 @@ fn jets_match_finite_differences_of_the_value() {
             let jm = eval(&net, &xm, &tm, &first);
             for j in 0..2 {
                 let fd: Vec<f64> = (0..n)
-                    .map(|p| (vp[(p, j)] - vm[(p, j)]) / (2.0 * hs[i]))
+                    .map(|p| (vp[(p, j)] - vm[(p, j)]) / (2.0 * h))
                     .collect();
                 let k = jets.index_of(Deriv::D1(i)).unwrap();
                 assert_close(
@@ -118,9 +118,7 @@ fn jets_match_finite_differences_of_the_value() {
                 // ∂i of the first-order jets gives every second-order component ∂i∂m.
                 for m in 0..2 {
                     let fd: Vec<f64> = (0..n)
-                        .map(|p| {
-                            (jp[((1 + m) * n + p, j)] - jm[((1 + m) * n + p, j)]) / (2.0 * hs[i])
-                        })
+                        .map(|p| (jp[((1 + m) * n + p, j)] - jm[((1 + m) * n + p, j)]) / (2.0 * h))
                         .collect();
                     let k = jets.index_of(Deriv::d2(i, m)).unwrap();
                     assert_close(

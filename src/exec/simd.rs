@@ -67,7 +67,7 @@ pub(crate) fn tanh_f32(x: f32) -> f32 {
     const MAGIC: f32 = 12_582_912.0;
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     // Cody–Waite split of ln 2: LN2_HI has 9 significant bits, so n * LN2_HI is exact.
-    const LN2_HI: f32 = 0.693_359_375;
+    const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
     let ax = x.abs();
     let ax = if ax > CLAMP { CLAMP } else { ax };
@@ -97,8 +97,8 @@ pub(crate) fn tanh_f64(x: f64) -> f64 {
     const MAGIC: f64 = 6_755_399_441_055_744.0;
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     // fdlibm's split: LN2_HI has its low 32 bits zero, so n * LN2_HI is exact.
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     let ax = x.abs();
     let ax = if ax > CLAMP { CLAMP } else { ax };
     let y = ax + ax;
