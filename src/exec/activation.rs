@@ -103,9 +103,10 @@ impl<F: Float> Act<F> for Softplus {
     }
 }
 
-/// Forward through the activation for one chunk: adds `bias` to the value rows of `z` (so `z`
-/// then holds the full pre-activation jets, which the adjoint reads) and writes the activation
-/// jets to `a`. `z`, `a`: (K·len) × units column-major; `scratch`: at least 2·len.
+/// Forward through the activation for one chunk: writes the activation jets of z + bias
+/// (bias on the value rows) to `a`. If the adjoint needs z ([`Activation::needs_z`]), the
+/// bias is also added into `z`'s value rows, so `z` holds the full pre-activation jets.
+/// `z`, `a`: (K·len) × units column-major; `scratch`: at least 2·len.
 pub(crate) fn forward_chunk<F: Float>(
     act: Activation,
     plan: &JetPlan,
@@ -121,7 +122,10 @@ pub(crate) fn forward_chunk<F: Float>(
     macro_rules! go {
         ($t:ty) => {
             match (fused, nf) {
-                (true, _) => run_best(ForwardFirst::<F, $t>::new(nf, len, bias, z, a)),
+                (true, _) if act.needs_z() => {
+                    run_best(ForwardFirst::<F, $t, true>::new(nf, len, bias, z, a))
+                }
+                (true, _) => run_best(ForwardFirst::<F, $t, false>::new(nf, len, bias, z, a)),
 
                 _ => run_best(Forward::<F, $t> {
                     plan,
@@ -385,8 +389,9 @@ impl<F: Float> Kernel for TanhBackward<'_, F> {
 }
 
 /// [`Forward`] for value + up to 3 first-order components (plan without second order),
-/// fused into one pass per unit.
-struct ForwardFirst<'a, F, A> {
+/// fused into one pass per unit; writes the biased z back only if `KEEP_Z` (the adjoint
+/// reads it).
+struct ForwardFirst<'a, F, A, const KEEP_Z: bool> {
     nf: usize,
     len: usize,
     bias: &'a [F],
@@ -395,7 +400,7 @@ struct ForwardFirst<'a, F, A> {
     act: PhantomData<A>,
 }
 
-impl<'a, F, A> ForwardFirst<'a, F, A> {
+impl<'a, F, A, const KEEP_Z: bool> ForwardFirst<'a, F, A, KEEP_Z> {
     fn new(nf: usize, len: usize, bias: &'a [F], z: &'a mut [F], a: &'a mut [F]) -> Self {
         ForwardFirst {
             nf,
@@ -408,7 +413,7 @@ impl<'a, F, A> ForwardFirst<'a, F, A> {
     }
 }
 
-impl<F: Float, A: Act<F>> Kernel for ForwardFirst<'_, F, A> {
+impl<F: Float, A: Act<F>, const KEEP_Z: bool> Kernel for ForwardFirst<'_, F, A, KEEP_Z> {
     #[inline(always)]
     fn run(self) {
         let len = self.len;
@@ -417,16 +422,16 @@ impl<F: Float, A: Act<F>> Kernel for ForwardFirst<'_, F, A> {
             let (zv, zr) = self.z[u * rows..(u + 1) * rows].split_at_mut(len);
             let (av, ar) = self.a[u * rows..(u + 1) * rows].split_at_mut(len);
             match self.nf {
-                0 => fwd0::<F, A>(b, zv, av),
-                1 => fwd1::<F, A>(b, zv, av, zr, ar),
+                0 => fwd0::<F, A, KEEP_Z>(b, zv, av),
+                1 => fwd1::<F, A, KEEP_Z>(b, zv, av, zr, ar),
                 2 => {
                     let ((z1, z2), (a1, a2)) = (zr.split_at(len), ar.split_at_mut(len));
-                    fwd2::<F, A>(b, zv, av, z1, a1, z2, a2)
+                    fwd2::<F, A, KEEP_Z>(b, zv, av, z1, a1, z2, a2)
                 }
                 _ => {
                     let ((z1, z23), (a1, a23)) = (zr.split_at(len), ar.split_at_mut(len));
                     let ((z2, z3), (a2, a3)) = (z23.split_at(len), a23.split_at_mut(len));
-                    fwd3::<F, A>(b, zv, av, z1, a1, z2, a2, z3, a3)
+                    fwd3::<F, A, KEEP_Z>(b, zv, av, z1, a1, z2, a2, z3, a3)
                 }
             }
         }
@@ -440,13 +445,15 @@ macro_rules! fused_forward {
     ($name:ident $(, $z:ident $a:ident)*) => {
         #[inline(always)]
         #[allow(clippy::too_many_arguments)]
-        fn $name<F: Float, A: Act<F>>(b: F, zv: &mut [F], av: &mut [F] $(, $z: &[F], $a: &mut [F])*) {
+        fn $name<F: Float, A: Act<F>, const KEEP_Z: bool>(b: F, zv: &mut [F], av: &mut [F] $(, $z: &[F], $a: &mut [F])*) {
             let n = zv.len();
             let av = &mut av[..n];
             $(let ($z, $a) = (&$z[..n], &mut $a[..n]);)*
             for q in 0..n {
                 let zz = zv[q] + b;
-                zv[q] = zz;
+                if KEEP_Z {
+                    zv[q] = zz;
+                }
                 let (s0, _s1, _) = A::eval(zz);
                 av[q] = s0;
                 $($a[q] = _s1 * $z[q];)*
