@@ -5,7 +5,7 @@
 //! the residual tape and the optimiser.
 //!
 //! ```sh
-//! cargo run --release --example net_bench -- [--threads 2] [--reps 20] [--chunk-rows 768] [--f64]
+//! cargo run --release --example net_bench -- [--threads 2] [--reps 20] [--chunk-rows 768] [--f64] [--second]
 //! ```
 
 use faer::{Mat, Par};
@@ -52,7 +52,12 @@ fn run<F: Float>(threads: usize, reps: usize, chunk_rows: usize) {
     } else {
         Par::Seq
     };
-    let pde = JetSet::new([Deriv::Value, Deriv::D1(0), Deriv::D1(1)]).expect("valid");
+    // `--second`: the PDE batch also needs ∂x∂x (a diffusion-type residual).
+    let mut comps = vec![Deriv::Value, Deriv::D1(0), Deriv::D1(1)];
+    if std::env::args().any(|a| a == "--second") {
+        comps.push(Deriv::d2(0, 0));
+    }
+    let pde = JetSet::new(comps).expect("valid");
     let val = JetSet::value();
     for c in &CASES {
         let cfg = NetConfig {
@@ -74,7 +79,7 @@ fn run<F: Float>(threads: usize, reps: usize, chunk_rows: usize) {
         let adj = |rows: usize| {
             Mat::<F>::from_fn(rows, 2, |i, j| F::from_f64(((i + j) % 7) as f64 * 1e-3))
         };
-        let (ap, av) = (adj(3 * c.n_pde), adj(c.n_val));
+        let (ap, av) = (adj(pde.len() * c.n_pde), adj(c.n_val));
         let mut wp = Workspace::<F>::new(par).with_chunk_rows(chunk_rows);
         let mut wv = Workspace::<F>::new(par).with_chunk_rows(chunk_rows);
         let mut grad = vec![F::from_f64(0.0); net.n_params()];
