@@ -3,6 +3,8 @@
 //! (parameter gradients), f32 against f64, and the initialiser's contract.
 
 use faer::{Mat, MatRef, Par};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use talus::exec::{
     Activation, Deriv, Float, JetSet, JetSetError, Net, NetConfig, NetError, Workspace,
 };
@@ -481,4 +483,64 @@ fn caller_errors_are_values() {
         p.set_params(&g[1..]),
         Err(NetError::ParamLen { .. })
     ));
+}
+
+/// Counts heap allocations made by the current thread (the no-allocation test runs the
+/// network sequentially, so every allocation of a pass happens on the test's thread).
+struct CountingAlloc;
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+fn count_alloc() {
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+// SAFETY: forwards to the system allocator unchanged; the counter is a const-initialised
+// thread-local, whose access does not allocate.
+unsafe impl GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        count_alloc();
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
+        count_alloc();
+        unsafe { System.alloc_zeroed(l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
+        count_alloc();
+        unsafe { System.realloc(p, l, new) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+}
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
+
+#[test]
+fn passes_do_not_allocate_once_sized() {
+    let net = net(Activation::Tanh, 6).cast::<f32>();
+    let (x, t) = points(300);
+    let (x, t): (Vec<f32>, Vec<f32>) = (
+        x.iter().map(|&v| v as f32).collect(),
+        t.iter().map(|&v| v as f32).collect(),
+    );
+    let (pde, val) = (JetSet::first_order(2), JetSet::value());
+    let (ap, av) = (Mat::<f32>::zeros(3 * 300, 2), Mat::<f32>::zeros(300, 2));
+    let mut grad = vec![0.0f32; net.n_params()];
+    let (mut wp, mut wv) = (
+        Workspace::new(Par::Seq).with_chunk_rows(64),
+        Workspace::new(Par::Seq).with_chunk_rows(64),
+    );
+    let mut step = |grad: &mut [f32]| {
+        net.forward(&mut wp, &[&x, &t], &pde).unwrap();
+        net.backward(&mut wp, ap.as_ref(), grad).unwrap();
+        net.forward(&mut wv, &[&x, &t], &val).unwrap();
+        net.backward(&mut wv, av.as_ref(), grad).unwrap();
+    };
+    step(&mut grad);
+    let before = ALLOCS.with(|c| c.get());
+    for _ in 0..3 {
+        step(&mut grad);
+    }
+    assert_eq!(ALLOCS.with(|c| c.get()), before);
 }

@@ -21,7 +21,7 @@ use super::Float;
 use super::activation::{self, Activation};
 use super::jets::{Deriv, JetPlan, JetSet};
 use super::simd::{self, Kernel, run_best};
-use super::workspace::{Shape, ThreadState, Workspace, chunks};
+use super::workspace::{Sizes, ThreadState, Workspace, chunks};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 use serde::{Deserialize, Serialize};
@@ -140,6 +140,8 @@ pub enum NetError {
 #[derive(Clone, Debug)]
 pub struct Net<F: Float = f32> {
     config: NetConfig,
+    /// `config.dims()`, kept so passes do not allocate it.
+    dims: Vec<usize>,
     layers: Vec<LayerShape>,
     params: Vec<F>,
     /// Input map x̂ = (x - lo)·scale - 1.
@@ -240,6 +242,7 @@ impl<F: Float> Net<F> {
             .collect();
         Ok(Net {
             config,
+            dims,
             layers,
             params,
             lo,
@@ -294,6 +297,7 @@ impl<F: Float> Net<F> {
         };
         Net {
             config: self.config.clone(),
+            dims: self.dims.clone(),
             layers: self.layers.clone(),
             params: conv(&self.params),
             lo: conv(&self.lo),
@@ -364,21 +368,26 @@ impl<F: Float> Net<F> {
                 return Err(NetError::JetInput { comp, input, n_in });
             }
         }
-        let plan = JetPlan::new(jets);
-        let k = plan.len();
+        if ws.jets.as_ref() != Some(jets) {
+            ws.plan = Some(JetPlan::new(jets));
+            ws.jets = Some(jets.clone());
+        }
+        let (k, requested) = {
+            let plan = ws.plan.as_ref().expect("set above");
+            (plan.len(), plan.n_requested)
+        };
         let chunk = ws.chunk_rows.div_ceil(k).max(1);
         let threads = ws.par.degree().max(1).min(n.div_ceil(chunk).max(1));
-        let shape = Shape {
+        let sizes = Sizes {
             n,
             comps: k,
-            requested: plan.n_requested,
-            dims: self.config.dims(),
+            requested,
             n_params: self.params.len(),
             threads,
             chunk,
             store_z: self.config.activation.needs_z(),
         };
-        ws.prepare(shape, plan, jets);
+        ws.prepare(sizes, &self.dims);
         let plan = ws.plan.as_ref().expect("prepared");
         for_each_thread(&mut ws.threads, |ts| {
             self.forward_thread(ts, plan, inputs, chunk, mode)
@@ -517,7 +526,7 @@ impl<F: Float> Net<F> {
         mode: Mode,
     ) -> Result<(), NetError> {
         let shape = match (&ws.shape, ws.ready) {
-            (Some(s), true) if s.dims == self.config.dims() => s.clone(),
+            (Some(s), true) if s.dims == self.dims => s.sizes,
             _ => return Err(NetError::NoForward),
         };
         if grad.len() != self.params.len() {

@@ -37,19 +37,25 @@ pub struct Workspace<F: Float> {
     pub(crate) ready: bool,
 }
 
-/// What the buffers are sized for.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub(crate) struct Shape {
+/// What the buffers are sized for, apart from the layer sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Sizes {
     pub n: usize,
     pub comps: usize,
     pub requested: usize,
-    /// n_in, hidden widths…, n_out.
-    pub dims: Vec<usize>,
     pub n_params: usize,
     pub threads: usize,
     pub chunk: usize,
     /// Pre-activation jets are stored for the adjoint (else they live in chunk scratch).
     pub store_z: bool,
+}
+
+/// What the buffers are sized for.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct Shape {
+    pub sizes: Sizes,
+    /// n_in, hidden widths…, n_out.
+    pub dims: Vec<usize>,
 }
 
 /// One thread's points and buffers.
@@ -113,7 +119,7 @@ impl<F: Float> Workspace<F> {
 
     /// Number of points of the last forward pass.
     pub fn n_points(&self) -> usize {
-        self.shape.as_ref().map_or(0, |s| s.n)
+        self.shape.as_ref().map_or(0, |s| s.sizes.n)
     }
 
     /// The jet set of the last forward pass.
@@ -125,7 +131,7 @@ impl<F: Float> Workspace<F> {
     /// component k (in jet-set order) is rows [k·N, (k+1)·N) of column j.
     pub fn output(&self) -> MatRef<'_, F> {
         let (rows, cols) = match &self.shape {
-            Some(s) => (s.requested * s.n, *s.dims.last().expect("dims")),
+            Some(s) => (s.sizes.requested * s.sizes.n, *s.dims.last().expect("dims")),
             None => (0, 0),
         };
         MatRef::from_column_major_slice(&self.out[..rows * cols], rows, cols)
@@ -134,30 +140,30 @@ impl<F: Float> Workspace<F> {
     /// Output `j`'s jet component `k` from the last forward pass: N contiguous values.
     pub fn output_jet(&self, j: usize, k: usize) -> &[F] {
         let s = self.shape.as_ref().expect("forward has run");
-        let rows = s.requested * s.n;
-        &self.out[j * rows + k * s.n..j * rows + (k + 1) * s.n]
+        let (n, rows) = (s.sizes.n, s.sizes.requested * s.sizes.n);
+        &self.out[j * rows + k * n..j * rows + (k + 1) * n]
     }
 
-    /// Sizes every buffer for `shape`, reusing capacity; does nothing if already sized so.
-    pub(crate) fn prepare(&mut self, shape: Shape, plan: JetPlan, jets: &JetSet) {
+    /// Sizes every buffer for `sizes` and layer sizes `dims`, reusing capacity; does nothing
+    /// (and allocates nothing) if already sized so.
+    pub(crate) fn prepare(&mut self, sizes: Sizes, dims: &[usize]) {
         self.ready = false;
-        if self.jets.as_ref() != Some(jets) {
-            self.jets = Some(jets.clone());
-            self.plan = Some(plan);
-        }
-        if self.shape.as_ref() == Some(&shape) {
+        if self
+            .shape
+            .as_ref()
+            .is_some_and(|s| s.sizes == sizes && s.dims == dims)
+        {
             return;
         }
-        let Shape {
+        let Sizes {
             n,
             comps,
             requested,
-            ref dims,
             n_params,
             threads,
             chunk,
             store_z,
-        } = shape;
+        } = sizes;
         let n_in = dims[0];
         let n_out = *dims.last().expect("dims");
         let hidden = &dims[1..dims.len() - 1];
@@ -188,7 +194,10 @@ impl<F: Float> Workspace<F> {
             ts.grad.resize(n_params, <F as Float>::zero());
         }
         self.out.resize(requested * n * n_out, <F as Float>::zero());
-        self.shape = Some(shape);
+        self.shape = Some(Shape {
+            sizes,
+            dims: dims.to_vec(),
+        });
     }
 }
 
