@@ -5,7 +5,7 @@
 //! the residual tape and the optimiser.
 //!
 //! ```sh
-//! cargo run --release --example net_bench -- [--threads 2] [--reps 20] [--chunk-rows 768] [--f64] [--second]
+//! cargo run --release --example net_bench -- [--threads 2] [--reps 20] [--chunk-rows 768] [--f64] [--second] [--case full|smoke]
 //! ```
 
 use faer::{Mat, Par};
@@ -59,7 +59,16 @@ fn run<F: Float>(threads: usize, reps: usize, chunk_rows: usize) {
     }
     let pde = JetSet::new(comps).expect("valid");
     let val = JetSet::value();
-    for c in &CASES {
+    let only: Option<String> = {
+        let args: Vec<String> = std::env::args().collect();
+        args.iter()
+            .position(|a| a == "--case")
+            .and_then(|i| args.get(i + 1).cloned())
+    };
+    for c in CASES
+        .iter()
+        .filter(|c| only.as_deref().is_none_or(|o| o == c.name))
+    {
         let cfg = NetConfig {
             n_in: 2,
             n_out: 2,

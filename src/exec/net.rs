@@ -435,6 +435,8 @@ impl<F: Float> Net<F> {
         let k = plan.len();
         let n_hidden = self.layers.len() - 1;
         let act = self.config.activation;
+        let stored_bytes: usize = a.iter().map(|v| std::mem::size_of_val(v.as_slice())).sum();
+        let stream = stored_bytes > STREAM_BYTES;
         if full {
             for (i, x) in inputs.iter().enumerate() {
                 run_best(Normalise {
@@ -481,12 +483,17 @@ impl<F: Float> Net<F> {
                     );
                 }
                 // The chunk's activations go to cache-hot scratch for the next GEMM and are
-                // streamed to the stored copy backward reads.
+                // copied to the stored copy backward reads: streamed past the cache when the
+                // stored activations are too big to stay there anyway.
                 let stored = &mut a[h][k * start * w..k * (start + len) * w];
                 if full {
                     let ah = &mut acur[..rows * w];
                     activation::forward_chunk(act, plan, len, self.bias(h), zh, ah, s);
-                    simd::stream_copy(stored, ah);
+                    if stream {
+                        simd::stream_copy(stored, ah);
+                    } else {
+                        stored.copy_from_slice(ah);
+                    }
                 }
                 std::mem::swap(&mut acur, &mut aprev);
             }
@@ -709,6 +716,10 @@ impl<F: Float> Net<F> {
         }
     }
 }
+
+/// Stored activations per thread above which forward writes them with non-temporal stores:
+/// about a core's L2, beyond which they would be evicted before backward reads them anyway.
+const STREAM_BYTES: usize = 2 << 20;
 
 /// Runs `f` on every thread's state: inline for one, on the rayon pool for more.
 fn for_each_thread<F: Float>(
