@@ -544,3 +544,45 @@ fn passes_do_not_allocate_once_sized() {
     }
     assert_eq!(ALLOCS.with(|c| c.get()), before);
 }
+
+#[test]
+fn large_batches_match_small_ones() {
+    // Stored activations of 2 × 64 units × 3 jets × 3000 points (f64) outgrow the cache, so
+    // forward streams them past it; the same points in batches of 100 do not. Outputs must
+    // agree, and the big batch's gradient must be the sum of the small batches' gradients.
+    let mut cfg = config(Activation::Tanh);
+    cfg.hidden = vec![64, 64];
+    let net = Net::<f64>::new(cfg, 8).unwrap();
+    let (n, b) = (3000, 100);
+    let (x, t) = points(n);
+    let jets = JetSet::first_order(2);
+    let c = Mat::<f64>::from_fn(3 * n, 2, |r, j| ((r * 7 + j * 3) as f64 * 0.13).sin());
+    let mut w = Workspace::new(Par::rayon(2));
+    let big = net.forward(&mut w, &[&x, &t], &jets).unwrap().to_owned();
+    let mut g_big = vec![0.0; net.n_params()];
+    net.backward(&mut w, c.as_ref(), &mut g_big).unwrap();
+    let mut g_small = vec![0.0; net.n_params()];
+    let mut ws_small = Workspace::new(Par::rayon(2));
+    for s in (0..n).step_by(b) {
+        let small = net
+            .forward(&mut ws_small, &[&x[s..s + b], &t[s..s + b]], &jets)
+            .unwrap()
+            .to_owned();
+        let cs = Mat::<f64>::from_fn(3 * b, 2, |r, j| c[((r / b) * n + s + r % b, j)]);
+        net.backward(&mut ws_small, cs.as_ref(), &mut g_small)
+            .unwrap();
+        for j in 0..2 {
+            for k in 0..3 {
+                for p in 0..b {
+                    let (u, v) = (small[(k * b + p, j)], big[(k * n + s + p, j)]);
+                    assert!(
+                        (u - v).abs() <= 1e-13 * (1.0 + v.abs()),
+                        "out {j} comp {k} point {}: {u} vs {v}",
+                        s + p
+                    );
+                }
+            }
+        }
+    }
+    assert_close(&g_big, &g_small, 1e-11, "gradient");
+}
