@@ -533,7 +533,11 @@ impl<F: Float> Net<F> {
         mode: Mode,
     ) -> Result<(), NetError> {
         let shape = match (&ws.shape, ws.ready) {
-            (Some(s), true) if s.dims == self.dims => s.sizes,
+            (Some(s), true)
+                if s.dims == self.dims && s.sizes.store_z == self.config.activation.needs_z() =>
+            {
+                s.sizes
+            }
             _ => return Err(NetError::NoForward),
         };
         if grad.len() != self.params.len() {
