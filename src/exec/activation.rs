@@ -10,7 +10,7 @@
 //!   z̄_ij = σ' ā_ij,
 //!   z̄ = σ' ā + Σ_i σ'' z_i ā_i + Σ_ij (σ''' z_i z_j + σ'' z_ij) ā_ij.
 //! Each rule is one streaming loop over the points of a column, so the loops vectorise; they
-//! run through [`run_best`] to get the widest instruction set.
+//! run through `simd::run_best` to get the widest instruction set.
 
 use super::Float;
 use super::jets::JetPlan;

@@ -101,7 +101,7 @@ impl<F: Float> GemmFloor<F> {
 pub struct WholeLayerFloor<F: Float> {
     net: Net<F>,
     par: Par,
-    /// acts[l]: layer l's input (rows × dims[l]); zs[l]: its output adjoint.
+    /// `acts[l]`: layer l's input (rows × `dims[l]`); `zs[l]`: its output adjoint.
     acts: Vec<Mat<F>>,
     zs: Vec<Mat<F>>,
     grads: Vec<Mat<F>>,

@@ -4,7 +4,7 @@
 //! A [`JetSet`] is what the compiled program asks for; it fixes the order of the components in
 //! the network's output matrix. Second-order components need the first-order components of
 //! their indices (a_ij = σ''(z) z_i z_j + σ'(z) z_ij); those are carried internally even if the
-//! set does not request them, and then simply not returned ([`JetPlan`]).
+//! set does not request them, and then simply not returned (`JetPlan`).
 
 use std::fmt;
 

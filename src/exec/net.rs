@@ -799,7 +799,7 @@ impl<F: Float> Kernel for FirstLayer<'_, F> {
 }
 
 /// First-layer parameter gradient for one chunk, from z̄ (`g`): W̄[u, i] += Σ z̄ x̂_i +
-/// scale_i Σ z̄_i, b̄[u] += Σ z̄ (z_ij = 0 does not depend on the parameters).
+/// scale_i Σ z̄_i, `b̄[u] += Σ z̄` (z_ij = 0 does not depend on the parameters).
 struct FirstLayerGrad<'a, F> {
     plan: &'a JetPlan,
     len: usize,
@@ -835,7 +835,7 @@ impl<F: Float> Kernel for FirstLayerGrad<'_, F> {
     }
 }
 
-/// b̄[u] += Σ over the chunk's value rows of z̄[:, u].
+/// `b̄[u] += Σ z̄[:, u]` over the chunk's value rows.
 struct BiasGrad<'a, F> {
     g: &'a [F],
     rows: usize,
