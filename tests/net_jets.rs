@@ -3,6 +3,8 @@
 //! (parameter gradients), f32 against f64, and the initialiser's contract.
 
 use faer::{Mat, MatRef, Par};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use talus::exec::{
     Activation, Deriv, Float, JetSet, JetSetError, Net, NetConfig, NetError, Workspace,
 };
@@ -97,7 +99,7 @@ fn jets_match_finite_differences_of_the_value() {
             c[i].iter_mut().for_each(|v| *v += s * hs[i]);
             c
         };
-        for i in 0..2 {
+        for (i, &h) in hs.iter().enumerate() {
             let [xp, tp] = shifted(i, 1.0);
             let [xm, tm] = shifted(i, -1.0);
             let vp = eval(&net, &xp, &tp, &JetSet::value());
@@ -106,7 +108,7 @@ fn jets_match_finite_differences_of_the_value() {
             let jm = eval(&net, &xm, &tm, &first);
             for j in 0..2 {
                 let fd: Vec<f64> = (0..n)
-                    .map(|p| (vp[(p, j)] - vm[(p, j)]) / (2.0 * hs[i]))
+                    .map(|p| (vp[(p, j)] - vm[(p, j)]) / (2.0 * h))
                     .collect();
                 let k = jets.index_of(Deriv::D1(i)).unwrap();
                 assert_close(
@@ -118,9 +120,7 @@ fn jets_match_finite_differences_of_the_value() {
                 // ∂i of the first-order jets gives every second-order component ∂i∂m.
                 for m in 0..2 {
                     let fd: Vec<f64> = (0..n)
-                        .map(|p| {
-                            (jp[((1 + m) * n + p, j)] - jm[((1 + m) * n + p, j)]) / (2.0 * hs[i])
-                        })
+                        .map(|p| (jp[((1 + m) * n + p, j)] - jm[((1 + m) * n + p, j)]) / (2.0 * h))
                         .collect();
                     let k = jets.index_of(Deriv::d2(i, m)).unwrap();
                     assert_close(
@@ -175,9 +175,16 @@ fn functional(net: &Net<f64>, x: &[f64], t: &[f64], jets: &JetSet, c: MatRef<'_,
 fn parameter_gradient_matches_finite_differences() {
     let n = 29;
     let (x, t) = points(n);
+    // Second order (general kernels), and first order / value only (fused kernels).
+    let sets = [
+        all_jets(),
+        JetSet::first_order(2),
+        JetSet::new([Deriv::Value, Deriv::D1(1)]).unwrap(),
+        JetSet::value(),
+    ];
     for (act, jets) in ACTS
         .iter()
-        .flat_map(|&a| [(a, all_jets()), (a, JetSet::value())])
+        .flat_map(|&a| sets.iter().map(move |j| (a, j.clone())))
     {
         let net0 = net(act, 11);
         let c = Mat::<f64>::from_fn(jets.len() * n, 2, |r, j| {
@@ -476,4 +483,106 @@ fn caller_errors_are_values() {
         p.set_params(&g[1..]),
         Err(NetError::ParamLen { .. })
     ));
+}
+
+/// Counts heap allocations made by the current thread (the no-allocation test runs the
+/// network sequentially, so every allocation of a pass happens on the test's thread).
+struct CountingAlloc;
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+fn count_alloc() {
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+// SAFETY: forwards to the system allocator unchanged; the counter is a const-initialised
+// thread-local, whose access does not allocate.
+unsafe impl GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        count_alloc();
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
+        count_alloc();
+        unsafe { System.alloc_zeroed(l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
+        count_alloc();
+        unsafe { System.realloc(p, l, new) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+}
+#[global_allocator]
+static ALLOC: CountingAlloc = CountingAlloc;
+
+#[test]
+fn passes_do_not_allocate_once_sized() {
+    let net = net(Activation::Tanh, 6).cast::<f32>();
+    let (x, t) = points(300);
+    let (x, t): (Vec<f32>, Vec<f32>) = (
+        x.iter().map(|&v| v as f32).collect(),
+        t.iter().map(|&v| v as f32).collect(),
+    );
+    let (pde, val) = (JetSet::first_order(2), JetSet::value());
+    let (ap, av) = (Mat::<f32>::zeros(3 * 300, 2), Mat::<f32>::zeros(300, 2));
+    let mut grad = vec![0.0f32; net.n_params()];
+    let (mut wp, mut wv) = (
+        Workspace::new(Par::Seq).with_chunk_rows(64),
+        Workspace::new(Par::Seq).with_chunk_rows(64),
+    );
+    let mut step = |grad: &mut [f32]| {
+        net.forward(&mut wp, &[&x, &t], &pde).unwrap();
+        net.backward(&mut wp, ap.as_ref(), grad).unwrap();
+        net.forward(&mut wv, &[&x, &t], &val).unwrap();
+        net.backward(&mut wv, av.as_ref(), grad).unwrap();
+    };
+    step(&mut grad);
+    let before = ALLOCS.with(|c| c.get());
+    for _ in 0..3 {
+        step(&mut grad);
+    }
+    assert_eq!(ALLOCS.with(|c| c.get()), before);
+}
+
+#[test]
+fn large_batches_match_small_ones() {
+    // Stored activations of 2 × 64 units × 3 jets × 3000 points (f64) outgrow the cache, so
+    // forward streams them past it; the same points in batches of 100 do not. Outputs must
+    // agree, and the big batch's gradient must be the sum of the small batches' gradients.
+    let mut cfg = config(Activation::Tanh);
+    cfg.hidden = vec![64, 64];
+    let net = Net::<f64>::new(cfg, 8).unwrap();
+    let (n, b) = (3000, 100);
+    let (x, t) = points(n);
+    let jets = JetSet::first_order(2);
+    let c = Mat::<f64>::from_fn(3 * n, 2, |r, j| ((r * 7 + j * 3) as f64 * 0.13).sin());
+    let mut w = Workspace::new(Par::rayon(2));
+    let big = net.forward(&mut w, &[&x, &t], &jets).unwrap().to_owned();
+    let mut g_big = vec![0.0; net.n_params()];
+    net.backward(&mut w, c.as_ref(), &mut g_big).unwrap();
+    let mut g_small = vec![0.0; net.n_params()];
+    let mut ws_small = Workspace::new(Par::rayon(2));
+    for s in (0..n).step_by(b) {
+        let small = net
+            .forward(&mut ws_small, &[&x[s..s + b], &t[s..s + b]], &jets)
+            .unwrap()
+            .to_owned();
+        let cs = Mat::<f64>::from_fn(3 * b, 2, |r, j| c[((r / b) * n + s + r % b, j)]);
+        net.backward(&mut ws_small, cs.as_ref(), &mut g_small)
+            .unwrap();
+        for j in 0..2 {
+            for k in 0..3 {
+                for p in 0..b {
+                    let (u, v) = (small[(k * b + p, j)], big[(k * n + s + p, j)]);
+                    assert!(
+                        (u - v).abs() <= 1e-13 * (1.0 + v.abs()),
+                        "out {j} comp {k} point {}: {u} vs {v}",
+                        s + p
+                    );
+                }
+            }
+        }
+    }
+    assert_close(&g_big, &g_small, 1e-11, "gradient");
 }

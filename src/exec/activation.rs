@@ -10,7 +10,7 @@
 //!   z̄_ij = σ' ā_ij,
 //!   z̄ = σ' ā + Σ_i σ'' z_i ā_i + Σ_ij (σ''' z_i z_j + σ'' z_ij) ā_ij.
 //! Each rule is one streaming loop over the points of a column, so the loops vectorise; they
-//! run through [`run_best`] to get the widest instruction set.
+//! run through `simd::run_best` to get the widest instruction set.
 
 use super::Float;
 use super::jets::JetPlan;
@@ -31,6 +31,13 @@ pub enum Activation {
 }
 
 impl Activation {
+    /// Whether the adjoint needs the pre-activation jets z (else it works from the activation
+    /// jets a alone, and forward need not store z: for tanh, σ' = 1 - a², σ'' z_i = -2a a_i and
+    /// σ''' z_i z_j + σ'' z_ij = -2(a_i a_j + a a_ij)).
+    pub(crate) fn needs_z(self) -> bool {
+        !matches!(self, Activation::Tanh)
+    }
+
     /// σ(z), scalar (for references and tests; the network uses the chunk kernels).
     pub fn eval<F: Float>(self, z: F) -> F {
         match self {
@@ -96,9 +103,10 @@ impl<F: Float> Act<F> for Softplus {
     }
 }
 
-/// Forward through the activation for one chunk: adds `bias` to the value rows of `z` (so `z`
-/// then holds the full pre-activation jets, which the adjoint reads) and writes the activation
-/// jets to `a`. `z`, `a`: (K·len) × units column-major; `scratch`: at least 2·len.
+/// Forward through the activation for one chunk: writes the activation jets of z + bias
+/// (bias on the value rows) to `a`. If the adjoint needs z ([`Activation::needs_z`]), the
+/// bias is also added into `z`'s value rows, so `z` holds the full pre-activation jets.
+/// `z`, `a`: (K·len) × units column-major; `scratch`: at least 2·len.
 pub(crate) fn forward_chunk<F: Float>(
     act: Activation,
     plan: &JetPlan,
@@ -108,17 +116,27 @@ pub(crate) fn forward_chunk<F: Float>(
     a: &mut [F],
     scratch: &mut [F],
 ) {
+    // First-order jets of up to 3 inputs (the common case) take one fused pass per unit.
+    let nf = plan.first.len();
+    let fused = plan.second.is_empty() && nf <= 3;
     macro_rules! go {
         ($t:ty) => {
-            run_best(Forward::<F, $t> {
-                plan,
-                len,
-                bias,
-                z,
-                a,
-                scratch,
-                act: PhantomData,
-            })
+            match (fused, nf) {
+                (true, _) if act.needs_z() => {
+                    run_best(ForwardFirst::<F, $t, true>::new(nf, len, bias, z, a))
+                }
+                (true, _) => run_best(ForwardFirst::<F, $t, false>::new(nf, len, bias, z, a)),
+
+                _ => run_best(Forward::<F, $t> {
+                    plan,
+                    len,
+                    bias,
+                    z,
+                    a,
+                    scratch,
+                    act: PhantomData,
+                }),
+            }
         };
     }
     match act {
@@ -129,7 +147,8 @@ pub(crate) fn forward_chunk<F: Float>(
 }
 
 /// Adjoint of [`forward_chunk`] for one chunk: `g` holds ā on entry and z̄ on exit (same
-/// layout); `z`, `a` are what forward stored. `scratch`: at least 3·len.
+/// layout); `z`, `a` are what forward stored (`z` is not read, and may be empty, if
+/// `!act.needs_z()`). `scratch`: at least 3·len.
 pub(crate) fn backward_chunk<F: Float>(
     act: Activation,
     plan: &JetPlan,
@@ -152,8 +171,17 @@ pub(crate) fn backward_chunk<F: Float>(
             })
         };
     }
+    let nf = plan.first.len();
+    let fused = plan.second.is_empty() && nf <= 3;
     match act {
-        Activation::Tanh => go!(Tanh),
+        Activation::Tanh if fused => run_best(TanhBackwardFirst { nf, len, a, g }),
+        Activation::Tanh => run_best(TanhBackward {
+            plan,
+            len,
+            a,
+            g,
+            scratch,
+        }),
         Activation::Sin => go!(Sin),
         Activation::Softplus => go!(Softplus),
     }
@@ -289,3 +317,214 @@ impl<F: Float, A: Act<F>> Kernel for Backward<'_, F, A> {
         }
     }
 }
+
+/// The tanh adjoint from the activation jets alone (see [`Activation::needs_z`]):
+///   z̄ = σ' ā - 2a Σ_i a_i ā_i - 2 Σ_ij (a_i a_j + a a_ij) ā_ij,
+///   z̄_i = σ' ā_i - 2a Σ_j a_j ā_ij,  z̄_ij = σ' ā_ij.
+struct TanhBackward<'a, F> {
+    plan: &'a JetPlan,
+    len: usize,
+    a: &'a [F],
+    g: &'a mut [F],
+    scratch: &'a mut [F],
+}
+
+impl<F: Float> Kernel for TanhBackward<'_, F> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = self.plan.len() * len;
+        let units = self.a.len() / rows;
+        let (d1, rest) = self.scratch.split_at_mut(len);
+        let m2a = &mut rest[..len];
+        let r = |k: usize| k * len..(k + 1) * len;
+        let two = F::from_f64(2.0);
+        for u in 0..units {
+            let ac = &self.a[u * rows..(u + 1) * rows];
+            let gc = &mut self.g[u * rows..(u + 1) * rows];
+            {
+                let (av, gv) = (&ac[..len], &mut gc[..len]);
+                for q in 0..len {
+                    let a = av[q];
+                    let s1 = <F as Float>::one() - a * a;
+                    gv[q] *= s1;
+                    d1[q] = s1;
+                    m2a[q] = -two * a;
+                }
+            }
+            for &(k, _) in &self.plan.first {
+                let ak = &ac[r(k)];
+                let [gv, gk] = gc.get_disjoint_mut([r(0), r(k)]).expect("distinct");
+                for q in 0..len {
+                    let t = gk[q];
+                    gk[q] = t * d1[q];
+                    gv[q] += m2a[q] * t * ak[q];
+                }
+            }
+            for &(k, i, j) in &self.plan.second {
+                let (ak, ai, aj) = (&ac[r(k)], &ac[r(i)], &ac[r(j)]);
+                if i == j {
+                    let [gv, gk, gi] = gc.get_disjoint_mut([r(0), r(k), r(i)]).expect("distinct");
+                    for q in 0..len {
+                        let t = gk[q];
+                        gk[q] = t * d1[q];
+                        gi[q] += (t + t) * m2a[q] * ai[q];
+                        gv[q] += t * (m2a[q] * ak[q] - two * ai[q] * ai[q]);
+                    }
+                } else {
+                    let [gv, gk, gi, gj] = gc
+                        .get_disjoint_mut([r(0), r(k), r(i), r(j)])
+                        .expect("distinct");
+                    for q in 0..len {
+                        let t = gk[q];
+                        gk[q] = t * d1[q];
+                        gi[q] += t * m2a[q] * aj[q];
+                        gj[q] += t * m2a[q] * ai[q];
+                        gv[q] += t * (m2a[q] * ak[q] - two * ai[q] * aj[q]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// [`Forward`] for value + up to 3 first-order components (plan without second order),
+/// fused into one pass per unit; writes the biased z back only if `KEEP_Z` (the adjoint
+/// reads it).
+struct ForwardFirst<'a, F, A, const KEEP_Z: bool> {
+    nf: usize,
+    len: usize,
+    bias: &'a [F],
+    z: &'a mut [F],
+    a: &'a mut [F],
+    act: PhantomData<A>,
+}
+
+impl<'a, F, A, const KEEP_Z: bool> ForwardFirst<'a, F, A, KEEP_Z> {
+    fn new(nf: usize, len: usize, bias: &'a [F], z: &'a mut [F], a: &'a mut [F]) -> Self {
+        ForwardFirst {
+            nf,
+            len,
+            bias,
+            z,
+            a,
+            act: PhantomData,
+        }
+    }
+}
+
+impl<F: Float, A: Act<F>, const KEEP_Z: bool> Kernel for ForwardFirst<'_, F, A, KEEP_Z> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = (1 + self.nf) * len;
+        for (u, &b) in self.bias.iter().enumerate() {
+            let (zv, zr) = self.z[u * rows..(u + 1) * rows].split_at_mut(len);
+            let (av, ar) = self.a[u * rows..(u + 1) * rows].split_at_mut(len);
+            match self.nf {
+                0 => fwd0::<F, A, KEEP_Z>(b, zv, av),
+                1 => fwd1::<F, A, KEEP_Z>(b, zv, av, zr, ar),
+                2 => {
+                    let ((z1, z2), (a1, a2)) = (zr.split_at(len), ar.split_at_mut(len));
+                    fwd2::<F, A, KEEP_Z>(b, zv, av, z1, a1, z2, a2)
+                }
+                _ => {
+                    let ((z1, z23), (a1, a23)) = (zr.split_at(len), ar.split_at_mut(len));
+                    let ((z2, z3), (a2, a3)) = (z23.split_at(len), a23.split_at_mut(len));
+                    fwd3::<F, A, KEEP_Z>(b, zv, av, z1, a1, z2, a2, z3, a3)
+                }
+            }
+        }
+    }
+}
+
+// One function per jet count, each block a separate `&mut` parameter: Rust marks parameters
+// noalias, which survives inlining, so the fused loop vectorises without runtime alias checks
+// (with the blocks as slices of one local array it did not).
+macro_rules! fused_forward {
+    ($name:ident $(, $z:ident $a:ident)*) => {
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        fn $name<F: Float, A: Act<F>, const KEEP_Z: bool>(b: F, zv: &mut [F], av: &mut [F] $(, $z: &[F], $a: &mut [F])*) {
+            let n = zv.len();
+            let av = &mut av[..n];
+            $(let ($z, $a) = (&$z[..n], &mut $a[..n]);)*
+            for q in 0..n {
+                let zz = zv[q] + b;
+                if KEEP_Z {
+                    zv[q] = zz;
+                }
+                let (s0, _s1, _) = A::eval(zz);
+                av[q] = s0;
+                $($a[q] = _s1 * $z[q];)*
+            }
+        }
+    };
+}
+fused_forward!(fwd0);
+fused_forward!(fwd1, z1 a1);
+fused_forward!(fwd2, z1 a1, z2 a2);
+fused_forward!(fwd3, z1 a1, z2 a2, z3 a3);
+
+/// [`TanhBackward`] for value + up to 3 first-order components, fused into one pass per unit.
+struct TanhBackwardFirst<'a, F> {
+    nf: usize,
+    len: usize,
+    a: &'a [F],
+    g: &'a mut [F],
+}
+
+impl<F: Float> Kernel for TanhBackwardFirst<'_, F> {
+    #[inline(always)]
+    fn run(self) {
+        let len = self.len;
+        let rows = (1 + self.nf) * len;
+        for u in 0..self.a.len() / rows {
+            let (av, ar) = self.a[u * rows..(u + 1) * rows].split_at(len);
+            let (gv, gr) = self.g[u * rows..(u + 1) * rows].split_at_mut(len);
+            match self.nf {
+                0 => bwd0(av, gv),
+                1 => bwd1(av, gv, ar, gr),
+                2 => {
+                    let ((a1, a2), (g1, g2)) = (ar.split_at(len), gr.split_at_mut(len));
+                    bwd2(av, gv, a1, g1, a2, g2)
+                }
+                _ => {
+                    let ((a1, a23), (g1, g23)) = (ar.split_at(len), gr.split_at_mut(len));
+                    let ((a2, a3), (g2, g3)) = (a23.split_at(len), g23.split_at_mut(len));
+                    bwd3(av, gv, a1, g1, a2, g2, a3, g3)
+                }
+            }
+        }
+    }
+}
+
+macro_rules! fused_tanh_backward {
+    ($name:ident $(, $a:ident $g:ident)*) => {
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        fn $name<F: Float>(av: &[F], gv: &mut [F] $(, $a: &[F], $g: &mut [F])*) {
+            let n = gv.len();
+            let av = &av[..n];
+            $(let ($a, $g) = (&$a[..n], &mut $g[..n]);)*
+            let _m2 = F::from_f64(-2.0);
+            for q in 0..n {
+                let a = av[q];
+                let s1 = <F as Float>::one() - a * a;
+                let _m2a = _m2 * a;
+                #[allow(unused_mut)]
+                let mut acc = gv[q] * s1;
+                $(
+                    let t = $g[q];
+                    $g[q] = t * s1;
+                    acc += _m2a * t * $a[q];
+                )*
+                gv[q] = acc;
+            }
+        }
+    };
+}
+fused_tanh_backward!(bwd0);
+fused_tanh_backward!(bwd1, a1 g1);
+fused_tanh_backward!(bwd2, a1 g1, a2 g2);
+fused_tanh_backward!(bwd3, a1 g1, a2 g2, a3 g3);

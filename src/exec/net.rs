@@ -21,7 +21,7 @@ use super::Float;
 use super::activation::{self, Activation};
 use super::jets::{Deriv, JetPlan, JetSet};
 use super::simd::{self, Kernel, run_best};
-use super::workspace::{Shape, ThreadState, Workspace, chunks};
+use super::workspace::{Sizes, ThreadState, Workspace, chunks};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 use serde::{Deserialize, Serialize};
@@ -140,6 +140,8 @@ pub enum NetError {
 #[derive(Clone, Debug)]
 pub struct Net<F: Float = f32> {
     config: NetConfig,
+    /// `config.dims()`, kept so passes do not allocate it.
+    dims: Vec<usize>,
     layers: Vec<LayerShape>,
     params: Vec<F>,
     /// Input map x̂ = (x - lo)·scale - 1.
@@ -240,6 +242,7 @@ impl<F: Float> Net<F> {
             .collect();
         Ok(Net {
             config,
+            dims,
             layers,
             params,
             lo,
@@ -294,6 +297,7 @@ impl<F: Float> Net<F> {
         };
         Net {
             config: self.config.clone(),
+            dims: self.dims.clone(),
             layers: self.layers.clone(),
             params: conv(&self.params),
             lo: conv(&self.lo),
@@ -364,20 +368,26 @@ impl<F: Float> Net<F> {
                 return Err(NetError::JetInput { comp, input, n_in });
             }
         }
-        let plan = JetPlan::new(jets);
-        let k = plan.len();
+        if ws.jets.as_ref() != Some(jets) {
+            ws.plan = Some(JetPlan::new(jets));
+            ws.jets = Some(jets.clone());
+        }
+        let (k, requested) = {
+            let plan = ws.plan.as_ref().expect("set above");
+            (plan.len(), plan.n_requested)
+        };
         let chunk = ws.chunk_rows.div_ceil(k).max(1);
         let threads = ws.par.degree().max(1).min(n.div_ceil(chunk).max(1));
-        let shape = Shape {
+        let sizes = Sizes {
             n,
             comps: k,
-            requested: plan.n_requested,
-            dims: self.config.dims(),
+            requested,
             n_params: self.params.len(),
             threads,
             chunk,
+            store_z: self.config.activation.needs_z(),
         };
-        ws.prepare(shape, plan, jets);
+        ws.prepare(sizes, &self.dims);
         let plan = ws.plan.as_ref().expect("prepared");
         for_each_thread(&mut ws.threads, |ts| {
             self.forward_thread(ts, plan, inputs, chunk, mode)
@@ -413,6 +423,9 @@ impl<F: Float> Net<F> {
             z,
             a,
             out,
+            zs,
+            acur,
+            aprev,
             o,
             s,
             ..
@@ -422,6 +435,8 @@ impl<F: Float> Net<F> {
         let k = plan.len();
         let n_hidden = self.layers.len() - 1;
         let act = self.config.activation;
+        let stored_bytes: usize = a.iter().map(|v| std::mem::size_of_val(v.as_slice())).sum();
+        let stream = stored_bytes > STREAM_BYTES;
         if full {
             for (i, x) in inputs.iter().enumerate() {
                 run_best(Normalise {
@@ -434,10 +449,15 @@ impl<F: Float> Net<F> {
         }
         for (start, len) in chunks(np, chunk) {
             let rows = k * len;
+            let (mut acur, mut aprev) = (&mut *acur, &mut *aprev);
             for h in 0..n_hidden {
                 let lay = self.layers[h];
                 let (wi, w) = (lay.fan_in, lay.fan_out);
-                let zh = &mut z[h][k * start * w..k * (start + len) * w];
+                let zh = if z[h].is_empty() {
+                    &mut zs[..rows * w]
+                } else {
+                    &mut z[h][k * start * w..k * (start + len) * w]
+                };
                 if h == 0 {
                     if full {
                         run_best(FirstLayer {
@@ -452,7 +472,7 @@ impl<F: Float> Net<F> {
                         });
                     }
                 } else {
-                    let ap = &a[h - 1][k * start * wi..k * (start + len) * wi];
+                    let ap = &aprev[..rows * wi];
                     matmul(
                         MatMut::from_column_major_slice_mut(zh, rows, w),
                         Accum::Replace,
@@ -462,14 +482,24 @@ impl<F: Float> Net<F> {
                         Par::Seq,
                     );
                 }
+                // The chunk's activations go to cache-hot scratch for the next GEMM and are
+                // copied to the stored copy backward reads: streamed past the cache when the
+                // stored activations are too big to stay there anyway.
+                let stored = &mut a[h][k * start * w..k * (start + len) * w];
                 if full {
-                    let ah = &mut a[h][k * start * w..k * (start + len) * w];
+                    let ah = &mut acur[..rows * w];
                     activation::forward_chunk(act, plan, len, self.bias(h), zh, ah, s);
+                    if stream {
+                        simd::stream_copy(stored, ah);
+                    } else {
+                        stored.copy_from_slice(ah);
+                    }
                 }
+                std::mem::swap(&mut acur, &mut aprev);
             }
             let l = n_hidden;
             let (wi, n_out) = (self.layers[l].fan_in, self.layers[l].fan_out);
-            let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
+            let ap = &aprev[..rows * wi];
             let oc = &mut o[..rows * n_out];
             matmul(
                 MatMut::from_column_major_slice_mut(oc, rows, n_out),
@@ -503,7 +533,11 @@ impl<F: Float> Net<F> {
         mode: Mode,
     ) -> Result<(), NetError> {
         let shape = match (&ws.shape, ws.ready) {
-            (Some(s), true) if s.dims == self.config.dims() => s.clone(),
+            (Some(s), true)
+                if s.dims == self.dims && s.sizes.store_z == self.config.activation.needs_z() =>
+            {
+                s.sizes
+            }
             _ => return Err(NetError::NoForward),
         };
         if grad.len() != self.params.len() {
@@ -632,7 +666,7 @@ impl<F: Float> Net<F> {
                         act,
                         plan,
                         len,
-                        &z[h][range.clone()],
+                        z[h].get(range.clone()).unwrap_or(&[]),
                         &a[h][range],
                         g,
                         s,
@@ -686,6 +720,10 @@ impl<F: Float> Net<F> {
         }
     }
 }
+
+/// Stored activations per thread above which forward writes them with non-temporal stores:
+/// about a core's L2, beyond which they would be evicted before backward reads them anyway.
+const STREAM_BYTES: usize = 2 << 20;
 
 /// Runs `f` on every thread's state: inline for one, on the rayon pool for more.
 fn for_each_thread<F: Float>(
@@ -761,7 +799,7 @@ impl<F: Float> Kernel for FirstLayer<'_, F> {
 }
 
 /// First-layer parameter gradient for one chunk, from z̄ (`g`): W̄[u, i] += Σ z̄ x̂_i +
-/// scale_i Σ z̄_i, b̄[u] += Σ z̄ (z_ij = 0 does not depend on the parameters).
+/// scale_i Σ z̄_i, `b̄[u] += Σ z̄` (z_ij = 0 does not depend on the parameters).
 struct FirstLayerGrad<'a, F> {
     plan: &'a JetPlan,
     len: usize,
@@ -797,7 +835,7 @@ impl<F: Float> Kernel for FirstLayerGrad<'_, F> {
     }
 }
 
-/// b̄[u] += Σ over the chunk's value rows of z̄[:, u].
+/// `b̄[u] += Σ z̄[:, u]` over the chunk's value rows.
 struct BiasGrad<'a, F> {
     g: &'a [F],
     rows: usize,

@@ -67,7 +67,7 @@ pub(crate) fn tanh_f32(x: f32) -> f32 {
     const MAGIC: f32 = 12_582_912.0;
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     // Cody–Waite split of ln 2: LN2_HI has 9 significant bits, so n * LN2_HI is exact.
-    const LN2_HI: f32 = 0.693_359_375;
+    const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
     let ax = x.abs();
     let ax = if ax > CLAMP { CLAMP } else { ax };
@@ -97,8 +97,8 @@ pub(crate) fn tanh_f64(x: f64) -> f64 {
     const MAGIC: f64 = 6_755_399_441_055_744.0;
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     // fdlibm's split: LN2_HI has its low 32 bits zero, so n * LN2_HI is exact.
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     let ax = x.abs();
     let ax = if ax > CLAMP { CLAMP } else { ax };
     let y = ax + ax;
@@ -175,4 +175,66 @@ pub(crate) fn dot<F: Float>(x: &[F], y: &[F]) -> F {
         s += v;
     }
     s
+}
+
+/// Copies `src` to `dst` (same length) with non-temporal stores where the CPU has them:
+/// for buffers written once now and read back only much later (the activations forward keeps
+/// for backward), this skips reading the destination lines into cache first and keeps the
+/// hot working set in cache.
+pub(crate) fn stream_copy<F: Copy>(dst: &mut [F], src: &[F]) {
+    assert_eq!(dst.len(), src.len());
+    #[cfg(target_arch = "x86_64")]
+    {
+        let bytes = std::mem::size_of_val(src);
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F; both ranges are `bytes` long and do not overlap
+            // (`dst` is a unique borrow).
+            unsafe { stream_bytes_avx512(dst.as_mut_ptr().cast(), src.as_ptr().cast(), bytes) };
+        } else {
+            // SAFETY: SSE2 is part of x86-64; ranges as above.
+            unsafe { stream_bytes_sse2(dst.as_mut_ptr().cast(), src.as_ptr().cast(), bytes) };
+        }
+        return;
+    }
+    #[allow(unreachable_code)]
+    dst.copy_from_slice(src);
+}
+
+/// Byte copy: unaligned head and tail by memcpy, the 64-byte-aligned body by streaming stores.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn stream_bytes_avx512(d: *mut u8, s: *const u8, n: usize) {
+    use std::arch::x86_64::{__m512i, _mm_sfence, _mm512_loadu_si512, _mm512_stream_si512};
+    // SAFETY (whole body): offsets stay below n; the streamed addresses are 64-byte aligned.
+    unsafe {
+        let head = (d.align_offset(64)).min(n);
+        std::ptr::copy_nonoverlapping(s, d, head);
+        let mut i = head;
+        while i + 64 <= n {
+            let v = _mm512_loadu_si512(s.add(i).cast::<__m512i>());
+            _mm512_stream_si512(d.add(i).cast::<__m512i>(), v);
+            i += 64;
+        }
+        std::ptr::copy_nonoverlapping(s.add(i), d.add(i), n - i);
+        // Streaming stores are weakly ordered: fence before anyone else may read them.
+        _mm_sfence();
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+unsafe fn stream_bytes_sse2(d: *mut u8, s: *const u8, n: usize) {
+    use std::arch::x86_64::{__m128i, _mm_loadu_si128, _mm_sfence, _mm_stream_si128};
+    // SAFETY (whole body): as in `stream_bytes_avx512`, with 16-byte alignment.
+    unsafe {
+        let head = (d.align_offset(16)).min(n);
+        std::ptr::copy_nonoverlapping(s, d, head);
+        let mut i = head;
+        while i + 16 <= n {
+            let v = _mm_loadu_si128(s.add(i).cast::<__m128i>());
+            _mm_stream_si128(d.add(i).cast::<__m128i>(), v);
+            i += 16;
+        }
+        std::ptr::copy_nonoverlapping(s.add(i), d.add(i), n - i);
+        _mm_sfence();
+    }
 }
