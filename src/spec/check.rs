@@ -132,6 +132,17 @@ struct Cx<'c> {
 }
 
 impl Cx<'_> {
+    /// A context of kind `what` with nothing else in scope.
+    fn new(what: What) -> Cx<'static> {
+        Cx {
+            what,
+            locals: &[],
+            columns: None,
+            truth: false,
+            integral: None,
+        }
+    }
+
     fn coords_ok(&self) -> bool {
         matches!(
             self.what,
@@ -764,13 +775,7 @@ impl<'a> Checker<'a> {
         };
         self.consts.insert(name.to_string(), Slot::InProgress);
         self.stack.push(name.to_string());
-        let cx = Cx {
-            what: What::Const,
-            locals: &[],
-            columns: None,
-            truth: false,
-            integral: None,
-        };
+        let cx = Cx::new(What::Const);
         let poisons = self.poisons;
         let id = self.expr(e, &cx);
         self.stack.pop();
@@ -809,13 +814,7 @@ impl<'a> Checker<'a> {
         };
         self.fields.insert(name.to_string(), Slot::InProgress);
         self.stack.push(name.to_string());
-        let cx = Cx {
-            what: What::Field,
-            locals: &[],
-            columns: None,
-            truth: false,
-            integral: None,
-        };
+        let cx = Cx::new(What::Field);
         let id = self.expr(e, &cx);
         self.stack.pop();
         self.fields.insert(name.to_string(), Slot::Done(id));
@@ -836,13 +835,7 @@ impl<'a> Checker<'a> {
         };
         self.equations.insert(name.to_string(), Slot::InProgress);
         self.stack.push(name.to_string());
-        let cx = Cx {
-            what: What::Equation,
-            locals: &[],
-            columns: None,
-            truth: false,
-            integral: None,
-        };
+        let cx = Cx::new(What::Equation);
         let lhs = self.expr(l, &cx);
         let rhs = self.expr(r, &cx);
         self.stack.pop();
@@ -1577,13 +1570,7 @@ impl<'a> Checker<'a> {
     // ---------------------------------------------------------------- settings --------------
 
     fn setting_number(&mut self, e: &Expr, what: &str) -> Option<f64> {
-        let cx = Cx {
-            what: What::Setting,
-            locals: &[],
-            columns: None,
-            truth: false,
-            integral: None,
-        };
+        let cx = Cx::new(What::Setting);
         let (n_before, poisons) = (self.diags.len(), self.poisons);
         let id = self.expr(e, &cx);
         if self.diags.len() > n_before || self.poisons > poisons {
@@ -2765,13 +2752,7 @@ impl<'a> Checker<'a> {
                                     ..
                                 }),
                             ) => {
-                                let cx = Cx {
-                                    what: What::Body,
-                                    locals: &[],
-                                    columns: None,
-                                    truth: false,
-                                    integral: None,
-                                };
+                                let cx = Cx::new(What::Body);
                                 let id = self.name(n, &cx);
                                 ev.edge_field = Some(id);
                                 ev.edge_field_name = n.text.clone();
