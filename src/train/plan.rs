@@ -5,7 +5,7 @@ use crate::spec::Model;
 use crate::spec::model::{Optimizer, Windows};
 
 /// One contiguous stretch of steps with one window.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Stage {
     /// The window during these steps.
     pub window: f64,
@@ -14,7 +14,7 @@ pub struct Stage {
 }
 
 /// A phase as it will run.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct PlannedPhase {
     /// Index into the model's phases.
     pub phase: usize,

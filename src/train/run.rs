@@ -2,7 +2,8 @@
 //! final summary. Nothing here knows which PDE it trains.
 //!
 //! An output directory holds: `settings.json` (the run's identity: spec, overrides, seed,
-//! threads, precision, budget, points), `spec.pinn` (the spec text as run), `history.csv`
+//! threads, precision, budget, points), `plan.json` (phases, stages, steps and point counts
+//! as they run), `spec.pinn` (the spec text as run), `history.csv`
 //! (one row per optimiser step), `checkpoint.json` (the latest, written atomically),
 //! `weights.safetensors` (portable weights) and, only when the run finished, `summary.json`.
 //! A run that stopped on a non-finite loss leaves `failed.json` instead of a summary.
@@ -298,6 +299,30 @@ pub fn train_until<F: Float>(
         setup(write_atomic(&out.join("spec.pinn"), spec_text.as_bytes()))?;
         let json = setup(serde_json::to_string_pretty(settings))?;
         setup(write_atomic(&out.join("settings.json"), json.as_bytes()))?;
+        // The schedule and point counts as they will run (after --budget and --points).
+        let resolved = serde_json::json!({
+            "phases": phases.iter().map(|p| serde_json::json!({
+                "name": m.phases[p.phase].name,
+                "optimizer": if p.lbfgs { "lbfgs" } else { "adam" },
+                "stages": p.stages,
+                "terms": m.phases[p.phase].losses.iter().map(|&k| m.losses[k].name.clone()).collect::<Vec<_>>(),
+            })).collect::<Vec<_>>(),
+            "terms": m.losses.iter().map(|t| serde_json::json!({
+                "name": t.name,
+                "points": t.points.describe(m),
+                "per_step": match &t.points {
+                    crate::spec::model::PointSet::Interior { n } | crate::spec::model::PointSet::Slice { n, .. } => {
+                        Some(super::sample::scaled(*n, settings.points))
+                    }
+                    crate::spec::model::PointSet::Slices { times, grid, .. } => {
+                        Some(super::sample::scaled(*times, settings.points) * grid)
+                    }
+                    crate::spec::model::PointSet::Rows(_) => None,
+                },
+            })).collect::<Vec<_>>(),
+        });
+        let text = setup(serde_json::to_string_pretty(&resolved))?;
+        setup(write_atomic(&out.join("plan.json"), text.as_bytes()))?;
     }
     let _ = std::fs::remove_file(out.join("failed.json"));
 
