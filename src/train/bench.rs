@@ -12,8 +12,9 @@ use faer::Par;
 use super::adam::{Adam, AdamConfig};
 use super::sample::SampleError;
 use super::step::LossRunner;
-use crate::exec::gemm_floor::{gemm_floor_whole_layer, gemm_flops};
+use crate::exec::gemm_floor::{gemm_floor, gemm_floor_whole_layer, gemm_flops};
 use crate::exec::loss::{net_config, net_deriv};
+use crate::exec::workspace::DEFAULT_CHUNK_ROWS;
 use crate::exec::{Float, JetSet, Net};
 use crate::spec::Model;
 
@@ -46,6 +47,9 @@ pub struct BenchResult {
     /// Seconds of the bare faer GEMMs of the same shapes and count (one GEMM per layer and
     /// role over all stacked rows).
     pub gemm_floor: f64,
+    /// Seconds of the same GEMMs run exactly as the network runs them (per-thread chunks of
+    /// stacked rows): the floor of this implementation.
+    pub chunked_floor: f64,
     /// GEMM FLOPs per step.
     pub gemm_flops: f64,
     /// Peak resident set size of the process during the timed steps, bytes (from /proc; 0
@@ -111,6 +115,7 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
     // The floor: the same network passes, GEMMs only, on all stacked rows at once.
     let config = net_config(m);
     let mut floor = 0.0;
+    let mut chunked = 0.0;
     let mut flops = 0.0;
     let mut passes = vec![];
     for &k in &cfg.terms {
@@ -132,6 +137,15 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
             let n = runner.batch_len(k);
             floor += gemm_floor_whole_layer::<F>(&config, n, &jets, cfg.par, cfg.steps.max(3))
                 .map_err(|e| SampleError(e.to_string()))?;
+            chunked += gemm_floor::<F>(
+                &config,
+                n,
+                &jets,
+                cfg.par,
+                DEFAULT_CHUNK_ROWS,
+                cfg.steps.max(3),
+            )
+            .map_err(|e| SampleError(e.to_string()))?;
             flops += gemm_flops(&config, n, &jets);
             passes.push((m.losses[k].name.clone(), n, jets.len()));
         }
@@ -142,6 +156,7 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
         sample: median(tsa),
         adam: median(ta),
         gemm_floor: floor,
+        chunked_floor: chunked,
         gemm_flops: flops,
         peak_rss: rss,
         passes,
@@ -158,7 +173,7 @@ impl BenchResult {
             .map(|(t, n, k)| format!("{t} {n}x{k}"))
             .collect();
         format!(
-            "{label}\n  network passes     {}\n  step (median)      {:9.3} ms   (sample {:.3}, loss+grad {:.3}, adam {:.3})\n  GEMM floor         {:9.3} ms   ({:.2} GFLOP, {:.0} GFLOP/s)\n  step / floor       {:9.2}\n  peak RSS           {:9.1} MiB\n",
+            "{label}\n  network passes     {}\n  step (median)      {:9.3} ms   (sample {:.3}, loss+grad {:.3}, adam {:.3})\n  bare GEMM floor    {:9.3} ms   ({:.2} GFLOP, {:.0} GFLOP/s; one faer GEMM per layer and role)\n  step / bare floor  {:9.2}\n  chunked floor      {:9.3} ms   ({:.0} GFLOP/s; the same GEMMs as the network runs them)\n  step / chunked     {:9.2}\n  peak RSS           {:9.1} MiB\n",
             passes.join(", "),
             ms(self.step),
             ms(self.sample),
@@ -168,6 +183,9 @@ impl BenchResult {
             self.gemm_flops / 1e9,
             self.gemm_flops / self.gemm_floor / 1e9,
             self.step / self.gemm_floor,
+            ms(self.chunked_floor),
+            self.gemm_flops / self.chunked_floor / 1e9,
+            self.step / self.chunked_floor,
             self.peak_rss as f64 / (1024.0 * 1024.0),
         )
     }
