@@ -198,7 +198,7 @@ fn term_values_match_a_scalar_implementation() {
     let window = 6.0;
     let b = batches(&m, &net, window);
     let (p, dims) = (net.params(), net.config().dims());
-    let mut eng = |name: &str, batch: &TermBatch<f64>| {
+    let eng = |name: &str, batch: &TermBatch<f64>| {
         TermEngine::<f64>::new(&m, term(&m, name), Par::Seq).evaluate(&net, batch, window, None)
     };
     let close = |a: f64, b: f64, what: &str| {
