@@ -296,14 +296,7 @@ fn train(a: TrainArgs) -> i32 {
             }
         };
         init_threads(settings.threads)?;
-        let overrides: Vec<Override> = settings
-            .overrides
-            .iter()
-            .map(|(k, v)| Override {
-                key: k.clone(),
-                value: v.clone(),
-            })
-            .collect();
+        let overrides = settings.overrides();
         // A resumed run reads the spec as it was run, from its own directory.
         let spec_path = if resume {
             out.join("spec.pinn")

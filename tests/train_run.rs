@@ -31,14 +31,7 @@ fn settings(seed: u64, sets: &[(&str, &str)]) -> Settings {
 }
 
 fn run(s: &Settings, out: &Path, resume: bool) -> Result<talus::train::run::Summary, TrainError> {
-    let o: Vec<Override> = s
-        .overrides
-        .iter()
-        .map(|(k, v)| Override {
-            key: k.clone(),
-            value: v.clone(),
-        })
-        .collect();
+    let o = s.overrides();
     let spec = if resume {
         out.join("spec.pinn")
     } else {
@@ -124,14 +117,7 @@ fn resumed_run_is_bit_identical() {
 }
 
 fn load(s: &Settings) -> talus::spec::Model {
-    let o: Vec<Override> = s
-        .overrides
-        .iter()
-        .map(|(k, v)| Override {
-            key: k.clone(),
-            value: v.clone(),
-        })
-        .collect();
+    let o = s.overrides();
     load_with(Path::new(&s.spec), &o)
         .map_err(|e| e.render())
         .unwrap()

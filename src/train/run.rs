@@ -29,6 +29,7 @@ use crate::exec::loss::net_config;
 use crate::exec::{Float, Net};
 use crate::spec::Model;
 use crate::spec::model::{LrSchedule, Optimizer};
+use crate::spec::overrides::Override;
 
 /// The identity of a run: everything needed to reproduce or resume it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -51,6 +52,19 @@ pub struct Settings {
     pub points: f64,
     /// Adam steps between checkpoints.
     pub checkpoint_every: u64,
+}
+
+impl Settings {
+    /// The `--set` overrides as the spec loader takes them.
+    pub fn overrides(&self) -> Vec<Override> {
+        self.overrides
+            .iter()
+            .map(|(k, v)| Override {
+                key: k.clone(),
+                value: v.clone(),
+            })
+            .collect()
+    }
 }
 
 /// Why a run stopped early.
@@ -422,7 +436,8 @@ pub fn train_until<F: Float>(
                     },
                     false,
                 );
-                if done < n && done % settings.checkpoint_every == 0 {
+                let stop = stop_after == Some(g + 1);
+                if stop || (done < n && done % settings.checkpoint_every == 0) {
                     save(
                         &net,
                         &rng,
@@ -434,17 +449,7 @@ pub fn train_until<F: Float>(
                         &history,
                     )?;
                 }
-                if stop_after == Some(g + 1) {
-                    save(
-                        &net,
-                        &rng,
-                        Position {
-                            phase: pi,
-                            step: done,
-                        },
-                        OptimiserState::Adam(adam.state().clone()),
-                        &history,
-                    )?;
+                if stop {
                     return Err(TrainError::Stopped(format!(
                         "stopped after global step {}",
                         g + 1

@@ -12,7 +12,7 @@ use crate::exec::loss::{TermBatch, TermEngine, net_config};
 use crate::exec::{Float, Net};
 use crate::expr::Id;
 use crate::spec::Model;
-use crate::spec::overrides::{Override, load_with_base};
+use crate::spec::overrides::load_with_base;
 
 /// A run directory, loaded.
 pub struct TrainedRun {
@@ -40,14 +40,7 @@ impl TrainedRun {
             .map_err(|e| format!("{} is not a run directory: {e}", dir.display()))?;
         let settings: Settings = serde_json::from_str(&text)
             .map_err(|e| format!("{}/settings.json is not valid: {e}", dir.display()))?;
-        let overrides: Vec<Override> = settings
-            .overrides
-            .iter()
-            .map(|(k, v)| Override {
-                key: k.clone(),
-                value: v.clone(),
-            })
-            .collect();
+        let overrides = settings.overrides();
         let (model, _, _) = load_with_base(&dir.join("spec.pinn"), &settings.spec_dir, &overrides)
             .map_err(|e| e.render())?;
         let ck = dir.join("checkpoint.json");
