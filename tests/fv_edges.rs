@@ -1,71 +1,10 @@
-//! Edge extraction (the paper's outermost-wet-sample rule, with dry and fragmented profiles
-//! reported as such) and the CSV writers, against hand-worked cases.
+//! Edge extraction of reference-solver snapshots (the rule itself is tested in analysis_edges)
+//! and the CSV writers, against hand-worked cases.
 
 use talus::fv::{
-    EdgeRow, EdgeSampling, Edges, FvError, Grid, MassSample, Snapshot, WetSegment,
-    edges_from_samples, write_edges_csv, write_mass_csv, write_snapshots_csv,
+    EdgeRow, EdgeSampling, Edges, FvError, Grid, MassSample, Snapshot, write_edges_csv,
+    write_mass_csv, write_snapshots_csv,
 };
-
-fn seg(rear: f64, front: f64) -> WetSegment {
-    WetSegment { rear, front }
-}
-
-#[test]
-fn edges_from_samples_table() {
-    let xs = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0];
-    let cases: Vec<([f64; 6], Edges)> = vec![
-        ([0.0; 6], Edges::Dry),
-        (
-            [0.0, 0.1, 0.2, 0.0, 0.0, 0.0],
-            Edges::Single {
-                rear: 1.0,
-                front: 2.0,
-            },
-        ),
-        // h == threshold is not wet (strictly above, as the paper says).
-        (
-            [0.05, 0.1, 0.05, 0.0, 0.0, 0.0],
-            Edges::Single {
-                rear: 1.0,
-                front: 1.0,
-            },
-        ),
-        // Wet up to both ends of the domain.
-        (
-            [0.3; 6],
-            Edges::Single {
-                rear: 0.0,
-                front: 5.0,
-            },
-        ),
-        (
-            [0.0, 0.2, 0.0, 0.0, 0.3, 0.3],
-            Edges::Fragmented {
-                segments: vec![seg(1.0, 1.0), seg(4.0, 5.0)],
-            },
-        ),
-        (
-            [0.2, 0.0, 0.2, 0.0, 0.2, 0.0],
-            Edges::Fragmented {
-                segments: vec![seg(0.0, 0.0), seg(2.0, 2.0), seg(4.0, 4.0)],
-            },
-        ),
-    ];
-    for (hs, expected) in cases {
-        assert_eq!(edges_from_samples(&xs, &hs, 0.05), expected, "h = {hs:?}");
-    }
-}
-
-#[test]
-fn outermost_is_the_papers_front_and_rear() {
-    let e = Edges::Fragmented {
-        segments: vec![seg(1.0, 2.0), seg(4.0, 7.5)],
-    };
-    assert_eq!(e.outermost(), Some((1.0, 7.5)));
-    assert_eq!(e.segment_count(), 2);
-    assert_eq!(Edges::Dry.outermost(), None);
-    assert_eq!(Edges::Dry.segment_count(), 0);
-}
 
 fn four_cells() -> Snapshot {
     Snapshot {
@@ -167,8 +106,10 @@ fn csv_writers() {
         },
         EdgeRow {
             t: 2.5,
-            edges: Edges::Fragmented {
-                segments: vec![seg(1.0, 2.0), seg(3.0, 4.5)],
+            edges: Edges::Split {
+                rear: 1.0,
+                front: 4.5,
+                segments: vec![(1.0, 2.0), (3.0, 4.5)],
             },
         },
     ];

@@ -42,6 +42,15 @@ pub enum Edges {
 }
 
 impl Edges {
+    /// Number of wet stretches (0 when dry or not finite).
+    pub fn segment_count(&self) -> usize {
+        match self {
+            Edges::Dry | Edges::NonFinite { .. } => 0,
+            Edges::Single { .. } => 1,
+            Edges::Split { segments, .. } => segments.len(),
+        }
+    }
+
     /// The outermost wet points as `(rear, front)`, if the profile has any that count.
     pub fn outermost(&self) -> Option<(f64, f64)> {
         match *self {

@@ -51,85 +51,10 @@ impl EdgeSampling {
     }
 }
 
-/// One maximal run of consecutive wet samples.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WetSegment {
-    /// First wet sample (upslope end).
-    pub rear: f64,
-    /// Last wet sample (downslope end).
-    pub front: f64,
-}
-
-/// The edges of a depth profile.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Edges {
-    /// No sample is above the threshold.
-    Dry,
-    /// One wet stretch: the usual avalanche.
-    Single {
-        /// Outermost wet sample upslope.
-        rear: f64,
-        /// Outermost wet sample downslope.
-        front: f64,
-    },
-    /// Several wet stretches, upslope first; the paper's front/rear are the outermost ends.
-    Fragmented {
-        /// The stretches, at least two.
-        segments: Vec<WetSegment>,
-    },
-}
-
-impl Edges {
-    /// (rear, front) as the paper defines them (outermost wet samples), if anything is wet.
-    pub fn outermost(&self) -> Option<(f64, f64)> {
-        match self {
-            Edges::Dry => None,
-            Edges::Single { rear, front } => Some((*rear, *front)),
-            Edges::Fragmented { segments } => {
-                Some((segments[0].rear, segments[segments.len() - 1].front))
-            }
-        }
-    }
-
-    /// Number of wet stretches (0 when dry).
-    pub fn segment_count(&self) -> usize {
-        match self {
-            Edges::Dry => 0,
-            Edges::Single { .. } => 1,
-            Edges::Fragmented { segments } => segments.len(),
-        }
-    }
-}
-
-/// Edges from depths `hs` sampled at increasing points `xs`: the wet runs, h > threshold.
-pub fn edges_from_samples(xs: &[f64], hs: &[f64], threshold: f64) -> Edges {
-    let mut segments: Vec<WetSegment> = Vec::new();
-    let mut open: Option<f64> = None;
-    for (i, (&x, &h)) in xs.iter().zip(hs).enumerate() {
-        if h > threshold {
-            open.get_or_insert(x);
-        } else if let Some(rear) = open.take() {
-            segments.push(WetSegment {
-                rear,
-                front: xs[i - 1],
-            });
-        }
-    }
-    if let Some(rear) = open {
-        segments.push(WetSegment {
-            rear,
-            front: xs[xs.len().min(hs.len()) - 1],
-        });
-    }
-    match segments.len() {
-        0 => Edges::Dry,
-        1 => Edges::Single {
-            rear: segments[0].rear,
-            front: segments[0].front,
-        },
-        _ => Edges::Fragmented { segments },
-    }
-}
+// The edge rule itself (outermost samples with h > threshold, dry and split profiles
+// reported as such) lives in `analysis::edges`, so the twin record and the evaluation of a
+// trained network read edges with the same code.
+pub use crate::analysis::edges::{Edges, edges_from_samples};
 
 impl Snapshot {
     /// Edges of this snapshot, sampling its (piecewise-linear) depth.
@@ -137,7 +62,7 @@ impl Snapshot {
         sampling.validate()?;
         let xs = sampling.points(self.grid.x_min, self.grid.x_max);
         let hs: Vec<f64> = xs.iter().map(|&x| self.depth_at(x)).collect();
-        Ok(edges_from_samples(&xs, &hs, sampling.threshold))
+        edges_from_samples(&xs, &hs, sampling.threshold).map_err(|e| FvError::Edges(e.to_string()))
     }
 }
 

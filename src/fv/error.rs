@@ -4,6 +4,9 @@
 /// What went wrong setting up or running a finite-volume simulation.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FvError {
+    /// Edge extraction rejected the sampled profile.
+    #[error("edge extraction: {0}")]
+    Edges(String),
     /// The domain is empty, reversed or not finite.
     #[error("domain must satisfy x_min < x_max with finite ends, got [{x_min}, {x_max}]")]
     BadDomain {

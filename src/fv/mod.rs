@@ -13,7 +13,7 @@
 //! [`simulate`] returns a [`Solution`]: [`Snapshot`]s at the output times (landed on exactly),
 //! the mass budget after every step, and health counters. [`Snapshot::edges`] and
 //! [`edge_trajectory`] read edges the paper's way ([`EdgeSampling`]: n uniform points, outermost
-//! points with h > threshold), reporting [`Edges::Dry`] and [`Edges::Fragmented`] as such. The
+//! points with h > threshold), reporting [`Edges::Dry`] and [`Edges::Split`] as such (the rule is `analysis::edges`). The
 //! `write_*_csv` functions write snapshots (`t,x,h,u`), edges (`t,x_front,x_rear,segments`)
 //! and the mass budget.
 //!
@@ -131,7 +131,7 @@ pub mod twin;
 
 pub use config::SolverConfig;
 pub use csv::{write_edges_csv, write_mass_csv, write_snapshots_csv};
-pub use edges::{EdgeRow, EdgeSampling, Edges, WetSegment, edge_trajectory, edges_from_samples};
+pub use edges::{EdgeRow, EdgeSampling, Edges, edge_trajectory, edges_from_samples};
 pub use error::FvError;
 pub use limiter::Limiter;
 pub use problem::{FrictionLaw, Problem, Profile};

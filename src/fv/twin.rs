@@ -63,6 +63,12 @@ pub fn twin_record(
     let _ = writeln!(out, "t,x_front,x_rear");
     for row in &rows {
         match &row.edges {
+            Edges::NonFinite { .. } => {
+                return Err(format!(
+                    "the reference solution is not finite at t = {}",
+                    row.t
+                ));
+            }
             Edges::Dry => {
                 return Err(format!(
                     "the reference solution is dry at t = {}: no edges to record",
@@ -72,7 +78,7 @@ pub fn twin_record(
             Edges::Single { rear, front } => {
                 let _ = writeln!(out, "{},{front:.4},{rear:.4}", row.t);
             }
-            e @ Edges::Fragmented { .. } => {
+            e @ Edges::Split { .. } => {
                 let (rear, front) = e.outermost().expect("wet");
                 warnings.push(format!(
                     "t = {}: the flow is split into {} wet segments; recording the outermost edges",
