@@ -62,3 +62,69 @@ fn unknown_flag_is_a_usage_error() {
     assert_eq!(code, 2);
     assert!(stderr.contains("--nope"), "{stderr}");
 }
+
+#[test]
+fn train_then_eval_the_reference_spec_at_a_tiny_budget() {
+    // The user's path end to end: train (0.1 % of the steps, 2 % of the points), then score
+    // it. At this budget the fit is poor; what is asserted is that every output exists and
+    // that the evaluation says what it measured against.
+    let out = std::env::temp_dir().join(format!("talus-cli-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = out.display().to_string();
+    let (code, stdout, stderr) = talus(&[
+        "train",
+        "specs/savage_hutter_curved.pinn",
+        "--budget",
+        "0.001",
+        "--points",
+        "0.02",
+        "--out",
+        &o,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.starts_with(&format!("trained: {o}")), "{stdout}");
+    for f in [
+        "settings.json",
+        "plan.json",
+        "spec.pinn",
+        "history.csv",
+        "checkpoint.json",
+        "weights.safetensors",
+        "summary.json",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    // Training again into the same directory is refused, and nothing is overwritten.
+    let before = std::fs::read(out.join("history.csv")).unwrap();
+    let (code, _, stderr) = talus(&[
+        "train",
+        "specs/savage_hutter_curved.pinn",
+        "--budget",
+        "0.001",
+        "--out",
+        &o,
+    ]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("already exists"), "{stderr}");
+    assert_eq!(before, std::fs::read(out.join("history.csv")).unwrap());
+
+    let (code, stdout, stderr) = talus(&["eval", &o]);
+    assert!(code == 0 || code == 3, "{stderr}");
+    assert!(stdout.contains("SYNTHETIC"), "{stdout}");
+    assert!(stdout.contains("track_err"), "{stdout}");
+    assert!(stdout.contains("comparison with reference"), "{stdout}");
+    for f in [
+        "edges.png",
+        "edges.svg",
+        "heights.png",
+        "heights.svg",
+        "losses.png",
+        "losses.svg",
+        "eval.json",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let png = std::fs::read(out.join("edges.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let _ = std::fs::remove_dir_all(&out);
+}
