@@ -94,25 +94,31 @@ pub const MAX_BRACKETS: usize = 64;
 /// Most levels of operators and brackets in one expression.
 pub const MAX_EXPR_DEPTH: usize = 256;
 
+/// The characters of `text` that are code: comments (`#` to end of line) and string
+/// bodies are skipped, so brackets inside them do not count.
+fn code_chars(text: &str) -> impl Iterator<Item = (usize, char)> + '_ {
+    let mut chars = text.char_indices();
+    std::iter::from_fn(move || {
+        loop {
+            let (i, c) = chars.next()?;
+            let end: fn(char) -> bool = match c {
+                '#' => |c| c == '\n',
+                '"' => |c| c == '"' || c == '\n',
+                _ => return Some((i, c)),
+            };
+            for (_, c) in chars.by_ref() {
+                if end(c) {
+                    break;
+                }
+            }
+        }
+    })
+}
+
 fn check_nesting(text: &str) -> Result<(), Diagnostic> {
     let mut depth = 0usize;
-    let mut chars = text.char_indices();
-    while let Some((i, c)) = chars.next() {
+    for (i, c) in code_chars(text) {
         match c {
-            '#' => {
-                for (_, c) in chars.by_ref() {
-                    if c == '\n' {
-                        break;
-                    }
-                }
-            }
-            '"' => {
-                for (_, c) in chars.by_ref() {
-                    if c == '"' || c == '\n' {
-                        break;
-                    }
-                }
-            }
             '(' | '[' | '{' => {
                 depth += 1;
                 if depth > MAX_BRACKETS {
@@ -869,23 +875,8 @@ fn first_word(text: &str, pos: usize) -> Option<&str> {
 /// The innermost bracket still open at `pos` (comments and strings skipped).
 fn unclosed_bracket(text: &str, pos: usize) -> Option<(char, usize)> {
     let mut stack: Vec<(char, usize)> = Vec::new();
-    let mut chars = text[..pos].char_indices();
-    while let Some((i, c)) = chars.next() {
+    for (i, c) in code_chars(&text[..pos]) {
         match c {
-            '#' => {
-                for (_, c) in chars.by_ref() {
-                    if c == '\n' {
-                        break;
-                    }
-                }
-            }
-            '"' => {
-                for (_, c) in chars.by_ref() {
-                    if c == '"' || c == '\n' {
-                        break;
-                    }
-                }
-            }
             '(' | '[' | '{' => stack.push((c, i)),
             ')' | ']' | '}' => {
                 let open = match c {
