@@ -1,28 +1,11 @@
-//! The paper's curved chute (ζ = 60° e^{−0.1x}, δ = 29°, ε = 0.1, sigmoid k switch):
+//! The paper's curved chute, built from the reference spec (ζ = 60° e^{−0.1x}, δ = 29°, ε = 0.1, sigmoid k):
 //! grid convergence of the front and rear edges, and how the two friction laws part ways
 //! once the flow decelerates to rest.
 
-use talus::fv::{EdgeSampling, FrictionLaw, Problem, SolverConfig, edge_trajectory, simulate};
+use talus::fv::{EdgeSampling, FrictionLaw, SolverConfig, edge_trajectory, simulate};
 
-const DEG: f64 = std::f64::consts::PI / 180.0;
-
-fn chute(friction: FrictionLaw) -> Problem {
-    let (k_act, k_pass) = (1.2988, 5.5867);
-    Problem {
-        x_min: 0.0,
-        x_max: 22.0,
-        bed_angle: Box::new(|x| 60.0 * DEG * (-0.1 * x).exp()),
-        h0: Box::new(|x| (1.0 - ((x - 1.25) / 1.25f64).powi(2)).max(0.0)),
-        u0: Box::new(|_| 0.0),
-        earth_pressure: Box::new(move |ux| {
-            let s = 1.0 / (1.0 + (-5.0 * ux).exp());
-            s * k_act + (1.0 - s) * k_pass
-        }),
-        tan_delta: (29.0 * DEG).tan(),
-        epsilon: 0.1,
-        friction,
-    }
-}
+mod common;
+use common::chute;
 
 /// Edges at t = 2.5, 6.0, 11.0 (before any material turns, so both laws agree) sampled far
 /// finer than the paper's 1,200 points, so that sampling does not mask the grid error. The

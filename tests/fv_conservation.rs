@@ -5,24 +5,8 @@ use talus::fv::{FrictionLaw, Problem, SolverConfig, simulate};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
-/// The paper's curved chute with the sigmoid earth-pressure switch.
-fn chute(friction: FrictionLaw) -> Problem {
-    let (k_act, k_pass) = (1.2988, 5.5867);
-    Problem {
-        x_min: 0.0,
-        x_max: 22.0,
-        bed_angle: Box::new(|x| 60.0 * DEG * (-0.1 * x).exp()),
-        h0: Box::new(|x| (1.0 - ((x - 1.25) / 1.25f64).powi(2)).max(0.0)),
-        u0: Box::new(|_| 0.0),
-        earth_pressure: Box::new(move |ux| {
-            let s = 1.0 / (1.0 + (-5.0 * ux).exp());
-            s * k_act + (1.0 - s) * k_pass
-        }),
-        tan_delta: (29.0 * DEG).tan(),
-        epsilon: 0.1,
-        friction,
-    }
-}
+mod common;
+use common::chute;
 
 #[test]
 fn mass_is_conserved_to_round_off_on_the_chute() {

@@ -26,3 +26,14 @@ pub fn model_with(defs: &str) -> Model {
          loss l on interior(1): zh^2\n"
     ))
 }
+
+/// The paper's curved chute for the reference solver, built from the reference spec itself
+/// (its evaluate block names ζ, h0, k(u_x), δ, ε), with the friction law chosen by the test.
+pub fn chute(friction: talus::fv::FrictionLaw) -> talus::fv::Problem {
+    let (m, _, _) = talus::spec::load(Path::new("specs/savage_hutter_curved.pinn"))
+        .map_err(|e| e.render())
+        .expect("the reference spec checks");
+    let (mut p, _) = talus::fv::from_spec::problem(&m).expect("the spec names the solver's roles");
+    p.friction = friction;
+    p
+}
