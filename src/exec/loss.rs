@@ -4,10 +4,16 @@
 //! `h(x_front, t)`), the network runs once over the batch with exactly the jets the tape reads
 //! there; the tape turns the leaf columns into the term value; reverse gives the leaf
 //! adjoints, which go back through the network into the parameter gradient.
+//!
+//! Pointwise terms evaluated at their own points (PDE residuals, initial and boundary
+//! conditions) can instead run together in one fused pass ([`FusedTerms`]): the tape runs on
+//! each chunk of points between the network's forward and backward (see
+//! [`crate::exec::fused`]). Both ways give the same value and gradient up to rounding.
 
 use faer::{Mat, Par};
 
 use crate::compile::tape::{Level, Tape, lower_term};
+use crate::exec::fused::{Chunk, FusedBatch, FusedPass};
 use crate::exec::{
     Deriv as NetDeriv, Float, JetSet, Net, NetConfig, TapeInputs, TapeRun, Workspace,
 };
@@ -274,5 +280,195 @@ impl<F: Float> TermEngine<F> {
                 .expect("adjoint matches the forward");
         }
         value
+    }
+}
+
+/// One thread's state of one term in a fused pass: the tape buffers for a chunk and the
+/// term's running sums.
+#[derive(Clone, Debug)]
+pub struct ChunkTape<F> {
+    run: TapeRun<F>,
+    leaf_adj: Vec<Vec<F>>,
+    total: F,
+    count: F,
+}
+
+impl<F: Float> Default for ChunkTape<F> {
+    fn default() -> Self {
+        ChunkTape {
+            run: TapeRun::default(),
+            leaf_adj: vec![],
+            total: <F as Float>::zero(),
+            count: <F as Float>::zero(),
+        }
+    }
+}
+
+impl<F: Float> TermEngine<F> {
+    /// Whether the term can run in a fused pass: it is pointwise (no integral couples its
+    /// points) and reads the network at its own points only.
+    pub fn fusable(&self, batch: &TermBatch<F>) -> bool {
+        self.tape.level != Level::Group
+            && self.sites.len() == 1
+            && self.sites[0].site == 0
+            && batch.coords.len() == self.n_coords
+            && batch.coords.iter().all(|c| c.len() == batch.n)
+    }
+
+    /// The jets the network computes at the term's own points.
+    fn own_jets(&self) -> &JetSet {
+        &self.sites[0].jets
+    }
+
+    /// The tape on one chunk of a fused pass: adds the chunk's sums to `st` and, with
+    /// `grad`, leaves the unnormalised output adjoint in `chunk.out`.
+    fn run_chunk(
+        &self,
+        st: &mut ChunkTape<F>,
+        batch: &TermBatch<F>,
+        window: F,
+        chunk: Chunk<'_, F>,
+        grad: bool,
+    ) -> bool {
+        let (start, len) = (chunk.start, chunk.len);
+        let rows = chunk.comps * len;
+        fn slice<F>(c: &[F], start: usize, len: usize) -> &[F] {
+            if c.is_empty() {
+                c
+            } else {
+                &c[start..start + len]
+            }
+        }
+        let coords: Vec<&[F]> = (batch.coords.iter())
+            .map(|c| slice(c, start, len))
+            .collect();
+        let inputs: Vec<&[F]> = (batch.inputs.iter())
+            .map(|c| slice(c, start, len))
+            .collect();
+        let out = chunk.out;
+        {
+            let leaves: Vec<&[F]> = (self.leaf_map.iter())
+                .map(|&(_, j, k)| &out[j * rows + k * len..][..len])
+                .collect();
+            let inp = TapeInputs {
+                n_points: len,
+                coords: &coords,
+                inputs: &inputs,
+                leaves: &leaves,
+                window,
+                groups: None,
+            };
+            let (total, count) = st.run.forward_sums(&self.tape, &inp);
+            st.total += total;
+            st.count += count;
+            if !grad || count == <F as Float>::zero() {
+                return false;
+            }
+            st.leaf_adj.resize_with(self.leaf_map.len(), Vec::new);
+            for a in &mut st.leaf_adj {
+                a.clear();
+                a.resize(len, <F as Float>::zero());
+            }
+            let mut adj: Vec<&mut [F]> = st.leaf_adj.iter_mut().map(Vec::as_mut_slice).collect();
+            st.run
+                .reverse_scaled(&self.tape, &inp, &mut adj, <F as Float>::one());
+        }
+        out.fill(<F as Float>::zero());
+        for (&(_, j, k), a) in self.leaf_map.iter().zip(&st.leaf_adj) {
+            for (d, &v) in out[j * rows + k * len..][..len].iter_mut().zip(a) {
+                *d += v;
+            }
+        }
+        true
+    }
+}
+
+/// Several fusable terms ([`TermEngine::fusable`]) evaluated in one fused pass of the
+/// network.
+pub struct FusedTerms<F: Float> {
+    pass: FusedPass<F>,
+    /// `states[t][i]`: thread t's state of the i-th term of the pass.
+    states: Vec<Vec<ChunkTape<F>>>,
+}
+
+impl<F: Float> FusedTerms<F> {
+    /// Fused passes on the threads of `par`.
+    pub fn new(par: Par) -> Self {
+        FusedTerms {
+            pass: FusedPass::new(par),
+            states: vec![],
+        }
+    }
+
+    /// Sets the chunk size in stacked rows (see [`FusedPass::with_chunk_rows`]).
+    pub fn with_chunk_rows(mut self, rows: usize) -> Self {
+        self.pass = self.pass.with_chunk_rows(rows);
+        self
+    }
+
+    fn batches<'a>(terms: &'a [(&'a TermEngine<F>, &'a TermBatch<F>)]) -> Vec<FusedBatch<'a, F>> {
+        terms
+            .iter()
+            .map(|(e, b)| FusedBatch {
+                inputs: b.coords.iter().map(Vec::as_slice).collect(),
+                jets: e.own_jets(),
+            })
+            .collect()
+    }
+
+    /// The value of each of `terms` (each a fusable engine with its batch) at `window`,
+    /// written to `values`; with `grad`, ADDS the gradient of their sum to `grad`.
+    pub fn evaluate(
+        &mut self,
+        net: &Net<F>,
+        terms: &[(&TermEngine<F>, &TermBatch<F>)],
+        window: F,
+        grad: Option<&mut [F]>,
+        values: &mut [F],
+    ) {
+        let zero = <F as Float>::zero();
+        self.states.resize_with(self.pass.threads(), Vec::new);
+        for st in &mut self.states {
+            st.resize_with(terms.len(), ChunkTape::default);
+            for c in st.iter_mut() {
+                c.total = zero;
+                c.count = zero;
+            }
+        }
+        let batches = Self::batches(terms);
+        let want = grad.is_some();
+        self.pass.run(
+            net,
+            &batches,
+            &mut self.states,
+            |st, chunk: Chunk<'_, F>| {
+                let i = chunk.batch;
+                let (e, b) = terms[i];
+                e.run_chunk(&mut st[i], b, window, chunk, want)
+            },
+        );
+        let mut scales = vec![zero; terms.len()];
+        for (i, (v, sc)) in values.iter_mut().zip(&mut scales).enumerate() {
+            let (mut total, mut count) = (zero, zero);
+            for st in &self.states {
+                total += st[i].total;
+                count += st[i].count;
+            }
+            if count != zero {
+                *v = total / count;
+                *sc = <F as Float>::one() / count;
+            } else {
+                *v = zero;
+            }
+        }
+        if let Some(g) = grad {
+            self.pass.add_gradient(&scales, g);
+        }
+    }
+
+    /// The GEMMs alone of the fused pass over `terms`, run exactly as
+    /// [`FusedTerms::evaluate`] runs them: the floor of a fused step, for benchmarks.
+    pub fn run_gemms(&mut self, net: &Net<F>, terms: &[(&TermEngine<F>, &TermBatch<F>)]) {
+        self.pass.run_gemm_only(net, &Self::batches(terms));
     }
 }

@@ -3,6 +3,7 @@
 
 pub mod activation;
 pub mod float;
+pub mod fused;
 pub mod gemm_floor;
 pub mod jets;
 pub mod loss;

@@ -424,103 +424,127 @@ impl<F: Float> Net<F> {
             a,
             out,
             zs,
-            acur,
-            aprev,
             o,
             s,
             ..
         } = ts;
         let (p0, np) = (*p0, *np);
-        let full = mode == Mode::Full;
-        let k = plan.len();
-        let n_hidden = self.layers.len() - 1;
-        let act = self.config.activation;
-        let stored_bytes: usize = a.iter().map(|v| std::mem::size_of_val(v.as_slice())).sum();
-        let stream = stored_bytes > STREAM_BYTES;
-        if full {
-            for (i, x) in inputs.iter().enumerate() {
-                run_best(Normalise {
-                    x: &x[p0..p0 + np],
-                    lo: self.lo[i],
-                    scale: self.scale[i],
-                    out: &mut xhat[i * np..(i + 1) * np],
-                });
-            }
+        if mode == Mode::Full {
+            self.normalise(inputs, p0, np, xhat);
         }
         for (start, len) in chunks(np, chunk) {
-            let rows = k * len;
-            let (mut acur, mut aprev) = (&mut *acur, &mut *aprev);
-            for h in 0..n_hidden {
-                let lay = self.layers[h];
-                let (wi, w) = (lay.fan_in, lay.fan_out);
-                let zh = if z[h].is_empty() {
-                    &mut zs[..rows * w]
-                } else {
-                    &mut z[h][k * start * w..k * (start + len) * w]
-                };
-                if h == 0 {
-                    if full {
-                        run_best(FirstLayer {
-                            plan,
-                            len,
-                            w: &self.params[lay.weight..lay.bias],
-                            scale: &self.scale,
-                            xhat,
-                            np,
-                            start,
-                            z: zh,
-                        });
-                    }
-                } else {
-                    let ap = &aprev[..rows * wi];
-                    matmul(
-                        MatMut::from_column_major_slice_mut(zh, rows, w),
-                        Accum::Replace,
-                        MatRef::from_column_major_slice(ap, rows, wi),
-                        self.weight(h).transpose(),
-                        <F as Float>::one(),
-                        Par::Seq,
-                    );
-                }
-                // The chunk's activations go to cache-hot scratch for the next GEMM and are
-                // copied to the stored copy backward reads: streamed past the cache when the
-                // stored activations are too big to stay there anyway.
-                let stored = &mut a[h][k * start * w..k * (start + len) * w];
-                if full {
-                    let ah = &mut acur[..rows * w];
-                    activation::forward_chunk(act, plan, len, self.bias(h), zh, ah, s);
-                    if stream {
-                        simd::stream_copy(stored, ah);
-                    } else {
-                        stored.copy_from_slice(ah);
-                    }
-                }
-                std::mem::swap(&mut acur, &mut aprev);
-            }
-            let l = n_hidden;
-            let (wi, n_out) = (self.layers[l].fan_in, self.layers[l].fan_out);
-            let ap = &aprev[..rows * wi];
-            let oc = &mut o[..rows * n_out];
-            matmul(
-                MatMut::from_column_major_slice_mut(oc, rows, n_out),
-                Accum::Replace,
-                MatRef::from_column_major_slice(ap, rows, wi),
-                self.weight(l).transpose(),
-                <F as Float>::one(),
-                Par::Seq,
-            );
-            if full {
+            let c = ChunkBuffers {
+                z: &mut z[..],
+                a: &mut a[..],
+                zs: &mut zs[..],
+                o: &mut o[..],
+                s: &mut s[..],
+            };
+            self.chunk_forward(plan, xhat, np, start, len, c, mode);
+            if mode == Mode::Full {
+                let rows = plan.len() * len;
                 let req = plan.n_requested;
-                for (j, &b) in self.bias(l).iter().enumerate() {
-                    let col = &oc[j * rows..(j + 1) * rows];
+                for j in 0..self.config.n_out {
+                    let col = &o[j * rows..(j + 1) * rows];
                     for kk in 0..req {
                         let dst = &mut out[(j * req + kk) * np + start..][..len];
                         dst.copy_from_slice(&col[kk * len..(kk + 1) * len]);
-                        if kk == 0 {
-                            dst.iter_mut().for_each(|v| *v += b);
-                        }
                     }
                 }
+            }
+        }
+    }
+
+    /// x̂ = (x - lo)·scale - 1 for points [p0, p0 + np) of `inputs`, input i at
+    /// `xhat[i·np..(i+1)·np]`.
+    pub(crate) fn normalise(&self, inputs: &[&[F]], p0: usize, np: usize, xhat: &mut [F]) {
+        for (i, x) in inputs.iter().enumerate() {
+            run_best(Normalise {
+                x: &x[p0..p0 + np],
+                lo: self.lo[i],
+                scale: self.scale[i],
+                out: &mut xhat[i * np..(i + 1) * np],
+            });
+        }
+    }
+
+    /// Forward through every layer for one chunk: the `len` points from `start` of a range
+    /// whose normalised inputs are `xhat` (input i at [i·np, (i+1)·np)). Layer h's
+    /// activation jets are written to `c.a[h]` at offset K·start·w (its pre-activation jets to
+    /// `c.z[h]` there too when the activation's adjoint needs them, else to scratch); the
+    /// output jets, bias included, to `c.o` ((K·len) × n_out, column-major).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn chunk_forward(
+        &self,
+        plan: &JetPlan,
+        xhat: &[F],
+        np: usize,
+        start: usize,
+        len: usize,
+        c: ChunkBuffers<'_, F>,
+        mode: Mode,
+    ) {
+        let ChunkBuffers { z, a, zs, o, s } = c;
+        let full = mode == Mode::Full;
+        let k = plan.len();
+        let rows = k * len;
+        let n_hidden = self.layers.len() - 1;
+        let act = self.config.activation;
+        for h in 0..n_hidden {
+            let lay = self.layers[h];
+            let (wi, w) = (lay.fan_in, lay.fan_out);
+            let range = k * start * w..k * (start + len) * w;
+            let zh = if z[h].is_empty() {
+                &mut zs[..rows * w]
+            } else {
+                &mut z[h][range.clone()]
+            };
+            if h == 0 {
+                if full {
+                    run_best(FirstLayer {
+                        plan,
+                        len,
+                        w: &self.params[lay.weight..lay.bias],
+                        scale: &self.scale,
+                        xhat,
+                        np,
+                        start,
+                        z: zh,
+                    });
+                }
+            } else {
+                let prev = self.layers[h - 1].fan_out;
+                let ap = &a[h - 1][k * start * prev..k * (start + len) * prev];
+                matmul(
+                    MatMut::from_column_major_slice_mut(zh, rows, w),
+                    Accum::Replace,
+                    MatRef::from_column_major_slice(ap, rows, wi),
+                    self.weight(h).transpose(),
+                    <F as Float>::one(),
+                    Par::Seq,
+                );
+            }
+            if full {
+                activation::forward_chunk(act, plan, len, self.bias(h), zh, &mut a[h][range], s);
+            }
+        }
+        let l = n_hidden;
+        let (wi, n_out) = (self.layers[l].fan_in, self.layers[l].fan_out);
+        let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
+        let oc = &mut o[..rows * n_out];
+        matmul(
+            MatMut::from_column_major_slice_mut(oc, rows, n_out),
+            Accum::Replace,
+            MatRef::from_column_major_slice(ap, rows, wi),
+            self.weight(l).transpose(),
+            <F as Float>::one(),
+            Par::Seq,
+        );
+        if full {
+            for (j, &b) in self.bias(l).iter().enumerate() {
+                oc[j * rows..j * rows + len]
+                    .iter_mut()
+                    .for_each(|v| *v += b);
             }
         }
     }
@@ -596,23 +620,16 @@ impl<F: Float> Net<F> {
             ..
         } = ts;
         let (p0, np) = (*p0, *np);
-        let full = mode == Mode::Full;
         let k = plan.len();
         let req = plan.n_requested;
-        let n_hidden = self.layers.len() - 1;
-        let act = self.config.activation;
         grad.fill(<F as Float>::zero());
         for (start, len) in chunks(np, chunk) {
             let rows = k * len;
-            let l = n_hidden;
-            let lay = self.layers[l];
-            let (wi, n_out) = (lay.fan_in, lay.fan_out);
-            let oc = &mut o[..rows * n_out];
-            if full {
-                for j in 0..n_out {
+            if mode == Mode::Full {
+                for j in 0..self.config.n_out {
                     let src = adjoint.col(j);
                     for kk in 0..k {
-                        let dst = &mut oc[j * rows + kk * len..][..len];
+                        let dst = &mut o[j * rows + kk * len..][..len];
                         if kk >= req {
                             dst.fill(<F as Float>::zero());
                             continue;
@@ -628,102 +645,156 @@ impl<F: Float> Net<F> {
                     }
                 }
             }
-            let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
-            let (gw, gb) = grad[lay.weight..lay.bias + n_out].split_at_mut(lay.bias - lay.weight);
-            let om = MatRef::from_column_major_slice(&*oc, rows, n_out);
+            let c = AdjointBuffers {
+                z: &z[..],
+                a: &a[..],
+                o: &o[..],
+                g1: &mut g1[..],
+                g2: &mut g2[..],
+                s: &mut s[..],
+            };
+            self.chunk_backward(plan, xhat, np, start, len, c, grad, mode);
+        }
+    }
+
+    /// Adjoint of [`Net::chunk_forward`] for the same chunk: `c.o` holds the output adjoint
+    /// ((K·len) × n_out, column-major; components a loss does not read are 0), `c.z`/`c.a`
+    /// what forward stored; ADDS the chunk's ∂L/∂parameters to `grad`.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn chunk_backward(
+        &self,
+        plan: &JetPlan,
+        xhat: &[F],
+        np: usize,
+        start: usize,
+        len: usize,
+        c: AdjointBuffers<'_, F>,
+        grad: &mut [F],
+        mode: Mode,
+    ) {
+        let AdjointBuffers { z, a, o, g1, g2, s } = c;
+        let full = mode == Mode::Full;
+        let k = plan.len();
+        let rows = k * len;
+        let n_hidden = self.layers.len() - 1;
+        let act = self.config.activation;
+        let l = n_hidden;
+        let lay = self.layers[l];
+        let (wi, n_out) = (lay.fan_in, lay.fan_out);
+        let oc = &o[..rows * n_out];
+        let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
+        let (gw, gb) = grad[lay.weight..lay.bias + n_out].split_at_mut(lay.bias - lay.weight);
+        let om = MatRef::from_column_major_slice(oc, rows, n_out);
+        matmul(
+            MatMut::from_column_major_slice_mut(gw, n_out, wi),
+            Accum::Add,
+            om.transpose(),
+            MatRef::from_column_major_slice(ap, rows, wi),
+            <F as Float>::one(),
+            Par::Seq,
+        );
+        if full {
+            run_best(BiasGrad {
+                g: oc,
+                rows,
+                len,
+                out: gb,
+            });
+        }
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut g1[..rows * wi], rows, wi),
+            Accum::Replace,
+            om,
+            self.weight(l),
+            <F as Float>::one(),
+            Par::Seq,
+        );
+        let (mut cur, mut other) = (g1, g2);
+        for h in (0..n_hidden).rev() {
+            let lay = self.layers[h];
+            let (wi, w) = (lay.fan_in, lay.fan_out);
+            let range = k * start * w..k * (start + len) * w;
+            let g = &mut cur[..rows * w];
+            if full {
+                activation::backward_chunk(
+                    act,
+                    plan,
+                    len,
+                    z[h].get(range.clone()).unwrap_or(&[]),
+                    &a[h][range],
+                    g,
+                    s,
+                );
+            }
+            let (gw, gb) = grad[lay.weight..lay.bias + w].split_at_mut(lay.bias - lay.weight);
+            if h == 0 {
+                if full {
+                    run_best(FirstLayerGrad {
+                        plan,
+                        len,
+                        g,
+                        scale: &self.scale,
+                        xhat,
+                        np,
+                        start,
+                        gw,
+                        gb,
+                    });
+                }
+                break;
+            }
+            let ap = &a[h - 1][k * start * wi..k * (start + len) * wi];
+            let gm = MatRef::from_column_major_slice(&*g, rows, w);
             matmul(
-                MatMut::from_column_major_slice_mut(gw, n_out, wi),
+                MatMut::from_column_major_slice_mut(gw, w, wi),
                 Accum::Add,
-                om.transpose(),
+                gm.transpose(),
                 MatRef::from_column_major_slice(ap, rows, wi),
                 <F as Float>::one(),
                 Par::Seq,
             );
             if full {
                 run_best(BiasGrad {
-                    g: &*oc,
+                    g,
                     rows,
                     len,
                     out: gb,
                 });
             }
             matmul(
-                MatMut::from_column_major_slice_mut(&mut g1[..rows * wi], rows, wi),
+                MatMut::from_column_major_slice_mut(&mut other[..rows * wi], rows, wi),
                 Accum::Replace,
-                om,
-                self.weight(l),
+                gm,
+                self.weight(h),
                 <F as Float>::one(),
                 Par::Seq,
             );
-            let (mut cur, mut other) = (&mut *g1, &mut *g2);
-            for h in (0..n_hidden).rev() {
-                let lay = self.layers[h];
-                let (wi, w) = (lay.fan_in, lay.fan_out);
-                let range = k * start * w..k * (start + len) * w;
-                let g = &mut cur[..rows * w];
-                if full {
-                    activation::backward_chunk(
-                        act,
-                        plan,
-                        len,
-                        z[h].get(range.clone()).unwrap_or(&[]),
-                        &a[h][range],
-                        g,
-                        s,
-                    );
-                }
-                let (gw, gb) = grad[lay.weight..lay.bias + w].split_at_mut(lay.bias - lay.weight);
-                if h == 0 {
-                    if full {
-                        run_best(FirstLayerGrad {
-                            plan,
-                            len,
-                            g,
-                            scale: &self.scale,
-                            xhat,
-                            np,
-                            start,
-                            gw,
-                            gb,
-                        });
-                    }
-                    break;
-                }
-                let ap = &a[h - 1][k * start * wi..k * (start + len) * wi];
-                let gm = MatRef::from_column_major_slice(&*g, rows, w);
-                matmul(
-                    MatMut::from_column_major_slice_mut(gw, w, wi),
-                    Accum::Add,
-                    gm.transpose(),
-                    MatRef::from_column_major_slice(ap, rows, wi),
-                    <F as Float>::one(),
-                    Par::Seq,
-                );
-                if full {
-                    run_best(BiasGrad {
-                        g,
-                        rows,
-                        len,
-                        out: gb,
-                    });
-                }
-                matmul(
-                    MatMut::from_column_major_slice_mut(&mut other[..rows * wi], rows, wi),
-                    Accum::Replace,
-                    gm,
-                    self.weight(h),
-                    <F as Float>::one(),
-                    Par::Seq,
-                );
-                std::mem::swap(&mut cur, &mut other);
-            }
+            std::mem::swap(&mut cur, &mut other);
         }
     }
 }
 
-/// Stored activations per thread above which forward writes them with non-temporal stores:
-/// about a core's L2, beyond which they would be evicted before backward reads them anyway.
-const STREAM_BYTES: usize = 2 << 20;
+/// What [`Net::chunk_forward`] writes: per hidden layer the stored pre-activation jets (empty
+/// when not needed) and activation jets, pre-activation scratch, the output chunk, and the
+/// activation kernels' scratch.
+pub(crate) struct ChunkBuffers<'a, F> {
+    pub z: &'a mut [Vec<F>],
+    pub a: &'a mut [Vec<F>],
+    pub zs: &'a mut [F],
+    pub o: &'a mut [F],
+    pub s: &'a mut [F],
+}
+
+/// What [`Net::chunk_backward`] reads and uses: forward's stored jets, the output adjoint,
+/// two adjoint buffers and the activation kernels' scratch.
+pub(crate) struct AdjointBuffers<'a, F> {
+    pub z: &'a [Vec<F>],
+    pub a: &'a [Vec<F>],
+    pub o: &'a [F],
+    pub g1: &'a mut [F],
+    pub g2: &'a mut [F],
+    pub s: &'a mut [F],
+}
 
 /// Runs `f` on every thread's state: inline for one, on the rayon pool for more.
 fn for_each_thread<F: Float>(

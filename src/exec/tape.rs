@@ -42,10 +42,16 @@ pub struct Groups<'a, F> {
 /// Reusable buffers for running one tape.
 #[derive(Clone, Debug)]
 pub struct TapeRun<F> {
+    /// Slot buffers, each at least as long as its level holds (they only grow, so chunks of
+    /// varying length reuse them).
     vals: Vec<Vec<F>>,
     adj: Vec<Vec<F>>,
+    /// Level of each slot.
+    levels: Vec<Level>,
     count: F,
-    len: usize,
+    /// Points and groups of the current run.
+    n_points: usize,
+    n_groups: usize,
 }
 
 fn sigmoid<F: Float>(a: F) -> F {
@@ -143,48 +149,63 @@ impl<F: Float> Default for TapeRun<F> {
         TapeRun {
             vals: vec![],
             adj: vec![],
+            levels: vec![],
             count: <F as Float>::zero(),
-            len: usize::MAX,
+            n_points: 0,
+            n_groups: 0,
         }
     }
 }
 
 impl<F: Float> TapeRun<F> {
-    fn size(&mut self, tape: &Tape, n_points: usize, n_groups: usize) {
-        if self.vals.len() == tape.instrs.len() && self.len == n_points {
-            return;
-        }
-        let len = |l: Level| match l {
+    /// Length of a slot of `level` in the current run.
+    fn len(&self, level: Level) -> usize {
+        match level {
             Level::Scalar => 1,
-            Level::Point => n_points,
-            Level::Group => n_groups,
-        };
-        self.vals = tape
-            .instrs
-            .iter()
-            .map(|i| vec![<F as Float>::zero(); len(i.level)])
-            .collect();
-        self.adj = tape
-            .instrs
-            .iter()
-            .map(|i| {
-                if i.grad {
-                    vec![<F as Float>::zero(); len(i.level)]
-                } else {
-                    vec![]
-                }
-            })
-            .collect();
-        self.len = n_points;
+            Level::Point => self.n_points,
+            Level::Group => self.n_groups,
+        }
+    }
+
+    fn size(&mut self, tape: &Tape, n_points: usize, n_groups: usize) {
+        self.n_points = n_points;
+        self.n_groups = n_groups;
+        if self.vals.len() != tape.instrs.len() {
+            self.vals = vec![vec![]; tape.instrs.len()];
+            self.adj = vec![vec![]; tape.instrs.len()];
+        }
+        self.levels.clear();
+        self.levels.extend(tape.instrs.iter().map(|i| i.level));
+        for (k, ins) in tape.instrs.iter().enumerate() {
+            let n = self.len(ins.level);
+            if self.vals[k].len() < n {
+                self.vals[k].resize(n, <F as Float>::zero());
+            }
+            if ins.grad && self.adj[k].len() < n {
+                self.adj[k].resize(n, <F as Float>::zero());
+            }
+        }
     }
 
     /// Values of a slot after `forward` (a scalar slot has length 1).
     pub fn slot(&self, s: u32) -> &[F] {
-        &self.vals[s as usize]
+        &self.vals[s as usize][..self.len(self.levels[s as usize])]
     }
 
     /// Runs the tape forward and returns the term value.
     pub fn forward(&mut self, tape: &Tape, inp: &TapeInputs<'_, F>) -> F {
+        let (total, count) = self.forward_sums(tape, inp);
+        if count == <F as Float>::zero() {
+            <F as Float>::zero()
+        } else {
+            total / count
+        }
+    }
+
+    /// Runs the tape forward and returns the unnormalised sums (Σ gate·weight·body, Σ gate)
+    /// over the points (or groups): the term value of a batch split into chunks is the
+    /// ratio of the chunks' summed sums.
+    pub fn forward_sums(&mut self, tape: &Tape, inp: &TapeInputs<'_, F>) -> (F, F) {
         let n_groups = match (&inp.groups, tape.level) {
             (Some(g), _) => inp.n_points / g.weights.len(),
             (None, Level::Group) => panic!("an integral term needs its group structure"),
@@ -192,9 +213,11 @@ impl<F: Float> TapeRun<F> {
         };
         self.size(tape, inp.n_points, n_groups);
         for (k, ins) in tape.instrs.iter().enumerate() {
-            let mut out = std::mem::take(&mut self.vals[k]);
+            let mut buf = std::mem::take(&mut self.vals[k]);
+            let out = &mut buf[..self.len(ins.level)];
             let v = &self.vals;
-            let s = |x: u32| -> &[F] { &v[x as usize] };
+            let lens = |x: u32| self.len(tape.instrs[x as usize].level);
+            let s = |x: u32| -> &[F] { &v[x as usize][..lens(x)] };
             macro_rules! un {
                 ($a:expr, |$x:ident| $e:expr) => {{
                     let a = s($a);
@@ -289,19 +312,19 @@ impl<F: Float> TapeRun<F> {
                     }
                 }
             }
-            self.vals[k] = out;
+            self.vals[k] = buf;
         }
         let n = match tape.level {
             Level::Group => n_groups,
             _ => inp.n_points,
         };
-        let body = &self.vals[tape.body as usize];
-        let weight = &self.vals[tape.weight as usize];
+        let body = self.slot(tape.body);
+        let weight = self.slot(tape.weight);
         let mut total = <F as Float>::zero();
         let mut count = <F as Float>::zero();
         match tape.gate {
             Some(gs) => {
-                let gate = &self.vals[gs as usize];
+                let gate = self.slot(gs);
                 for i in 0..n {
                     let g = at(gate, i);
                     if g != <F as Float>::zero() {
@@ -318,27 +341,43 @@ impl<F: Float> TapeRun<F> {
             }
         }
         self.count = count;
-        if count == <F as Float>::zero() {
-            <F as Float>::zero()
-        } else {
-            total / count
-        }
+        (total, count)
     }
 
     /// After `forward`, accumulates d(term value)/d(leaf column) into `leaf_adj` (one
     /// column per tape leaf, each `n_points` long; added to, not overwritten).
     pub fn reverse(&mut self, tape: &Tape, inp: &TapeInputs<'_, F>, leaf_adj: &mut [&mut [F]]) {
-        for a in self.adj.iter_mut() {
-            a.iter_mut().for_each(|x| *x = <F as Float>::zero());
-        }
-        if self.count == <F as Float>::zero() || !tape.instrs[tape.body as usize].grad {
+        if self.count == <F as Float>::zero() {
             return;
         }
         let inv = <F as Float>::one() / self.count;
+        self.reverse_scaled(tape, inp, leaf_adj, inv);
+    }
+
+    /// After `forward_sums`, accumulates d(`scale` · Σ gate·weight·body)/d(leaf column) into
+    /// `leaf_adj` (added to, not overwritten).
+    pub fn reverse_scaled(
+        &mut self,
+        tape: &Tape,
+        inp: &TapeInputs<'_, F>,
+        leaf_adj: &mut [&mut [F]],
+        inv: F,
+    ) {
+        for (k, ins) in tape.instrs.iter().enumerate() {
+            if ins.grad {
+                let n = self.len(ins.level);
+                self.adj[k][..n].fill(<F as Float>::zero());
+            }
+        }
+        if !tape.instrs[tape.body as usize].grad {
+            return;
+        }
         {
-            let weight = &self.vals[tape.weight as usize];
-            let gate = tape.gate.map(|g| &self.vals[g as usize]);
-            let seed = &mut self.adj[tape.body as usize];
+            let nb = self.len(tape.instrs[tape.body as usize].level);
+            let (vals, n) = (&self.vals, |x: u32| self.len(tape.instrs[x as usize].level));
+            let weight = &vals[tape.weight as usize][..n(tape.weight)];
+            let gate = tape.gate.map(|g| &vals[g as usize][..n(g)]);
+            let seed = &mut self.adj[tape.body as usize][..nb];
             for (i, s) in seed.iter_mut().enumerate() {
                 let g = gate.map_or(<F as Float>::one(), |g| at(g, i));
                 *s = if g != <F as Float>::zero() {
@@ -353,16 +392,22 @@ impl<F: Float> TapeRun<F> {
             if !ins.grad {
                 continue;
             }
-            let ak = std::mem::take(&mut self.adj[k]);
+            let akbuf = std::mem::take(&mut self.adj[k]);
+            let ak = &akbuf[..self.len(ins.level)];
+            let lens = |x: usize| match tape.instrs[x].level {
+                Level::Scalar => 1,
+                Level::Point => self.n_points,
+                Level::Group => self.n_groups,
+            };
             let v = &self.vals;
-            let out = &v[k];
+            let out = &v[k][..ak.len()];
             let adj = &mut self.adj;
             // Accumulate into operand slot `x` (skipped when it carries no gradient).
             macro_rules! acc {
                 ($x:expr, |$i:ident| $e:expr) => {{
                     let x = $x as usize;
                     if tape.instrs[x].grad {
-                        let dst = &mut adj[x];
+                        let dst = &mut adj[x][..lens(x)];
                         for ($i, d) in dst.iter_mut().enumerate() {
                             *d += $e;
                         }
@@ -373,7 +418,7 @@ impl<F: Float> TapeRun<F> {
                 Op::Const(_) | Op::Window | Op::Coord(_) | Op::Input(_) => {}
                 Op::Cmp(..) | Op::And(..) | Op::Or(..) | Op::Not(_) => {}
                 Op::Leaf(l) => {
-                    for (d, &a) in leaf_adj[l as usize].iter_mut().zip(&ak) {
+                    for (d, &a) in leaf_adj[l as usize].iter_mut().zip(ak) {
                         *d += a;
                     }
                 }
@@ -427,7 +472,7 @@ impl<F: Float> TapeRun<F> {
                     acc!(a, |i| ak[i / m] * w[i % m]);
                 }
             }
-            self.adj[k] = ak;
+            self.adj[k] = akbuf;
         }
     }
 }

@@ -72,13 +72,10 @@ pub(crate) struct ThreadState<F> {
     pub a: Vec<Vec<F>>,
     /// This thread's share of the output: output o, component k at [(o·K_req + k)·np, …+np).
     pub out: Vec<F>,
-    /// Chunk scratch: pre-activation jets when not stored, the current and previous layer's
-    /// activation jets (forward), two adjoint buffers (each
+    /// Chunk scratch: pre-activation jets when not stored and two adjoint buffers (each
     /// K·chunk × widest layer), the output chunk (K·chunk × n_out), and activation
     /// derivatives (3·chunk).
     pub zs: Vec<F>,
-    pub acur: Vec<F>,
-    pub aprev: Vec<F>,
     pub g1: Vec<F>,
     pub g2: Vec<F>,
     pub o: Vec<F>,
@@ -184,9 +181,6 @@ impl<F: Float> Workspace<F> {
             ts.out.resize(requested * np * n_out, <F as Float>::zero());
             let zs = if store_z { 0 } else { comps * chunk * widest };
             ts.zs.resize(zs, <F as Float>::zero());
-            ts.acur.resize(comps * chunk * widest, <F as Float>::zero());
-            ts.aprev
-                .resize(comps * chunk * widest, <F as Float>::zero());
             ts.g1.resize(comps * chunk * widest, <F as Float>::zero());
             ts.g2.resize(comps * chunk * widest, <F as Float>::zero());
             ts.o.resize(comps * chunk * n_out, <F as Float>::zero());

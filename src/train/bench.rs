@@ -12,7 +12,7 @@ use faer::Par;
 use super::adam::{Adam, AdamConfig};
 use super::sample::SampleError;
 use super::step::LossRunner;
-use crate::exec::gemm_floor::{gemm_floor, gemm_floor_whole_layer, gemm_flops};
+use crate::exec::gemm_floor::{GemmFloor, WholeLayerFloor, gemm_flops};
 use crate::exec::loss::{net_config, net_deriv};
 use crate::exec::workspace::DEFAULT_CHUNK_ROWS;
 use crate::exec::{Float, JetSet, Net};
@@ -47,16 +47,22 @@ pub struct BenchResult {
     /// Seconds of the bare faer GEMMs of the same shapes and count (one GEMM per layer and
     /// role over all stacked rows).
     pub gemm_floor: f64,
-    /// Seconds of the same GEMMs run exactly as the network runs them (per-thread chunks of
-    /// stacked rows): the floor of this implementation.
+    /// Seconds of the same GEMMs run exactly as the step runs them (the fused pass's chunks
+    /// for the pointwise terms, per-thread chunks of stacked rows for the others): the floor
+    /// of this implementation.
     pub chunked_floor: f64,
+    /// Median over the timed steps of (step time / bare floor time of the same iteration).
+    pub step_over_floor: f64,
+    /// Median over the timed steps of (step time / chunked floor time of the same iteration).
+    pub step_over_chunked: f64,
     /// GEMM FLOPs per step.
     pub gemm_flops: f64,
     /// Peak resident set size of the process during the timed steps, bytes (from /proc; 0
     /// where unavailable).
     pub peak_rss: u64,
-    /// Network passes per step: (term, points, jet components).
-    pub passes: Vec<(String, usize, usize)>,
+    /// Network passes per step: (term, points, jet components, whether it runs in the
+    /// fused pass).
+    pub passes: Vec<(String, usize, usize, bool)>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -78,9 +84,49 @@ pub fn peak_rss() -> u64 {
         .map_or(0, |kb| kb * 1024)
 }
 
+/// The network passes of one step: which term, how many points, which jets, and whether it
+/// runs in the fused pass.
+fn passes<F: Float>(m: &Model, runner: &LossRunner<F>, terms: &[usize]) -> Vec<Pass> {
+    let mut out = vec![];
+    for &k in terms {
+        let tape = &runner.engine(k).tape;
+        let mut sites: Vec<u8> = tape.leaves.iter().map(|l| l.site).collect();
+        sites.sort();
+        sites.dedup();
+        for s in sites {
+            let mut comps: Vec<_> = (tape.leaves.iter())
+                .filter(|l| l.site == s)
+                .map(|l| l.deriv)
+                .collect();
+            comps.push(crate::expr::Deriv::VALUE);
+            comps.sort();
+            comps.dedup();
+            out.push(Pass {
+                term: m.losses[k].name.clone(),
+                n: runner.batch_len(k),
+                jets: JetSet::new(comps.into_iter().map(net_deriv)).expect("valid jets"),
+                fused: runner.is_fused(k),
+            });
+        }
+    }
+    out
+}
+
+struct Pass {
+    term: String,
+    n: usize,
+    jets: JetSet,
+    fused: bool,
+}
+
 /// Runs the benchmark on `m` in float type `F`.
+///
+/// Each timed step is followed by one run of each floor, so step and floors see the same
+/// machine state and the ratios are medians of paired ratios: on a shared machine whose
+/// speed drifts by tens of percent between minutes, this is what stays comparable.
 pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, SampleError> {
-    let mut net: Net<F> = Net::new(net_config(m), 0).map_err(|e| SampleError(e.to_string()))?;
+    let err = |e: crate::exec::NetError| SampleError(e.to_string());
+    let mut net: Net<F> = Net::new(net_config(m), 0).map_err(err)?;
     let mut runner = LossRunner::<F>::new(m, cfg.par);
     let mut adam =
         Adam::new(net.n_params(), AdamConfig::default()).map_err(|e| SampleError(e.to_string()))?;
@@ -94,72 +140,76 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
         state ^= state << 17;
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
-    let (mut ts, mut tl, mut tsa, mut ta) = (vec![], vec![], vec![], vec![]);
-    for i in 0..cfg.warmup + cfg.steps {
-        let t0 = Instant::now();
-        runner.sample(m, &cfg.terms, window, cfg.points, &mut uniform)?;
-        let t1 = Instant::now();
-        runner.evaluate(&net, &cfg.terms, window, Some(&mut grad));
-        let t2 = Instant::now();
-        adam.step(net.params_mut(), &grad, 1e-3);
-        let t3 = Instant::now();
-        if i >= cfg.warmup {
-            tsa.push((t1 - t0).as_secs_f64());
-            tl.push((t2 - t1).as_secs_f64());
-            ta.push((t3 - t2).as_secs_f64());
-            ts.push((t3 - t0).as_secs_f64());
-        }
+    let mut step =
+        |net: &mut Net<F>, runner: &mut LossRunner<F>| -> Result<[f64; 4], SampleError> {
+            let t0 = Instant::now();
+            runner.sample(m, &cfg.terms, window, cfg.points, &mut uniform)?;
+            let t1 = Instant::now();
+            runner.evaluate(net, &cfg.terms, window, Some(&mut grad));
+            let t2 = Instant::now();
+            adam.step(net.params_mut(), &grad, 1e-3);
+            let t3 = Instant::now();
+            let s = |a: Instant, b: Instant| (b - a).as_secs_f64();
+            Ok([s(t0, t3), s(t0, t1), s(t1, t2), s(t2, t3)])
+        };
+    for _ in 0..cfg.warmup {
+        step(&mut net, &mut runner)?;
     }
-    // Before the floor measurement, whose whole-layer buffers would inflate it.
+    // The step's working set is reached in warm-up; measured before the floors' buffers
+    // (the whole-layer floor holds every layer of every pass) exist.
     let rss = peak_rss();
-    // The floor: the same network passes, GEMMs only, on all stacked rows at once.
     let config = net_config(m);
-    let mut floor = 0.0;
-    let mut chunked = 0.0;
+    let passes = passes(m, &runner, &cfg.terms);
+    let mut whole = vec![];
+    let mut alone = vec![];
     let mut flops = 0.0;
-    let mut passes = vec![];
-    for &k in &cfg.terms {
-        let tape = &runner.engine(k).tape;
-        let mut sites: Vec<u8> = tape.leaves.iter().map(|l| l.site).collect();
-        sites.sort();
-        sites.dedup();
-        for s in sites {
-            let mut comps: Vec<_> = tape
-                .leaves
-                .iter()
-                .filter(|l| l.site == s)
-                .map(|l| l.deriv)
-                .collect();
-            comps.push(crate::expr::Deriv::VALUE);
-            comps.sort();
-            comps.dedup();
-            let jets = JetSet::new(comps.into_iter().map(net_deriv)).expect("valid jets");
-            let n = runner.batch_len(k);
-            floor += gemm_floor_whole_layer::<F>(&config, n, &jets, cfg.par, cfg.steps.max(3))
-                .map_err(|e| SampleError(e.to_string()))?;
-            chunked += gemm_floor::<F>(
-                &config,
-                n,
-                &jets,
-                cfg.par,
-                DEFAULT_CHUNK_ROWS,
-                cfg.steps.max(3),
-            )
-            .map_err(|e| SampleError(e.to_string()))?;
-            flops += gemm_flops(&config, n, &jets);
-            passes.push((m.losses[k].name.clone(), n, jets.len()));
+    for p in &passes {
+        whole.push(WholeLayerFloor::<F>::new(&config, p.n, &p.jets, cfg.par).map_err(err)?);
+        if !p.fused {
+            let f = GemmFloor::<F>::new(&config, p.n, &p.jets, cfg.par, DEFAULT_CHUNK_ROWS);
+            alone.push(f.map_err(err)?);
         }
+        flops += gemm_flops(&config, p.n, &p.jets);
     }
+    let any_fused = passes.iter().any(|p| p.fused);
+    let chunked_floor = |runner: &mut LossRunner<F>, net: &Net<F>, alone: &mut [GemmFloor<F>]| {
+        let t = Instant::now();
+        if any_fused {
+            runner.run_fused_gemms(net, &cfg.terms);
+        }
+        alone.iter_mut().for_each(GemmFloor::run);
+        t.elapsed().as_secs_f64()
+    };
+    // One untimed run of each floor first (first-touch of their buffers).
+    chunked_floor(&mut runner, &net, &mut alone);
+    whole.iter_mut().for_each(WholeLayerFloor::run);
+    let (mut rows, mut ratio, mut ratio_whole) = (vec![], vec![], vec![]);
+    for _ in 0..cfg.steps.max(1) {
+        let r = step(&mut net, &mut runner)?;
+        let c = chunked_floor(&mut runner, &net, &mut alone);
+        let t = Instant::now();
+        whole.iter_mut().for_each(WholeLayerFloor::run);
+        let w = t.elapsed().as_secs_f64();
+        ratio.push(r[0] / c);
+        ratio_whole.push(r[0] / w);
+        rows.push([r[0], r[1], r[2], r[3], c, w]);
+    }
+    // Columns: step, sample, loss + gradient, Adam, chunked floor, bare floor.
+    let col = |i: usize| median(rows.iter().map(|r| r[i]).collect());
     Ok(BenchResult {
-        step: median(ts),
-        loss_grad: median(tl),
-        sample: median(tsa),
-        adam: median(ta),
-        gemm_floor: floor,
-        chunked_floor: chunked,
+        step: col(0),
+        sample: col(1),
+        loss_grad: col(2),
+        adam: col(3),
+        gemm_floor: col(5),
+        chunked_floor: col(4),
+        step_over_floor: median(ratio_whole),
+        step_over_chunked: median(ratio),
         gemm_flops: flops,
         peak_rss: rss,
-        passes,
+        passes: (passes.into_iter())
+            .map(|p| (p.term, p.n, p.jets.len(), p.fused))
+            .collect(),
     })
 }
 
@@ -170,10 +220,10 @@ impl BenchResult {
         let passes: Vec<String> = self
             .passes
             .iter()
-            .map(|(t, n, k)| format!("{t} {n}x{k}"))
+            .map(|(t, n, k, f)| format!("{t} {n}x{k}{}", if *f { " (fused)" } else { "" }))
             .collect();
         format!(
-            "{label}\n  network passes     {}\n  step (median)      {:9.3} ms   (sample {:.3}, loss+grad {:.3}, adam {:.3})\n  bare GEMM floor    {:9.3} ms   ({:.2} GFLOP, {:.0} GFLOP/s; one faer GEMM per layer and role)\n  step / bare floor  {:9.2}\n  chunked floor      {:9.3} ms   ({:.0} GFLOP/s; the same GEMMs as the network runs them)\n  step / chunked     {:9.2}\n  peak RSS           {:9.1} MiB\n",
+            "{label}\n  network passes     {}\n  step (median)      {:9.3} ms   (sample {:.3}, loss+grad {:.3}, adam {:.3})\n  bare GEMM floor    {:9.3} ms   ({:.2} GFLOP, {:.0} GFLOP/s; one faer GEMM per layer and role)\n  step / bare floor  {:9.2}   (median of paired ratios)\n  chunked floor      {:9.3} ms   ({:.0} GFLOP/s; the same GEMMs as the step runs them)\n  step / chunked     {:9.2}   (median of paired ratios)\n  peak RSS           {:9.1} MiB\n",
             passes.join(", "),
             ms(self.step),
             ms(self.sample),
@@ -182,10 +232,10 @@ impl BenchResult {
             ms(self.gemm_floor),
             self.gemm_flops / 1e9,
             self.gemm_flops / self.gemm_floor / 1e9,
-            self.step / self.gemm_floor,
+            self.step_over_floor,
             ms(self.chunked_floor),
             self.gemm_flops / self.chunked_floor / 1e9,
-            self.step / self.chunked_floor,
+            self.step_over_chunked,
             self.peak_rss as f64 / (1024.0 * 1024.0),
         )
     }

@@ -1,11 +1,13 @@
-//! One evaluation of the loss: draw every active term's points, run each term on the
-//! network, sum the values, and accumulate the gradient. Engines and batches are built once
-//! and reused, so a step allocates nothing after the first.
+//! One evaluation of the loss: draw every active term's points, run the terms on the
+//! network, sum the values, and accumulate the gradient. The pointwise terms at their own
+//! points run together in one fused pass ([`FusedTerms`]); the others (data at explicit
+//! coordinates, integrals over a grid) each run their own batched passes. Engines and
+//! batches are built once and reused, so a step allocates little after the first.
 
 use faer::Par;
 
 use super::sample::{SampleError, sample_term};
-use crate::exec::loss::{TermBatch, TermEngine};
+use crate::exec::loss::{FusedTerms, TermBatch, TermEngine};
 use crate::exec::{Float, Net};
 use crate::spec::Model;
 
@@ -13,6 +15,7 @@ use crate::spec::Model;
 pub struct LossRunner<F: Float> {
     engines: Vec<TermEngine<F>>,
     batches: Vec<TermBatch<F>>,
+    fused: FusedTerms<F>,
     /// The value of each term at the last evaluation (0 for inactive terms).
     pub values: Vec<F>,
 }
@@ -24,6 +27,7 @@ impl<F: Float> LossRunner<F> {
         LossRunner {
             engines: (0..n).map(|k| TermEngine::new(m, k, par)).collect(),
             batches: (0..n).map(|_| TermBatch::default()).collect(),
+            fused: FusedTerms::new(par),
             values: vec![<F as Float>::zero(); n],
         }
     }
@@ -64,13 +68,49 @@ impl<F: Float> LossRunner<F> {
             .iter_mut()
             .for_each(|v| *v = <F as Float>::zero());
         let w = F::from_f64(window);
-        let mut total = <F as Float>::zero();
-        for &k in active {
+        let (fused, single) = self.split(active);
+        let terms: Vec<_> = (fused.iter())
+            .map(|&k| (&self.engines[k], &self.batches[k]))
+            .collect();
+        let mut fused_values = vec![<F as Float>::zero(); fused.len()];
+        self.fused
+            .evaluate(net, &terms, w, grad.as_deref_mut(), &mut fused_values);
+        for (&k, v) in fused.iter().zip(fused_values) {
+            self.values[k] = v;
+        }
+        for &k in &single {
             let v = self.engines[k].evaluate(net, &self.batches[k], w, grad.as_deref_mut());
             self.values[k] = v;
-            total += v;
+        }
+        // Summed in the order of `active`, whichever way each term ran.
+        let mut total = <F as Float>::zero();
+        for &k in active {
+            total += self.values[k];
         }
         total
+    }
+
+    /// `active` split into the terms that run in the fused pass and those that run alone.
+    fn split(&self, active: &[usize]) -> (Vec<usize>, Vec<usize>) {
+        active
+            .iter()
+            .partition(|&&k| self.engines[k].fusable(&self.batches[k]))
+    }
+
+    /// The GEMMs alone of the fused pass of one evaluation of `active` on the current
+    /// batches, as [`LossRunner::evaluate`] runs them (for the benchmark's floor; the terms
+    /// that run alone are timed by the caller).
+    pub fn run_fused_gemms(&mut self, net: &Net<F>, active: &[usize]) {
+        let (fused, _) = self.split(active);
+        let terms: Vec<_> = (fused.iter())
+            .map(|&k| (&self.engines[k], &self.batches[k]))
+            .collect();
+        self.fused.run_gemms(net, &terms);
+    }
+
+    /// Whether term `k` runs in the fused pass on its current batch.
+    pub fn is_fused(&self, k: usize) -> bool {
+        self.engines[k].fusable(&self.batches[k])
     }
 
     /// The tape of term `k` (for reports).
