@@ -317,6 +317,71 @@ fn fast_tanh_is_accurate() {
     assert!(f32::NAN.tanh_fast().is_nan() && f64::NAN.tanh_fast().is_nan());
 }
 
+/// ln(1 + e^z) by libm in f64, the reference for both float types.
+fn softplus_ref(z: f64) -> f64 {
+    if z > 0.0 {
+        z + (-z).exp().ln_1p()
+    } else {
+        z.exp().ln_1p()
+    }
+}
+
+#[test]
+fn fast_exp_and_softplus_are_accurate() {
+    let xs: Vec<f64> = (-8000..=8000)
+        .map(|i| i as f64 * 0.0137)
+        .chain((0..80).flat_map(|e| {
+            let v = 10f64.powi(-e / 4) * 0.731;
+            [v, -v]
+        }))
+        .chain([0.0, 87.0, 88.7, -87.3, -100.0, 700.0, 709.7, -700.0, -744.0])
+        .collect();
+    for &x in &xs {
+        let (want, got) = (x.exp(), x.exp_fast());
+        if want > f64::MIN_POSITIVE && want.is_finite() {
+            assert!(
+                (got - want).abs() <= 4.0 * f64::EPSILON * want,
+                "f64 exp({x}) = {got}, want {want}"
+            );
+        }
+        let x32 = x as f32;
+        let (want, got) = ((x32 as f64).exp(), x32.exp_fast() as f64);
+        if want > f32::MIN_POSITIVE as f64 && want < f32::MAX as f64 {
+            assert!(
+                (got - want).abs() <= 4.0 * f32::EPSILON as f64 * want,
+                "f32 exp({x32}) = {got}, want {want}"
+            );
+        }
+        let (want, got) = (softplus_ref(x), x.ln_1p_exp());
+        if want > f64::MIN_POSITIVE {
+            assert!(
+                (got - want).abs() <= 6.0 * f64::EPSILON * want,
+                "f64 softplus({x}) = {got}, want {want}"
+            );
+        }
+        let (want, got) = (softplus_ref(x32 as f64), x32.ln_1p_exp() as f64);
+        if want > f32::MIN_POSITIVE as f64 {
+            assert!(
+                (got - want).abs() <= 6.0 * f32::EPSILON as f64 * want,
+                "f32 softplus({x32}) = {got}, want {want}"
+            );
+        }
+    }
+    // Overflow, underflow and NaN come out as libm's do.
+    assert_eq!(89.0f32.exp_fast(), f32::INFINITY);
+    assert_eq!(711.0f64.exp_fast(), f64::INFINITY);
+    assert_eq!(f32::INFINITY.exp_fast(), f32::INFINITY);
+    assert_eq!((-200.0f32).exp_fast(), 0.0);
+    assert_eq!(f64::NEG_INFINITY.exp_fast(), 0.0);
+    assert_eq!(f64::INFINITY.ln_1p_exp(), f64::INFINITY);
+    assert_eq!(f32::NEG_INFINITY.ln_1p_exp(), 0.0);
+    assert!(f32::NAN.exp_fast().is_nan() && f64::NAN.exp_fast().is_nan());
+    assert!(f32::NAN.ln_1p_exp().is_nan() && f64::NAN.ln_1p_exp().is_nan());
+    // Subnormal results are rounded, not wrapped to garbage.
+    let tiny = (-745.0f64).exp_fast();
+    assert!((0.0..=1e-323).contains(&tiny), "exp(-745) = {tiny}");
+}
+
 #[test]
 fn xavier_init_bounds_and_seed_determinism() {
     let cfg = NetConfig {

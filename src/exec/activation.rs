@@ -91,13 +91,13 @@ struct Softplus;
 impl<F: Float> Act<F> for Softplus {
     #[inline(always)]
     fn eval(z: F) -> (F, F, F) {
-        let s = <F as Float>::one() / (<F as Float>::one() + (-z).exp());
+        let s = <F as Float>::one() / (<F as Float>::one() + (-z).exp_fast());
         (z.ln_1p_exp(), s, s * (<F as Float>::one() - s))
     }
     #[inline(always)]
     fn derivs(z: F, _a: F) -> (F, F, F) {
         let one = <F as Float>::one();
-        let s = one / (one + (-z).exp());
+        let s = one / (one + (-z).exp_fast());
         let d2 = s * (one - s);
         (s, d2, d2 * (one - F::from_f64(2.0) * s))
     }

@@ -62,11 +62,15 @@ pub trait Float:
     /// Hyperbolic tangent in branch-free, call-free arithmetic (within a few ulps of `tanh`),
     /// so loops over slices vectorise; the network's activation uses it.
     fn tanh_fast(self) -> Self;
+    /// e^self in branch-free, call-free arithmetic (within a few ulps of `exp`), so loops
+    /// over slices vectorise.
+    fn exp_fast(self) -> Self;
     /// self^p for a float exponent.
     fn powf(self, p: Self) -> Self;
     /// self^n for an integer exponent.
     fn powi(self, n: i32) -> Self;
-    /// ln(1 + e^self) without overflow.
+    /// ln(1 + e^self) without overflow, in branch-free, call-free arithmetic (within a few
+    /// ulps), so loops over slices vectorise.
     fn ln_1p_exp(self) -> Self;
     /// The larger of two values (NaN-propagating is not required).
     fn max(self, o: Self) -> Self;
@@ -77,7 +81,7 @@ pub trait Float:
 }
 
 macro_rules! impl_float {
-    ($t:ty, $name:literal, $tanh_fast:path) => {
+    ($t:ty, $name:literal, $tanh_fast:path, $exp_fast:path, $ln_1p_unit:path) => {
         impl Float for $t {
             const NAME: &'static str = $name;
             const EPSILON: Self = <$t>::EPSILON;
@@ -126,6 +130,10 @@ macro_rules! impl_float {
                 $tanh_fast(self)
             }
             #[inline(always)]
+            fn exp_fast(self) -> Self {
+                $exp_fast(self)
+            }
+            #[inline(always)]
             fn powf(self, p: Self) -> Self {
                 <$t>::powf(self, p)
             }
@@ -135,12 +143,9 @@ macro_rules! impl_float {
             }
             #[inline(always)]
             fn ln_1p_exp(self) -> Self {
-                // For large arguments ln(1 + e^z) = z + ln(1 + e^-z); never overflows.
-                if self > 0.0 {
-                    self + (-self).exp().ln_1p()
-                } else {
-                    self.exp().ln_1p()
-                }
+                // ln(1 + e^z) = max(z, 0) + ln(1 + e^-|z|); never overflows.
+                let pos = if self > 0.0 { self } else { 0.0 };
+                pos + $ln_1p_unit($exp_fast(-self.abs()))
             }
             #[inline(always)]
             fn max(self, o: Self) -> Self {
@@ -157,5 +162,17 @@ macro_rules! impl_float {
         }
     };
 }
-impl_float!(f32, "f32", super::simd::tanh_f32);
-impl_float!(f64, "f64", super::simd::tanh_f64);
+impl_float!(
+    f32,
+    "f32",
+    super::simd::tanh_f32,
+    super::simd::exp_f32,
+    super::simd::ln_1p_unit_f32
+);
+impl_float!(
+    f64,
+    "f64",
+    super::simd::tanh_f64,
+    super::simd::exp_f64,
+    super::simd::ln_1p_unit_f64
+);

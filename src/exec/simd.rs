@@ -133,6 +133,126 @@ pub(crate) fn tanh_f64(x: f64) -> f64 {
     (e / (e + 2.0)).copysign(x)
 }
 
+// exp(x) by the same reduction x = n ln2 + r, |r| <= ln2/2, e^x = 2^n e^r, with e^r = 1 + r +
+// r^2 q(r) from its Taylor series. 2^n is applied as 2^(n>>1) · 2^(n - (n>>1)), two factors
+// that are always normal floats, so results that overflow come out +inf and results in the
+// subnormal range are rounded rather than wrapped: no branches, and x is clamped only to
+// keep n in range (beyond the clamp the true result is inf or rounds to 0 anyway). NaN
+// passes through the arithmetic.
+
+/// e^x for f32, within a few ulps of the correctly rounded value, vectorisable.
+#[inline(always)]
+pub(crate) fn exp_f32(x: f32) -> f32 {
+    const MAGIC: f32 = 12_582_912.0;
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let xc = if x > 89.0 { 89.0 } else { x };
+    let xc = if xc < -104.0 { -104.0 } else { xc };
+    let m = xc * LOG2E + MAGIC;
+    let n = m - MAGIC;
+    let r = (xc - n * LN2_HI) - n * LN2_LO;
+    // e^r - 1 - r = r^2 (1/2! + r/3! + ... + r^5/7!); the r^8 term is < 2^-27 relative.
+    let mut q = 1.0 / 5040.0;
+    q = q * r + 1.0 / 720.0;
+    q = q * r + 1.0 / 120.0;
+    q = q * r + 1.0 / 24.0;
+    q = q * r + 1.0 / 6.0;
+    q = q * r + 0.5;
+    let p = 1.0 + (r + r * r * q);
+    let k = (m.to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32);
+    let k1 = k >> 1;
+    let s1 = f32::from_bits(((k1 + 127) as u32) << 23);
+    let s2 = f32::from_bits(((k - k1 + 127) as u32) << 23);
+    p * s1 * s2
+}
+
+/// e^x for f64, within a few ulps of the correctly rounded value, vectorisable.
+#[inline(always)]
+pub(crate) fn exp_f64(x: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let xc = if x > 710.0 { 710.0 } else { x };
+    let xc = if xc < -746.0 { -746.0 } else { xc };
+    let m = xc * LOG2E + MAGIC;
+    let n = m - MAGIC;
+    let r = (xc - n * LN2_HI) - n * LN2_LO;
+    const C: [f64; 12] = [
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    let mut q = C[11];
+    let mut i = 11;
+    while i > 0 {
+        i -= 1;
+        q = q * r + C[i];
+    }
+    let p = 1.0 + (r + r * r * q);
+    let k = (m.to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64);
+    let k1 = k >> 1;
+    let s1 = f64::from_bits(((k1 + 1023) as u64) << 52);
+    let s2 = f64::from_bits(((k - k1 + 1023) as u64) << 52);
+    p * s1 * s2
+}
+
+// ln(1 + y) for 0 <= y <= 1 (what softplus needs: y = e^-|z|). With u = fl(1 + y) in [1, 2],
+// ln u = e ln2 + ln(1 + f), e in {0, 1} chosen so 1 + f is within [1/√2·2^e..]: f = u - 1 or
+// u/2 - 1, both exact. ln(1 + f) = 2 atanh(s), s = f / (2 + f), |s| <= 0.172, by its odd series.
+// Kahan's correction y / (u - 1) restores what rounding 1 + y lost, so small y keep their full
+// relative accuracy (ln(1 + y) ≈ y).
+
+/// ln(1 + y) for f32 and 0 <= y <= 1, within a few ulps, vectorisable.
+#[inline(always)]
+pub(crate) fn ln_1p_unit_f32(y: f32) -> f32 {
+    let u = 1.0 + y;
+    let big = u > std::f32::consts::SQRT_2;
+    let f = if big { u * 0.5 - 1.0 } else { u - 1.0 };
+    let s = f / (2.0 + f);
+    let s2 = s * s;
+    // 2 (s + s^3/3 + ... + s^9/9); the s^11 term is < 2^-28 relative.
+    let mut q = 1.0 / 9.0;
+    q = q * s2 + 1.0 / 7.0;
+    q = q * s2 + 1.0 / 5.0;
+    q = q * s2 + 1.0 / 3.0;
+    let l = 2.0 * (s + s * s2 * q);
+    let l = if big { l + std::f32::consts::LN_2 } else { l };
+    let d = u - 1.0;
+    if d == 0.0 { y } else { l * (y / d) }
+}
+
+/// ln(1 + y) for f64 and 0 <= y <= 1, within a few ulps, vectorisable.
+#[inline(always)]
+pub(crate) fn ln_1p_unit_f64(y: f64) -> f64 {
+    let u = 1.0 + y;
+    let big = u > std::f64::consts::SQRT_2;
+    let f = if big { u * 0.5 - 1.0 } else { u - 1.0 };
+    let s = f / (2.0 + f);
+    let s2 = s * s;
+    // 2 (s + s^3/3 + ... + s^21/21); the s^23 term is < 2^-56 relative.
+    let mut q = 1.0 / 21.0;
+    let mut k = 19.0;
+    while k > 1.0 {
+        q = q * s2 + 1.0 / k;
+        k -= 2.0;
+    }
+    let l = 2.0 * (s + s * s2 * q);
+    let l = if big { l + std::f64::consts::LN_2 } else { l };
+    let d = u - 1.0;
+    if d == 0.0 { y } else { l * (y / d) }
+}
+
 /// Independent partial sums per reduction: enough to fill a 512-bit register twice for f32,
 /// so a strict (non-reassociated) reduction still vectorises and hides add latency.
 const LANES: usize = 32;

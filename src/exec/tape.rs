@@ -7,6 +7,7 @@
 //! of points passing the gate (all points without a gate); a term whose gate passes nothing
 //! is 0 with zero gradient. Indicators and weights carry no gradient by construction.
 
+use super::simd::{Kernel, run_best};
 use crate::compile::tape::{Level, Op, Tape};
 use crate::exec::Float;
 use crate::expr::{CmpOp, Fun};
@@ -54,20 +55,25 @@ pub struct TapeRun<F> {
     n_groups: usize,
 }
 
+// The elementary functions below are inlined into loops whose function is fixed (see
+// `each_fun!`), and exp, tanh and softplus use the crate's branch-free versions, so the
+// tape's loops vectorise like the network's.
+
+#[inline(always)]
 fn sigmoid<F: Float>(a: F) -> F {
     let one = <F as Float>::one();
-    if a >= <F as Float>::zero() {
-        one / (one + (-a).exp())
-    } else {
-        let e = a.exp();
-        e / (one + e)
-    }
+    // e^-|a| never overflows; σ(a) = 1/(1+e) for a >= 0, e/(1+e) below.
+    let e = (-a.abs()).exp_fast();
+    let s = one / (one + e);
+    if a >= <F as Float>::zero() { s } else { e * s }
 }
 
+#[inline(always)]
 fn softplus<F: Float>(z: F, beta: F) -> F {
     (beta * z).ln_1p_exp() / beta
 }
 
+#[inline(always)]
 fn pow<F: Float>(a: F, p: f64) -> F {
     if p.fract() == 0.0 && p.abs() <= 64.0 {
         a.powi(p as i32)
@@ -76,6 +82,7 @@ fn pow<F: Float>(a: F, p: f64) -> F {
     }
 }
 
+#[inline(always)]
 fn ind<F: Float>(b: bool) -> F {
     if b {
         <F as Float>::one()
@@ -84,21 +91,23 @@ fn ind<F: Float>(b: bool) -> F {
     }
 }
 
+#[inline(always)]
 fn call1<F: Float>(f: Fun, a: F) -> F {
     match f {
         Fun::Sin => a.sin(),
         Fun::Cos => a.cos(),
         Fun::Tan => a.tan(),
-        Fun::Exp => a.exp(),
+        Fun::Exp => a.exp_fast(),
         Fun::Log => a.ln(),
         Fun::Sqrt => a.sqrt(),
         Fun::Abs => a.abs(),
-        Fun::Tanh => a.tanh(),
+        Fun::Tanh => a.tanh_fast(),
         Fun::Sigmoid => sigmoid(a),
         _ => unreachable!("{} takes two arguments", f.name()),
     }
 }
 
+#[inline(always)]
 fn call2<F: Float>(f: Fun, a: F, b: F) -> F {
     match f {
         Fun::Softplus => softplus(a, b),
@@ -109,6 +118,7 @@ fn call2<F: Float>(f: Fun, a: F, b: F) -> F {
 }
 
 /// d f(a) / da given a and the stored value out = f(a).
+#[inline(always)]
 fn dcall1<F: Float>(f: Fun, a: F, out: F) -> F {
     let one = <F as Float>::one();
     match f {
@@ -126,6 +136,7 @@ fn dcall1<F: Float>(f: Fun, a: F, out: F) -> F {
 }
 
 /// (∂/∂a, ∂/∂b) of f(a, b) given the stored value.
+#[inline(always)]
 fn dcall2<F: Float>(f: Fun, a: F, b: F, out: F) -> (F, F) {
     match f {
         Fun::Softplus => {
@@ -136,6 +147,73 @@ fn dcall2<F: Float>(f: Fun, a: F, b: F, out: F) -> (F, F) {
         Fun::Min => (ind(a <= b), ind(a > b)),
         _ => unreachable!(),
     }
+}
+
+/// `$body` with `$f` replaced by each one-argument built-in as a constant, so the loop inside
+/// is compiled once per function (no per-element dispatch).
+macro_rules! each_fun1 {
+    ($f:expr, $g:ident => $body:expr) => {
+        match $f {
+            Fun::Sin => {
+                let $g = Fun::Sin;
+                $body
+            }
+            Fun::Cos => {
+                let $g = Fun::Cos;
+                $body
+            }
+            Fun::Tan => {
+                let $g = Fun::Tan;
+                $body
+            }
+            Fun::Exp => {
+                let $g = Fun::Exp;
+                $body
+            }
+            Fun::Log => {
+                let $g = Fun::Log;
+                $body
+            }
+            Fun::Sqrt => {
+                let $g = Fun::Sqrt;
+                $body
+            }
+            Fun::Abs => {
+                let $g = Fun::Abs;
+                $body
+            }
+            Fun::Tanh => {
+                let $g = Fun::Tanh;
+                $body
+            }
+            Fun::Sigmoid => {
+                let $g = Fun::Sigmoid;
+                $body
+            }
+            f => unreachable!("{} takes two arguments", f.name()),
+        }
+    };
+}
+
+/// As [`each_fun1`] for the two-argument built-ins.
+macro_rules! each_fun2 {
+    ($f:expr, $g:ident => $body:expr) => {
+        match $f {
+            Fun::Softplus => {
+                let $g = Fun::Softplus;
+                $body
+            }
+            Fun::Max => {
+                let $g = Fun::Max;
+                $body
+            }
+            Fun::Min => {
+                let $g = Fun::Min;
+                $body
+            }
+            f => unreachable!("{} takes one argument", f.name()),
+        }
+    };
 }
 
 /// Element `i` of a slot that is either a scalar or a column.
@@ -206,6 +284,18 @@ impl<F: Float> TapeRun<F> {
     /// over the points (or groups): the term value of a batch split into chunks is the
     /// ratio of the chunks' summed sums.
     pub fn forward_sums(&mut self, tape: &Tape, inp: &TapeInputs<'_, F>) -> (F, F) {
+        let mut sums = (<F as Float>::zero(), <F as Float>::zero());
+        run_best(ForwardKernel {
+            run: self,
+            tape,
+            inp,
+            sums: &mut sums,
+        });
+        sums
+    }
+
+    #[inline(always)]
+    fn forward_body(&mut self, tape: &Tape, inp: &TapeInputs<'_, F>) -> (F, F) {
         let n_groups = match (&inp.groups, tape.level) {
             (Some(g), _) => inp.n_points / g.weights.len(),
             (None, Level::Group) => panic!("an integral term needs its group structure"),
@@ -280,8 +370,8 @@ impl<F: Float> TapeRun<F> {
                     }
                 }
                 Op::Pow(a, b) => bin!(a, b, |x, y| x.powf(y)),
-                Op::Call1(f, a) => un!(a, |x| call1(f, x)),
-                Op::Call2(f, a, b) => bin!(a, b, |x, y| call2(f, x, y)),
+                Op::Call1(f, a) => each_fun1!(f, g => un!(a, |x| call1(g, x))),
+                Op::Call2(f, a, b) => each_fun2!(f, g => bin!(a, b, |x, y| call2(g, x, y))),
                 Op::Cmp(op, a, b) => {
                     let o = op;
                     bin!(a, b, |x, y| ind(match o {
@@ -357,6 +447,23 @@ impl<F: Float> TapeRun<F> {
     /// After `forward_sums`, accumulates d(`scale` · Σ gate·weight·body)/d(leaf column) into
     /// `leaf_adj` (added to, not overwritten).
     pub fn reverse_scaled(
+        &mut self,
+        tape: &Tape,
+        inp: &TapeInputs<'_, F>,
+        leaf_adj: &mut [&mut [F]],
+        scale: F,
+    ) {
+        run_best(ReverseKernel {
+            run: self,
+            tape,
+            inp,
+            leaf_adj,
+            scale,
+        });
+    }
+
+    #[inline(always)]
+    fn reverse_body(
         &mut self,
         tape: &Tape,
         inp: &TapeInputs<'_, F>,
@@ -459,12 +566,14 @@ impl<F: Float> TapeRun<F> {
                 }
                 Op::Call1(f, a) => {
                     let va = &v[a as usize];
-                    acc!(a, |i| ak[i] * dcall1(f, va[i], out[i]));
+                    each_fun1!(f, g => acc!(a, |i| ak[i] * dcall1(g, va[i], out[i])));
                 }
                 Op::Call2(f, a, b) => {
                     let (va, vb) = (&v[a as usize], &v[b as usize]);
-                    acc!(a, |i| ak[i] * dcall2(f, at(va, i), at(vb, i), out[i]).0);
-                    acc!(b, |i| ak[i] * dcall2(f, at(va, i), at(vb, i), out[i]).1);
+                    each_fun2!(f, g => {
+                        acc!(a, |i| ak[i] * dcall2(g, at(va, i), at(vb, i), out[i]).0);
+                        acc!(b, |i| ak[i] * dcall2(g, at(va, i), at(vb, i), out[i]).1);
+                    });
                 }
                 Op::Integral(a) => {
                     let w = inp.groups.expect("groups").weights;
@@ -474,5 +583,34 @@ impl<F: Float> TapeRun<F> {
             }
             self.adj[k] = akbuf;
         }
+    }
+}
+
+/// [`TapeRun::forward_sums`] compiled for the CPU's widest vectors.
+struct ForwardKernel<'r, 'i, F> {
+    run: &'r mut TapeRun<F>,
+    tape: &'r Tape,
+    inp: &'r TapeInputs<'i, F>,
+    sums: &'r mut (F, F),
+}
+impl<F: Float> Kernel for ForwardKernel<'_, '_, F> {
+    #[inline(always)]
+    fn run(self) {
+        *self.sums = self.run.forward_body(self.tape, self.inp);
+    }
+}
+
+/// [`TapeRun::reverse_scaled`] compiled for the CPU's widest vectors.
+struct ReverseKernel<'r, 'i, 'l, F> {
+    run: &'r mut TapeRun<F>,
+    tape: &'r Tape,
+    inp: &'r TapeInputs<'i, F>,
+    leaf_adj: &'r mut [&'l mut [F]],
+    scale: F,
+}
+impl<F: Float> Kernel for ReverseKernel<'_, '_, '_, F> {
+    #[inline(always)]
+    fn run(self) {
+        (self.run).reverse_body(self.tape, self.inp, self.leaf_adj, self.scale);
     }
 }
