@@ -651,3 +651,46 @@ fn large_batches_match_small_ones() {
     }
     assert_close(&g_big, &g_small, 1e-11, "gradient");
 }
+
+/// Backward drops adjoint entries below MIN_POSITIVE / EPSILON (they would turn into
+/// subnormals in the GEMMs, which run ~100× slower on x86): such entries change nothing,
+/// bit for bit, while entries above it still count.
+#[test]
+fn negligible_adjoints_are_dropped_and_larger_ones_kept() {
+    let net: Net<f32> = net(Activation::Tanh, 5).cast();
+    let (x, t) = points(40);
+    let (x, t): (Vec<f32>, Vec<f32>) = (
+        x.iter().map(|&v| v as f32).collect(),
+        t.iter().map(|&v| v as f32).collect(),
+    );
+    let jets = JetSet::first_order(2);
+    let rows = jets.len() * x.len();
+    let grad_of = |adj: &Mat<f32>| {
+        let mut w = ws::<f32>();
+        net.forward(&mut w, &[&x, &t], &jets).unwrap();
+        let mut g = vec![0.0f32; net.n_params()];
+        net.backward(&mut w, adj.as_ref(), &mut g).unwrap();
+        g
+    };
+    let base = Mat::<f32>::from_fn(rows, 2, |i, j| ((i * 3 + j) % 7) as f32 * 0.1 - 0.3);
+    let threshold = f32::MIN_POSITIVE / f32::EPSILON;
+    let with = |v: f32| {
+        let mut a = base.clone();
+        for i in (0..rows).step_by(3) {
+            a[(i, 1)] = v;
+        }
+        a
+    };
+    let zeroed = grad_of(&with(0.0));
+    assert_eq!(grad_of(&with(0.5 * threshold)), zeroed);
+    assert_eq!(grad_of(&with(-3e-38)), zeroed);
+    assert_eq!(grad_of(&with(1e-44)), zeroed, "a subnormal adjoint");
+    // Large enough to count: with every other adjoint zero, the gradient is not.
+    let only = |v: f32| {
+        let mut a = Mat::<f32>::zeros(rows, 2);
+        a[(0, 0)] = v;
+        grad_of(&a)
+    };
+    assert!(only(0.5 * threshold).iter().all(|&g| g == 0.0));
+    assert!(only(1e3 * threshold).iter().any(|&g| g != 0.0));
+}

@@ -31,6 +31,8 @@ pub trait Float:
     const NAME: &'static str;
     /// Machine epsilon.
     const EPSILON: Self;
+    /// Smallest positive normal value (below it, floats are subnormal).
+    const MIN_POSITIVE: Self;
     /// Converts from f64 (rounding for f32).
     fn from_f64(v: f64) -> Self;
     /// Widens to f64.
@@ -85,6 +87,7 @@ macro_rules! impl_float {
         impl Float for $t {
             const NAME: &'static str = $name;
             const EPSILON: Self = <$t>::EPSILON;
+            const MIN_POSITIVE: Self = <$t>::MIN_POSITIVE;
             #[inline(always)]
             fn from_f64(v: f64) -> Self {
                 v as $t

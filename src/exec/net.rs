@@ -648,7 +648,7 @@ impl<F: Float> Net<F> {
             let c = AdjointBuffers {
                 z: &z[..],
                 a: &a[..],
-                o: &o[..],
+                o: &mut o[..],
                 g1: &mut g1[..],
                 g2: &mut g2[..],
                 s: &mut s[..],
@@ -660,6 +660,13 @@ impl<F: Float> Net<F> {
     /// Adjoint of [`Net::chunk_forward`] for the same chunk: `c.o` holds the output adjoint
     /// ((K·len) × n_out, column-major; components a loss does not read are 0), `c.z`/`c.a`
     /// what forward stored; ADDS the chunk's ∂L/∂parameters to `grad`.
+    ///
+    /// Adjoint entries below [`negligible`] are set to 0 before they enter a GEMM (the output
+    /// adjoint, and each layer's z̄). They arise where a loss reads a vanishing field
+    /// (softplus of a very negative output: h ≈ 0 on dry ground, or everywhere after a
+    /// collapse) and shrink from layer to layer into subnormals, which take x86's slow
+    /// microcode path in every GEMM they touch: a collapsed paper run slowed from 0.1 s to
+    /// 1-7 s per step.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn chunk_backward(
         &self,
@@ -681,6 +688,11 @@ impl<F: Float> Net<F> {
         let l = n_hidden;
         let lay = self.layers[l];
         let (wi, n_out) = (lay.fan_in, lay.fan_out);
+        if full {
+            run_best(FlushNegligible {
+                x: &mut o[..rows * n_out],
+            });
+        }
         let oc = &o[..rows * n_out];
         let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
         let (gw, gb) = grad[lay.weight..lay.bias + n_out].split_at_mut(lay.bias - lay.weight);
@@ -725,6 +737,7 @@ impl<F: Float> Net<F> {
                     g,
                     s,
                 );
+                run_best(FlushNegligible { x: &mut *g });
             }
             let (gw, gb) = grad[lay.weight..lay.bias + w].split_at_mut(lay.bias - lay.weight);
             if h == 0 {
@@ -785,12 +798,13 @@ pub(crate) struct ChunkBuffers<'a, F> {
     pub s: &'a mut [F],
 }
 
-/// What [`Net::chunk_backward`] reads and uses: forward's stored jets, the output adjoint,
-/// two adjoint buffers and the activation kernels' scratch.
+/// What [`Net::chunk_backward`] reads and uses: forward's stored jets, the output adjoint
+/// (its negligible entries are zeroed in place), two adjoint buffers and the activation
+/// kernels' scratch.
 pub(crate) struct AdjointBuffers<'a, F> {
     pub z: &'a [Vec<F>],
     pub a: &'a [Vec<F>],
-    pub o: &'a [F],
+    pub o: &'a mut [F],
     pub g1: &'a mut [F],
     pub g2: &'a mut [F],
     pub s: &'a mut [F],
@@ -902,6 +916,32 @@ impl<F: Float> Kernel for FirstLayerGrad<'_, F> {
                 }
                 self.gw[i * units + u] += acc;
             }
+        }
+    }
+}
+
+/// The magnitude below which an adjoint entry is dropped: MIN_POSITIVE / EPSILON (1e-31 in
+/// f32, 1e-292 in f64). Its product with any operand ≥ EPSILON is still a normal float, and
+/// a contribution that small cannot change a gradient entry of magnitude ≥ MIN_POSITIVE by
+/// more than its rounding.
+pub(crate) fn negligible<F: Float>() -> F {
+    F::MIN_POSITIVE / F::EPSILON
+}
+
+/// Sets entries below [`negligible`] in magnitude to 0.
+struct FlushNegligible<'a, F> {
+    x: &'a mut [F],
+}
+impl<F: Float> Kernel for FlushNegligible<'_, F> {
+    #[inline(always)]
+    fn run(self) {
+        let t = negligible::<F>();
+        for v in self.x.iter_mut() {
+            *v = if v.abs() < t {
+                <F as Float>::zero()
+            } else {
+                *v
+            };
         }
     }
 }
