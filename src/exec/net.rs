@@ -515,13 +515,11 @@ impl<F: Float> Net<F> {
             } else {
                 let prev = self.layers[h - 1].fan_out;
                 let ap = &a[h - 1][k * start * prev..k * (start + len) * prev];
-                matmul(
+                gemm(
                     MatMut::from_column_major_slice_mut(zh, rows, w),
                     Accum::Replace,
                     MatRef::from_column_major_slice(ap, rows, wi),
                     self.weight(h).transpose(),
-                    <F as Float>::one(),
-                    Par::Seq,
                 );
             }
             if full {
@@ -532,13 +530,11 @@ impl<F: Float> Net<F> {
         let (wi, n_out) = (self.layers[l].fan_in, self.layers[l].fan_out);
         let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
         let oc = &mut o[..rows * n_out];
-        matmul(
+        gemm(
             MatMut::from_column_major_slice_mut(oc, rows, n_out),
             Accum::Replace,
             MatRef::from_column_major_slice(ap, rows, wi),
             self.weight(l).transpose(),
-            <F as Float>::one(),
-            Par::Seq,
         );
         if full {
             for (j, &b) in self.bias(l).iter().enumerate() {
@@ -697,13 +693,11 @@ impl<F: Float> Net<F> {
         let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
         let (gw, gb) = grad[lay.weight..lay.bias + n_out].split_at_mut(lay.bias - lay.weight);
         let om = MatRef::from_column_major_slice(oc, rows, n_out);
-        matmul(
+        gemm(
             MatMut::from_column_major_slice_mut(gw, n_out, wi),
             Accum::Add,
             om.transpose(),
             MatRef::from_column_major_slice(ap, rows, wi),
-            <F as Float>::one(),
-            Par::Seq,
         );
         if full {
             run_best(BiasGrad {
@@ -713,13 +707,11 @@ impl<F: Float> Net<F> {
                 out: gb,
             });
         }
-        matmul(
+        gemm(
             MatMut::from_column_major_slice_mut(&mut g1[..rows * wi], rows, wi),
             Accum::Replace,
             om,
             self.weight(l),
-            <F as Float>::one(),
-            Par::Seq,
         );
         let (mut cur, mut other) = (g1, g2);
         for h in (0..n_hidden).rev() {
@@ -758,13 +750,11 @@ impl<F: Float> Net<F> {
             }
             let ap = &a[h - 1][k * start * wi..k * (start + len) * wi];
             let gm = MatRef::from_column_major_slice(&*g, rows, w);
-            matmul(
+            gemm(
                 MatMut::from_column_major_slice_mut(gw, w, wi),
                 Accum::Add,
                 gm.transpose(),
                 MatRef::from_column_major_slice(ap, rows, wi),
-                <F as Float>::one(),
-                Par::Seq,
             );
             if full {
                 run_best(BiasGrad {
@@ -774,13 +764,11 @@ impl<F: Float> Net<F> {
                     out: gb,
                 });
             }
-            matmul(
+            gemm(
                 MatMut::from_column_major_slice_mut(&mut other[..rows * wi], rows, wi),
                 Accum::Replace,
                 gm,
                 self.weight(h),
-                <F as Float>::one(),
-                Par::Seq,
             );
             std::mem::swap(&mut cur, &mut other);
         }
@@ -926,6 +914,12 @@ impl<F: Float> Kernel for FirstLayerGrad<'_, F> {
 /// more than its rounding.
 pub(crate) fn negligible<F: Float>() -> F {
     F::MIN_POSITIVE / F::EPSILON
+}
+
+/// `dst = lhs · rhs` or `dst += lhs · rhs`, sequential: every GEMM of the network runs on
+/// one chunk inside one thread's share of the batch.
+fn gemm<F: Float>(dst: MatMut<'_, F>, accum: Accum, lhs: MatRef<'_, F>, rhs: MatRef<'_, F>) {
+    matmul(dst, accum, lhs, rhs, <F as Float>::one(), Par::Seq);
 }
 
 /// Sets entries below [`negligible`] in magnitude to 0.

@@ -59,53 +59,50 @@ unsafe fn run_avx2<K: Kernel>(k: K) {
 // is branch-free and needs no float-to-int conversion. |x| is clamped where tanh rounds to 1,
 // so 2^n never overflows; `if ax > CLAMP` (not `min`) lets NaN through.
 
-/// tanh for f32, within a few ulps of the correctly rounded value, vectorisable.
+const MAGIC_F32: f32 = 12_582_912.0;
+const MAGIC_F64: f64 = 6_755_399_441_055_744.0;
+
+/// y = n ln2 + r with |r| <= ln2/2: returns (m, r), where m = y log2e + MAGIC holds n in its
+/// low mantissa bits. Cody–Waite split of ln 2: LN2_HI has 9 significant bits, so n·LN2_HI
+/// is exact.
 #[inline(always)]
-pub(crate) fn tanh_f32(x: f32) -> f32 {
-    // tanh(9) = 1 - 3.0e-8 rounds to 1 in f32.
-    const CLAMP: f32 = 9.0;
-    const MAGIC: f32 = 12_582_912.0;
+fn reduce_f32(y: f32) -> (f32, f32) {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
-    // Cody–Waite split of ln 2: LN2_HI has 9 significant bits, so n * LN2_HI is exact.
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
-    let ax = x.abs();
-    let ax = if ax > CLAMP { CLAMP } else { ax };
-    let y = ax + ax;
-    let m = y * LOG2E + MAGIC;
-    let n = m - MAGIC;
-    let r = (y - n * LN2_HI) - n * LN2_LO;
-    // expm1(r) = r + r^2 (1/2! + r/3! + ... + r^5/7!); the r^8 term is < 2^-26 relative.
+    let m = y * LOG2E + MAGIC_F32;
+    let n = m - MAGIC_F32;
+    (m, (y - n * LN2_HI) - n * LN2_LO)
+}
+
+/// e^r - 1 for |r| <= ln2/2: r + r^2 (1/2! + r/3! + ... + r^5/7!); the r^8 term is < 2^-26
+/// relative.
+#[inline(always)]
+fn expm1_reduced_f32(r: f32) -> f32 {
     let mut q = 1.0 / 5040.0;
     q = q * r + 1.0 / 720.0;
     q = q * r + 1.0 / 120.0;
     q = q * r + 1.0 / 24.0;
     q = q * r + 1.0 / 6.0;
     q = q * r + 0.5;
-    let p = r + r * r * q;
-    let k = m.to_bits().wrapping_sub(MAGIC.to_bits());
-    let s = f32::from_bits(k.wrapping_add(127) << 23);
-    let e = s * p + (s - 1.0);
-    (e / (e + 2.0)).copysign(x)
+    r + r * r * q
 }
 
-/// tanh for f64, within a few ulps of the correctly rounded value, vectorisable.
+/// As [`reduce_f32`] in f64 (fdlibm's split: LN2_HI has its low 32 bits zero).
 #[inline(always)]
-pub(crate) fn tanh_f64(x: f64) -> f64 {
-    // tanh(19.5) = 1 - 2.3e-17 rounds to 1 in f64.
-    const CLAMP: f64 = 19.5;
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
+fn reduce_f64(y: f64) -> (f64, f64) {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
-    // fdlibm's split: LN2_HI has its low 32 bits zero, so n * LN2_HI is exact.
     const LN2_HI: f64 = 6.931_471_803_691_238e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    let ax = x.abs();
-    let ax = if ax > CLAMP { CLAMP } else { ax };
-    let y = ax + ax;
-    let m = y * LOG2E + MAGIC;
-    let n = m - MAGIC;
-    let r = (y - n * LN2_HI) - n * LN2_LO;
-    // expm1(r) = r + r^2 (1/2! + ... + r^11/13!); the r^14 term is < 2^-55 relative.
+    let m = y * LOG2E + MAGIC_F64;
+    let n = m - MAGIC_F64;
+    (m, (y - n * LN2_HI) - n * LN2_LO)
+}
+
+/// e^r - 1 for |r| <= ln2/2: r + r^2 (1/2! + ... + r^11/13!); the r^14 term is < 2^-55
+/// relative.
+#[inline(always)]
+fn expm1_reduced_f64(r: f64) -> f64 {
     const C: [f64; 12] = [
         1.0 / 2.0,
         1.0 / 6.0,
@@ -126,8 +123,36 @@ pub(crate) fn tanh_f64(x: f64) -> f64 {
         i -= 1;
         q = q * r + C[i];
     }
-    let p = r + r * r * q;
-    let k = m.to_bits().wrapping_sub(MAGIC.to_bits());
+    r + r * r * q
+}
+
+/// tanh for f32, within a few ulps of the correctly rounded value, vectorisable.
+#[inline(always)]
+pub(crate) fn tanh_f32(x: f32) -> f32 {
+    // tanh(9) = 1 - 3.0e-8 rounds to 1 in f32.
+    const CLAMP: f32 = 9.0;
+    let ax = x.abs();
+    let ax = if ax > CLAMP { CLAMP } else { ax };
+    let y = ax + ax;
+    let (m, r) = reduce_f32(y);
+    let p = expm1_reduced_f32(r);
+    let k = m.to_bits().wrapping_sub(MAGIC_F32.to_bits());
+    let s = f32::from_bits(k.wrapping_add(127) << 23);
+    let e = s * p + (s - 1.0);
+    (e / (e + 2.0)).copysign(x)
+}
+
+/// tanh for f64, within a few ulps of the correctly rounded value, vectorisable.
+#[inline(always)]
+pub(crate) fn tanh_f64(x: f64) -> f64 {
+    // tanh(19.5) = 1 - 2.3e-17 rounds to 1 in f64.
+    const CLAMP: f64 = 19.5;
+    let ax = x.abs();
+    let ax = if ax > CLAMP { CLAMP } else { ax };
+    let y = ax + ax;
+    let (m, r) = reduce_f64(y);
+    let p = expm1_reduced_f64(r);
+    let k = m.to_bits().wrapping_sub(MAGIC_F64.to_bits());
     let s = f64::from_bits(k.wrapping_add(1023) << 52);
     let e = s * p + (s - 1.0);
     (e / (e + 2.0)).copysign(x)
@@ -143,24 +168,11 @@ pub(crate) fn tanh_f64(x: f64) -> f64 {
 /// e^x for f32, within a few ulps of the correctly rounded value, vectorisable.
 #[inline(always)]
 pub(crate) fn exp_f32(x: f32) -> f32 {
-    const MAGIC: f32 = 12_582_912.0;
-    const LOG2E: f32 = std::f32::consts::LOG2_E;
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
     let xc = if x > 89.0 { 89.0 } else { x };
     let xc = if xc < -104.0 { -104.0 } else { xc };
-    let m = xc * LOG2E + MAGIC;
-    let n = m - MAGIC;
-    let r = (xc - n * LN2_HI) - n * LN2_LO;
-    // e^r - 1 - r = r^2 (1/2! + r/3! + ... + r^5/7!); the r^8 term is < 2^-27 relative.
-    let mut q = 1.0 / 5040.0;
-    q = q * r + 1.0 / 720.0;
-    q = q * r + 1.0 / 120.0;
-    q = q * r + 1.0 / 24.0;
-    q = q * r + 1.0 / 6.0;
-    q = q * r + 0.5;
-    let p = 1.0 + (r + r * r * q);
-    let k = (m.to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32);
+    let (m, r) = reduce_f32(xc);
+    let p = 1.0 + expm1_reduced_f32(r);
+    let k = (m.to_bits() as i32).wrapping_sub(MAGIC_F32.to_bits() as i32);
     let k1 = k >> 1;
     let s1 = f32::from_bits(((k1 + 127) as u32) << 23);
     let s2 = f32::from_bits(((k - k1 + 127) as u32) << 23);
@@ -170,37 +182,11 @@ pub(crate) fn exp_f32(x: f32) -> f32 {
 /// e^x for f64, within a few ulps of the correctly rounded value, vectorisable.
 #[inline(always)]
 pub(crate) fn exp_f64(x: f64) -> f64 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     let xc = if x > 710.0 { 710.0 } else { x };
     let xc = if xc < -746.0 { -746.0 } else { xc };
-    let m = xc * LOG2E + MAGIC;
-    let n = m - MAGIC;
-    let r = (xc - n * LN2_HI) - n * LN2_LO;
-    const C: [f64; 12] = [
-        1.0 / 2.0,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5040.0,
-        1.0 / 40320.0,
-        1.0 / 362_880.0,
-        1.0 / 3_628_800.0,
-        1.0 / 39_916_800.0,
-        1.0 / 479_001_600.0,
-        1.0 / 6_227_020_800.0,
-    ];
-    let mut q = C[11];
-    let mut i = 11;
-    while i > 0 {
-        i -= 1;
-        q = q * r + C[i];
-    }
-    let p = 1.0 + (r + r * r * q);
-    let k = (m.to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64);
+    let (m, r) = reduce_f64(xc);
+    let p = 1.0 + expm1_reduced_f64(r);
+    let k = (m.to_bits() as i64).wrapping_sub(MAGIC_F64.to_bits() as i64);
     let k1 = k >> 1;
     let s1 = f64::from_bits(((k1 + 1023) as u64) << 52);
     let s2 = f64::from_bits(((k - k1 + 1023) as u64) << 52);
