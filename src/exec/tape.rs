@@ -149,70 +149,31 @@ fn dcall2<F: Float>(f: Fun, a: F, b: F, out: F) -> (F, F) {
     }
 }
 
-/// `$body` with `$f` replaced by each one-argument built-in as a constant, so the loop inside
-/// is compiled once per function (no per-element dispatch).
-macro_rules! each_fun1 {
-    ($f:expr, $g:ident => $body:expr) => {
+/// `$body` with `$g` bound to `$f` as a constant, one match arm per listed built-in, so the
+/// loop inside is compiled once per function (no per-element dispatch).
+macro_rules! each_fun {
+    ($f:expr, $g:ident => $body:expr; $other:literal; $($v:ident),*) => {
         match $f {
-            Fun::Sin => {
-                let $g = Fun::Sin;
+            $(Fun::$v => {
+                let $g = Fun::$v;
                 $body
-            }
-            Fun::Cos => {
-                let $g = Fun::Cos;
-                $body
-            }
-            Fun::Tan => {
-                let $g = Fun::Tan;
-                $body
-            }
-            Fun::Exp => {
-                let $g = Fun::Exp;
-                $body
-            }
-            Fun::Log => {
-                let $g = Fun::Log;
-                $body
-            }
-            Fun::Sqrt => {
-                let $g = Fun::Sqrt;
-                $body
-            }
-            Fun::Abs => {
-                let $g = Fun::Abs;
-                $body
-            }
-            Fun::Tanh => {
-                let $g = Fun::Tanh;
-                $body
-            }
-            Fun::Sigmoid => {
-                let $g = Fun::Sigmoid;
-                $body
-            }
-            f => unreachable!("{} takes two arguments", f.name()),
+            })*
+            f => unreachable!("{} takes {}", f.name(), $other),
         }
     };
 }
 
-/// As [`each_fun1`] for the two-argument built-ins.
+/// [`each_fun`] over the one-argument built-ins.
+macro_rules! each_fun1 {
+    ($f:expr, $g:ident => $body:expr) => {
+        each_fun!($f, $g => $body; "two arguments"; Sin, Cos, Tan, Exp, Log, Sqrt, Abs, Tanh, Sigmoid)
+    };
+}
+
+/// [`each_fun`] over the two-argument built-ins.
 macro_rules! each_fun2 {
     ($f:expr, $g:ident => $body:expr) => {
-        match $f {
-            Fun::Softplus => {
-                let $g = Fun::Softplus;
-                $body
-            }
-            Fun::Max => {
-                let $g = Fun::Max;
-                $body
-            }
-            Fun::Min => {
-                let $g = Fun::Min;
-                $body
-            }
-            f => unreachable!("{} takes one argument", f.name()),
-        }
+        each_fun!($f, $g => $body; "one argument"; Softplus, Max, Min)
     };
 }
 
