@@ -15,11 +15,14 @@
 //! a grid) cannot be fused and run through the batched path.
 //!
 //! Threads: thread t takes points [t·n/T, (t+1)·n/T) of every batch, so the work is balanced
-//! and the result is deterministic for a given thread count and chunk size.
+//! and the result is deterministic for a given thread count and chunk size. The threads are a
+//! [`Team`] (the caller and T − 1 spinning helpers), not rayon's pool: see [`super::team`]
+//! for what a rayon region cost per pass.
 
 use super::Float;
 use super::jets::{JetPlan, JetSet};
 use super::net::{AdjointBuffers, ChunkBuffers, Mode, Net};
+use super::team::Team;
 use super::workspace::chunks;
 use faer::Par;
 
@@ -64,6 +67,8 @@ pub struct FusedPass<F: Float> {
     chunk_rows: usize,
     plans: Vec<(JetSet, JetPlan)>,
     threads: Vec<ThreadBuffers<F>>,
+    /// The threads, started by the first pass with more than one.
+    team: Option<Team>,
 }
 
 /// One thread's chunk buffers (see [`ChunkBuffers`]) and its gradient per batch.
@@ -81,14 +86,16 @@ struct ThreadBuffers<F> {
 }
 
 impl<F: Float> FusedPass<F> {
-    /// Fused passes on the threads of `par` (faer's `Par::Seq`, or `Par::rayon(n)` for n
-    /// threads of the current rayon pool), in chunks of [`FUSED_CHUNK_ROWS`] stacked rows.
+    /// Fused passes on as many threads as `par` names (`Par::Seq`: the caller alone;
+    /// `Par::rayon(n)`: n threads of the pass's own [`Team`]), in chunks of
+    /// [`FUSED_CHUNK_ROWS`] stacked rows.
     pub fn new(par: Par) -> Self {
         FusedPass {
             par,
             chunk_rows: FUSED_CHUNK_ROWS,
             plans: vec![],
             threads: vec![],
+            team: None,
         }
     }
 
@@ -260,25 +267,17 @@ impl<F: Float> FusedPass<F> {
                 }
             }
         };
+        let team = self.team.get_or_insert_with(|| Team::new(n_threads));
         match states {
             Some((states, loss)) => {
                 assert!(states.len() >= n_threads, "one loss state per thread");
-                if n_threads == 1 {
-                    work(0, &mut self.threads[0], Some((&mut states[0], loss)));
-                } else {
-                    use rayon::prelude::*;
-                    (self.threads.par_iter_mut().zip(states.par_iter_mut()))
-                        .enumerate()
-                        .for_each(|(t, (tb, st))| work(t, tb, Some((st, loss))));
-                }
+                team.run_with(&mut self.threads, states, |t, tb, st| {
+                    work(t, tb, Some((st, loss)))
+                });
             }
             None => {
-                if n_threads == 1 {
-                    work(0, &mut self.threads[0], None);
-                } else {
-                    use rayon::prelude::*;
-                    (self.threads.par_iter_mut().enumerate()).for_each(|(t, tb)| work(t, tb, None));
-                }
+                let mut none = vec![(); n_threads];
+                team.run_with(&mut self.threads, &mut none, |t, tb, _| work(t, tb, None));
             }
         }
     }

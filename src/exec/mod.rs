@@ -15,6 +15,7 @@ pub mod loss;
 pub mod net;
 mod simd;
 pub mod tape;
+pub mod team;
 pub mod workspace;
 
 pub use activation::Activation;

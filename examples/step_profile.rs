@@ -1,0 +1,79 @@
+//! Runs only the loss + gradient of a spec in a loop, for a profiler: `talus bench` follows
+//! every step with GEMM-only floor runs, which a profile would mix in.
+//!
+//! ```sh
+//! cargo build --release --example step_profile
+//! perf record -g target/release/examples/step_profile SPEC SECONDS THREADS TERMS [NAME=VALUE ...]
+//! # e.g. the smoke step:
+//! target/release/examples/step_profile specs/savage_hutter_curved.pinn 5 2 pde,ic,wall 'network.hidden=[32; 3]'
+//! ```
+//! TERMS is a comma-separated list of loss-term names. Point counts are scaled by 1/12 when
+//! overrides are given (the smoke step's sizes), as `talus bench --points 0.083333` does.
+
+use std::path::Path;
+use std::time::Instant;
+use talus::exec::Net;
+use talus::exec::loss::net_config;
+use talus::spec::overrides::{Override, load_with_base};
+use talus::train::step::LossRunner;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 5 {
+        eprintln!("usage: step_profile SPEC SECONDS THREADS TERMS [NAME=VALUE ...]");
+        std::process::exit(2);
+    }
+    let spec = Path::new(&args[1]);
+    let seconds: f64 = args[2].parse().expect("SECONDS is a number");
+    let threads: usize = args[3].parse().expect("THREADS is an integer");
+    let names: Vec<&str> = args[4].split(',').collect();
+    let overrides: Vec<Override> = (args[5..].iter())
+        .map(|s| Override::parse(s).expect("NAME=VALUE"))
+        .collect();
+    let points = if overrides.is_empty() {
+        1.0
+    } else {
+        1.0 / 12.0
+    };
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .expect("rayon pool");
+    let base = (spec.parent().expect("spec directory"))
+        .canonicalize()
+        .expect("spec directory");
+    let Ok((m, _, _)) = load_with_base(spec, &base, &overrides) else {
+        eprintln!("cannot load {} (run `talus check` on it)", spec.display());
+        std::process::exit(1);
+    };
+    let terms: Vec<usize> = (0..m.losses.len())
+        .filter(|&k| names.contains(&m.losses[k].name.as_str()))
+        .collect();
+    let par = if threads > 1 {
+        faer::Par::rayon(threads)
+    } else {
+        faer::Par::Seq
+    };
+    let net: Net<f32> = Net::new(net_config(&m), 0).expect("network");
+    let mut runner = LossRunner::<f32>::new(&m, par);
+    let mut grad = vec![0.0f32; net.n_params()];
+    let window = m.time.map_or(0.0, |t| m.coords[t].hi);
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    runner
+        .sample(&m, &terms, window, points, &mut uniform)
+        .expect("sample points");
+    let t0 = Instant::now();
+    let mut n = 0;
+    while t0.elapsed().as_secs_f64() < seconds {
+        runner.evaluate(&net, &terms, window, Some(&mut grad));
+        n += 1;
+    }
+    let ms = t0.elapsed().as_secs_f64() * 1e3 / n as f64;
+    println!("{n} evaluations of {}, {ms:.4} ms each", names.join(","));
+}
