@@ -391,3 +391,51 @@ fn f32_and_f64_agree_to_f32_precision() {
         }
     }
 }
+
+/// Scalar operands (constants, a constant integrand) in a group-level term: the tape spreads
+/// them over the points. Adding `integral(0.25, x) - 0.25 · 22` (zero: the grid spans
+/// [0, 22]) and multiplying by `2 / 2` must leave the mass term and its gradient unchanged.
+#[test]
+fn scalar_operands_broadcast_in_integral_terms() {
+    let m = small_model();
+    let src = std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap();
+    let original = "(integral(h, x) - integral(h0(x), x))^2";
+    assert!(src.contains(original));
+    let text = (src.replace(
+        original,
+        "(2 / 2) * (integral(h, x) - integral(h0(x), x) + integral(0.25, x) - 0.25 * 22)^2",
+    ))
+    .replace("hidden = [128; 6]", "hidden = [8, 6]")
+    .replace(
+        "\"../data/exp73_twin.csv\"",
+        "\"../tests/data/obs_small.csv\"",
+    )
+    .replace(
+        "t = [0.9, 3.4, 4.2, 6.8, 7.6, 10.1, 11.0, 13.2]",
+        "t = [0.9, 1.7, 3.4, 5.1]",
+    )
+    .replace("t = [1.7, 5.1, 8.5, 11.8]", "t = [1.7]");
+    let src = Source::new("scalars.pinn", text);
+    let (m2, d) = check_source(&src, Path::new("specs"));
+    let m2 = m2.unwrap_or_else(|| panic!("{}", talus::spec::diag::render_all(&d, &src)));
+    let net = new_net::<f64>(&m);
+    let window = 6.0;
+    let b = batches(&m, &net, window);
+    let run = |m: &Model| {
+        let mut g = vec![0.0; net.n_params()];
+        let v = TermEngine::<f64>::new(m, term(m, "mass"), Par::Seq).evaluate(
+            &net,
+            &b.mass,
+            window,
+            Some(&mut g),
+        );
+        (v, g)
+    };
+    let ((v1, g1), (v2, g2)) = (run(&m), run(&m2));
+    assert!(v1 > 0.0);
+    assert!((v1 - v2).abs() <= 1e-10 * v1, "{v1} vs {v2}");
+    let gmax = g1.iter().fold(0.0f64, |a, g| a.max(g.abs()));
+    for (i, (a, b)) in g1.iter().zip(&g2).enumerate() {
+        assert!((a - b).abs() <= 1e-9 * gmax, "parameter {i}: {a} vs {b}");
+    }
+}

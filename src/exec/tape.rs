@@ -215,8 +215,15 @@ impl<F: Float> TapeRun<F> {
         }
         self.levels.clear();
         self.levels.extend(tape.instrs.iter().map(|i| i.level));
+        // Scalar slots are splatted to the longest level after they are computed, so an op
+        // reads every operand as a column of its own length: no per-element "scalar or
+        // column" test, and the loops vectorise.
+        let width = n_points.max(n_groups).max(1);
         for (k, ins) in tape.instrs.iter().enumerate() {
-            let n = self.len(ins.level);
+            let n = match ins.level {
+                Level::Scalar => width,
+                l => self.len(l),
+            };
             if self.vals[k].len() < n {
                 self.vals[k].resize(n, <F as Float>::zero());
             }
@@ -263,47 +270,26 @@ impl<F: Float> TapeRun<F> {
             (None, _) => 0,
         };
         self.size(tape, inp.n_points, n_groups);
+        let width = inp.n_points.max(n_groups).max(1);
         for (k, ins) in tape.instrs.iter().enumerate() {
             let mut buf = std::mem::take(&mut self.vals[k]);
-            let out = &mut buf[..self.len(ins.level)];
+            let n = self.len(ins.level);
+            let out = &mut buf[..n];
             let v = &self.vals;
-            let lens = |x: u32| self.len(tape.instrs[x as usize].level);
-            let s = |x: u32| -> &[F] { &v[x as usize][..lens(x)] };
+            // Operands of a pointwise op are of its level or scalars (splatted), so each
+            // has at least n entries.
+            let s = |x: u32| -> &[F] { &v[x as usize][..n] };
             macro_rules! un {
                 ($a:expr, |$x:ident| $e:expr) => {{
-                    let a = s($a);
-                    for (o, &$x) in out.iter_mut().zip(a.iter().cycle()) {
+                    for (o, &$x) in out.iter_mut().zip(s($a)) {
                         *o = $e;
                     }
                 }};
             }
             macro_rules! bin {
                 ($a:expr, $b:expr, |$x:ident, $y:ident| $e:expr) => {{
-                    let (a, b) = (s($a), s($b));
-                    match (a.len() == 1, b.len() == 1) {
-                        (false, false) => {
-                            for ((o, &$x), &$y) in out.iter_mut().zip(a).zip(b) {
-                                *o = $e;
-                            }
-                        }
-                        (true, false) => {
-                            let $x = a[0];
-                            for (o, &$y) in out.iter_mut().zip(b) {
-                                *o = $e;
-                            }
-                        }
-                        (false, true) => {
-                            let $y = b[0];
-                            for (o, &$x) in out.iter_mut().zip(a) {
-                                *o = $e;
-                            }
-                        }
-                        (true, true) => {
-                            let ($x, $y) = (a[0], b[0]);
-                            for o in out.iter_mut() {
-                                *o = $e;
-                            }
-                        }
+                    for ((o, &$x), &$y) in out.iter_mut().zip(s($a)).zip(s($b)) {
+                        *o = $e;
                     }
                 }};
             }
@@ -353,15 +339,19 @@ impl<F: Float> TapeRun<F> {
                 Op::Not(a) => un!(a, |x| ind(x == <F as Float>::zero())),
                 Op::Integral(a) => {
                     let w = inp.groups.expect("groups").weights;
-                    let col = s(a);
-                    for (g, o) in out.iter_mut().enumerate() {
+                    let col = &v[a as usize][..inp.n_points];
+                    for (o, c) in out.iter_mut().zip(col.chunks_exact(w.len())) {
                         let mut acc = <F as Float>::zero();
-                        for (k, &wk) in w.iter().enumerate() {
-                            acc += wk * at(col, g * w.len() + k);
+                        for (&wk, &ck) in w.iter().zip(c) {
+                            acc += wk * ck;
                         }
                         *o = acc;
                     }
                 }
+            }
+            if ins.level == Level::Scalar {
+                let x = buf[0];
+                buf[1..width].fill(x);
             }
             self.vals[k] = buf;
         }
@@ -461,21 +451,21 @@ impl<F: Float> TapeRun<F> {
                 continue;
             }
             let akbuf = std::mem::take(&mut self.adj[k]);
-            let ak = &akbuf[..self.len(ins.level)];
-            let lens = |x: usize| match tape.instrs[x].level {
-                Level::Scalar => 1,
-                Level::Point => self.n_points,
-                Level::Group => self.n_groups,
-            };
-            let v = &self.vals;
-            let out = &v[k][..ak.len()];
+            let n = self.len(ins.level);
+            let ak = &akbuf[..n];
+            // Operand values as columns of this op's length (scalars are splatted).
+            let v = |x: u32| -> &[F] { &self.vals[x as usize][..n] };
+            let out = v(k as u32);
             let adj = &mut self.adj;
-            // Accumulate into operand slot `x` (skipped when it carries no gradient).
+            // Accumulate into operand slot `x` (skipped when it carries no gradient). An
+            // operand that carries a gradient depends on the network, so it is of this op's
+            // level and has n entries; every slice in `$e` has n entries too, which lets the
+            // compiler drop the bounds checks and vectorise.
             macro_rules! acc {
                 ($x:expr, |$i:ident| $e:expr) => {{
                     let x = $x as usize;
                     if tape.instrs[x].grad {
-                        let dst = &mut adj[x][..lens(x)];
+                        let dst = &mut adj[x][..n];
                         for ($i, d) in dst.iter_mut().enumerate() {
                             *d += $e;
                         }
@@ -500,17 +490,17 @@ impl<F: Float> TapeRun<F> {
                     acc!(b, |i| -ak[i]);
                 }
                 Op::Mul(a, b) => {
-                    let (va, vb) = (&v[a as usize], &v[b as usize]);
-                    acc!(a, |i| ak[i] * at(vb, i));
-                    acc!(b, |i| ak[i] * at(va, i));
+                    let (va, vb) = (v(a), v(b));
+                    acc!(a, |i| ak[i] * vb[i]);
+                    acc!(b, |i| ak[i] * va[i]);
                 }
                 Op::Div(a, b) => {
-                    let vb = &v[b as usize];
-                    acc!(a, |i| ak[i] / at(vb, i));
-                    acc!(b, |i| -ak[i] * out[i] / at(vb, i));
+                    let vb = v(b);
+                    acc!(a, |i| ak[i] / vb[i]);
+                    acc!(b, |i| -ak[i] * out[i] / vb[i]);
                 }
                 Op::PowConst(a, p) => {
-                    let va = &v[a as usize];
+                    let va = v(a);
                     let c = F::from_f64(p);
                     if p == 2.0 {
                         acc!(a, |i| ak[i] * c * va[i]);
@@ -519,27 +509,36 @@ impl<F: Float> TapeRun<F> {
                     }
                 }
                 Op::Pow(a, b) => {
-                    let (va, vb) = (&v[a as usize], &v[b as usize]);
+                    let (va, vb) = (v(a), v(b));
                     acc!(a, |i| ak[i]
-                        * at(vb, i)
-                        * at(va, i).powf(at(vb, i) - <F as Float>::one()));
-                    acc!(b, |i| ak[i] * out[i] * at(va, i).ln());
+                        * vb[i]
+                        * va[i].powf(vb[i] - <F as Float>::one()));
+                    acc!(b, |i| ak[i] * out[i] * va[i].ln());
                 }
                 Op::Call1(f, a) => {
-                    let va = &v[a as usize];
+                    let va = v(a);
                     each_fun1!(f, g => acc!(a, |i| ak[i] * dcall1(g, va[i], out[i])));
                 }
                 Op::Call2(f, a, b) => {
-                    let (va, vb) = (&v[a as usize], &v[b as usize]);
+                    let (va, vb) = (v(a), v(b));
                     each_fun2!(f, g => {
-                        acc!(a, |i| ak[i] * dcall2(g, at(va, i), at(vb, i), out[i]).0);
-                        acc!(b, |i| ak[i] * dcall2(g, at(va, i), at(vb, i), out[i]).1);
+                        acc!(a, |i| ak[i] * dcall2(g, va[i], vb[i], out[i]).0);
+                        acc!(b, |i| ak[i] * dcall2(g, va[i], vb[i], out[i]).1);
                     });
                 }
                 Op::Integral(a) => {
+                    // Point-level operand of a group-level op: each group's adjoint spread
+                    // over its grid points with the quadrature weights.
                     let w = inp.groups.expect("groups").weights;
-                    let m = w.len();
-                    acc!(a, |i| ak[i / m] * w[i % m]);
+                    let x = a as usize;
+                    if tape.instrs[x].grad {
+                        let dst = &mut adj[x][..self.n_points];
+                        for (d, &g) in dst.chunks_exact_mut(w.len()).zip(ak) {
+                            for (dk, &wk) in d.iter_mut().zip(w) {
+                                *dk += g * wk;
+                            }
+                        }
+                    }
                 }
             }
             self.adj[k] = akbuf;
