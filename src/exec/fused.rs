@@ -163,8 +163,10 @@ impl<F: Float> FusedPass<F> {
             }
             grow(&mut t.zs, rows * widest);
             grow(&mut t.o, rows * n_out);
-            grow(&mut t.g1, rows * widest);
-            grow(&mut t.g2, rows * widest);
+            // The first layer's input jets (n_in + 1 columns) go in an adjoint buffer too.
+            let adjoint_cols = widest.max(n_in + 1);
+            grow(&mut t.g1, rows * adjoint_cols);
+            grow(&mut t.g2, rows * adjoint_cols);
             grow(&mut t.s, 3 * points);
             t.grads.resize_with(batches.len(), Vec::new);
             for g in &mut t.grads {

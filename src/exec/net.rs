@@ -20,7 +20,7 @@
 use super::Float;
 use super::activation::{self, Activation};
 use super::jets::{Deriv, JetPlan, JetSet};
-use super::simd::{self, Kernel, run_best};
+use super::simd::{Kernel, run_best};
 use super::workspace::{Sizes, ThreadState, Workspace, chunks};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
@@ -700,12 +700,7 @@ impl<F: Float> Net<F> {
             MatRef::from_column_major_slice(ap, rows, wi),
         );
         if full {
-            run_best(BiasGrad {
-                g: oc,
-                rows,
-                len,
-                out: gb,
-            });
+            bias_grad(oc, rows, len, n_out, gb, s);
         }
         gemm(
             MatMut::from_column_major_slice_mut(&mut g1[..rows * wi], rows, wi),
@@ -731,23 +726,36 @@ impl<F: Float> Net<F> {
                 );
                 run_best(FlushNegligible { x: &mut *g });
             }
-            let (gw, gb) = grad[lay.weight..lay.bias + w].split_at_mut(lay.bias - lay.weight);
             if h == 0 {
                 if full {
-                    run_best(FirstLayerGrad {
+                    // [W̄ | b̄] += z̄ᵀ · J, with J the chunk's input jets and a column of
+                    // ones for the bias (built in the adjoint buffer no longer needed): one
+                    // GEMM instead of a reduction per unit and input.
+                    let n_in = self.config.n_in;
+                    let jm = &mut other[..rows * (n_in + 1)];
+                    run_best(InputJets {
                         plan,
                         len,
-                        g,
                         scale: &self.scale,
                         xhat,
                         np,
                         start,
-                        gw,
-                        gb,
+                        out: &mut *jm,
                     });
+                    gemm(
+                        MatMut::from_column_major_slice_mut(
+                            &mut grad[lay.weight..lay.bias + w],
+                            w,
+                            n_in + 1,
+                        ),
+                        Accum::Add,
+                        MatRef::from_column_major_slice(&*g, rows, w).transpose(),
+                        MatRef::from_column_major_slice(&*jm, rows, n_in + 1),
+                    );
                 }
                 break;
             }
+            let (gw, gb) = grad[lay.weight..lay.bias + w].split_at_mut(lay.bias - lay.weight);
             let ap = &a[h - 1][k * start * wi..k * (start + len) * wi];
             let gm = MatRef::from_column_major_slice(&*g, rows, w);
             gemm(
@@ -757,12 +765,7 @@ impl<F: Float> Net<F> {
                 MatRef::from_column_major_slice(ap, rows, wi),
             );
             if full {
-                run_best(BiasGrad {
-                    g,
-                    rows,
-                    len,
-                    out: gb,
-                });
+                bias_grad(g, rows, len, w, gb, s);
             }
             gemm(
                 MatMut::from_column_major_slice_mut(&mut other[..rows * wi], rows, wi),
@@ -871,38 +874,39 @@ impl<F: Float> Kernel for FirstLayer<'_, F> {
     }
 }
 
-/// First-layer parameter gradient for one chunk, from z̄ (`g`): W̄[u, i] += Σ z̄ x̂_i +
-/// scale_i Σ z̄_i, `b̄[u] += Σ z̄` (z_ij = 0 does not depend on the parameters).
-struct FirstLayerGrad<'a, F> {
+/// The first layer's input jets of a chunk as a (K·len) × (n_in + 1) column-major matrix:
+/// column i holds input i's normalised value on the value rows, its derivative (the
+/// normalisation's scale) on the rows of ∂/∂input i, and 0 on every other row (the
+/// normalised inputs are linear in the coordinates, so their second derivatives vanish);
+/// the last column is 1 on the value rows (the bias) and 0 elsewhere.
+struct InputJets<'a, F> {
     plan: &'a JetPlan,
     len: usize,
-    g: &'a [F],
     scale: &'a [F],
     xhat: &'a [F],
     np: usize,
     start: usize,
-    gw: &'a mut [F],
-    gb: &'a mut [F],
+    out: &'a mut [F],
 }
-impl<F: Float> Kernel for FirstLayerGrad<'_, F> {
+impl<F: Float> Kernel for InputJets<'_, F> {
     #[inline(always)]
     fn run(self) {
         let len = self.len;
         let rows = self.plan.len() * len;
-        let units = self.gb.len();
-        for u in 0..units {
-            let col = &self.g[u * rows..(u + 1) * rows];
-            let gv = &col[..len];
-            self.gb[u] += simd::sum(gv);
-            for (i, &sc) in self.scale.iter().enumerate() {
-                let xi = &self.xhat[i * self.np + self.start..][..len];
-                let mut acc = simd::dot(gv, xi);
-                for &(kk, ii) in &self.plan.first {
-                    if ii == i {
-                        acc += sc * simd::sum(&col[kk * len..(kk + 1) * len]);
-                    }
+        let n_in = self.scale.len();
+        let zero = <F as Float>::zero();
+        for (i, col) in self.out.chunks_exact_mut(rows).take(n_in + 1).enumerate() {
+            let (value, tangents) = col.split_at_mut(len);
+            if i < n_in {
+                value.copy_from_slice(&self.xhat[i * self.np + self.start..][..len]);
+            } else {
+                value.fill(<F as Float>::one());
+            }
+            tangents.fill(zero);
+            for &(kk, ii) in &self.plan.first {
+                if ii == i {
+                    col[kk * len..(kk + 1) * len].fill(self.scale[i]);
                 }
-                self.gw[i * units + u] += acc;
             }
         }
     }
@@ -940,18 +944,23 @@ impl<F: Float> Kernel for FlushNegligible<'_, F> {
     }
 }
 
-/// `b̄[u] += Σ z̄[:, u]` over the chunk's value rows.
-struct BiasGrad<'a, F> {
-    g: &'a [F],
+/// `b̄[u] += Σ z̄[:, u]` over the chunk's value rows (the first `len` of each column of
+/// `g`, `rows` long), as a GEMV against a column of ones written to `ones`: faer's kernel
+/// is vectorised, where our per-column reduction compiled two lanes wide here.
+fn bias_grad<F: Float>(
+    g: &[F],
     rows: usize,
     len: usize,
-    out: &'a mut [F],
-}
-impl<F: Float> Kernel for BiasGrad<'_, F> {
-    #[inline(always)]
-    fn run(self) {
-        for (u, b) in self.out.iter_mut().enumerate() {
-            *b += simd::sum(&self.g[u * self.rows..u * self.rows + self.len]);
-        }
-    }
+    units: usize,
+    gb: &mut [F],
+    ones: &mut [F],
+) {
+    let ones = &mut ones[..len];
+    ones.fill(<F as Float>::one());
+    gemm(
+        MatMut::from_column_major_slice_mut(gb, units, 1),
+        Accum::Add,
+        MatRef::from_column_major_slice_with_stride(g, len, units, rows).transpose(),
+        MatRef::from_column_major_slice(&*ones, len, 1),
+    );
 }

@@ -10,8 +10,6 @@
 //! Results do not depend on the instruction set chosen: no FMA contraction is requested, so
 //! every lane performs the same IEEE operations as the scalar code.
 
-use super::Float;
-
 /// A kernel body: loops over slices, written so the compiler can vectorise them. Implementors
 /// mark `run` `#[inline(always)]` so it is compiled inside each target-feature wrapper.
 pub(crate) trait Kernel {
@@ -237,48 +235,4 @@ pub(crate) fn ln_1p_unit_f64(y: f64) -> f64 {
     let l = if big { l + std::f64::consts::LN_2 } else { l };
     let d = u - 1.0;
     if d == 0.0 { y } else { l * (y / d) }
-}
-
-/// Independent partial sums per reduction: enough to fill a 512-bit register twice for f32,
-/// so a strict (non-reassociated) reduction still vectorises and hides add latency.
-const LANES: usize = 32;
-
-/// Σ x, in `LANES` interleaved partial sums (vectorisable without reassociation).
-#[inline(always)]
-pub(crate) fn sum<F: Float>(x: &[F]) -> F {
-    let mut acc = [<F as Float>::zero(); LANES];
-    let mut it = x.chunks_exact(LANES);
-    for c in &mut it {
-        for l in 0..LANES {
-            acc[l] += c[l];
-        }
-    }
-    let mut s = it
-        .remainder()
-        .iter()
-        .fold(<F as Float>::zero(), |s, &v| s + v);
-    for v in acc {
-        s += v;
-    }
-    s
-}
-
-/// Σ x·y over the common length, like [`sum`].
-#[inline(always)]
-pub(crate) fn dot<F: Float>(x: &[F], y: &[F]) -> F {
-    let n = x.len().min(y.len());
-    let (x, y) = (&x[..n], &y[..n]);
-    let mut acc = [<F as Float>::zero(); LANES];
-    let (mut ix, mut iy) = (x.chunks_exact(LANES), y.chunks_exact(LANES));
-    for (a, b) in (&mut ix).zip(&mut iy) {
-        for l in 0..LANES {
-            acc[l] += a[l] * b[l];
-        }
-    }
-    let mut s = (ix.remainder().iter().zip(iy.remainder()))
-        .fold(<F as Float>::zero(), |s, (&a, &b)| s + a * b);
-    for v in acc {
-        s += v;
-    }
-    s
 }

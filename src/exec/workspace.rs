@@ -181,8 +181,12 @@ impl<F: Float> Workspace<F> {
             ts.out.resize(requested * np * n_out, <F as Float>::zero());
             let zs = if store_z { 0 } else { comps * chunk * widest };
             ts.zs.resize(zs, <F as Float>::zero());
-            ts.g1.resize(comps * chunk * widest, <F as Float>::zero());
-            ts.g2.resize(comps * chunk * widest, <F as Float>::zero());
+            // The first layer's input jets (n_in + 1 columns) go in an adjoint buffer too.
+            let adjoint_cols = widest.max(n_in + 1);
+            ts.g1
+                .resize(comps * chunk * adjoint_cols, <F as Float>::zero());
+            ts.g2
+                .resize(comps * chunk * adjoint_cols, <F as Float>::zero());
             ts.o.resize(comps * chunk * n_out, <F as Float>::zero());
             ts.s.resize(3 * chunk, <F as Float>::zero());
             ts.grad.resize(n_params, <F as Float>::zero());
