@@ -693,12 +693,22 @@ impl<F: Float> Net<F> {
         let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
         let (gw, gb) = grad[lay.weight..lay.bias + n_out].split_at_mut(lay.bias - lay.weight);
         let om = MatRef::from_column_major_slice(oc, rows, n_out);
-        gemm(
-            MatMut::from_column_major_slice_mut(gw, n_out, wi),
-            Accum::Add,
-            om.transpose(),
-            MatRef::from_column_major_slice(ap, rows, wi),
-        );
+        let am = MatRef::from_column_major_slice(ap, rows, wi);
+        let mut gwm = MatMut::from_column_major_slice_mut(gw, n_out, wi);
+        if n_out <= FEW_OUTPUTS {
+            // W̄ += z̄ᵀ·A with few rows: one GEMV per output is faster than faer's GEMM of
+            // that shape (measured, 384 rows, 2 × 32: 1.9 µs for the two GEMVs vs 5.5 µs).
+            for j in 0..n_out {
+                gemm(
+                    gwm.as_mut().row_mut(j).transpose_mut().as_mat_mut(),
+                    Accum::Add,
+                    am.transpose(),
+                    om.col(j).as_mat(),
+                );
+            }
+        } else {
+            gemm(gwm, Accum::Add, om.transpose(), am);
+        }
         if full {
             bias_grad(oc, rows, len, n_out, gb, s);
         }
@@ -911,6 +921,9 @@ impl<F: Float> Kernel for InputJets<'_, F> {
         }
     }
 }
+
+/// Output counts up to which the output layer's weight gradient runs as one GEMV per output.
+const FEW_OUTPUTS: usize = 4;
 
 /// The magnitude below which an adjoint entry is dropped: MIN_POSITIVE / EPSILON (1e-31 in
 /// f32, 1e-292 in f64). Its product with any operand ≥ EPSILON is still a normal float, and
