@@ -693,4 +693,27 @@ fn negligible_adjoints_are_dropped_and_larger_ones_kept() {
     };
     assert!(only(0.5 * threshold).iter().all(|&g| g == 0.0));
     assert!(only(1e3 * threshold).iter().any(|&g| g != 0.0));
+    // Just above the threshold the output layer's gradient counts, but the adjoints it
+    // sends back (times weights below 1 in magnitude, times tanh' ≤ 1) fall below it and
+    // are dropped at the hidden layers too: every other parameter's gradient is exactly 0.
+    // (Output weights scaled to at most 0.5 in magnitude for this.)
+    let dims = net.config().dims();
+    let last = (dims[dims.len() - 2] + 1) * dims[dims.len() - 1];
+    let mut small = net.clone();
+    let n = small.n_params();
+    let weights = &mut small.params_mut()[n - last..n - dims[dims.len() - 1]];
+    let wmax = weights.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    weights.iter_mut().for_each(|v| *v *= 0.5 / wmax);
+    let mut adj = Mat::<f32>::zeros(rows, 2);
+    adj[(0, 0)] = 1.01 * threshold;
+    let mut w = ws::<f32>();
+    small.forward(&mut w, &[&x, &t], &jets).unwrap();
+    let mut g = vec![0.0f32; n];
+    small.backward(&mut w, adj.as_ref(), &mut g).unwrap();
+    let (inner, output) = g.split_at(n - last);
+    assert!(output.iter().any(|&v| v != 0.0));
+    assert!(
+        inner.iter().all(|&v| v == 0.0),
+        "hidden layers' adjoints not dropped"
+    );
 }

@@ -14,6 +14,7 @@
 
 use super::Float;
 use super::jets::JetPlan;
+use super::net::{FlushNegligible, negligible};
 use super::simd::{Kernel, run_best};
 use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
@@ -165,7 +166,7 @@ pub(crate) fn backward_chunk<F: Float>(
                 len,
                 z,
                 a,
-                g,
+                g: &mut *g,
                 scratch,
                 act: PhantomData,
             })
@@ -174,17 +175,19 @@ pub(crate) fn backward_chunk<F: Float>(
     let nf = plan.first.len();
     let fused = plan.second.is_empty() && nf <= 3;
     match act {
-        Activation::Tanh if fused => run_best(TanhBackwardFirst { nf, len, a, g }),
+        // Flushes negligible entries as it stores them.
+        Activation::Tanh if fused => return run_best(TanhBackwardFirst { nf, len, a, g }),
         Activation::Tanh => run_best(TanhBackward {
             plan,
             len,
             a,
-            g,
+            g: &mut *g,
             scratch,
         }),
         Activation::Sin => go!(Sin),
         Activation::Softplus => go!(Softplus),
     }
+    run_best(FlushNegligible { x: g });
 }
 
 struct Forward<'a, F, A> {
@@ -508,6 +511,8 @@ macro_rules! fused_tanh_backward {
             let av = &av[..n];
             $(let ($a, $g) = (&$a[..n], &mut $g[..n]);)*
             let _m2 = F::from_f64(-2.0);
+            let tiny = negligible::<F>();
+            let flush = |v: F| if v.abs() < tiny { <F as Float>::zero() } else { v };
             for q in 0..n {
                 let a = av[q];
                 let s1 = <F as Float>::one() - a * a;
@@ -516,10 +521,10 @@ macro_rules! fused_tanh_backward {
                 let mut acc = gv[q] * s1;
                 $(
                     let t = $g[q];
-                    $g[q] = t * s1;
+                    $g[q] = flush(t * s1);
                     acc += _m2a * t * $a[q];
                 )*
-                gv[q] = acc;
+                gv[q] = flush(acc);
             }
         }
     };

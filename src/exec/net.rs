@@ -712,12 +712,24 @@ impl<F: Float> Net<F> {
         if full {
             bias_grad(oc, rows, len, n_out, gb, s);
         }
-        gemm(
-            MatMut::from_column_major_slice_mut(&mut g1[..rows * wi], rows, wi),
-            Accum::Replace,
-            om,
-            self.weight(l),
-        );
+        if n_out <= FEW_OUTPUTS {
+            // Ā = z̄·W with an inner dimension of a few outputs: a rank-few update, faster
+            // as axpys than through faer (1.8 µs per 384-row chunk of the smoke net).
+            let lay = self.layers[l];
+            run_best(FewOutputsAdjoint {
+                o: oc,
+                w: &self.params[lay.weight..lay.bias],
+                n_out,
+                out: &mut g1[..rows * wi],
+            });
+        } else {
+            gemm(
+                MatMut::from_column_major_slice_mut(&mut g1[..rows * wi], rows, wi),
+                Accum::Replace,
+                om,
+                self.weight(l),
+            );
+        }
         let (mut cur, mut other) = (g1, g2);
         for h in (0..n_hidden).rev() {
             let lay = self.layers[h];
@@ -734,7 +746,6 @@ impl<F: Float> Net<F> {
                     g,
                     s,
                 );
-                run_best(FlushNegligible { x: &mut *g });
             }
             if h == 0 {
                 if full {
@@ -922,7 +933,36 @@ impl<F: Float> Kernel for InputJets<'_, F> {
     }
 }
 
-/// Output counts up to which the output layer's weight gradient runs as one GEMV per output.
+/// `out = o · W` for an output layer with few outputs: o is (rows × n_out), W (n_out ×
+/// fan_in), both column-major; out is (rows × fan_in).
+struct FewOutputsAdjoint<'a, F> {
+    o: &'a [F],
+    w: &'a [F],
+    n_out: usize,
+    out: &'a mut [F],
+}
+impl<F: Float> Kernel for FewOutputsAdjoint<'_, F> {
+    #[inline(always)]
+    fn run(self) {
+        let rows = self.o.len() / self.n_out;
+        for (k, col) in self.out.chunks_exact_mut(rows).enumerate() {
+            let w = &self.w[k * self.n_out..(k + 1) * self.n_out];
+            let o0 = &self.o[..rows];
+            for (d, &x) in col.iter_mut().zip(o0) {
+                *d = x * w[0];
+            }
+            for (j, &wj) in w.iter().enumerate().skip(1) {
+                let oj = &self.o[j * rows..(j + 1) * rows];
+                for (d, &x) in col.iter_mut().zip(oj) {
+                    *d += x * wj;
+                }
+            }
+        }
+    }
+}
+
+/// Output counts up to which the output layer's weight gradient runs as one GEMV per output
+/// and its input adjoint as axpys ([`FewOutputsAdjoint`]).
 const FEW_OUTPUTS: usize = 4;
 
 /// The magnitude below which an adjoint entry is dropped: MIN_POSITIVE / EPSILON (1e-31 in
@@ -940,8 +980,8 @@ fn gemm<F: Float>(dst: MatMut<'_, F>, accum: Accum, lhs: MatRef<'_, F>, rhs: Mat
 }
 
 /// Sets entries below [`negligible`] in magnitude to 0.
-struct FlushNegligible<'a, F> {
-    x: &'a mut [F],
+pub(crate) struct FlushNegligible<'a, F> {
+    pub x: &'a mut [F],
 }
 impl<F: Float> Kernel for FlushNegligible<'_, F> {
     #[inline(always)]
