@@ -148,7 +148,8 @@ pub(crate) fn forward_chunk<F: Float>(
 }
 
 /// Adjoint of [`forward_chunk`] for one chunk: `g` holds ā on entry and z̄ on exit (same
-/// layout); `z`, `a` are what forward stored (`z` is not read, and may be empty, if
+/// layout), with entries below [`negligible`] set to 0 (see [`super::Net`]'s backward);
+/// `z`, `a` are what forward stored (`z` is not read, and may be empty, if
 /// `!act.needs_z()`). `scratch`: at least 3·len.
 pub(crate) fn backward_chunk<F: Float>(
     act: Activation,

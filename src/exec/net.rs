@@ -149,7 +149,8 @@ pub struct Net<F: Float = f32> {
     scale: Vec<F>,
 }
 
-/// Whether a pass does all its work or only its GEMMs (for the GEMM floor).
+/// Whether a pass does all its work or only its GEMMs (for the GEMM floor; with few outputs
+/// the output layer's input adjoint, axpys in place of a GEMM, runs in both).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Mode {
     Full,
@@ -658,7 +659,7 @@ impl<F: Float> Net<F> {
     /// what forward stored; ADDS the chunk's ∂L/∂parameters to `grad`.
     ///
     /// Adjoint entries below [`negligible`] are set to 0 before they enter a GEMM (the output
-    /// adjoint, and each layer's z̄). They arise where a loss reads a vanishing field
+    /// adjoint here, each layer's z̄ in [`activation::backward_chunk`]). They arise where a loss reads a vanishing field
     /// (softplus of a very negative output: h ≈ 0 on dry ground, or everywhere after a
     /// collapse) and shrink from layer to layer into subnormals, which take x86's slow
     /// microcode path in every GEMM they touch: a collapsed paper run slowed from 0.1 s to
