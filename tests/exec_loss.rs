@@ -13,7 +13,12 @@ const T_MAX: f64 = 14.0;
 
 /// The reference spec with a small network and a small test data file.
 fn small_model() -> Model {
-    let text = std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap();
+    small_model_edited(|text| text)
+}
+
+/// [`small_model`] with `edit` applied to the reference spec's text first.
+fn small_model_edited(edit: impl Fn(String) -> String) -> Model {
+    let text = edit(std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap());
     let text = text
         .replace("hidden = [128; 6]", "hidden = [8, 6]")
         .replace(
@@ -398,26 +403,14 @@ fn f32_and_f64_agree_to_f32_precision() {
 #[test]
 fn scalar_operands_broadcast_in_integral_terms() {
     let m = small_model();
-    let src = std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap();
     let original = "(integral(h, x) - integral(h0(x), x))^2";
-    assert!(src.contains(original));
-    let text = (src.replace(
-        original,
-        "(2 / 2) * (integral(h, x) - integral(h0(x), x) + integral(0.25, x) - 0.25 * 22)^2",
-    ))
-    .replace("hidden = [128; 6]", "hidden = [8, 6]")
-    .replace(
-        "\"../data/exp73_twin.csv\"",
-        "\"../tests/data/obs_small.csv\"",
-    )
-    .replace(
-        "t = [0.9, 3.4, 4.2, 6.8, 7.6, 10.1, 11.0, 13.2]",
-        "t = [0.9, 1.7, 3.4, 5.1]",
-    )
-    .replace("t = [1.7, 5.1, 8.5, 11.8]", "t = [1.7]");
-    let src = Source::new("scalars.pinn", text);
-    let (m2, d) = check_source(&src, Path::new("specs"));
-    let m2 = m2.unwrap_or_else(|| panic!("{}", talus::spec::diag::render_all(&d, &src)));
+    let m2 = small_model_edited(|text| {
+        assert!(text.contains(original));
+        text.replace(
+            original,
+            "(2 / 2) * (integral(h, x) - integral(h0(x), x) + integral(0.25, x) - 0.25 * 22)^2",
+        )
+    });
     let net = new_net::<f64>(&m);
     let window = 6.0;
     let b = batches(&m, &net, window);
