@@ -58,13 +58,7 @@ fn main() {
     let mut runner = LossRunner::<f32>::new(&m, par);
     let mut grad = vec![0.0f32; net.n_params()];
     let window = m.time.map_or(0.0, |t| m.coords[t].hi);
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = talus::train::bench::bench_uniform();
     runner
         .sample(&m, &terms, window, points, &mut uniform)
         .expect("sample points");

@@ -659,11 +659,11 @@ impl<F: Float> Net<F> {
     /// what forward stored; ADDS the chunk's ∂L/∂parameters to `grad`.
     ///
     /// Adjoint entries below [`negligible`] are set to 0 before they enter a GEMM (the output
-    /// adjoint here, each layer's z̄ in [`activation::backward_chunk`]). They arise where a loss reads a vanishing field
-    /// (softplus of a very negative output: h ≈ 0 on dry ground, or everywhere after a
-    /// collapse) and shrink from layer to layer into subnormals, which take x86's slow
-    /// microcode path in every GEMM they touch: a collapsed paper run slowed from 0.1 s to
-    /// 1-7 s per step.
+    /// adjoint here, each layer's z̄ in [`activation::backward_chunk`]). They arise where a
+    /// loss reads a vanishing field (softplus of a very negative output: h ≈ 0 on dry ground,
+    /// or everywhere after a collapse) and shrink from layer to layer into subnormals, which
+    /// take x86's slow microcode path in every GEMM they touch: a collapsed paper run slowed
+    /// from 0.1 s to 1-7 s per step.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn chunk_backward(
         &self,
@@ -716,7 +716,6 @@ impl<F: Float> Net<F> {
         if n_out <= FEW_OUTPUTS {
             // Ā = z̄·W with an inner dimension of a few outputs: a rank-few update, faster
             // as axpys than through faer (1.8 µs per 384-row chunk of the smoke net).
-            let lay = self.layers[l];
             run_best(FewOutputsAdjoint {
                 o: oc,
                 w: &self.params[lay.weight..lay.bias],

@@ -119,6 +119,18 @@ struct Pass {
     fused: bool,
 }
 
+/// The uniform [0, 1) generator the bench draws its points with: fixed and simple, since
+/// timing does not depend on it (a profiling loop can draw the same points).
+pub fn bench_uniform() -> impl FnMut() -> f64 {
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// Runs the benchmark on `m` in float type `F`.
 ///
 /// Each timed step is followed by one run of each floor, so step and floors see the same
@@ -132,14 +144,7 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
         Adam::new(net.n_params(), AdamConfig::default()).map_err(|e| SampleError(e.to_string()))?;
     let mut grad = vec![<F as Float>::zero(); net.n_params()];
     let window = m.time.map_or(0.0, |t| m.coords[t].hi);
-    // The bench draws its points with a fixed simple generator: timing does not depend on it.
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = bench_uniform();
     let mut step =
         |net: &mut Net<F>, runner: &mut LossRunner<F>| -> Result<[f64; 4], SampleError> {
             let t0 = Instant::now();
