@@ -7,8 +7,11 @@
 //! ([`tanh_f32`], [`tanh_f64`]) contain no calls and no branches, so they vectorise inside
 //! such loops (libm's `tanh` is an opaque call and would serialise the loop).
 //!
-//! Results do not depend on the instruction set chosen: no FMA contraction is requested, so
-//! every lane performs the same IEEE operations as the scalar code.
+//! Results do not depend on the instruction set chosen: every lane performs the same IEEE
+//! operations as the scalar code, and the compiler contracts nothing on its own. Where the
+//! elementary functions want a fused multiply-add they ask for it (`mul_add`), which is
+//! correctly rounded everywhere: one instruction under the AVX2+FMA and AVX-512 wrappers,
+//! libm's `fma` in the baseline build (slow, but the same result).
 
 /// A kernel body: loops over slices, written so the compiler can vectorise them. Implementors
 /// mark `run` `#[inline(always)]` so it is compiled inside each target-feature wrapper.
@@ -68,22 +71,22 @@ fn reduce_f32(y: f32) -> (f32, f32) {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
-    let m = y * LOG2E + MAGIC_F32;
+    let m = y.mul_add(LOG2E, MAGIC_F32);
     let n = m - MAGIC_F32;
-    (m, (y - n * LN2_HI) - n * LN2_LO)
+    (m, (-n).mul_add(LN2_LO, (-n).mul_add(LN2_HI, y)))
 }
 
 /// e^r - 1 for |r| <= ln2/2: r + r^2 (1/2! + r/3! + ... + r^5/7!); the r^8 term is < 2^-26
 /// relative.
 #[inline(always)]
 fn expm1_reduced_f32(r: f32) -> f32 {
-    let mut q = 1.0 / 5040.0;
-    q = q * r + 1.0 / 720.0;
-    q = q * r + 1.0 / 120.0;
-    q = q * r + 1.0 / 24.0;
-    q = q * r + 1.0 / 6.0;
-    q = q * r + 0.5;
-    r + r * r * q
+    let mut q: f32 = 1.0 / 5040.0;
+    q = q.mul_add(r, 1.0 / 720.0);
+    q = q.mul_add(r, 1.0 / 120.0);
+    q = q.mul_add(r, 1.0 / 24.0);
+    q = q.mul_add(r, 1.0 / 6.0);
+    q = q.mul_add(r, 0.5);
+    (r * r).mul_add(q, r)
 }
 
 /// As [`reduce_f32`] in f64 (fdlibm's split: LN2_HI has its low 32 bits zero).
@@ -92,9 +95,9 @@ fn reduce_f64(y: f64) -> (f64, f64) {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     const LN2_HI: f64 = 6.931_471_803_691_238e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    let m = y * LOG2E + MAGIC_F64;
+    let m = y.mul_add(LOG2E, MAGIC_F64);
     let n = m - MAGIC_F64;
-    (m, (y - n * LN2_HI) - n * LN2_LO)
+    (m, (-n).mul_add(LN2_LO, (-n).mul_add(LN2_HI, y)))
 }
 
 /// e^r - 1 for |r| <= ln2/2: r + r^2 (1/2! + ... + r^11/13!); the r^14 term is < 2^-55
@@ -119,9 +122,9 @@ fn expm1_reduced_f64(r: f64) -> f64 {
     let mut i = 11;
     while i > 0 {
         i -= 1;
-        q = q * r + C[i];
+        q = q.mul_add(r, C[i]);
     }
-    r + r * r * q
+    (r * r).mul_add(q, r)
 }
 
 /// tanh for f32, within a few ulps of the correctly rounded value, vectorisable.
@@ -136,7 +139,7 @@ pub(crate) fn tanh_f32(x: f32) -> f32 {
     let p = expm1_reduced_f32(r);
     let k = m.to_bits().wrapping_sub(MAGIC_F32.to_bits());
     let s = f32::from_bits(k.wrapping_add(127) << 23);
-    let e = s * p + (s - 1.0);
+    let e = s.mul_add(p, s - 1.0);
     (e / (e + 2.0)).copysign(x)
 }
 
@@ -152,7 +155,7 @@ pub(crate) fn tanh_f64(x: f64) -> f64 {
     let p = expm1_reduced_f64(r);
     let k = m.to_bits().wrapping_sub(MAGIC_F64.to_bits());
     let s = f64::from_bits(k.wrapping_add(1023) << 52);
-    let e = s * p + (s - 1.0);
+    let e = s.mul_add(p, s - 1.0);
     (e / (e + 2.0)).copysign(x)
 }
 
@@ -206,11 +209,11 @@ pub(crate) fn ln_1p_unit_f32(y: f32) -> f32 {
     let s = f / (2.0 + f);
     let s2 = s * s;
     // 2 (s + s^3/3 + ... + s^9/9); the s^11 term is < 2^-28 relative.
-    let mut q = 1.0 / 9.0;
-    q = q * s2 + 1.0 / 7.0;
-    q = q * s2 + 1.0 / 5.0;
-    q = q * s2 + 1.0 / 3.0;
-    let l = 2.0 * (s + s * s2 * q);
+    let mut q: f32 = 1.0 / 9.0;
+    q = q.mul_add(s2, 1.0 / 7.0);
+    q = q.mul_add(s2, 1.0 / 5.0);
+    q = q.mul_add(s2, 1.0 / 3.0);
+    let l = 2.0 * (s * s2).mul_add(q, s);
     let l = if big { l + std::f32::consts::LN_2 } else { l };
     let d = u - 1.0;
     if d == 0.0 { y } else { l * (y / d) }
@@ -225,13 +228,13 @@ pub(crate) fn ln_1p_unit_f64(y: f64) -> f64 {
     let s = f / (2.0 + f);
     let s2 = s * s;
     // 2 (s + s^3/3 + ... + s^21/21); the s^23 term is < 2^-56 relative.
-    let mut q = 1.0 / 21.0;
+    let mut q: f64 = 1.0 / 21.0;
     let mut k = 19.0;
     while k > 1.0 {
-        q = q * s2 + 1.0 / k;
+        q = q.mul_add(s2, 1.0 / k);
         k -= 2.0;
     }
-    let l = 2.0 * (s + s * s2 * q);
+    let l = 2.0 * (s * s2).mul_add(q, s);
     let l = if big { l + std::f64::consts::LN_2 } else { l };
     let d = u - 1.0;
     if d == 0.0 { y } else { l * (y / d) }
