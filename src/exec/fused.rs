@@ -159,7 +159,8 @@ impl<F: Float> FusedPass<F> {
                 } else {
                     t.z[h].clear();
                 }
-                grow(&mut t.a[h], rows * w);
+                // One more column than units: see `Net::chunk_forward`.
+                grow(&mut t.a[h], rows * (w + 1));
             }
             grow(&mut t.zs, rows * widest);
             grow(&mut t.o, rows * n_out);

@@ -471,9 +471,12 @@ impl<F: Float> Net<F> {
 
     /// Forward through every layer for one chunk: the `len` points from `start` of a range
     /// whose normalised inputs are `xhat` (input i at [i·np, (i+1)·np)). Layer h's
-    /// activation jets are written to `c.a[h]` at offset K·start·w (its pre-activation jets to
-    /// `c.z[h]` there too when the activation's adjoint needs them, else to scratch); the
-    /// output jets, bias included, to `c.o` ((K·len) × n_out, column-major).
+    /// activation jets are written to `c.a[h]` at offset K·start·(w + 1), as a (K·len) ×
+    /// (w + 1) column-major block whose last column is 1 on the value rows and 0 elsewhere:
+    /// the next layer's bias is applied to the value rows only, so with that column its
+    /// weight and bias gradients are one GEMM, [W̄ | b̄] += z̄ᵀ·[A | 1]. Its pre-activation jets
+    /// go to `c.z[h]` at offset K·start·w when the activation's adjoint needs them, else to
+    /// scratch; the output jets, bias included, to `c.o` ((K·len) × n_out, column-major).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn chunk_forward(
         &self,
@@ -514,27 +517,31 @@ impl<F: Float> Net<F> {
                     });
                 }
             } else {
-                let prev = self.layers[h - 1].fan_out;
-                let ap = &a[h - 1][k * start * prev..k * (start + len) * prev];
+                let ap = &a[h - 1][k * start * (wi + 1)..k * (start + len) * (wi + 1)];
                 gemm(
                     MatMut::from_column_major_slice_mut(zh, rows, w),
                     Accum::Replace,
-                    MatRef::from_column_major_slice(ap, rows, wi),
+                    MatRef::from_column_major_slice(&ap[..rows * wi], rows, wi),
                     self.weight(h).transpose(),
                 );
             }
+            let (ah, ones) =
+                a[h][k * start * (w + 1)..k * (start + len) * (w + 1)].split_at_mut(rows * w);
             if full {
-                activation::forward_chunk(act, plan, len, self.bias(h), zh, &mut a[h][range], s);
+                activation::forward_chunk(act, plan, len, self.bias(h), zh, ah, s);
+                let (value, tangents) = ones.split_at_mut(len);
+                value.fill(<F as Float>::one());
+                tangents.fill(<F as Float>::zero());
             }
         }
         let l = n_hidden;
         let (wi, n_out) = (self.layers[l].fan_in, self.layers[l].fan_out);
-        let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
+        let ap = &a[l - 1][k * start * (wi + 1)..k * (start + len) * (wi + 1)];
         let oc = &mut o[..rows * n_out];
         gemm(
             MatMut::from_column_major_slice_mut(oc, rows, n_out),
             Accum::Replace,
-            MatRef::from_column_major_slice(ap, rows, wi),
+            MatRef::from_column_major_slice(&ap[..rows * wi], rows, wi),
             self.weight(l).transpose(),
         );
         if full {
@@ -691,14 +698,19 @@ impl<F: Float> Net<F> {
             });
         }
         let oc = &o[..rows * n_out];
-        let ap = &a[l - 1][k * start * wi..k * (start + len) * wi];
-        let (gw, gb) = grad[lay.weight..lay.bias + n_out].split_at_mut(lay.bias - lay.weight);
+        // [W̄ | b̄] += z̄ᵀ·[A | 1] (the stored activations carry the ones column; in GEMM-only
+        // mode it is never written, and what this adds is not read).
+        let ap = &a[l - 1][k * start * (wi + 1)..k * (start + len) * (wi + 1)];
         let om = MatRef::from_column_major_slice(oc, rows, n_out);
-        let am = MatRef::from_column_major_slice(ap, rows, wi);
-        let mut gwm = MatMut::from_column_major_slice_mut(gw, n_out, wi);
+        let am = MatRef::from_column_major_slice(ap, rows, wi + 1);
+        let mut gwm = MatMut::from_column_major_slice_mut(
+            &mut grad[lay.weight..lay.bias + n_out],
+            n_out,
+            wi + 1,
+        );
         if n_out <= FEW_OUTPUTS {
-            // W̄ += z̄ᵀ·A with few rows: one GEMV per output is faster than faer's GEMM of
-            // that shape (measured, 384 rows, 2 × 32: 1.9 µs for the two GEMVs vs 5.5 µs).
+            // With few rows: one GEMV per output is faster than faer's GEMM of that shape
+            // (measured, 384 rows, 2 × 32: 1.9 µs for the two GEMVs vs 5.5 µs).
             for j in 0..n_out {
                 gemm(
                     gwm.as_mut().row_mut(j).transpose_mut().as_mat_mut(),
@@ -709,9 +721,6 @@ impl<F: Float> Net<F> {
             }
         } else {
             gemm(gwm, Accum::Add, om.transpose(), am);
-        }
-        if full {
-            bias_grad(oc, rows, len, n_out, gb, s);
         }
         if n_out <= FEW_OUTPUTS {
             // Ā = z̄·W with an inner dimension of a few outputs: a rank-few update, faster
@@ -742,7 +751,7 @@ impl<F: Float> Net<F> {
                     plan,
                     len,
                     z[h].get(range.clone()).unwrap_or(&[]),
-                    &a[h][range],
+                    &a[h][k * start * (w + 1)..][..rows * w],
                     g,
                     s,
                 );
@@ -776,18 +785,15 @@ impl<F: Float> Net<F> {
                 }
                 break;
             }
-            let (gw, gb) = grad[lay.weight..lay.bias + w].split_at_mut(lay.bias - lay.weight);
-            let ap = &a[h - 1][k * start * wi..k * (start + len) * wi];
+            let ap = &a[h - 1][k * start * (wi + 1)..k * (start + len) * (wi + 1)];
             let gm = MatRef::from_column_major_slice(&*g, rows, w);
+            // [W̄ | b̄] += z̄ᵀ·[A | 1], as for the output layer.
             gemm(
-                MatMut::from_column_major_slice_mut(gw, w, wi),
+                MatMut::from_column_major_slice_mut(&mut grad[lay.weight..lay.bias + w], w, wi + 1),
                 Accum::Add,
                 gm.transpose(),
-                MatRef::from_column_major_slice(ap, rows, wi),
+                MatRef::from_column_major_slice(ap, rows, wi + 1),
             );
-            if full {
-                bias_grad(g, rows, len, w, gb, s);
-            }
             gemm(
                 MatMut::from_column_major_slice_mut(&mut other[..rows * wi], rows, wi),
                 Accum::Replace,
@@ -995,25 +1001,4 @@ impl<F: Float> Kernel for FlushNegligible<'_, F> {
             };
         }
     }
-}
-
-/// `b̄[u] += Σ z̄[:, u]` over the chunk's value rows (the first `len` of each column of
-/// `g`, `rows` long), as a GEMV against a column of ones written to `ones`: faer's kernel
-/// is vectorised, where our per-column reduction compiled two lanes wide here.
-fn bias_grad<F: Float>(
-    g: &[F],
-    rows: usize,
-    len: usize,
-    units: usize,
-    gb: &mut [F],
-    ones: &mut [F],
-) {
-    let ones = &mut ones[..len];
-    ones.fill(<F as Float>::one());
-    gemm(
-        MatMut::from_column_major_slice_mut(gb, units, 1),
-        Accum::Add,
-        MatRef::from_column_major_slice_with_stride(g, len, units, rows).transpose(),
-        MatRef::from_column_major_slice(&*ones, len, 1),
-    );
 }

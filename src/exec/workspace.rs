@@ -176,7 +176,8 @@ impl<F: Float> Workspace<F> {
             for (h, &w) in hidden.iter().enumerate() {
                 let zlen = if store_z { comps * np * w } else { 0 };
                 ts.z[h].resize(zlen, <F as Float>::zero());
-                ts.a[h].resize(comps * np * w, <F as Float>::zero());
+                // One more column than units: see `Net::chunk_forward`.
+                ts.a[h].resize(comps * np * (w + 1), <F as Float>::zero());
             }
             ts.out.resize(requested * np * n_out, <F as Float>::zero());
             let zs = if store_z { 0 } else { comps * chunk * widest };
