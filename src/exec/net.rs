@@ -497,7 +497,7 @@ impl<F: Float> Net<F> {
         for h in 0..n_hidden {
             let lay = self.layers[h];
             let (wi, w) = (lay.fan_in, lay.fan_out);
-            let range = k * start * w..k * (start + len) * w;
+            let range = block(k, start, len, w);
             let zh = if z[h].is_empty() {
                 &mut zs[..rows * w]
             } else {
@@ -517,7 +517,7 @@ impl<F: Float> Net<F> {
                     });
                 }
             } else {
-                let ap = &a[h - 1][k * start * (wi + 1)..k * (start + len) * (wi + 1)];
+                let ap = &a[h - 1][block(k, start, len, wi + 1)];
                 gemm(
                     MatMut::from_column_major_slice_mut(zh, rows, w),
                     Accum::Replace,
@@ -525,8 +525,7 @@ impl<F: Float> Net<F> {
                     self.weight(h).transpose(),
                 );
             }
-            let (ah, ones) =
-                a[h][k * start * (w + 1)..k * (start + len) * (w + 1)].split_at_mut(rows * w);
+            let (ah, ones) = a[h][block(k, start, len, w + 1)].split_at_mut(rows * w);
             if full {
                 activation::forward_chunk(act, plan, len, self.bias(h), zh, ah, s);
                 let (value, tangents) = ones.split_at_mut(len);
@@ -536,7 +535,7 @@ impl<F: Float> Net<F> {
         }
         let l = n_hidden;
         let (wi, n_out) = (self.layers[l].fan_in, self.layers[l].fan_out);
-        let ap = &a[l - 1][k * start * (wi + 1)..k * (start + len) * (wi + 1)];
+        let ap = &a[l - 1][block(k, start, len, wi + 1)];
         let oc = &mut o[..rows * n_out];
         gemm(
             MatMut::from_column_major_slice_mut(oc, rows, n_out),
@@ -700,7 +699,7 @@ impl<F: Float> Net<F> {
         let oc = &o[..rows * n_out];
         // [W̄ | b̄] += z̄ᵀ·[A | 1] (the stored activations carry the ones column; in GEMM-only
         // mode it is never written, and what this adds is not read).
-        let ap = &a[l - 1][k * start * (wi + 1)..k * (start + len) * (wi + 1)];
+        let ap = &a[l - 1][block(k, start, len, wi + 1)];
         let om = MatRef::from_column_major_slice(oc, rows, n_out);
         let am = MatRef::from_column_major_slice(ap, rows, wi + 1);
         let mut gwm = MatMut::from_column_major_slice_mut(
@@ -743,7 +742,7 @@ impl<F: Float> Net<F> {
         for h in (0..n_hidden).rev() {
             let lay = self.layers[h];
             let (wi, w) = (lay.fan_in, lay.fan_out);
-            let range = k * start * w..k * (start + len) * w;
+            let range = block(k, start, len, w);
             let g = &mut cur[..rows * w];
             if full {
                 activation::backward_chunk(
@@ -751,7 +750,7 @@ impl<F: Float> Net<F> {
                     plan,
                     len,
                     z[h].get(range.clone()).unwrap_or(&[]),
-                    &a[h][k * start * (w + 1)..][..rows * w],
+                    &a[h][block(k, start, len, w + 1)][..rows * w],
                     g,
                     s,
                 );
@@ -785,7 +784,7 @@ impl<F: Float> Net<F> {
                 }
                 break;
             }
-            let ap = &a[h - 1][k * start * (wi + 1)..k * (start + len) * (wi + 1)];
+            let ap = &a[h - 1][block(k, start, len, wi + 1)];
             let gm = MatRef::from_column_major_slice(&*g, rows, w);
             // [W̄ | b̄] += z̄ᵀ·[A | 1], as for the output layer.
             gemm(
@@ -826,6 +825,12 @@ pub(crate) struct AdjointBuffers<'a, F> {
     pub g1: &'a mut [F],
     pub g2: &'a mut [F],
     pub s: &'a mut [F],
+}
+
+/// Where a chunk's block of a layer's stored jets lies: `len` points from `start`, K jet
+/// components, `cols` columns, stored chunk after chunk ((K·len) × cols column-major each).
+fn block(k: usize, start: usize, len: usize, cols: usize) -> std::ops::Range<usize> {
+    k * start * cols..k * (start + len) * cols
 }
 
 /// Runs `f` on every thread's state: inline for one, on the rayon pool for more.
