@@ -111,6 +111,29 @@ fn split_is_scored_on_outermost_edges_with_a_warning() {
 }
 
 #[test]
+fn a_front_at_the_domain_end_is_warned_about() {
+    let mut m = edge_metrics(
+        &[obs(1.7, 3.4, 0.5), obs(5.1, 8.6, 4.1), obs(8.5, 14.4, 8.8)],
+        &[single(0.3, 22.0), single(4.0, 21.9), single(8.5, 22.0)],
+    )
+    .unwrap();
+    assert!(m.warnings.is_empty());
+    m.warn_fronts_at_end(22.0);
+    assert_eq!(
+        m.warnings,
+        vec![
+            "front at the domain's end (x = 22.00) at t = 1.700, 8.500: the wet region reaches \
+             the boundary, so those fronts are the domain's, not the flow's"
+                .to_string()
+        ]
+    );
+    // Fronts inside the domain leave the warnings as they were.
+    let mut inside = edge_metrics(&[obs(1.7, 3.4, 0.5)], &[single(0.3, 3.6)]).unwrap();
+    inside.warn_fronts_at_end(22.0);
+    assert!(inside.warnings.is_empty());
+}
+
+#[test]
 fn metric_input_errors_are_values() {
     assert_eq!(
         edge_metrics(&[], &[]),

@@ -116,7 +116,9 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
             .iter()
             .map(|o| edges_at(o.t))
             .collect::<Result<_, _>>()?;
-        report.edges = Some(edge_metrics(&holdout, &pred).map_err(err)?);
+        let mut edges = edge_metrics(&holdout, &pred).map_err(err)?;
+        edges.warn_fronts_at_end(xs[xs.len() - 1]);
+        report.edges = Some(edges);
     }
     // Training rows (for the figure): every rows term's selection.
     let mut training = vec![];

@@ -93,6 +93,27 @@ pub struct EdgeMetrics {
     pub warnings: Vec<String>,
 }
 
+impl EdgeMetrics {
+    /// Warns about the rows whose predicted front is the last grid point `x_end`: the wet
+    /// region reaches the domain's downslope end there (a film over the whole bed, or flow
+    /// leaving the domain), so that front is the domain's, not the flow's, and its error says
+    /// little. A run like that is usually a failed fit even when no profile is dry.
+    pub fn warn_fronts_at_end(&mut self, x_end: f64) {
+        let times: Vec<String> = (self.rows.iter())
+            .filter(|r| r.predicted.outermost().is_some_and(|(_, f)| f >= x_end))
+            .map(|r| sig4(r.observed.t))
+            .collect();
+        if !times.is_empty() {
+            self.warnings.push(format!(
+                "front at the domain's end (x = {}) at t = {}: the wet region reaches the \
+                 boundary, so those fronts are the domain's, not the flow's",
+                sig4(x_end),
+                times.join(", ")
+            ));
+        }
+    }
+}
+
 /// Scores `predicted[i]` against `observed[i]` (the caller passes the rows to score, e.g. the
 /// held-out ones; the paper's track_err uses its N = 4 held-out rows).
 pub fn edge_metrics(
