@@ -6,7 +6,9 @@
 //! - [`diag`]: diagnostics rendered rustc-style;
 //! - [`check`]: name resolution and validation → [`Model`];
 //! - [`model`]: the checked problem: coordinates, network, equations, loss terms, schedule;
-//! - [`data`]: observation CSV files.
+//! - [`data`]: observation CSV files;
+//! - [`overrides`]: `--set name=value` applied to the syntax tree;
+//! - [`spans`]: one walk over every span of a syntax tree.
 
 pub mod ast;
 pub mod diag;
@@ -17,6 +19,7 @@ pub mod check;
 pub mod data;
 pub mod model;
 pub mod overrides;
+pub mod spans;
 pub mod summary;
 
 pub use check::{LoadError, check_source, load};

@@ -45,59 +45,6 @@ fn shift_span(s: &mut Span, by: usize) {
     s.end += by;
 }
 
-fn shift_name(n: &mut Name, by: usize) {
-    shift_span(&mut n.span, by);
-}
-
-fn shift_expr(e: &mut Expr, by: usize) {
-    shift_span(&mut e.span, by);
-    match &mut e.kind {
-        ExprKind::Num(_) => {}
-        ExprKind::Unit(a, _, s) => {
-            shift_span(s, by);
-            shift_expr(a, by);
-        }
-        ExprKind::Name(n) => shift_name(n, by),
-        ExprKind::Call(f, args) => {
-            shift_name(f, by);
-            args.iter_mut().for_each(|a| shift_expr(a, by));
-        }
-        ExprKind::Neg(a) | ExprKind::Not(a) | ExprKind::Indicator(a) => shift_expr(a, by),
-        ExprKind::Bin(_, a, b) => {
-            shift_expr(a, by);
-            shift_expr(b, by);
-        }
-    }
-}
-
-fn shift_object(o: &mut Object, by: usize) {
-    shift_span(&mut o.span, by);
-    shift_name(&mut o.name, by);
-    for a in &mut o.args {
-        if let Some(k) = &mut a.key {
-            shift_name(k, by);
-        }
-        shift_svalue(&mut a.value, by);
-    }
-}
-
-fn shift_svalue(v: &mut SValue, by: usize) {
-    match v {
-        SValue::Str(_, s) => shift_span(s, by),
-        SValue::List(items, s) => {
-            shift_span(s, by);
-            items.iter_mut().for_each(|i| shift_svalue(i, by));
-        }
-        SValue::Repeat(item, n, s) => {
-            shift_span(s, by);
-            shift_svalue(item, by);
-            shift_expr(n, by);
-        }
-        SValue::Object(o) => shift_object(o, by),
-        SValue::Expr(e) => shift_expr(e, by),
-    }
-}
-
 /// Sets `key = value` in an argument list (replacing an existing entry or adding one).
 fn set_arg(args: &mut Vec<Arg>, key: &str, value: SValue, span: Span) {
     if let Some(a) = args
@@ -167,7 +114,7 @@ pub fn apply(
                 continue;
             }
         };
-        shift_svalue(&mut value, offset);
+        super::spans::svalue(&mut value, &mut |s| shift_span(s, offset));
         if let Err(d) = apply_one(file, &o.key, value, key_span) {
             errors.push(d);
         }
@@ -353,6 +300,20 @@ pub fn load_with_base(
     base: &std::path::Path,
     overrides: &[Override],
 ) -> Result<(super::Model, super::Source, Vec<Diagnostic>), super::LoadError> {
+    use super::LoadError;
+    let (file, src) = parse_with(path, overrides)?;
+    let (model, diags) = super::check::check_file(&file, base);
+    match model {
+        Some(m) => Ok((m, src, diags)),
+        None => Err(LoadError::Invalid(src, diags)),
+    }
+}
+
+/// Reads and parses a spec file and applies overrides, without checking it.
+fn parse_with(
+    path: &std::path::Path,
+    overrides: &[Override],
+) -> Result<(SpecFile, super::Source), super::LoadError> {
     use super::{LoadError, Source};
     let mut text = std::fs::read_to_string(path)
         .map_err(|e| LoadError::Io(format!("cannot read {}: {e}", path.display())))?;
@@ -361,13 +322,26 @@ pub fn load_with_base(
         Ok(f) => f,
         Err(d) => return Err(LoadError::Invalid(Source::new(shown, text), vec![d])),
     };
-    if let Err(ds) = apply(&mut file, &mut text, overrides) {
-        return Err(LoadError::Invalid(Source::new(shown, text), ds));
+    match apply(&mut file, &mut text, overrides) {
+        Ok(()) => Ok((file, Source::new(shown, text))),
+        Err(ds) => Err(LoadError::Invalid(Source::new(shown, text), ds)),
     }
-    let src = Source::new(shown, text);
+}
+
+/// What a spec with overrides *is*, as text: two (spec, overrides) pairs with the same
+/// identity describe the same problem, whatever the order, spelling or position of their
+/// overrides (`pde.weight=1` twice, or a setting restated at the value it already had).
+/// The spec is checked too, so an identity belongs to a spec that would run.
+pub fn identity(
+    path: &std::path::Path,
+    base: &std::path::Path,
+    overrides: &[Override],
+) -> Result<String, super::LoadError> {
+    use super::LoadError;
+    let (file, src) = parse_with(path, overrides)?;
     let (model, diags) = super::check::check_file(&file, base);
-    match model {
-        Some(m) => Ok((m, src, diags)),
-        None => Err(LoadError::Invalid(src, diags)),
+    if model.is_none() {
+        return Err(LoadError::Invalid(src, diags));
     }
+    Ok(format!("{:?}", super::spans::erase_positions(&file)))
 }
