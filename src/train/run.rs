@@ -103,6 +103,10 @@ pub struct Summary {
     pub lbfgs_stops: Vec<String>,
     /// Wall time of this process's part of the run (seconds).
     pub wall_seconds: f64,
+    /// Wall time of the whole run, over every process that worked on it (seconds); the
+    /// earlier processes' part is carried in the checkpoint.
+    #[serde(default)]
+    pub total_wall_seconds: f64,
     /// The run's settings.
     pub settings: Settings,
 }
@@ -233,6 +237,9 @@ fn term_message(m: &Model, values: &[f64], active: &[usize]) -> String {
         .join("  ")
 }
 
+/// The checkpoint label carrying the wall time spent on the run so far.
+const WALL_LABEL: &str = "wall_seconds";
+
 /// Trains `m` in float type `F`, writing into `out`. With `resume`, continues from the
 /// checkpoint in `out`.
 pub fn train<F: Float>(
@@ -288,6 +295,8 @@ pub fn train_until<F: Float>(
             + pos.step
     };
     let mut history = History::new(m);
+    // Wall time spent on this run by the processes before this one (resumed runs).
+    let mut earlier_seconds = 0.0;
     if resume {
         let c: Checkpoint<F> = setup(checkpoint::load(&ckpt_path, net.n_params()))?;
         setup(net.set_params(&c.params))?;
@@ -297,6 +306,12 @@ pub fn train_until<F: Float>(
         if let OptimiserState::Adam(s) = c.optimiser {
             adam_state = Some(s);
         }
+        earlier_seconds = c
+            .labels
+            .get(WALL_LABEL)
+            .and_then(|v| v.parse::<f64>().ok())
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .unwrap_or(0.0);
         history = History::read(m, &out.join("history.csv"), global(start))?;
     } else {
         if out.exists()
@@ -361,7 +376,10 @@ pub fn train_until<F: Float>(
             params: net.params().to_vec(),
             optimiser: opt,
             rng: rng.state(),
-            labels: BTreeMap::new(),
+            labels: BTreeMap::from([(
+                WALL_LABEL.to_string(),
+                (earlier_seconds + started.elapsed().as_secs_f64()).to_string(),
+            )]),
         };
         setup(checkpoint::save(&ckpt_path, &c))?;
         history.write(&out.join("history.csv"))
@@ -578,6 +596,7 @@ pub fn train_until<F: Float>(
         lbfgs_iterations,
         lbfgs_stops,
         wall_seconds: started.elapsed().as_secs_f64(),
+        total_wall_seconds: earlier_seconds + started.elapsed().as_secs_f64(),
         settings: settings.clone(),
     };
     let json = setup(serde_json::to_string_pretty(&summary))?;
