@@ -47,6 +47,61 @@ enum Command {
         /// The run directory written by `talus train`.
         run: PathBuf,
     },
+    /// Run a study's variants over its seeds (train + eval each), then tabulate them.
+    Sweep(SweepArgs),
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// The study file (studies/*.study).
+    study: PathBuf,
+    /// Runs at a time (default: the cores divided by --threads).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Threads per run (default: the study's, else 1).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Scale every step count (default: the study's).
+    #[arg(long)]
+    budget: Option<f64>,
+    /// Scale every point count (default: the study's).
+    #[arg(long)]
+    points: Option<f64>,
+    /// Use seeds 0..K instead of the study's.
+    #[arg(long, value_name = "K")]
+    seeds: Option<u64>,
+    /// Only these variants (comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Print what would run, and run nothing.
+    #[arg(long)]
+    dry_run: bool,
+    /// Make the tables from the run directories that exist; run nothing.
+    #[arg(long)]
+    collect: bool,
+    /// Write a cluster job array instead of running here.
+    #[arg(long, value_enum)]
+    emit: Option<Emit>,
+    /// Slurm partition (with --emit slurm).
+    #[arg(long)]
+    partition: Option<String>,
+    /// Slurm time limit per run, HH:MM:SS (with --emit slurm).
+    #[arg(long, default_value = "02:00:00")]
+    time: String,
+    /// Slurm CPUs per run (with --emit slurm; default: --threads).
+    #[arg(long)]
+    cpus: Option<usize>,
+    /// Directory of the runs (runs/<study>/... beneath it).
+    #[arg(long, default_value = "runs")]
+    runs: PathBuf,
+    /// Allow jobs × threads to exceed the cores.
+    #[arg(long)]
+    oversubscribe: bool,
+}
+
+#[derive(Copy, Clone, PartialEq, Eq, clap::ValueEnum)]
+enum Emit {
+    Slurm,
 }
 
 #[derive(clap::Args)]
@@ -152,6 +207,7 @@ pub fn main() -> i32 {
         Command::Bench(a) => bench(a),
         Command::Simulate(a) => simulate(a),
         Command::Eval { run } => eval(&run),
+        Command::Sweep(a) => sweep(a),
     }
 }
 
@@ -461,4 +517,170 @@ fn eval(run: &Path) -> i32 {
             1
         }
     }
+}
+
+fn sweep(a: SweepArgs) -> i32 {
+    use crate::study::{file, local, plan, report, slurm};
+    exit_code((|| -> Result<(), String> {
+        let mut study = file::load(&a.study).map_err(|e| {
+            eprint!("{}", e.render());
+            String::new()
+        })?;
+        if let Some(b) = a.budget {
+            if !(b > 0.0 && b.is_finite()) {
+                return Err("--budget must be a positive number".into());
+            }
+            study.budget = b;
+        }
+        if let Some(p) = a.points {
+            if !(p > 0.0 && p.is_finite()) {
+                return Err("--points must be a positive number".into());
+            }
+            study.points = p;
+        }
+        if let Some(k) = a.seeds {
+            if k == 0 || k > file::MAX_SEEDS {
+                return Err(format!("--seeds must be from 1 to {}", file::MAX_SEEDS));
+            }
+            study.seeds = (0..k).collect();
+        }
+        if let Some(t) = a.threads {
+            if t == 0 {
+                return Err("--threads must be at least 1".into());
+            }
+            study.threads = t;
+        }
+        let plan = plan::plan(study, &a.runs, &a.only)?;
+        for (i, v) in plan.variants.iter().enumerate() {
+            if let (plan::VariantPlan::Invalid { rendered, .. }, true) = (v, plan.selected[i]) {
+                eprintln!(
+                    "variant `{}` does not load; its runs are recorded as failed:",
+                    plan.study.variants[i].name
+                );
+                eprint!("{rendered}");
+            }
+        }
+        if a.dry_run {
+            print!("{}", dry_run(&plan));
+            return Ok(());
+        }
+        let exe = std::env::current_exe().map_err(|e| format!("cannot find talus itself: {e}"))?;
+        if a.emit == Some(Emit::Slurm) {
+            slurm::check_time(&a.time)?;
+            let cpus = a.cpus.unwrap_or(plan.study.threads);
+            if cpus == 0 {
+                return Err("--cpus must be at least 1".into());
+            }
+            let opts = slurm::SlurmOptions {
+                partition: a.partition.clone(),
+                time: a.time.clone(),
+                cpus,
+                exe,
+                workdir: std::env::current_dir().map_err(|e| e.to_string())?,
+                command: format!(
+                    "talus {}",
+                    std::env::args().skip(1).collect::<Vec<_>>().join(" ")
+                ),
+            };
+            let (script, manifest) = slurm::write(&plan, &opts)?;
+            println!(
+                "wrote {} ({} array tasks) and {}",
+                script.display(),
+                plan.runs.len(),
+                manifest.display()
+            );
+            println!("submit: sbatch {}", script.display());
+            println!("then:   talus sweep {} --collect", a.study.display());
+            return Ok(());
+        }
+        if !a.collect {
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let jobs = a.jobs.unwrap_or((cores / plan.study.threads).max(1));
+            if jobs == 0 {
+                return Err("--jobs must be at least 1".into());
+            }
+            if jobs * plan.study.threads > cores && !a.oversubscribe {
+                return Err(format!(
+                    "{jobs} jobs × {} threads exceed this machine's {cores} cores; lower --jobs or --threads, or pass --oversubscribe",
+                    plan.study.threads
+                ));
+            }
+            let t = local::run(&plan, &local::LocalOptions { jobs, exe })?;
+            eprintln!(
+                "sweep: {} runs: {} trained, {} resumed, {} evaluated only, {} skipped (finished), {} failed",
+                plan.runs.len(),
+                t.trained,
+                t.resumed,
+                t.evaluated,
+                t.skipped,
+                t.failed
+            );
+        }
+        let (tables, files) = report::write(&plan)?;
+        print!("{}", tables.markdown());
+        for f in files {
+            println!("wrote {}", f.display());
+        }
+        Ok(())
+    })())
+}
+
+/// What `talus sweep --dry-run` prints: each run, what it needs next, and its command lines.
+fn dry_run(plan: &crate::study::plan::Plan) -> String {
+    use crate::study::local::{Action, action};
+    use crate::study::plan::{VariantPlan, shell_line};
+    use std::fmt::Write;
+    let mut o = String::new();
+    let s = &plan.study;
+    let _ = writeln!(
+        o,
+        "study `{}`: base {}, {} variant(s), seeds {:?}, budget {}, points {}, {} thread(s) per run",
+        s.name,
+        s.base.display(),
+        s.variants.len(),
+        s.seeds,
+        s.budget,
+        s.points,
+        s.threads
+    );
+    for (i, v) in plan.variants.iter().enumerate() {
+        if !plan.selected[i] {
+            continue;
+        }
+        let name = &s.variants[i].name;
+        match v {
+            VariantPlan::Runs { owner } if *owner != i => {
+                let _ = writeln!(
+                    o,
+                    "variant {name}: the same spec as `{}`; reads its runs",
+                    s.variants[*owner].name
+                );
+            }
+            VariantPlan::Runs { .. } => {
+                let _ = writeln!(o, "variant {name}:");
+            }
+            VariantPlan::Invalid { reason, .. } => {
+                let _ = writeln!(o, "variant {name}: FAILED: {reason}");
+            }
+        }
+    }
+    let _ = writeln!(o, "{} run(s):", plan.runs.len());
+    for run in &plan.runs {
+        let st = crate::study::rundir::state(&run.dir);
+        let (what, args) = match action(&st) {
+            Action::Train => ("train", vec![plan.train_args(run), plan.eval_args(run)]),
+            Action::Resume => ("resume", vec![plan.resume_args(run), plan.eval_args(run)]),
+            Action::Evaluate => ("evaluate", vec![plan.eval_args(run)]),
+            Action::Skip => ("skip (finished)", vec![]),
+        };
+        let _ = writeln!(
+            o,
+            "  {} seed {}: {what}",
+            s.variants[run.variant].name, run.seed
+        );
+        for a in args {
+            let _ = writeln!(o, "    {}", shell_line("talus", &a));
+        }
+    }
+    o
 }

@@ -20,4 +20,5 @@ pub mod exec;
 pub mod expr;
 pub mod fv;
 pub mod spec;
+pub mod study;
 pub mod train;

@@ -16,6 +16,7 @@ pub mod plot;
 mod plot_edges;
 mod plot_losses;
 mod plot_profiles;
+mod plot_strip;
 pub mod report;
 
 pub use compare::{Comparison, ComparisonRow, ComparisonSummary, FieldSnapshot, compare_fields};

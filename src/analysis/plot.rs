@@ -11,7 +11,8 @@
 //! and lines scale with the figure height.
 //!
 //! This file holds the shared layout and the public entry points; each figure's drawing lives
-//! beside it (`plot_edges.rs`, `plot_profiles.rs`, `plot_losses.rs`).
+//! beside it (`plot_edges.rs`, `plot_profiles.rs`, `plot_losses.rs`, and `plot_strip.rs`, the
+//! spread of a study's runs).
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -91,6 +92,7 @@ pub struct FigureFiles {
 pub use super::plot_edges::{EdgeTrajectories, plot_edge_trajectories};
 pub use super::plot_losses::{LossHistory, plot_losses};
 pub use super::plot_profiles::{DepthProfiles, plot_depth_profiles};
+pub use super::plot_strip::{Strip, StripPoint, plot_strip};
 
 // ---------------------------------------------------------------------------------------
 // Shared layout, for the figure files beside this one

@@ -1,0 +1,196 @@
+//! The outcome of every planned run, read from whatever run directories exist: the same code
+//! after a local sweep and after a cluster's job array (`talus sweep --collect`).
+
+use serde::Serialize;
+use serde_json::Value;
+
+use super::file::Study;
+use super::metric::Metric;
+use super::plan::{Plan, Run, VariantPlan};
+use super::rundir::{RunState, last_error, state};
+
+/// How a run ended, as tables count it.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Evaluated, and the success criterion holds.
+    Success,
+    /// Evaluated cleanly, but the criterion does not hold (the reason names the bound).
+    Missed,
+    /// The evaluation FAILED: the run collapsed (dry at a held-out time) or is not finite.
+    Collapsed,
+    /// Training or evaluation stopped with an error, or the variant does not load.
+    Failed,
+    /// Not run (or not finished) yet.
+    Pending,
+}
+
+impl Outcome {
+    /// The word in tables.
+    pub fn word(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::Missed => "missed",
+            Outcome::Collapsed => "collapsed",
+            Outcome::Failed => "failed",
+            Outcome::Pending => "pending",
+        }
+    }
+}
+
+/// One run's result.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Record {
+    /// The variant whose directory holds the run.
+    pub variant: String,
+    /// Seed.
+    pub seed: u64,
+    /// Run directory (none for a variant that does not load).
+    pub dir: Option<String>,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Why, in words (the failed bound, the collapse, the error); empty on success.
+    pub reason: String,
+    /// Every metric measured, by name (absent when not measured).
+    pub values: std::collections::BTreeMap<String, f64>,
+    /// What the evaluation said of its observations ("... is SYNTHETIC ..."), if anything.
+    pub data_note: Option<String>,
+}
+
+impl Record {
+    /// The value of a metric, if measured.
+    pub fn value(&self, m: Metric) -> Option<f64> {
+        self.values.get(m.name()).copied()
+    }
+}
+
+fn read_json(path: &std::path::Path) -> Option<Value> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
+/// The record of one planned run.
+pub fn record(plan: &Plan, run: &Run) -> Record {
+    let study = &plan.study;
+    let mut r = Record {
+        variant: study.variants[run.variant].name.clone(),
+        seed: run.seed,
+        dir: Some(run.dir.display().to_string()),
+        outcome: Outcome::Pending,
+        reason: String::new(),
+        values: Default::default(),
+        data_note: None,
+    };
+    let log_error = || last_error(&plan.log_path(run));
+    match state(&run.dir) {
+        RunState::Evaluated => {}
+        RunState::Failed(reason) => {
+            r.outcome = Outcome::Failed;
+            r.reason = reason;
+            return r;
+        }
+        RunState::Foreign(reason) => {
+            r.outcome = Outcome::Failed;
+            r.reason = reason;
+            return r;
+        }
+        RunState::Trained => {
+            match log_error() {
+                Some(e) => {
+                    r.outcome = Outcome::Failed;
+                    r.reason = format!("evaluation failed: {e}");
+                }
+                None => r.reason = "trained, not evaluated yet".into(),
+            }
+            return r;
+        }
+        RunState::Missing | RunState::Started | RunState::Interrupted => {
+            if let Some(e) = log_error() {
+                r.outcome = Outcome::Failed;
+                r.reason = e;
+            } else {
+                r.reason = "not finished".into();
+            }
+            return r;
+        }
+    }
+    let (Some(eval), summary) = (
+        read_json(&run.dir.join("eval.json")),
+        read_json(&run.dir.join("summary.json")),
+    ) else {
+        r.outcome = Outcome::Failed;
+        r.reason = "eval.json is unreadable".into();
+        return r;
+    };
+    for m in super::metric::ALL {
+        if let Some(v) = m.read(&eval, summary.as_ref()) {
+            r.values.insert(m.name().into(), v);
+        }
+    }
+    r.data_note = eval
+        .get("notes")
+        .and_then(Value::as_array)
+        .and_then(|a| {
+            a.iter()
+                .filter_map(Value::as_str)
+                .find(|n| n.starts_with("observations:"))
+        })
+        .map(String::from);
+    judge(study, &eval, &mut r);
+    r
+}
+
+/// Sets the outcome of an evaluated run from its status and the success criterion.
+fn judge(study: &Study, eval: &Value, r: &mut Record) {
+    if eval.get("status").and_then(Value::as_str) != Some("ok") {
+        let failures: Vec<&str> = eval
+            .get("failures")
+            .and_then(Value::as_array)
+            .map(|a| a.iter().filter_map(Value::as_str).collect())
+            .unwrap_or_default();
+        r.outcome = Outcome::Collapsed;
+        r.reason = failures.join("; ");
+        return;
+    }
+    let mut misses = vec![];
+    for b in &study.success.bounds {
+        match r.value(b.metric) {
+            Some(v) if b.holds(v) => {}
+            Some(v) => misses.push(format!(
+                "{} = {} (needs {} {})",
+                b.metric.name(),
+                crate::analysis::report::sig4(v),
+                b.cmp,
+                b.value
+            )),
+            None => misses.push(format!("{} not measured", b.metric.name())),
+        }
+    }
+    if misses.is_empty() {
+        r.outcome = Outcome::Success;
+    } else {
+        r.outcome = Outcome::Missed;
+        r.reason = misses.join(", ");
+    }
+}
+
+/// The records of a study: one per planned run, and one per seed of each selected variant
+/// that does not load.
+pub fn collect(plan: &Plan) -> Vec<Record> {
+    let mut out: Vec<Record> = plan.runs.iter().map(|run| record(plan, run)).collect();
+    for (i, v) in plan.variants.iter().enumerate() {
+        if let (VariantPlan::Invalid { reason, .. }, true) = (v, plan.selected[i]) {
+            for &seed in &plan.study.seeds {
+                out.push(Record {
+                    variant: plan.study.variants[i].name.clone(),
+                    seed,
+                    dir: None,
+                    outcome: Outcome::Failed,
+                    reason: format!("bad override: {reason}"),
+                    values: Default::default(),
+                    data_note: None,
+                });
+            }
+        }
+    }
+    out
+}

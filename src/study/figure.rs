@@ -1,0 +1,70 @@
+//! The study's figure: a metric (track_err by default) per seed per variant, on a log axis,
+//! grouped by table, coloured by outcome, with the success bound drawn across.
+
+use std::path::Path;
+
+use super::collect::Outcome;
+use super::metric::Metric;
+use super::tables::Tables;
+use crate::analysis::plot::{Figure, FigureFiles, Strip, StripPoint, plot_strip};
+
+const CLASSES: [Outcome; 4] = [
+    Outcome::Success,
+    Outcome::Missed,
+    Outcome::Collapsed,
+    Outcome::Failed,
+];
+
+/// Draws `metric` of every finished run of every table row into `<stem>.png/.svg`.
+pub fn plot(
+    stem: &Path,
+    t: &Tables,
+    metric: Metric,
+    bound: Option<f64>,
+) -> Result<FigureFiles, String> {
+    let mut data = Strip {
+        columns: vec![],
+        groups: vec![],
+        points: vec![],
+        classes: CLASSES.iter().map(|c| c.word().to_string()).collect(),
+        y_label: format!("{} (log)", metric.heading()),
+        line: bound.map(|b| (b, format!("success: {} ≤ {b}", metric.name()))),
+    };
+    for table in &t.tables {
+        data.groups.push((data.columns.len(), table.label.clone()));
+        for row in &table.rows {
+            let column = data.columns.len();
+            data.columns.push(row.variant.clone());
+            for r in t.runs.iter().filter(|r| r.variant == row.runs_of) {
+                let Some(class) = CLASSES.iter().position(|c| *c == r.outcome) else {
+                    continue; // pending: nothing to show yet
+                };
+                data.points.push(StripPoint {
+                    column,
+                    value: r.value(metric),
+                    class,
+                });
+            }
+        }
+    }
+    let caption = format!(
+        "study `{}`: one point per seed ({} seeds), budget {}, points {}{}",
+        t.study,
+        t.seeds.len(),
+        t.budget,
+        t.points,
+        if t.data_note
+            .as_deref()
+            .is_some_and(|n| n.contains("SYNTHETIC"))
+        {
+            "; SYNTHETIC twin data"
+        } else {
+            ""
+        }
+    );
+    let width = (110 * data.columns.len() as u32 + 520).max(1200);
+    let fig = Figure::new(format!("{} per seed and variant", metric.heading()))
+        .with_caption(caption)
+        .with_size(width, 800);
+    plot_strip(stem, &fig, &data).map_err(|e| e.to_string())
+}

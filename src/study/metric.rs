@@ -1,0 +1,100 @@
+//! The numbers a study tabulates and judges runs by, and where each is read from in a run
+//! directory (`eval.json` of `talus eval`, `summary.json` of `talus train`).
+//!
+//! The sweep reads run outputs only; it never recomputes a metric, so its tables say exactly
+//! what `talus eval` printed for the same directory.
+
+use serde_json::Value;
+
+/// A number of one run.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash)]
+pub enum Metric {
+    /// Held-out track_err: (1/N) Σ (Δfront² + Δrear²) over the held-out rows.
+    TrackErr,
+    /// Held-out RMSE of the front.
+    RmseFront,
+    /// Held-out RMSE of the rear.
+    RmseRear,
+    /// Largest held-out edge error.
+    MaxErr,
+    /// Mass error: max over evaluation times of |M(t) − M0| / M0, in %.
+    MassErr,
+    /// track_err against the reference solver at every evaluation time.
+    RefTrackErr,
+    /// Largest L1 error of h against the reference solver at the evaluation times.
+    RefL1H,
+    /// Wall time of the training, over all its resumptions (seconds).
+    Wall,
+}
+
+/// Every metric, in the order tables list them.
+pub const ALL: [Metric; 8] = [
+    Metric::TrackErr,
+    Metric::RmseFront,
+    Metric::RmseRear,
+    Metric::MaxErr,
+    Metric::MassErr,
+    Metric::RefTrackErr,
+    Metric::RefL1H,
+    Metric::Wall,
+];
+
+impl Metric {
+    /// The name in study files, tables and JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::TrackErr => "track_err",
+            Metric::RmseFront => "rmse_front",
+            Metric::RmseRear => "rmse_rear",
+            Metric::MaxErr => "max_err",
+            Metric::MassErr => "mass_err",
+            Metric::RefTrackErr => "ref_track_err",
+            Metric::RefL1H => "ref_l1_h",
+            Metric::Wall => "wall",
+        }
+    }
+
+    /// The column heading of tables (with the unit where there is one).
+    pub fn heading(self) -> &'static str {
+        match self {
+            Metric::TrackErr => "track_err",
+            Metric::RmseFront => "RMSE front",
+            Metric::RmseRear => "RMSE rear",
+            Metric::MaxErr => "max edge err",
+            Metric::MassErr => "mass err %",
+            Metric::RefTrackErr => "track_err vs solver",
+            Metric::RefL1H => "L1(h) vs solver",
+            Metric::Wall => "wall s",
+        }
+    }
+
+    /// The metric of a study-file name.
+    pub fn from_name(name: &str) -> Option<Metric> {
+        ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// The value in a run's `eval.json` (or `summary.json` for wall time), if it was measured.
+    pub fn read(self, eval: &Value, summary: Option<&Value>) -> Option<f64> {
+        let path: &[&str] = match self {
+            Metric::TrackErr => &["edges", "summary", "track_err"],
+            Metric::RmseFront => &["edges", "summary", "rmse_front"],
+            Metric::RmseRear => &["edges", "summary", "rmse_rear"],
+            Metric::MaxErr => &["edges", "summary", "max_abs_err"],
+            Metric::MassErr => &["mass", "summary", "max_rel_err_pct"],
+            Metric::RefTrackErr => &["comparison", "summary", "edges", "track_err"],
+            Metric::RefL1H => &["comparison", "summary", "max_l1_h"],
+            Metric::Wall => {
+                let s = summary?;
+                // Summaries written before resumptions were counted have only this process's
+                // part.
+                return s
+                    .get("total_wall_seconds")
+                    .or_else(|| s.get("wall_seconds"))
+                    .and_then(Value::as_f64);
+            }
+        };
+        path.iter()
+            .try_fold(eval, |v, k| v.get(k))
+            .and_then(Value::as_f64)
+    }
+}

@@ -1,0 +1,49 @@
+//! The outputs of a sweep under `runs/<study>/`: tables.md, summary.csv, runs.csv,
+//! tables.json and the strip plot, each written atomically, from the run directories as they
+//! are now.
+
+use std::path::PathBuf;
+
+use super::collect::collect;
+use super::metric::Metric;
+use super::plan::Plan;
+use super::tables::{Tables, build};
+use crate::train::checkpoint::write_atomic;
+
+/// Collects the plan's runs and writes every report file; returns the tables and the files.
+pub fn write(plan: &Plan) -> Result<(Tables, Vec<PathBuf>), String> {
+    let records = collect(plan);
+    let tables = build(plan, &records);
+    std::fs::create_dir_all(&plan.root)
+        .map_err(|e| format!("cannot create {}: {e}", plan.root.display()))?;
+    let mut files = vec![];
+    let json = serde_json::to_string_pretty(&tables).map_err(|e| e.to_string())?;
+    for (name, text) in [
+        ("tables.md", tables.markdown()),
+        ("summary.csv", tables.summary_csv()),
+        ("runs.csv", tables.runs_csv()),
+        ("tables.json", json),
+    ] {
+        let p = plan.root.join(name);
+        write_atomic(&p, text.as_bytes()).map_err(|e| e.to_string())?;
+        files.push(p);
+    }
+    // The first tabulated edge metric, with its success bound if the criterion has one.
+    let metric = plan
+        .study
+        .metrics
+        .iter()
+        .copied()
+        .find(|m| *m != Metric::Wall)
+        .unwrap_or(Metric::TrackErr);
+    let bound = plan
+        .study
+        .success
+        .bounds
+        .iter()
+        .find(|b| b.metric == metric)
+        .map(|b| b.value);
+    let f = super::figure::plot(&plan.root.join(metric.name()), &tables, metric, bound)?;
+    files.extend([f.png, f.svg]);
+    Ok((tables, files))
+}

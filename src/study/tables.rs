@@ -1,0 +1,388 @@
+//! Records → the study's tables: per variant the outcome counts and each metric's median and
+//! spread over seeds; one row per run; as Markdown for people, CSV and JSON for programs.
+//!
+//! Numbers print with 4 significant digits, the way `talus eval` prints them, so a table cell
+//! can be checked against the evaluation of its run directory by eye or by test.
+
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+use serde::Serialize;
+
+use super::collect::{Outcome, Record};
+use super::metric::Metric;
+use super::plan::{Plan, VariantPlan};
+use crate::analysis::report::sig4;
+
+/// A metric's spread over the runs that measured it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Stats {
+    /// Runs that measured it.
+    pub n: usize,
+    /// Median.
+    pub median: f64,
+    /// Smallest.
+    pub min: f64,
+    /// Largest.
+    pub max: f64,
+    /// Lower and upper quartile (linear interpolation), given when n ≥ 5.
+    pub iqr: Option<(f64, f64)>,
+}
+
+/// The quantile `q` of sorted values, interpolated linearly between order statistics.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+/// The spread of `values` (none when empty).
+pub fn stats(values: &[f64]) -> Option<Stats> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(Stats {
+        n: v.len(),
+        median: quantile(&v, 0.5),
+        min: v[0],
+        max: v[v.len() - 1],
+        iqr: (v.len() >= 5).then(|| (quantile(&v, 0.25), quantile(&v, 0.75))),
+    })
+}
+
+/// One variant's line of a table.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Row {
+    /// Variant name.
+    pub variant: String,
+    /// Its label.
+    pub label: String,
+    /// The variant whose run directories it reads (itself unless identical to an earlier one).
+    pub runs_of: String,
+    /// Seeds.
+    pub seeds: usize,
+    /// Runs per outcome.
+    pub counts: BTreeMap<String, usize>,
+    /// Spread of each tabulated metric.
+    pub stats: BTreeMap<String, Option<Stats>>,
+}
+
+/// One table of the study.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TableOut {
+    /// Name.
+    pub name: String,
+    /// Heading.
+    pub label: String,
+    /// Rows, in the order the study lists them.
+    pub rows: Vec<Row>,
+}
+
+/// Everything the sweep reports.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Tables {
+    /// Study name.
+    pub study: String,
+    /// Base spec.
+    pub base: String,
+    /// Seeds.
+    pub seeds: Vec<u64>,
+    /// `--budget`.
+    pub budget: f64,
+    /// `--points`.
+    pub points: f64,
+    /// Threads per run.
+    pub threads: usize,
+    /// The success criterion, as written.
+    pub success: String,
+    /// Metric names tabulated.
+    pub metrics: Vec<String>,
+    /// What the evaluations said of their observations.
+    pub data_note: Option<String>,
+    /// The tables.
+    pub tables: Vec<TableOut>,
+    /// Every run.
+    pub runs: Vec<Record>,
+}
+
+const OUTCOMES: [Outcome; 5] = [
+    Outcome::Success,
+    Outcome::Missed,
+    Outcome::Collapsed,
+    Outcome::Failed,
+    Outcome::Pending,
+];
+
+/// Builds the tables of a plan from its records.
+pub fn build(plan: &Plan, records: &[Record]) -> Tables {
+    let study = &plan.study;
+    let row = |i: usize| -> Row {
+        let v = &study.variants[i];
+        let runs_of = match &plan.variants[i] {
+            VariantPlan::Runs { owner } => study.variants[*owner].name.clone(),
+            VariantPlan::Invalid { .. } => v.name.clone(),
+        };
+        let mine: Vec<&Record> = records.iter().filter(|r| r.variant == runs_of).collect();
+        let counts = OUTCOMES
+            .iter()
+            .map(|o| {
+                let n = mine.iter().filter(|r| r.outcome == *o).count();
+                (o.word().to_string(), n)
+            })
+            .collect();
+        let stats = study
+            .metrics
+            .iter()
+            .map(|&m| {
+                let vals: Vec<f64> = mine.iter().filter_map(|r| r.value(m)).collect();
+                (m.name().to_string(), stats(&vals))
+            })
+            .collect();
+        Row {
+            variant: v.name.clone(),
+            label: v.label.clone(),
+            runs_of,
+            seeds: mine.len(),
+            counts,
+            stats,
+        }
+    };
+    let tables = study
+        .tables
+        .iter()
+        .map(|t| TableOut {
+            name: t.name.clone(),
+            label: t.label.clone(),
+            rows: t
+                .variants
+                .iter()
+                .copied()
+                .filter(|&i| plan.selected[i])
+                .map(row)
+                .collect(),
+        })
+        .filter(|t| !t.rows.is_empty())
+        .collect();
+    Tables {
+        study: study.name.clone(),
+        base: study.base.display().to_string(),
+        seeds: study.seeds.clone(),
+        budget: study.budget,
+        points: study.points,
+        threads: study.threads,
+        success: study.success.to_string(),
+        metrics: study.metrics.iter().map(|m| m.name().to_string()).collect(),
+        data_note: records.iter().find_map(|r| r.data_note.clone()),
+        tables,
+        runs: records.to_vec(),
+    }
+}
+
+fn number(_metric: &str, v: f64) -> String {
+    sig4(v)
+}
+
+fn cell(m: &str, s: &Option<Stats>, seeds: usize) -> String {
+    let Some(s) = s else {
+        return "—".into();
+    };
+    let mut c = format!(
+        "{} [{}–{}]",
+        number(m, s.median),
+        number(m, s.min),
+        number(m, s.max)
+    );
+    if let Some((q1, q3)) = s.iqr {
+        let _ = write!(c, " IQR {}–{}", number(m, q1), number(m, q3));
+    }
+    if s.n < seeds {
+        let _ = write!(c, " (n={})", s.n);
+    }
+    c
+}
+
+fn heading(m: &str) -> &'static str {
+    Metric::from_name(m).map_or("?", Metric::heading)
+}
+
+impl Tables {
+    /// The Markdown report: the study's settings, one table per study table, then every run.
+    pub fn markdown(&self) -> String {
+        let mut o = String::new();
+        let _ = writeln!(o, "# Study `{}`\n", self.study);
+        let _ = writeln!(
+            o,
+            "Base `{}`; seeds {}; budget {}, points {}, {} thread(s) per run; success: {}.",
+            self.base,
+            seeds_text(&self.seeds),
+            self.budget,
+            self.points,
+            self.threads,
+            self.success
+        );
+        if let Some(n) = &self.data_note {
+            let _ = writeln!(o, "{}", n.replacen("observations:", "Observations:", 1));
+        }
+        let _ = writeln!(
+            o,
+            "\nCells: median [min–max] over the seeds that measured the number (n when fewer; IQR from 5)."
+        );
+        let pending = self.runs.iter().any(|r| r.outcome == Outcome::Pending);
+        for t in &self.tables {
+            let _ = writeln!(o, "\n## {}\n", t.label);
+            let mut head = vec![
+                "variant",
+                "seeds",
+                "success",
+                "missed",
+                "collapsed",
+                "failed",
+            ];
+            if pending {
+                head.push("pending");
+            }
+            head.extend(self.metrics.iter().map(|m| heading(m)));
+            table_head(&mut o, &head);
+            for r in &t.rows {
+                let mut label = r.label.clone();
+                if r.runs_of != r.variant {
+                    let _ = write!(label, " (= `{}`)", r.runs_of);
+                }
+                let mut cells = vec![label, r.seeds.to_string()];
+                for w in ["success", "missed", "collapsed", "failed"] {
+                    cells.push(r.counts[w].to_string());
+                }
+                if pending {
+                    cells.push(r.counts["pending"].to_string());
+                }
+                for m in &self.metrics {
+                    cells.push(cell(m, &r.stats[m], r.seeds));
+                }
+                table_line(&mut o, &cells);
+            }
+        }
+        let _ = writeln!(o, "\n## Runs\n");
+        let mut head = vec!["variant", "seed", "outcome"];
+        head.extend(self.metrics.iter().map(|m| heading(m)));
+        head.push("reason");
+        table_head(&mut o, &head);
+        for r in &self.runs {
+            let mut cells = vec![
+                format!("`{}`", r.variant),
+                r.seed.to_string(),
+                r.outcome.word().to_string(),
+            ];
+            for m in &self.metrics {
+                cells.push(
+                    r.values
+                        .get(m.as_str())
+                        .map_or("—".into(), |&v| number(m, v)),
+                );
+            }
+            cells.push(r.reason.replace('|', "\\|"));
+            table_line(&mut o, &cells);
+        }
+        o
+    }
+
+    /// One line per (table, variant): counts and every statistic, at full precision.
+    pub fn summary_csv(&self) -> String {
+        let mut o = String::from("table,variant,label,runs_of,seeds");
+        for w in OUTCOMES {
+            let _ = write!(o, ",{}", w.word());
+        }
+        for m in &self.metrics {
+            for s in ["n", "median", "min", "max", "q1", "q3"] {
+                let _ = write!(o, ",{m}_{s}");
+            }
+        }
+        o.push('\n');
+        for t in &self.tables {
+            for r in &t.rows {
+                let mut f = vec![
+                    csv_field(&t.name),
+                    csv_field(&r.variant),
+                    csv_field(&r.label),
+                    csv_field(&r.runs_of),
+                    r.seeds.to_string(),
+                ];
+                f.extend(OUTCOMES.iter().map(|w| r.counts[w.word()].to_string()));
+                for m in &self.metrics {
+                    match &r.stats[m] {
+                        Some(s) => {
+                            let (q1, q3) = s.iqr.map_or((String::new(), String::new()), |q| {
+                                (q.0.to_string(), q.1.to_string())
+                            });
+                            f.extend([
+                                s.n.to_string(),
+                                s.median.to_string(),
+                                s.min.to_string(),
+                                s.max.to_string(),
+                                q1,
+                                q3,
+                            ]);
+                        }
+                        None => f.extend(["0".into()].into_iter().chain(vec![String::new(); 5])),
+                    }
+                }
+                o.push_str(&f.join(","));
+                o.push('\n');
+            }
+        }
+        o
+    }
+
+    /// One line per run: outcome, every metric measured, reason, directory.
+    pub fn runs_csv(&self) -> String {
+        let all: Vec<&str> = super::metric::ALL.iter().map(|m| m.name()).collect();
+        let mut o = format!("variant,seed,outcome,{},reason,dir\n", all.join(","));
+        for r in &self.runs {
+            let mut f = vec![
+                csv_field(&r.variant),
+                r.seed.to_string(),
+                r.outcome.word().into(),
+            ];
+            f.extend(
+                all.iter()
+                    .map(|m| r.values.get(*m).map_or(String::new(), |v| v.to_string())),
+            );
+            f.push(csv_field(&r.reason));
+            f.push(csv_field(r.dir.as_deref().unwrap_or("")));
+            o.push_str(&f.join(","));
+            o.push('\n');
+        }
+        o
+    }
+}
+
+fn seeds_text(seeds: &[u64]) -> String {
+    let contiguous = seeds.windows(2).all(|w| w[1] == w[0] + 1);
+    if contiguous && seeds.len() > 2 {
+        format!("{}–{}", seeds[0], seeds[seeds.len() - 1])
+    } else {
+        seeds
+            .iter()
+            .map(u64::to_string)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+fn table_head(o: &mut String, head: &[&str]) {
+    let _ = writeln!(o, "| {} |", head.join(" | "));
+    let _ = writeln!(o, "|{}", "---|".repeat(head.len()));
+}
+
+fn table_line(o: &mut String, cells: &[String]) {
+    let _ = writeln!(o, "| {} |", cells.join(" | "));
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}

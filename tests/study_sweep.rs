@@ -1,0 +1,363 @@
+//! `talus sweep` end to end at tiny budgets: runs in parallel, skips finished runs, resumes a
+//! killed sweep to the same tables, records failing variants without stopping, and tabulates
+//! exactly what `talus eval` prints for each run directory.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant, SystemTime};
+
+fn talus(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_talus"))
+        .args(args)
+        .output()
+        .expect("talus runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("talus-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A study of the reference spec on a 16×2 network with 2 % of its points; `body` adds the
+/// budget, seeds and variants.
+fn study(dir: &Path, body: &str) -> PathBuf {
+    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("specs/savage_hutter_curved.pinn");
+    let p = dir.join("tiny.study");
+    let text = format!(
+        "base = \"{}\"\npoints = 0.02\ncommon {{\n    network.hidden = [16; 2]\n}}\n{body}",
+        base.display()
+    );
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn sweep(study: &Path, runs: &Path, extra: &[&str]) -> Output {
+    let (s, r) = (study.display().to_string(), runs.display().to_string());
+    let mut args = vec!["sweep", &s, "--runs", &r];
+    args.extend_from_slice(extra);
+    talus(&args)
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+fn mtime(p: &Path) -> SystemTime {
+    std::fs::metadata(p).unwrap().modified().unwrap()
+}
+
+/// The runs of tables.json as (variant, seed, outcome, reason).
+fn runs_of(tables: &serde_json::Value) -> Vec<(String, u64, String, String)> {
+    tables["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["variant"].as_str().unwrap().to_string(),
+                r["seed"].as_u64().unwrap(),
+                r["outcome"].as_str().unwrap().to_string(),
+                r["reason"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+const TWO_BY_TWO: &str = "seeds = 2\nbudget = 0.002\n\
+    variant reference {}\nvariant no_staging \"no staging\" {\n    curriculum.windows = [14]\n}\n";
+
+#[test]
+fn two_variants_by_two_seeds_then_a_second_sweep_retrains_nothing() {
+    let dir = tmp("two");
+    let s = study(&dir, TWO_BY_TWO);
+    let runs = dir.join("runs");
+    let out = sweep(&s, &runs, &["--jobs", "2"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let root = runs.join("tiny");
+    for f in [
+        "tables.md",
+        "summary.csv",
+        "runs.csv",
+        "tables.json",
+        "track_err.png",
+        "track_err.svg",
+        "manifest.tsv",
+    ] {
+        assert!(root.join(f).exists(), "{f} missing");
+    }
+    let stdout = text(&out.stdout);
+    assert!(stdout.contains("| no staging | 2 |"), "{stdout}");
+    let t = json(&root.join("tables.json"));
+    let first = runs_of(&t);
+    assert_eq!(first.len(), 4);
+    for (v, seed, outcome, reason) in &first {
+        assert!(
+            ["success", "missed", "collapsed"].contains(&outcome.as_str()),
+            "{v} seed {seed}: {outcome} {reason}"
+        );
+    }
+    let dirs: Vec<PathBuf> = ["reference", "no_staging"]
+        .iter()
+        .flat_map(|v| {
+            let root = &root;
+            (0..2).map(move |k| root.join(v).join(format!("seed{k}")))
+        })
+        .collect();
+    let stamps: Vec<(SystemTime, SystemTime)> = dirs
+        .iter()
+        .map(|d| (mtime(&d.join("summary.json")), mtime(&d.join("eval.json"))))
+        .collect();
+
+    let again = sweep(&s, &runs, &["--jobs", "2"]);
+    assert!(again.status.success(), "{}", text(&again.stderr));
+    let err = text(&again.stderr);
+    assert!(
+        err.contains("0 trained, 0 resumed, 0 evaluated only, 4 skipped"),
+        "{err}"
+    );
+    for (d, (s0, e0)) in dirs.iter().zip(&stamps) {
+        assert_eq!(
+            mtime(&d.join("summary.json")),
+            *s0,
+            "{} retrained",
+            d.display()
+        );
+        assert_eq!(
+            mtime(&d.join("eval.json")),
+            *e0,
+            "{} re-evaluated",
+            d.display()
+        );
+    }
+    assert_eq!(runs_of(&json(&root.join("tables.json"))), first);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The numbers of a `talus eval` table section, by metric name.
+fn eval_numbers(stdout: &str, section: &str) -> Vec<(String, String)> {
+    stdout
+        .lines()
+        .skip_while(|l| !l.starts_with(section))
+        .skip(1)
+        .take_while(|l| l.starts_with("  ") && l.split_whitespace().count() == 2)
+        .map(|l| {
+            let mut w = l.split_whitespace();
+            (w.next().unwrap().into(), w.next().unwrap().into())
+        })
+        .collect()
+}
+
+#[test]
+fn table_numbers_are_what_talus_eval_prints_for_the_same_directory() {
+    let dir = tmp("eval");
+    let s = study(
+        &dir,
+        "seeds = [5]\nbudget = 0.002\nmetrics = [track_err, rmse_front, rmse_rear, max_err, mass_err, ref_track_err]\nvariant reference {}\n",
+    );
+    let runs = dir.join("runs");
+    let out = sweep(&s, &runs, &["--jobs", "1"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let md = std::fs::read_to_string(runs.join("tiny/tables.md")).unwrap();
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| `reference` | 5 |"))
+        .expect("run row")
+        .to_string();
+    let cells: Vec<&str> = row.split(" | ").map(str::trim).collect();
+
+    let run_dir = runs.join("tiny/reference/seed5");
+    let e = talus(&["eval", run_dir.to_str().unwrap()]);
+    let printed = text(&e.stdout);
+    assert!(e.status.code() == Some(0) || e.status.code() == Some(3));
+    let edges = eval_numbers(&printed, "edges vs observations");
+    let mass = eval_numbers(&printed, "mass conservation");
+    let reference = eval_numbers(&printed, "comparison with reference");
+    let get = |v: &[(String, String)], k: &str| {
+        v.iter()
+            .find(|(n, _)| n == k)
+            .map(|(_, x)| x.clone())
+            .unwrap_or_else(|| panic!("{k} not printed:\n{printed}"))
+    };
+    // Columns: variant, seed, outcome, then the six metrics in the study's order.
+    assert_eq!(cells[3], get(&edges, "track_err"), "{row}");
+    assert_eq!(cells[4], get(&edges, "rmse_front"), "{row}");
+    assert_eq!(cells[5], get(&edges, "rmse_rear"), "{row}");
+    assert_eq!(cells[6], get(&edges, "max_abs_edge_err"), "{row}");
+    assert_eq!(cells[7], get(&mass, "mass_err_max_pct"), "{row}");
+    assert_eq!(cells[8], get(&reference, "track_err"), "{row}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn failing_variants_are_recorded_with_their_reason_and_the_others_complete() {
+    let dir = tmp("fail");
+    let s = study(
+        &dir,
+        "seeds = 1\nbudget = 0.002\nvariant reference {}\n\
+         variant typo \"bad override name\" {\n    pde.wieght = 1\n}\n\
+         variant blowup \"non-finite loss\" {\n    pde.weight = 1e39\n}\n",
+    );
+    let runs = dir.join("runs");
+    let out = sweep(&s, &runs, &["--jobs", "2"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(err.contains("variant `typo` does not load"), "{err}");
+    assert!(err.contains("# --set pde.wieght = 1"), "{err}");
+    let runs = runs_of(&json(&runs.join("tiny/tables.json")));
+    let find = |v: &str| runs.iter().find(|r| r.0 == v).unwrap().clone();
+    let ok = find("reference");
+    assert!(
+        ["success", "missed", "collapsed"].contains(&ok.2.as_str()),
+        "{ok:?}"
+    );
+    let typo = find("typo");
+    assert_eq!(typo.2, "failed");
+    assert!(
+        typo.3
+            .starts_with("bad override: loss term `pde` has no setting `wieght`"),
+        "{typo:?}"
+    );
+    let blowup = find("blowup");
+    assert_eq!(blowup.2, "failed");
+    assert!(blowup.3.contains("became non-finite"), "{blowup:?}");
+    let md = text(&out.stdout);
+    assert!(
+        md.contains("| bad override name | 1 | 0 | 0 | 0 | 1 |"),
+        "{md}"
+    );
+    assert!(
+        md.contains("| non-finite loss | 1 | 0 | 0 | 0 | 1 |"),
+        "{md}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn unfinished(root: &Path) -> bool {
+    ["seed0", "seed1"].iter().any(|s| {
+        let d = root.join("reference").join(s);
+        d.join("checkpoint.json").exists() && !d.join("summary.json").exists()
+    })
+}
+
+#[test]
+fn a_killed_sweep_resumes_to_the_tables_of_an_uninterrupted_one() {
+    use std::os::unix::process::CommandExt;
+    let dir = tmp("kill");
+    // Long enough (about 1,200 steps a run) to be killed mid-run; checkpoints every 50 steps.
+    // No wall time in the tables: it is the one number a resumed run may differ in.
+    let s = study(
+        &dir,
+        "seeds = 2\nbudget = 0.02\ncheckpoint_every = 50\n\
+         metrics = [track_err, mass_err, ref_track_err]\nvariant reference {}\n",
+    );
+    let whole = dir.join("whole");
+    let out = sweep(&s, &whole, &["--jobs", "1"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+
+    let cut = dir.join("cut");
+    // Its own process group, so the kill takes the sweep and its training processes at once,
+    // as Ctrl-C or a cluster's job kill does.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_talus"))
+        .args([
+            "sweep",
+            s.to_str().unwrap(),
+            "--runs",
+            cut.to_str().unwrap(),
+            "--jobs",
+            "1",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let root = cut.join("tiny");
+    let t0 = Instant::now();
+    while !unfinished(&root) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no checkpoint appeared"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the sweep ended before it could be killed"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pgid = format!("-{}", child.id());
+    let k = Command::new("kill")
+        .args(["-KILL", "--", &pgid])
+        .status()
+        .unwrap();
+    assert!(k.success());
+    let _ = child.wait();
+    assert!(unfinished(&root), "the kill left no unfinished run");
+
+    let again = sweep(&s, &cut, &["--jobs", "1"]);
+    assert!(again.status.success(), "{}", text(&again.stderr));
+    let err = text(&again.stderr);
+    assert!(
+        err.contains(": resume"),
+        "the rerun resumed nothing:\n{err}"
+    );
+    let a = std::fs::read_to_string(whole.join("tiny/tables.md")).unwrap();
+    let b = std::fs::read_to_string(root.join("tables.md")).unwrap();
+    assert_eq!(a, b);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_command_lines_are_refused_before_anything_runs() {
+    let dir = tmp("flags");
+    let s = study(&dir, TWO_BY_TWO);
+    let runs = dir.join("runs");
+    let cores = std::thread::available_parallelism().unwrap().get();
+    let too_many = (cores + 1).to_string();
+    let out = sweep(&s, &runs, &["--jobs", &too_many, "--threads", "1"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("exceed this machine's"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = sweep(&s, &runs, &["--only", "nope"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("no variant `nope`"));
+    let out = sweep(&s, &runs, &["--budget", "0"]);
+    assert_eq!(out.status.code(), Some(1));
+    let out = sweep(&s, &runs, &["--emit", "slurm", "--time", "90 minutes"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("--time must be HH:MM:SS"));
+    assert!(!runs.exists(), "a refused sweep wrote {}", runs.display());
+
+    std::fs::write(dir.join("broken.study"), "base = \"x.pinn\"\nvariant {}\n").unwrap();
+    let out = talus(&["sweep", dir.join("broken.study").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("broken.study:2:9"),
+        "{}",
+        text(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_dry_run_lists_every_run_and_writes_nothing() {
+    let dir = tmp("dry");
+    let s = study(&dir, TWO_BY_TWO);
+    let runs = dir.join("runs");
+    let out = sweep(&s, &runs, &["--dry-run", "--seeds", "3"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let o = text(&out.stdout);
+    assert!(o.contains("6 run(s):"), "{o}");
+    assert!(o.contains("no_staging seed 2: train"), "{o}");
+    assert!(o.contains("--set 'curriculum.windows=[14]'"), "{o}");
+    assert!(!runs.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
