@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use talus::analysis::plot::{
-    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, LossHistory, plot_depth_profiles,
-    plot_edge_trajectories, plot_losses,
+    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, LossHistory, Strip, StripPoint,
+    plot_depth_profiles, plot_edge_trajectories, plot_losses, plot_strip,
 };
 use talus::analysis::{AnalysisError, Edges, Observation, Snapshot, uniform_grid};
 
@@ -239,5 +239,72 @@ fn figure_input_errors_are_values() {
     assert!(plot_losses(&dir.join("short"), &Figure::new("x"), &bad).is_err());
     // Input is checked before anything is written.
     assert!(!dir.join("none.png").exists() && !dir.join("short.svg").exists());
+    clean(dir);
+}
+
+fn strip(points: Vec<StripPoint>) -> Strip {
+    Strip {
+        columns: vec!["reference".into(), "no_staging".into(), "rows_4".into()],
+        groups: vec![(0, "curriculum".into()), (2, "budget".into())],
+        points,
+        classes: vec![
+            ("success".into(), (44, 160, 44)),
+            ("collapsed".into(), (214, 39, 40)),
+        ],
+        y_label: "track_err (log)".into(),
+        line: Some((1.0, "success: track_err ≤ 1".into())),
+    }
+}
+
+#[test]
+fn strip_plot_draws_values_and_runs_without_one() {
+    let dir = out_dir("strip");
+    let p = |column, value, class| StripPoint {
+        column,
+        value,
+        class,
+    };
+    let data = strip(vec![
+        p(0, Some(0.03), 0),
+        p(0, Some(0.2), 0),
+        p(0, None, 1),
+        p(1, Some(69.0), 1),
+        p(2, Some(65.0), 1),
+    ]);
+    let fig = Figure::new("track_err per seed").with_size(900, 600);
+    let files = plot_strip(&dir.join("strip"), &fig, &data).unwrap();
+    check_files(&files, 900, 600);
+    clean(dir);
+}
+
+#[test]
+fn strip_plot_refuses_points_outside_its_columns_or_classes() {
+    let dir = out_dir("strip_bad");
+    let fig = Figure::new("x");
+    for bad in [
+        StripPoint {
+            column: 3,
+            value: Some(1.0),
+            class: 0,
+        },
+        StripPoint {
+            column: 0,
+            value: Some(1.0),
+            class: 2,
+        },
+    ] {
+        let e = plot_strip(&dir.join("s"), &fig, &strip(vec![bad])).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                AnalysisError::PlotInput {
+                    figure: "strip",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+    }
+    assert!(!dir.join("s.png").exists());
     clean(dir);
 }

@@ -12,8 +12,8 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::error::AnalysisError;
 use super::plot::{
-    Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, PALETTE, Scale, chart_frame,
-    no_data, render,
+    Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Scale, chart_frame, no_data,
+    render,
 };
 
 /// One point of a strip plot.
@@ -36,8 +36,8 @@ pub struct Strip {
     pub groups: Vec<(usize, String)>,
     /// The points.
     pub points: Vec<StripPoint>,
-    /// Class names, in legend order (coloured from the palette in this order).
-    pub classes: Vec<String>,
+    /// Class names and their colours (RGB), in legend order.
+    pub classes: Vec<(String, (u8, u8, u8))>,
     /// The y axis's name.
     pub y_label: String,
     /// A horizontal reference line (e.g. the success bound) and its legend label.
@@ -93,6 +93,10 @@ pub fn plot_strip(
     )
 }
 
+fn color((r, g, b): (u8, u8, u8)) -> RGBColor {
+    RGBColor(r, g, b)
+}
+
 struct StripChart<'a> {
     data: &'a Strip,
     y_range: Range<f64>,
@@ -106,11 +110,9 @@ impl Draw for StripChart<'_> {
             .classes
             .iter()
             .enumerate()
-            .map(|(i, c)| LegendEntry {
+            .map(|(_, (c, rgb))| LegendEntry {
                 label: c.clone(),
-                glyph: Glyph::Circle {
-                    color: PALETTE[i % PALETTE.len()],
-                },
+                glyph: Glyph::Circle { color: color(*rgb) },
             })
             .collect();
         if let Some((_, label)) = &self.data.line {
@@ -195,7 +197,7 @@ impl Draw for StripChart<'_> {
                 } else {
                     0.0
                 };
-                let color = PALETTE[p.class % PALETTE.len()];
+                let color = color(d.classes[p.class].1);
                 let x = c as f64 + dx;
                 match p.value.filter(|v| v.is_finite() && *v > 0.0) {
                     Some(v) => {
@@ -215,18 +217,21 @@ impl Draw for StripChart<'_> {
                 }
             }
         }
-        let plot_bottom = chart.backend_coord(&(0.0, y0)).1;
+        // backend_coord is in the whole figure's pixels; `area` starts below the title band.
+        let (bx, by) = area.get_base_pixel();
+        let to_area = |(x, y): (i32, i32)| (x - bx, y - by);
+        let plot_bottom = to_area(chart.backend_coord(&(0.0, y0))).1;
         let style = k.font(16.0).pos(Pos::new(HPos::Center, VPos::Top));
         for (c, label) in d.columns.iter().enumerate() {
-            let (x, _) = chart.backend_coord(&(c as f64, y0));
+            let (x, _) = to_area(chart.backend_coord(&(c as f64, y0)));
             let row = if label_rows == 2 { c % 2 } else { 0 } as i32;
             let y = plot_bottom + k.px(8.0) as i32 + row * k.px(24.0) as i32;
             area.draw(&Text::new(label.clone(), (x, y), style.clone()))?;
         }
         let gstyle = k.font(18.0).pos(Pos::new(HPos::Left, VPos::Bottom));
-        let top = chart.backend_coord(&(0.0, y1)).1;
+        let top = to_area(chart.backend_coord(&(0.0, y1))).1;
         for (first, name) in &d.groups {
-            let (x, _) = chart.backend_coord(&(*first as f64 - 0.45, y1));
+            let (x, _) = to_area(chart.backend_coord(&(*first as f64 - 0.45, y1)));
             area.draw(&Text::new(
                 name.clone(),
                 (x, top - k.px(4.0) as i32),

@@ -8,11 +8,12 @@ use super::metric::Metric;
 use super::tables::Tables;
 use crate::analysis::plot::{Figure, FigureFiles, Strip, StripPoint, plot_strip};
 
-const CLASSES: [Outcome; 4] = [
-    Outcome::Success,
-    Outcome::Missed,
-    Outcome::Collapsed,
-    Outcome::Failed,
+/// Outcomes drawn, with their colours: green fits, orange misses, red collapses, grey errors.
+const CLASSES: [(Outcome, (u8, u8, u8)); 4] = [
+    (Outcome::Success, (44, 160, 44)),
+    (Outcome::Missed, (255, 127, 14)),
+    (Outcome::Collapsed, (214, 39, 40)),
+    (Outcome::Failed, (127, 127, 127)),
 ];
 
 /// Draws `metric` of every finished run of every table row into `<stem>.png/.svg`.
@@ -26,7 +27,10 @@ pub fn plot(
         columns: vec![],
         groups: vec![],
         points: vec![],
-        classes: CLASSES.iter().map(|c| c.word().to_string()).collect(),
+        classes: CLASSES
+            .iter()
+            .map(|(c, rgb)| (c.word().to_string(), *rgb))
+            .collect(),
         y_label: format!("{} (log)", metric.heading()),
         line: bound.map(|b| (b, format!("success: {} ≤ {b}", metric.name()))),
     };
@@ -36,7 +40,7 @@ pub fn plot(
             let column = data.columns.len();
             data.columns.push(row.variant.clone());
             for r in t.runs.iter().filter(|r| r.variant == row.runs_of) {
-                let Some(class) = CLASSES.iter().position(|c| *c == r.outcome) else {
+                let Some(class) = CLASSES.iter().position(|c| c.0 == r.outcome) else {
                     continue; // pending: nothing to show yet
                 };
                 data.points.push(StripPoint {

@@ -314,3 +314,27 @@ impl Drop for Lock {
         let _ = std::fs::remove_file(&self.0);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_lines_of_talus_train_are_read() {
+        let l = "[   15.8s] 445/2418 curriculum w=1 pde 6.894e-1  ic 1.929e-1";
+        assert_eq!(progress_line(l), Some((445, 2418, "curriculum".into())));
+        assert_eq!(
+            progress_line("[ 1.0s] 3/3 polish lbfgs loss 1e-3"),
+            Some((3, 3, "polish".into()))
+        );
+        for not in [
+            "trained: runs/x",
+            "[1s] 5/4 x",
+            "[1s] a/4 x",
+            "error: x",
+            "",
+        ] {
+            assert_eq!(progress_line(not), None, "{not}");
+        }
+    }
+}

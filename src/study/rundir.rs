@@ -106,3 +106,61 @@ pub fn last_error(log: &Path) -> Option<String> {
         .take_while(|l| !l.starts_with(COMMAND_MARK))
         .find_map(|l| l.strip_prefix("error: ").map(str::to_string))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_directory_says_how_far_its_run_got() {
+        let d = std::env::temp_dir().join(format!("talus-rundir-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        assert_eq!(state(&d), RunState::Missing);
+        std::fs::create_dir_all(&d).unwrap();
+        assert_eq!(state(&d), RunState::Missing);
+        std::fs::write(d.join("notes.txt"), "mine").unwrap();
+        assert!(matches!(state(&d), RunState::Foreign(_)));
+        std::fs::remove_file(d.join("notes.txt")).unwrap();
+        for f in ["settings.json", "spec.pinn", "plan.json"] {
+            std::fs::write(d.join(f), "{}").unwrap();
+        }
+        assert_eq!(state(&d), RunState::Started);
+        std::fs::write(d.join("checkpoint.json"), "{}").unwrap();
+        assert_eq!(state(&d), RunState::Interrupted);
+        std::fs::write(d.join("failed.json"), r#"{"error": "loss went NaN"}"#).unwrap();
+        assert_eq!(state(&d), RunState::Failed("loss went NaN".into()));
+        std::fs::write(d.join("summary.json"), "{}").unwrap();
+        assert_eq!(state(&d), RunState::Trained);
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        std::fs::write(d.join("eval.json"), "{}").unwrap();
+        assert_eq!(state(&d), RunState::Evaluated);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_run_killed_before_its_first_checkpoint_is_cleared_and_nothing_else() {
+        let d = std::env::temp_dir().join(format!("talus-rundir-clear-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        for f in ["settings.json", "spec.pinn", ".plan.json.tmp-1-0"] {
+            std::fs::write(d.join(f), "x").unwrap();
+        }
+        assert_eq!(state(&d), RunState::Started);
+        clear_started(&d).unwrap();
+        assert!(!d.exists());
+    }
+
+    #[test]
+    fn the_last_error_is_the_last_process_s() {
+        let d = std::env::temp_dir().join(format!("talus-rundir-log-{}.log", std::process::id()));
+        std::fs::write(&d, "$ talus train x\nerror: first\n$ talus eval y\nfine\n").unwrap();
+        assert_eq!(last_error(&d), None);
+        std::fs::write(
+            &d,
+            "$ talus train x\nerror: first\n$ talus eval y\nerror: second\n",
+        )
+        .unwrap();
+        assert_eq!(last_error(&d), Some("second".into()));
+        let _ = std::fs::remove_file(&d);
+    }
+}

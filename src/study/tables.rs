@@ -386,3 +386,40 @@ fn csv_field(s: &str) -> String {
         s.to_string()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quartiles_interpolate_between_order_statistics() {
+        // Type-7 quantiles (R's and numpy's default), worked by hand.
+        let s = stats(&[4.0, 1.0, 3.0, 2.0]).unwrap();
+        assert_eq!(
+            (s.n, s.median, s.min, s.max, s.iqr),
+            (4, 2.5, 1.0, 4.0, None)
+        );
+        let s = stats(&[5.0, 1.0, 4.0, 2.0, 3.0, 10.0]).unwrap();
+        assert_eq!(s.median, 3.5);
+        assert_eq!(s.iqr, Some((2.25, 4.75)));
+        assert_eq!(stats(&[f64::NAN, 7.0]).unwrap().n, 1);
+        assert!(stats(&[]).is_none());
+    }
+
+    #[test]
+    fn a_cell_shows_the_spread_and_how_many_seeds_measured_it() {
+        let s = stats(&[0.5, 2.0, 1.0]);
+        assert_eq!(cell("track_err", &s, 3), "1.000 [0.5000–2.000]");
+        assert_eq!(cell("track_err", &s, 4), "1.000 [0.5000–2.000] (n=3)");
+        let s = stats(&[1.0, 2.0, 3.0, 4.0, 5.0]);
+        assert_eq!(cell("wall", &s, 5), "3.000 [1.000–5.000] IQR 2.000–4.000");
+        assert_eq!(cell("wall", &None, 5), "—");
+    }
+
+    #[test]
+    fn csv_fields_with_commas_or_quotes_are_quoted() {
+        assert_eq!(csv_field("a, b"), "\"a, b\"");
+        assert_eq!(csv_field("say \"x\""), "\"say \"\"x\"\"\"");
+        assert_eq!(csv_field("plain"), "plain");
+    }
+}
