@@ -361,3 +361,66 @@ fn a_dry_run_lists_every_run_and_writes_nothing() {
     assert!(!runs.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Processes whose command line mentions `needle`.
+fn processes_mentioning(needle: &str) -> Vec<String> {
+    let mut out = vec![];
+    for e in std::fs::read_dir("/proc").unwrap().filter_map(Result::ok) {
+        if let Ok(c) = std::fs::read(e.path().join("cmdline")) {
+            let c = String::from_utf8_lossy(&c).replace('\0', " ");
+            if c.contains(needle) {
+                out.push(c);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn training_processes_die_with_a_killed_sweep() {
+    let dir = tmp("orphans");
+    let s = study(
+        &dir,
+        "seeds = 1\nbudget = 0.05\ncheckpoint_every = 50\nvariant reference {}\n",
+    );
+    let runs = dir.join("runs");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_talus"))
+        .args([
+            "sweep",
+            s.to_str().unwrap(),
+            "--runs",
+            runs.to_str().unwrap(),
+            "--jobs",
+            "1",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let run = runs.join("tiny/reference/seed0");
+    let t0 = Instant::now();
+    while !run.join("checkpoint.json").exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no checkpoint appeared"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Only the sweep is killed, as `kill PID` would; its training must not live on. (Two
+    // things see to it: the kernel's parent-death signal, and, at the training's next
+    // progress line, a broken pipe to the sweep. A short run here does not tell them apart.)
+    child.kill().unwrap();
+    let _ = child.wait();
+    let needle = run.display().to_string();
+    let t0 = Instant::now();
+    while !processes_mentioning(&needle).is_empty() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "left running: {:?}",
+            processes_mentioning(&needle)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(!run.join("summary.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

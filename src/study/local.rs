@@ -80,7 +80,7 @@ impl Display {
         let overall = multi.add(ProgressBar::new(total as u64));
         overall.set_style(
             ProgressStyle::with_template(
-                "sweep {bar:30} {pos}/{len} runs [{elapsed_precise}] {msg}",
+                "sweep {bar:30} {pos}/{len} runs [{elapsed_precise}, eta {eta}] {msg}",
             )
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
@@ -234,14 +234,20 @@ fn spawn(exe: &Path, args: &[String], log: &Path, bar: &ProgressBar) -> Result<i
     let stdout = file
         .try_clone()
         .map_err(|e| format!("cannot write {}: {e}", log.display()))?;
-    let mut child = Command::new(exe)
-        .args(args)
+    let mut cmd = Command::new(exe);
+    cmd.args(args)
         .stdin(Stdio::null())
         .stdout(stdout)
-        .stderr(Stdio::piped())
+        .stderr(Stdio::piped());
+    die_with_parent(&mut cmd);
+    let mut child = cmd
         .spawn()
         .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
-    let phase = if args[0] == "eval" { "evaluating" } else { "" };
+    let phase = match (args[0].as_str(), args.get(1).map(String::as_str)) {
+        ("eval", _) => "evaluating",
+        (_, Some("--resume")) => "resuming",
+        _ => "training",
+    };
     bar.set_message(phase.to_string());
     let t0 = Instant::now();
     let mut first: Option<(f64, u64)> = None;
@@ -261,6 +267,31 @@ fn spawn(exe: &Path, args: &[String], log: &Path, bar: &ProgressBar) -> Result<i
     let status = child.wait().map_err(|e| e.to_string())?;
     Ok(status.code().unwrap_or(-1))
 }
+
+/// Asks the kernel to stop the child when the sweep dies, however it dies: a training left
+/// running by a killed sweep would later share its directory with the resumed one. (The
+/// signal follows the spawning thread, which waits on the child for its whole life.)
+#[cfg(target_os = "linux")]
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: prctl and getppid are async-signal-safe; nothing is allocated between fork
+    // and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The sweep may have died before the request was made.
+            if libc::getppid() == 1 {
+                return Err(std::io::Error::other("the sweep is gone"));
+            }
+            Ok(())
+        });
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn die_with_parent(_cmd: &mut Command) {}
 
 /// `[   15.8s] 445/2418 curriculum w=1 ...` (talus train's progress when not on a terminal)
 /// → (445, 2418, "curriculum").
