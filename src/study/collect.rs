@@ -148,7 +148,16 @@ fn judge(study: &Study, eval: &Value, r: &mut Record) {
             .map(|a| a.iter().filter_map(Value::as_str).collect())
             .unwrap_or_default();
         r.outcome = Outcome::Collapsed;
-        r.reason = failures.join("; ");
+        // The first failure in full; the parts that also failed by name (eval.json has them
+        // all).
+        r.reason = failures.first().unwrap_or(&"evaluation FAILED").to_string();
+        let also: Vec<&str> = failures[1.min(failures.len())..]
+            .iter()
+            .filter_map(|f| f.split(':').next())
+            .collect();
+        if !also.is_empty() {
+            r.reason.push_str(&format!("; {} failed too", also.join(", ")));
+        }
         return;
     }
     let mut misses = vec![];
