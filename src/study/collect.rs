@@ -156,7 +156,8 @@ fn judge(study: &Study, eval: &Value, r: &mut Record) {
             .filter_map(|f| f.split(':').next())
             .collect();
         if !also.is_empty() {
-            r.reason.push_str(&format!("; {} failed too", also.join(", ")));
+            r.reason
+                .push_str(&format!("; {} failed too", also.join(", ")));
         }
         return;
     }
