@@ -44,6 +44,25 @@ fn sweep(study: &Path, runs: &Path, extra: &[&str]) -> Output {
     talus(&args)
 }
 
+/// A one-job sweep left running, in a process group of its own if `own_group`.
+fn background_sweep(study: &Path, runs: &Path, own_group: bool) -> std::process::Child {
+    use std::os::unix::process::CommandExt;
+    let mut c = Command::new(env!("CARGO_BIN_EXE_talus"));
+    c.args([
+        "sweep",
+        study.to_str().unwrap(),
+        "--runs",
+        runs.to_str().unwrap(),
+    ])
+    .args(["--jobs", "1"])
+    .stdout(std::process::Stdio::null())
+    .stderr(std::process::Stdio::null());
+    if own_group {
+        c.process_group(0);
+    }
+    c.spawn().unwrap()
+}
+
 fn json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
@@ -247,7 +266,6 @@ fn unfinished(root: &Path) -> bool {
 
 #[test]
 fn a_killed_sweep_resumes_to_the_tables_of_an_uninterrupted_one() {
-    use std::os::unix::process::CommandExt;
     let dir = tmp("kill");
     // Long enough (about 1,200 steps a run) to be killed mid-run; checkpoints every 50 steps.
     // No wall time in the tables: it is the one number a resumed run may differ in.
@@ -263,20 +281,7 @@ fn a_killed_sweep_resumes_to_the_tables_of_an_uninterrupted_one() {
     let cut = dir.join("cut");
     // Its own process group, so the kill takes the sweep and its training processes at once,
     // as Ctrl-C or a cluster's job kill does.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_talus"))
-        .args([
-            "sweep",
-            s.to_str().unwrap(),
-            "--runs",
-            cut.to_str().unwrap(),
-            "--jobs",
-            "1",
-        ])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .process_group(0)
-        .spawn()
-        .unwrap();
+    let mut child = background_sweep(&s, &cut, true);
     let root = cut.join("tiny");
     let t0 = Instant::now();
     while !unfinished(&root) {
@@ -384,19 +389,7 @@ fn training_processes_die_with_a_killed_sweep() {
         "seeds = 1\nbudget = 0.05\ncheckpoint_every = 50\nvariant reference {}\n",
     );
     let runs = dir.join("runs");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_talus"))
-        .args([
-            "sweep",
-            s.to_str().unwrap(),
-            "--runs",
-            runs.to_str().unwrap(),
-            "--jobs",
-            "1",
-        ])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = background_sweep(&s, &runs, false);
     let run = runs.join("tiny/reference/seed0");
     let t0 = Instant::now();
     while !run.join("checkpoint.json").exists() {
