@@ -228,3 +228,38 @@ fn a_finished_run_loads_back_and_evaluates_its_fields() {
     tr2.net.forward(&mut ws, &[&xs, &ts], &jets).unwrap();
     assert_eq!(vals, ws.output_jet(0, 0).to_vec());
 }
+
+#[test]
+fn every_history_row_holds_the_terms_of_its_own_total_lbfgs_rows_included() {
+    // The history is the instrument for reading a run: a row's terms must add up to its
+    // total, in every phase. (L-BFGS rows once repeated the phase's final terms while the
+    // total changed.)
+    let out = tmp("history-terms");
+    let s = settings(1, &[]);
+    run(&s, &out, false).unwrap();
+    let h = history(&out);
+    let terms: Vec<Vec<f64>> = ["pde", "wall", "data"]
+        .iter()
+        .map(|t| column(&h, t))
+        .collect();
+    let total = column(&h, "total");
+    let phase = h.1.iter().map(|r| r[1].clone()).collect::<Vec<_>>();
+    let mut polish_rows = vec![];
+    for (i, t) in total.iter().enumerate() {
+        let sum: f64 = terms.iter().map(|c| c[i]).sum();
+        assert!(
+            (sum - t).abs() <= 1e-12 * t.abs().max(1e-300),
+            "row {i} ({}): terms sum to {sum:e}, total {t:e}",
+            phase[i]
+        );
+        if phase[i] == "polish" {
+            polish_rows.push(terms.iter().map(|c| c[i]).collect::<Vec<_>>());
+        }
+    }
+    assert!(polish_rows.len() >= 3, "{} L-BFGS rows", polish_rows.len());
+    assert!(
+        polish_rows.windows(2).any(|w| w[0] != w[1]),
+        "every L-BFGS row has the same terms"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

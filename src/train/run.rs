@@ -507,20 +507,37 @@ pub fn train_until<F: Float>(
             let base = global(Position { phase: pi, step: 0 });
             let mut params = net.params().to_vec();
             let mut shadow: Net<F> = net.clone();
-            let mut evals_vals: Vec<f64> = vec![0.0; m.losses.len()];
-            let mut it_rows: Vec<(u64, f64)> = vec![];
+            // Each evaluation's total and terms, until an iteration accepts one of them: the
+            // history row of an iteration carries the terms at the point it accepted.
+            let evaluated: std::cell::RefCell<Vec<(f64, Vec<f64>)>> = Default::default();
             let report = opt.minimize_observed(
                 &mut params,
                 |x, g| {
                     shadow.set_params(x).expect("same size");
                     let v = runner.evaluate(&shadow, active, window, Some(g));
-                    for (d, r) in evals_vals.iter_mut().zip(&runner.values) {
-                        *d = r.to_f64();
-                    }
+                    let terms = runner.values.iter().map(|r| r.to_f64()).collect();
+                    evaluated.borrow_mut().push((v.to_f64(), terms));
                     v
                 },
                 |it| {
-                    it_rows.push((it.iteration, it.loss));
+                    let mut ev = evaluated.borrow_mut();
+                    // The accepted point is one the line search evaluated; its loss is the
+                    // same number (the last evaluation if, oddly, none matches).
+                    let k = ev
+                        .iter()
+                        .rposition(|(total, _)| total.to_bits() == it.loss.to_bits())
+                        .unwrap_or(ev.len().saturating_sub(1));
+                    if let Some((_, terms)) = ev.get(k) {
+                        history.push(
+                            base + it.iteration - 1,
+                            &phase.name,
+                            window,
+                            terms,
+                            it.loss,
+                            0.0,
+                        );
+                    }
+                    ev.clear();
                     progress.update(
                         base + it.iteration,
                         || {
@@ -534,13 +551,10 @@ pub fn train_until<F: Float>(
                 },
             );
             setup(net.set_params(&params))?;
-            // Record the final per-term values on the fixed batch.
+            // The final per-term values on the fixed batch.
             let total = runner.evaluate(&net, active, window, None).to_f64();
             for (v, r) in values_f64.iter_mut().zip(&runner.values) {
                 *v = r.to_f64();
-            }
-            for (i, loss) in &it_rows {
-                history.push(base + i - 1, &phase.name, window, &values_f64, *loss, 0.0);
             }
             lbfgs_iterations += report.iterations as u64;
             lbfgs_stops.push(format!(
