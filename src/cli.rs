@@ -156,6 +156,10 @@ struct TrainArgs {
     /// Continue the run in this directory from its last checkpoint.
     #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
+    /// Every N Adam steps, write the gradient norm of each loss term, of the total and of the
+    /// Adam update to diagnostics.csv (one more evaluation per term on those steps).
+    #[arg(long, value_name = "N")]
+    diagnostics: Option<u64>,
 }
 
 #[derive(clap::Args)]
@@ -304,6 +308,9 @@ fn train(a: TrainArgs) -> i32 {
         if a.checkpoint_every == 0 {
             return Err("--checkpoint-every must be at least 1".into());
         }
+        if a.diagnostics == Some(0) {
+            return Err("--diagnostics must be at least 1".into());
+        }
         let (settings, out, resume) = match &a.resume {
             Some(dir) => {
                 let text = std::fs::read_to_string(dir.join("settings.json"))
@@ -347,6 +354,7 @@ fn train(a: TrainArgs) -> i32 {
                     budget: a.budget,
                     points: a.points,
                     checkpoint_every: a.checkpoint_every,
+                    diagnostics_every: a.diagnostics,
                 };
                 (s, out, false)
             }

@@ -27,6 +27,7 @@ fn settings(seed: u64, sets: &[(&str, &str)]) -> Settings {
         budget: 1.0,
         points: 1.0,
         checkpoint_every: 25,
+        diagnostics_every: None,
     }
 }
 
@@ -262,4 +263,98 @@ fn every_history_row_holds_the_terms_of_its_own_total_lbfgs_rows_included() {
         "every L-BFGS row has the same terms"
     );
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn diagnostics_record_gradient_norms_and_change_nothing_of_the_run() {
+    let (plain, diag) = (tmp("diag-off"), tmp("diag-on"));
+    let s = settings(2, &[]);
+    run(&s, &plain, false).unwrap();
+    let mut d = s.clone();
+    d.diagnostics_every = Some(7);
+    run(&d, &diag, false).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(plain.join("history.csv")).unwrap(),
+        std::fs::read_to_string(diag.join("history.csv")).unwrap(),
+        "diagnostics changed the run"
+    );
+    assert!(!plain.join("diagnostics.csv").exists());
+    let text = std::fs::read_to_string(diag.join("diagnostics.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        header,
+        [
+            "step",
+            "phase",
+            "window",
+            "lr",
+            "grad_total",
+            "grad_pde",
+            "grad_wall",
+            "grad_data",
+            "update",
+            "params"
+        ]
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    // Adam steps 0..120 (20 + 60 + 40), every 7th.
+    let steps: Vec<u64> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+    assert_eq!(steps, (0..120).step_by(7).collect::<Vec<u64>>());
+    for r in &rows {
+        let x: Vec<f64> = r[3..].iter().map(|v| v.parse().unwrap()).collect();
+        // (data is 0 until the window reaches its first row, and where it is inactive.)
+        let (total, terms, update) = (x[1], &x[2..5], x[5]);
+        // The total's gradient is the sum of the terms' gradients: the triangle inequality
+        // bounds its norm by theirs.
+        assert!(total <= terms.iter().sum::<f64>() * (1.0 + 1e-12), "{r:?}");
+        assert!(update > 0.0 && update.is_finite(), "{r:?}");
+        assert!(terms[0] > 0.0 && terms[1] > 0.0, "{r:?}");
+        if r[1] == "warm" {
+            assert_eq!(terms[2], 0.0, "data is not active in `warm`: {r:?}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&plain);
+    let _ = std::fs::remove_dir_all(&diag);
+}
+
+#[test]
+fn term_gradient_norms_match_finite_differences_of_each_term() {
+    use talus::exec::Net;
+    use talus::exec::loss::net_config;
+    use talus::train::rng::TrainRng;
+    use talus::train::step::LossRunner;
+    let m = load(&settings(0, &[]));
+    let net: Net<f64> = Net::new(net_config(&m), 4).unwrap();
+    let mut runner = LossRunner::<f64>::new(&m, faer::Par::Seq);
+    let active: Vec<usize> = (0..m.losses.len()).collect();
+    let mut rng = TrainRng::from_seed(9);
+    let window = 0.7;
+    runner
+        .sample(&m, &active, window, 1.0, &mut || rng.uniform())
+        .unwrap();
+    let mut scratch = vec![0.0; net.n_params()];
+    let norms = runner.term_gradient_norms(&net, &active, window, &mut scratch);
+    for (i, &k) in active.iter().enumerate() {
+        let mut fd = 0.0;
+        for p in 0..net.n_params() {
+            let h = 1e-6 * (1.0 + net.params()[p].abs());
+            let mut at = |d: f64| {
+                let mut n2 = net.clone();
+                n2.params_mut()[p] += d;
+                runner.evaluate(&n2, &[k], window, None)
+            };
+            let g = (at(h) - at(-h)) / (2.0 * h);
+            fd += g * g;
+        }
+        let fd = fd.sqrt();
+        assert!(
+            (norms[i] - fd).abs() <= 1e-6 * fd.max(1e-12),
+            "term {}: norm {} vs finite differences {fd}",
+            m.losses[k].name,
+            norms[i]
+        );
+    }
 }

@@ -52,6 +52,10 @@ pub struct Settings {
     pub points: f64,
     /// Adam steps between checkpoints.
     pub checkpoint_every: u64,
+    /// Adam steps between rows of `diagnostics.csv` (none when absent). Diagnostics cost one
+    /// evaluation per term on the rows' steps and change nothing of the run.
+    #[serde(default)]
+    pub diagnostics_every: Option<u64>,
 }
 
 impl Settings {
@@ -129,6 +133,28 @@ impl History {
         }
     }
 
+    /// `diagnostics.csv`: per row the gradient norm of the total and of each term (0 for a
+    /// term not active in the phase), the norm of the Adam update and of the parameters.
+    fn diagnostics(m: &Model) -> History {
+        let mut header = String::from("step,phase,window,lr,grad_total");
+        for t in &m.losses {
+            let _ = write!(header, ",grad_{}", t.name);
+        }
+        header.push_str(",update,params");
+        History {
+            header,
+            rows: vec![],
+        }
+    }
+
+    fn push_row(&mut self, step: u64, phase: &str, window: f64, numbers: &[f64]) {
+        let mut row = format!("{step},{phase},{window}");
+        for v in numbers {
+            let _ = write!(row, ",{v:e}");
+        }
+        self.rows.push(row);
+    }
+
     fn push(&mut self, step: u64, phase: &str, window: f64, values: &[f64], total: f64, lr: f64) {
         let mut row = format!("{step},{phase},{window}");
         for v in values {
@@ -148,9 +174,9 @@ impl History {
         write_atomic(path, s.as_bytes()).map_err(|e| TrainError::Setup(e.to_string()))
     }
 
-    /// Rows of an earlier run up to (not including) global step `upto`.
-    fn read(m: &Model, path: &Path, upto: u64) -> Result<History, TrainError> {
-        let mut h = History::new(m);
+    /// Rows of an earlier run up to (not including) global step `upto`, kept under the
+    /// header of `h`.
+    fn read(mut h: History, path: &Path, upto: u64) -> Result<History, TrainError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| TrainError::Setup(format!("cannot read {}: {e}", path.display())))?;
         for line in text.lines().skip(1) {
@@ -237,6 +263,41 @@ fn term_message(m: &Model, values: &[f64], active: &[usize]) -> String {
         .join("  ")
 }
 
+/// grad_total, grad of each term (0 where inactive), update norm and parameter norm of an
+/// Adam step: `grad` is the step's gradient, taken at `before`; `net` holds the parameters
+/// after the step. The per-term gradients are taken at `before` too, on the step's batch.
+fn diagnostic_row<F: Float>(
+    m: &Model,
+    runner: &mut LossRunner<F>,
+    net: &Net<F>,
+    active: &[usize],
+    window: f64,
+    grad: &[F],
+    before: &[F],
+) -> Vec<f64> {
+    let norm = |v: &mut dyn Iterator<Item = f64>| v.map(|x| x * x).sum::<f64>().sqrt();
+    let mut at_before = net.clone();
+    at_before.set_params(before).expect("same size");
+    let mut scratch = vec![<F as Float>::zero(); grad.len()];
+    let per_term = runner.term_gradient_norms(&at_before, active, window, &mut scratch);
+    let mut row = vec![norm(&mut grad.iter().map(|g| g.to_f64()))];
+    row.extend((0..m.losses.len()).map(|k| {
+        active
+            .iter()
+            .position(|&a| a == k)
+            .map_or(0.0, |i| per_term[i])
+    }));
+    let after = net.params();
+    row.push(norm(
+        &mut after
+            .iter()
+            .zip(before)
+            .map(|(a, b)| a.to_f64() - b.to_f64()),
+    ));
+    row.push(norm(&mut after.iter().map(|a| a.to_f64())));
+    row
+}
+
 /// The checkpoint label carrying the wall time spent on the run so far.
 const WALL_LABEL: &str = "wall_seconds";
 
@@ -295,6 +356,7 @@ pub fn train_until<F: Float>(
             + pos.step
     };
     let mut history = History::new(m);
+    let mut diagnostics = History::diagnostics(m);
     // Wall time spent on this run by the processes before this one (resumed runs).
     let mut earlier_seconds = 0.0;
     if resume {
@@ -312,7 +374,14 @@ pub fn train_until<F: Float>(
             .and_then(|v| v.parse::<f64>().ok())
             .filter(|v| v.is_finite() && *v >= 0.0)
             .unwrap_or(0.0);
-        history = History::read(m, &out.join("history.csv"), global(start))?;
+        history = History::read(History::new(m), &out.join("history.csv"), global(start))?;
+        if settings.diagnostics_every.is_some() && out.join("diagnostics.csv").exists() {
+            diagnostics = History::read(
+                History::diagnostics(m),
+                &out.join("diagnostics.csv"),
+                global(start),
+            )?;
+        }
     } else {
         if out.exists()
             && std::fs::read_dir(out)
@@ -369,7 +438,8 @@ pub fn train_until<F: Float>(
                 rng: &TrainRng,
                 pos: Position,
                 opt: OptimiserState<F>,
-                history: &History|
+                history: &History,
+                diagnostics: &History|
      -> Result<(), TrainError> {
         let c = Checkpoint {
             position: pos,
@@ -382,6 +452,9 @@ pub fn train_until<F: Float>(
             )]),
         };
         setup(checkpoint::save(&ckpt_path, &c))?;
+        if settings.diagnostics_every.is_some() {
+            diagnostics.write(&out.join("diagnostics.csv"))?;
+        }
         history.write(&out.join("history.csv"))
     };
     let fail = |msg: String, history: &History| -> TrainError {
@@ -438,7 +511,17 @@ pub fn train_until<F: Float>(
                     ));
                 }
                 let rate = schedule.lr(step);
+                let diagnose = settings
+                    .diagnostics_every
+                    .is_some_and(|every| g % every == 0);
+                let before = diagnose.then(|| net.params().to_vec());
                 adam.step(net.params_mut(), &grad, rate);
+                if let Some(before) = before {
+                    let row = diagnostic_row(m, &mut runner, &net, active, window, &grad, &before);
+                    let mut numbers = vec![rate];
+                    numbers.extend(row);
+                    diagnostics.push_row(g, &phase.name, window, &numbers);
+                }
                 adam_steps += 1;
                 history.push(g, &phase.name, window, &values_f64, total.to_f64(), rate);
                 last_values.clone_from(&values_f64);
@@ -465,6 +548,7 @@ pub fn train_until<F: Float>(
                         },
                         OptimiserState::Adam(adam.state().clone()),
                         &history,
+                        &diagnostics,
                     )?;
                 }
                 if stop {
@@ -593,6 +677,7 @@ pub fn train_until<F: Float>(
             },
             carried,
             &history,
+            &diagnostics,
         )?;
     }
     progress.finish();

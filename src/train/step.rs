@@ -90,6 +90,29 @@ impl<F: Float> LossRunner<F> {
         total
     }
 
+    /// The Euclidean norm of each `active` term's gradient on the current batches, in the
+    /// order of `active` (a diagnostic: one more evaluation per term; `scratch` holds one
+    /// gradient). [`LossRunner::values`] is left at the last term's evaluation.
+    pub fn term_gradient_norms(
+        &mut self,
+        net: &Net<F>,
+        active: &[usize],
+        window: f64,
+        scratch: &mut [F],
+    ) -> Vec<f64> {
+        active
+            .iter()
+            .map(|&k| {
+                self.evaluate(net, &[k], window, Some(&mut *scratch));
+                scratch
+                    .iter()
+                    .map(|g| g.to_f64() * g.to_f64())
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .collect()
+    }
+
     /// `active` split into the terms that run in the fused pass and those that run alone.
     fn split(&self, active: &[usize]) -> (Vec<usize>, Vec<usize>) {
         active
