@@ -193,6 +193,7 @@ fn loss_figure() {
         ],
         total: Some(total),
         phases,
+        y_label: "loss".into(),
     };
     let fig = Figure::new("Loss terms against step").with_caption("synthetic history");
     let dir = out_dir("losses");
@@ -218,6 +219,7 @@ fn figure_input_errors_are_values() {
         terms: vec![("pde".into(), vec![0.0, -1.0])],
         total: None,
         phases: vec![],
+        y_label: "loss".into(),
     };
     let err = plot_losses(&dir.join("none"), &Figure::new("x"), &history).unwrap_err();
     assert!(
@@ -235,6 +237,7 @@ fn figure_input_errors_are_values() {
         terms: vec![("pde".into(), vec![1.0])],
         total: None,
         phases: vec![],
+        y_label: "loss".into(),
     };
     assert!(plot_losses(&dir.join("short"), &Figure::new("x"), &bad).is_err());
     // Input is checked before anything is written.

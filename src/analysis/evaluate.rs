@@ -314,6 +314,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
             terms,
             total,
             phases,
+            y_label: "loss".into(),
         },
     )
     .map_err(err)?;

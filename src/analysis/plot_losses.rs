@@ -25,6 +25,8 @@ pub struct LossHistory {
     pub total: Option<Vec<f64>>,
     /// Phase starts as (step, name); a labelled vertical line is drawn at each.
     pub phases: Vec<(f64, String)>,
+    /// The y axis's name ("loss" for a run's loss terms).
+    pub y_label: String,
 }
 
 /// Figure (c): each loss term against step on a log axis; non-positive or non-finite values
@@ -167,7 +169,7 @@ impl Draw for Losses<'_> {
         chart
             .configure_mesh()
             .x_desc("step")
-            .y_desc("loss")
+            .y_desc(d.y_label.clone())
             .x_label_formatter(&|v| format!("{v:.0}"))
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .label_style(k.font(18.0))
