@@ -92,6 +92,7 @@ fn main() -> Result<(), String> {
         from,
         to,
         &["lr", "params"],
+        "Euclidean norm",
     );
     let fig = Figure::new("Gradient norm of each term, and of the Adam update")
         .with_caption(format!("{}, {range}", dir.display()));
