@@ -63,3 +63,25 @@ fn bad_override_values_are_checked_like_spec_text() {
     assert!(err.contains("has no points"), "{err}");
     assert!(Override::parse("novalue").is_err());
 }
+
+#[test]
+fn a_warm_up_is_a_step_count_of_an_adam_phase() {
+    let m = load(&["curriculum.warmup=200"]).unwrap();
+    let p = m.phases.iter().find(|p| p.name == "curriculum").unwrap();
+    assert_eq!(p.warmup, 200);
+    assert!(
+        m.phases
+            .iter()
+            .filter(|p| p.name != "curriculum")
+            .all(|p| p.warmup == 0)
+    );
+    let err = load(&["polish.warmup=10"]).unwrap_err();
+    assert!(
+        err.contains("L-BFGS has no learning-rate schedule to warm up"),
+        "{err}"
+    );
+    let err = load(&["curriculum.warmup=2.5"]).unwrap_err();
+    assert!(err.contains("whole number of steps"), "{err}");
+    let err = load(&["curriculum.warmpu=2"]).unwrap_err();
+    assert!(err.contains("warmup"), "{err}");
+}

@@ -358,3 +358,26 @@ fn term_gradient_norms_match_finite_differences_of_each_term() {
         );
     }
 }
+
+#[test]
+fn a_warm_up_ramps_the_learning_rate_after_every_window_switch() {
+    let out = tmp("warmup");
+    let s = settings(0, &[("stages.warmup", "4")]);
+    run(&s, &out, false).unwrap();
+    let h = history(&out);
+    let lr = column(&h, "lr");
+    let window = column(&h, "window");
+    let phase: Vec<&str> = h.1.iter().map(|r| r[1].as_str()).collect();
+    // `stages`: 60 steps over windows 0.1, 0.3, 0.7, 1 at lr 1e-2, after 20 steps of `warm`.
+    let starts: Vec<usize> = (20..80).filter(|&i| window[i] != window[i - 1]).collect();
+    assert_eq!(starts, [20, 35, 50, 65]);
+    for &i in &starts {
+        assert_eq!(phase[i], "stages");
+        let ramp: Vec<f64> = lr[i..i + 5].iter().map(|v| v / 1e-2).collect();
+        for (got, want) in ramp.iter().zip([0.25, 0.5, 0.75, 1.0, 1.0]) {
+            assert!((got - want).abs() < 1e-12, "steps {i}..: {ramp:?}");
+        }
+    }
+    assert!(lr[..20].iter().all(|&v| v == 1e-2), "`warm` has no warm-up");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -2223,6 +2223,7 @@ impl<'a> Checker<'a> {
             let mut split: Option<(Vec<u64>, Span)> = None;
             let mut losses: Option<Vec<usize>> = None;
             let mut resample = true;
+            let mut warmup: Option<(u64, Span)> = None;
             for e in &p.entries {
                 match (&e.key, &e.value) {
                     (None, SValue::Object(o)) => {
@@ -2287,10 +2288,25 @@ impl<'a> Checker<'a> {
                                 resample = w == "resample";
                             }
                         }
+                        "warmup" => {
+                            if let Some(n) = self.svalue_number(v, "the warm-up") {
+                                if n >= 0.0 && n.fract() == 0.0 && n < 1e15 {
+                                    warmup = Some((n as u64, v.span()));
+                                } else {
+                                    self.err(
+                                        Diagnostic::error(
+                                            v.span(),
+                                            "the warm-up is a whole number of steps, 0 or more",
+                                        )
+                                        .label("not a step count"),
+                                    );
+                                }
+                            }
+                        }
                         _ => self.unknown_key(
                             k,
                             "a phase",
-                            &["window", "windows", "split", "losses", "batch"],
+                            &["window", "windows", "split", "losses", "batch", "warmup"],
                         ),
                     },
                 }
@@ -2404,6 +2420,14 @@ impl<'a> Checker<'a> {
                         .label("batch = resample is not possible here"),
                 );
             }
+            if let (Optimizer::Lbfgs { .. }, Some((n, sp))) = (&optimizer, warmup)
+                && n > 0
+            {
+                self.err(
+                    Diagnostic::error(sp, "L-BFGS has no learning-rate schedule to warm up")
+                        .label("only Adam phases take `warmup`"),
+                );
+            }
             let resample = resample && !matches!(optimizer, Optimizer::Lbfgs { .. });
             let losses = losses.unwrap_or_else(|| (0..self.losses_names.len()).collect());
             out.push(Phase {
@@ -2412,6 +2436,7 @@ impl<'a> Checker<'a> {
                 windows,
                 losses,
                 resample,
+                warmup: warmup.map_or(0, |w| w.0),
                 span: p.span,
             });
         }

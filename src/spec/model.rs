@@ -249,6 +249,10 @@ pub struct Phase {
     pub losses: Vec<usize>,
     /// Points redrawn every step (false: one fixed batch).
     pub resample: bool,
+    /// Adam steps over which the learning rate ramps linearly up to its schedule's value at
+    /// the start of every stage (0: no warm-up). A window switch brings new points whose
+    /// gradients Adam's second moments have not seen; the ramp keeps its first steps small.
+    pub warmup: u64,
     /// Where it was defined.
     pub span: Span,
 }

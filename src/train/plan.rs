@@ -22,6 +22,8 @@ pub struct PlannedPhase {
     pub stages: Vec<Stage>,
     /// Whether this is an L-BFGS phase.
     pub lbfgs: bool,
+    /// Warm-up steps at the start of each stage (scaled like the stages; 0: none).
+    pub warmup: u64,
 }
 
 impl PlannedPhase {
@@ -40,6 +42,22 @@ impl PlannedPhase {
             left -= s.steps;
         }
         self.stages.last().map_or(0.0, |s| s.window)
+    }
+
+    /// The factor on the learning rate at `step`: (k + 1) / warmup in the k-th step of a
+    /// stage while k < warmup, 1 after it (and always 1 without a warm-up).
+    pub fn lr_factor(&self, step: u64) -> f64 {
+        if self.warmup == 0 {
+            return 1.0;
+        }
+        let mut left = step;
+        for s in &self.stages {
+            if left < s.steps {
+                break;
+            }
+            left -= s.steps;
+        }
+        ((left + 1) as f64 / self.warmup as f64).min(1.0)
     }
 
     /// Index of the stage containing `step`.
@@ -101,7 +119,40 @@ pub fn plan(m: &Model, budget: f64) -> Vec<PlannedPhase> {
                 phase: i,
                 stages,
                 lbfgs,
+                warmup: if p.warmup == 0 {
+                    0
+                } else {
+                    scale(p.warmup, budget)
+                },
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod warmup_tests {
+    use super::*;
+
+    #[test]
+    fn the_learning_rate_ramps_up_at_the_start_of_every_stage() {
+        let p = PlannedPhase {
+            phase: 0,
+            stages: vec![
+                Stage {
+                    window: 1.0,
+                    steps: 5,
+                },
+                Stage {
+                    window: 2.0,
+                    steps: 3,
+                },
+            ],
+            lbfgs: false,
+            warmup: 4,
+        };
+        let f: Vec<f64> = (0..8).map(|s| p.lr_factor(s)).collect();
+        assert_eq!(f, [0.25, 0.5, 0.75, 1.0, 1.0, 0.25, 0.5, 0.75]);
+        let none = PlannedPhase { warmup: 0, ..p };
+        assert!((0..8).all(|s| none.lr_factor(s) == 1.0));
+    }
 }

@@ -510,7 +510,7 @@ pub fn train_until<F: Float>(
                         &history,
                     ));
                 }
-                let rate = schedule.lr(step);
+                let rate = schedule.lr(step) * pp.lr_factor(step);
                 let diagnose = settings
                     .diagnostics_every
                     .is_some_and(|every| g % every == 0);
