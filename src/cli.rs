@@ -534,30 +534,12 @@ fn sweep(a: SweepArgs) -> i32 {
             eprint!("{}", e.render());
             String::new()
         })?;
-        if let Some(b) = a.budget {
-            if !(b > 0.0 && b.is_finite()) {
-                return Err("--budget must be a positive number".into());
-            }
-            study.budget = b;
-        }
-        if let Some(p) = a.points {
-            if !(p > 0.0 && p.is_finite()) {
-                return Err("--points must be a positive number".into());
-            }
-            study.points = p;
-        }
-        if let Some(k) = a.seeds {
-            if k == 0 || k > file::MAX_SEEDS {
-                return Err(format!("--seeds must be from 1 to {}", file::MAX_SEEDS));
-            }
-            study.seeds = (0..k).collect();
-        }
-        if let Some(t) = a.threads {
-            if t == 0 {
-                return Err("--threads must be at least 1".into());
-            }
-            study.threads = t;
-        }
+        study.adjust(&file::Adjust {
+            budget: a.budget,
+            points: a.points,
+            seeds: a.seeds,
+            threads: a.threads,
+        })?;
         let plan = plan::plan(study, &a.runs, &a.only)?;
         for (i, v) in plan.variants.iter().enumerate() {
             if let (plan::VariantPlan::Invalid { rendered, .. }, true) = (v, plan.selected[i]) {
@@ -569,7 +551,7 @@ fn sweep(a: SweepArgs) -> i32 {
             }
         }
         if a.dry_run {
-            print!("{}", dry_run(&plan));
+            print!("{}", plan.describe());
             return Ok(());
         }
         let exe = std::env::current_exe().map_err(|e| format!("cannot find talus itself: {e}"))?;
@@ -631,64 +613,4 @@ fn sweep(a: SweepArgs) -> i32 {
         }
         Ok(())
     })())
-}
-
-/// What `talus sweep --dry-run` prints: each run, what it needs next, and its command lines.
-fn dry_run(plan: &crate::study::plan::Plan) -> String {
-    use crate::study::local::{Action, action};
-    use crate::study::plan::{VariantPlan, shell_line};
-    use std::fmt::Write;
-    let mut o = String::new();
-    let s = &plan.study;
-    let _ = writeln!(
-        o,
-        "study `{}`: base {}, {} variant(s), seeds {:?}, budget {}, points {}, {} thread(s) per run",
-        s.name,
-        s.base.display(),
-        s.variants.len(),
-        s.seeds,
-        s.budget,
-        s.points,
-        s.threads
-    );
-    for (i, v) in plan.variants.iter().enumerate() {
-        if !plan.selected[i] {
-            continue;
-        }
-        let name = &s.variants[i].name;
-        match v {
-            VariantPlan::Runs { owner } if *owner != i => {
-                let _ = writeln!(
-                    o,
-                    "variant {name}: the same spec as `{}`; reads its runs",
-                    s.variants[*owner].name
-                );
-            }
-            VariantPlan::Runs { .. } => {
-                let _ = writeln!(o, "variant {name}:");
-            }
-            VariantPlan::Invalid { reason, .. } => {
-                let _ = writeln!(o, "variant {name}: FAILED: {reason}");
-            }
-        }
-    }
-    let _ = writeln!(o, "{} run(s):", plan.runs.len());
-    for run in &plan.runs {
-        let st = crate::study::rundir::state(&run.dir);
-        let (what, args) = match action(&st) {
-            Action::Train => ("train", vec![plan.train_args(run), plan.eval_args(run)]),
-            Action::Resume => ("resume", vec![plan.resume_args(run), plan.eval_args(run)]),
-            Action::Evaluate => ("evaluate", vec![plan.eval_args(run)]),
-            Action::Skip => ("skip (finished)", vec![]),
-        };
-        let _ = writeln!(
-            o,
-            "  {} seed {}: {what}",
-            s.variants[run.variant].name, run.seed
-        );
-        for a in args {
-            let _ = writeln!(o, "    {}", shell_line("talus", &a));
-        }
-    }
-    o
 }

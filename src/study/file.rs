@@ -150,6 +150,51 @@ impl Default for Criterion {
     }
 }
 
+/// Settings of a study that the command line replaces.
+#[derive(Clone, Debug, Default)]
+pub struct Adjust {
+    /// `--budget`.
+    pub budget: Option<f64>,
+    /// `--points`.
+    pub points: Option<f64>,
+    /// `--seeds K`: seeds 0..K instead of the file's.
+    pub seeds: Option<u64>,
+    /// `--threads` per run.
+    pub threads: Option<usize>,
+}
+
+impl Study {
+    /// Replaces the settings the command line gives, checking each.
+    pub fn adjust(&mut self, a: &Adjust) -> Result<(), String> {
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        if let Some(b) = a.budget {
+            if !positive(b) {
+                return Err("--budget must be a positive number".into());
+            }
+            self.budget = b;
+        }
+        if let Some(p) = a.points {
+            if !positive(p) {
+                return Err("--points must be a positive number".into());
+            }
+            self.points = p;
+        }
+        if let Some(k) = a.seeds {
+            if k == 0 || k > MAX_SEEDS {
+                return Err(format!("--seeds must be from 1 to {MAX_SEEDS}"));
+            }
+            self.seeds = (0..k).collect();
+        }
+        if let Some(t) = a.threads {
+            if t == 0 {
+                return Err("--threads must be at least 1".into());
+            }
+            self.threads = t;
+        }
+        Ok(())
+    }
+}
+
 /// A study file that could not be read or is not valid.
 #[derive(Debug)]
 pub enum StudyError {

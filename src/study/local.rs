@@ -13,7 +13,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::collect::{Outcome, record};
 use super::plan::{Plan, Run, shell_line};
-use super::rundir::{COMMAND_MARK, RunState, clear_started, state};
+use super::rundir::{Action, COMMAND_MARK, RunState, action, clear_started, state};
 
 /// What a sweep does on this machine.
 pub struct LocalOptions {
@@ -36,29 +36,6 @@ pub struct Tally {
     pub skipped: usize,
     /// Runs whose training or evaluation failed.
     pub failed: usize,
-}
-
-/// The step a run needs next.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Action {
-    /// Train from the start, then evaluate.
-    Train,
-    /// Resume from the checkpoint, then evaluate.
-    Resume,
-    /// Evaluate only.
-    Evaluate,
-    /// Nothing (finished, or failed for good).
-    Skip,
-}
-
-/// What `dir`'s state asks for.
-pub fn action(s: &RunState) -> Action {
-    match s {
-        RunState::Missing | RunState::Started => Action::Train,
-        RunState::Interrupted => Action::Resume,
-        RunState::Trained => Action::Evaluate,
-        RunState::Evaluated | RunState::Failed(_) | RunState::Foreign(_) => Action::Skip,
-    }
 }
 
 /// Lines for people: a bar per running job and one for the sweep on a terminal, plain event

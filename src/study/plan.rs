@@ -220,6 +220,65 @@ impl Plan {
     pub fn eval_args(&self, run: &Run) -> Vec<String> {
         vec!["eval".into(), run.dir.display().to_string()]
     }
+
+    /// What `talus sweep --dry-run` prints: the variants (which read another's runs, which do
+    /// not load), each run, what it needs next, and its command lines.
+    pub fn describe(&self) -> String {
+        use super::rundir::{Action, action, state};
+        let mut o = String::new();
+        let s = &self.study;
+        let _ = writeln!(
+            o,
+            "study `{}`: base {}, {} variant(s), seeds {:?}, budget {}, points {}, {} thread(s) per run",
+            s.name,
+            s.base.display(),
+            s.variants.len(),
+            s.seeds,
+            s.budget,
+            s.points,
+            s.threads
+        );
+        for (i, v) in self.variants.iter().enumerate() {
+            if !self.selected[i] {
+                continue;
+            }
+            let name = &s.variants[i].name;
+            match v {
+                VariantPlan::Runs { owner } if *owner != i => {
+                    let _ = writeln!(
+                        o,
+                        "variant {name}: the same spec as `{}`; reads its runs",
+                        s.variants[*owner].name
+                    );
+                }
+                VariantPlan::Runs { .. } => {
+                    let _ = writeln!(o, "variant {name}:");
+                }
+                VariantPlan::Invalid { reason, .. } => {
+                    let _ = writeln!(o, "variant {name}: FAILED: {reason}");
+                }
+            }
+        }
+        let _ = writeln!(o, "{} run(s):", self.runs.len());
+        for run in &self.runs {
+            let st = state(&run.dir);
+            let (what, args) = match action(&st) {
+                Action::Train => ("train", vec![self.train_args(run), self.eval_args(run)]),
+                Action::Resume => ("resume", vec![self.resume_args(run), self.eval_args(run)]),
+                Action::Evaluate => ("evaluate", vec![self.eval_args(run)]),
+                Action::Skip => ("skip (finished)", vec![]),
+            };
+            let _ = writeln!(
+                o,
+                "  {} seed {}: {what}",
+                s.variants[run.variant].name, run.seed
+            );
+            for a in args {
+                let _ = writeln!(o, "    {}", shell_line("talus", &a));
+            }
+        }
+        o
+    }
 }
 
 /// One shell word: quoted unless it is plainly safe.

@@ -24,6 +24,29 @@ pub enum RunState {
     Foreign(String),
 }
 
+/// The step a run needs next.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Action {
+    /// Train from the start, then evaluate.
+    Train,
+    /// Resume from the checkpoint, then evaluate.
+    Resume,
+    /// Evaluate only.
+    Evaluate,
+    /// Nothing (finished, or failed for good).
+    Skip,
+}
+
+/// What `dir`'s state asks for.
+pub fn action(s: &RunState) -> Action {
+    match s {
+        RunState::Missing | RunState::Started => Action::Train,
+        RunState::Interrupted => Action::Resume,
+        RunState::Trained => Action::Evaluate,
+        RunState::Evaluated | RunState::Failed(_) | RunState::Foreign(_) => Action::Skip,
+    }
+}
+
 /// Files `talus train` writes before its first checkpoint; a directory holding only these
 /// (and temp files of atomic writes) may be cleared and started afresh.
 const OPENING_FILES: &[&str] = &["settings.json", "spec.pinn", "plan.json", "history.csv"];
