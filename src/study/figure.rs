@@ -52,11 +52,12 @@ pub fn plot(
         }
     }
     let caption = format!(
-        "study `{}`: one point per seed ({} seeds), budget {}, points {}{}",
+        "study `{}`: one point per seed ({} seeds), budget {}, points {}; success: {}{}",
         t.study,
         t.seeds.len(),
         t.budget,
         t.points,
+        t.success,
         if t.data_note
             .as_deref()
             .is_some_and(|n| n.contains("SYNTHETIC"))
