@@ -85,3 +85,21 @@ fn a_warm_up_is_a_step_count_of_an_adam_phase() {
     let err = load(&["curriculum.warmpu=2"]).unwrap_err();
     assert!(err.contains("warmup"), "{err}");
 }
+
+#[test]
+fn gradient_clipping_is_a_positive_norm_of_an_adam_optimiser() {
+    let m = load(&["curriculum.clip=10"]).unwrap();
+    let p = m.phases.iter().find(|p| p.name == "curriculum").unwrap();
+    assert!(matches!(p.optimizer, Optimizer::Adam { clip: Some(c), .. } if c == 10.0));
+    let summary = talus::spec::summary::summary(&m);
+    assert!(summary.contains("clip 10"), "{summary}");
+    for bad in ["curriculum.clip=0", "curriculum.clip=-1"] {
+        let err = load(&[bad]).unwrap_err();
+        assert!(
+            err.contains("the clipping norm must be a positive number"),
+            "{err}"
+        );
+    }
+    let err = load(&["polish.clip=1"]).unwrap_err();
+    assert!(err.contains("clip"), "{err}");
+}

@@ -381,3 +381,57 @@ fn a_warm_up_ramps_the_learning_rate_after_every_window_switch() {
     assert!(lr[..20].iter().all(|&v| v == 1e-2), "`warm` has no warm-up");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn gradient_clipping_bounds_what_adam_sees_and_is_inert_above_every_norm() {
+    let (plain, loose, tight) = (tmp("clip-off"), tmp("clip-loose"), tmp("clip-tight"));
+    let mut s = settings(5, &[]);
+    s.diagnostics_every = Some(1);
+    run(&s, &plain, false).unwrap();
+    let grads = column(
+        &{
+            let text = std::fs::read_to_string(plain.join("diagnostics.csv")).unwrap();
+            let mut l = text.lines();
+            let header = l.next().unwrap().split(',').map(String::from).collect();
+            (
+                header,
+                l.map(|r| r.split(',').map(String::from).collect())
+                    .collect(),
+            )
+        },
+        "grad_total",
+    );
+    // A bound above every gradient of the run changes nothing.
+    let above = grads.iter().cloned().fold(0.0, f64::max) * 2.0;
+    let mut a = settings(5, &[("stages.clip", &above.to_string())]);
+    a.diagnostics_every = Some(1);
+    run(&a, &loose, false).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(plain.join("history.csv")).unwrap(),
+        std::fs::read_to_string(loose.join("history.csv")).unwrap()
+    );
+    // A bound below the median gradient clips some steps of `stages`, and the run differs.
+    let mut sorted = grads.clone();
+    sorted.sort_by(f64::total_cmp);
+    let below = sorted[sorted.len() / 2];
+    run(
+        &settings(5, &[("stages.clip", &below.to_string())]),
+        &tight,
+        false,
+    )
+    .unwrap();
+    let (p, t) = (history(&plain), history(&tight));
+    let (pt, tt) = (column(&p, "total"), column(&t, "total"));
+    assert_eq!(
+        pt[..21],
+        tt[..21],
+        "`warm` has no clipping: the same until `stages` moves"
+    );
+    assert!(
+        pt[21..80] != tt[21..80],
+        "clipping below the median changed nothing"
+    );
+    for d in [plain, loose, tight] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

@@ -2467,12 +2467,27 @@ impl<'a> Checker<'a> {
         };
         match o.name.text.as_str() {
             "adam" => {
-                let args = get(self, &["steps", "lr"]);
+                let args = get(self, &["steps", "lr", "clip"]);
                 let mut steps = None;
                 let mut lr = LrSchedule::Constant(1e-3);
+                let mut clip = None;
                 for (k, v) in &args {
                     match k.as_str() {
                         "steps" => steps = self.svalue_count(v, "Adam steps"),
+                        "clip" => {
+                            let c = self.svalue_number(v, "the clipping norm")?;
+                            if !(c > 0.0 && c.is_finite()) {
+                                self.err(
+                                    Diagnostic::error(
+                                        v.span(),
+                                        "the clipping norm must be a positive number",
+                                    )
+                                    .label("not a positive norm"),
+                                );
+                                return None;
+                            }
+                            clip = Some(c);
+                        }
                         _ => lr = self.lr(v)?,
                     }
                 }
@@ -2487,7 +2502,7 @@ impl<'a> Checker<'a> {
                     }
                     return None;
                 };
-                Some(Optimizer::Adam { steps, lr })
+                Some(Optimizer::Adam { steps, lr, clip })
             }
             "lbfgs" => {
                 let args = get(

@@ -209,6 +209,9 @@ pub enum Optimizer {
         steps: u64,
         /// Learning rate.
         lr: LrSchedule,
+        /// Global gradient-norm clipping: a gradient longer than this is scaled down to it
+        /// before Adam sees it (none when absent).
+        clip: Option<f64>,
     },
     /// L-BFGS.
     Lbfgs {

@@ -77,6 +77,7 @@ fn as_expr(v: SValue, what: &str, span: Span) -> Result<Expr, Diagnostic> {
 const OPTIMIZER_KEYS: &[&str] = &[
     "steps",
     "lr",
+    "clip",
     "max_iter",
     "history",
     "line_search",

@@ -98,14 +98,20 @@ pub fn summary(m: &Model) -> String {
     );
     for p in &m.phases {
         let opt = match &p.optimizer {
-            Optimizer::Adam { steps, lr } => {
+            Optimizer::Adam { steps, lr, clip } => {
                 let lr = match lr {
                     LrSchedule::Constant(v) => format!("lr {}", fmt_num(*v)),
                     LrSchedule::Cosine { from, to } => {
                         format!("lr cosine {} -> {}", fmt_num(*from), fmt_num(*to))
                     }
                 };
-                format!("adam {steps} steps, {lr}")
+                let clip = clip.map_or(String::new(), |c| format!(", clip {}", fmt_num(c)));
+                let warmup = if p.warmup > 0 {
+                    format!(", warm-up {} steps per stage", p.warmup)
+                } else {
+                    String::new()
+                };
+                format!("adam {steps} steps, {lr}{clip}{warmup}")
             }
             Optimizer::Lbfgs {
                 max_iter,

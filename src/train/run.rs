@@ -263,24 +263,40 @@ fn term_message(m: &Model, values: &[f64], active: &[usize]) -> String {
         .join("  ")
 }
 
+/// The Euclidean norm, summed in f64.
+fn norm<F: Float>(v: &[F]) -> f64 {
+    v.iter()
+        .map(|x| x.to_f64() * x.to_f64())
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Scales `g` down to Euclidean norm `max` if it is longer (global gradient-norm clipping).
+pub fn clip_norm<F: Float>(g: &mut [F], max: f64) {
+    let n = norm(g);
+    if n > max {
+        let k = F::from_f64(max / n);
+        g.iter_mut().for_each(|x| *x *= k);
+    }
+}
+
 /// grad_total, grad of each term (0 where inactive), update norm and parameter norm of an
-/// Adam step: `grad` is the step's gradient, taken at `before`; `net` holds the parameters
-/// after the step. The per-term gradients are taken at `before` too, on the step's batch.
+/// Adam step: `grad_norm` is the norm of the step's gradient (before any clipping), taken at
+/// `before`; `net` holds the parameters after the step. The per-term gradients are taken at `before` too, on the step's batch.
 fn diagnostic_row<F: Float>(
     m: &Model,
     runner: &mut LossRunner<F>,
     net: &Net<F>,
     active: &[usize],
     window: f64,
-    grad: &[F],
+    grad_norm: f64,
     before: &[F],
 ) -> Vec<f64> {
-    let norm = |v: &mut dyn Iterator<Item = f64>| v.map(|x| x * x).sum::<f64>().sqrt();
     let mut at_before = net.clone();
     at_before.set_params(before).expect("same size");
-    let mut scratch = vec![<F as Float>::zero(); grad.len()];
+    let mut scratch = vec![<F as Float>::zero(); before.len()];
     let per_term = runner.term_gradient_norms(&at_before, active, window, &mut scratch);
-    let mut row = vec![norm(&mut grad.iter().map(|g| g.to_f64()))];
+    let mut row = vec![grad_norm];
     row.extend((0..m.losses.len()).map(|k| {
         active
             .iter()
@@ -288,13 +304,13 @@ fn diagnostic_row<F: Float>(
             .map_or(0.0, |i| per_term[i])
     }));
     let after = net.params();
-    row.push(norm(
-        &mut after
-            .iter()
-            .zip(before)
-            .map(|(a, b)| a.to_f64() - b.to_f64()),
-    ));
-    row.push(norm(&mut after.iter().map(|a| a.to_f64())));
+    let step: Vec<f64> = after
+        .iter()
+        .zip(before)
+        .map(|(a, b)| a.to_f64() - b.to_f64())
+        .collect();
+    row.push(norm(&step));
+    row.push(norm(after));
     row
 }
 
@@ -471,7 +487,7 @@ pub fn train_until<F: Float>(
         let first_step = if pi == start.phase { start.step } else { 0 };
         let n = pp.steps();
         if !pp.lbfgs {
-            let Optimizer::Adam { lr, .. } = &phase.optimizer else {
+            let Optimizer::Adam { lr, clip, .. } = &phase.optimizer else {
                 unreachable!("planned as Adam")
             };
             let schedule = match lr {
@@ -514,10 +530,15 @@ pub fn train_until<F: Float>(
                 let diagnose = settings
                     .diagnostics_every
                     .is_some_and(|every| g % every == 0);
-                let before = diagnose.then(|| net.params().to_vec());
+                // The state before the step and the gradient's own norm, before any clipping.
+                let before = diagnose.then(|| (net.params().to_vec(), norm(&grad)));
+                if let Some(c) = clip {
+                    clip_norm(&mut grad, *c);
+                }
                 adam.step(net.params_mut(), &grad, rate);
-                if let Some(before) = before {
-                    let row = diagnostic_row(m, &mut runner, &net, active, window, &grad, &before);
+                if let Some((before, grad_norm)) = before {
+                    let row =
+                        diagnostic_row(m, &mut runner, &net, active, window, grad_norm, &before);
                     let mut numbers = vec![rate];
                     numbers.extend(row);
                     diagnostics.push_row(g, &phase.name, window, &numbers);
