@@ -67,7 +67,10 @@ pub fn plot(
             ""
         }
     );
-    let width = (110 * data.columns.len() as u32 + 520).max(1200);
+    // Wide enough for every column and for the caption line (~11 px a character at its size).
+    let width = (110 * data.columns.len() as u32 + 520)
+        .max(11 * caption.chars().count() as u32 + 80)
+        .max(1200);
     let fig = Figure::new(format!("{} per seed and variant", metric.heading()))
         .with_caption(caption)
         .with_size(width, 800);
