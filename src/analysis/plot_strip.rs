@@ -109,8 +109,7 @@ impl Draw for StripChart<'_> {
             .data
             .classes
             .iter()
-            .enumerate()
-            .map(|(_, (c, rgb))| LegendEntry {
+            .map(|(c, rgb)| LegendEntry {
                 label: c.clone(),
                 glyph: Glyph::Circle { color: color(*rgb) },
             })

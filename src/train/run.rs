@@ -121,26 +121,30 @@ struct History {
 }
 
 impl History {
+    /// `history.csv`: per row every term's value, the total and the learning rate.
     fn new(m: &Model) -> History {
-        let mut header = String::from("step,phase,window");
-        for t in &m.losses {
-            let _ = write!(header, ",{}", t.name);
-        }
-        header.push_str(",total,lr");
-        History {
-            header,
-            rows: vec![],
-        }
+        History::with_columns(m, "step,phase,window", "", ",total,lr")
     }
 
     /// `diagnostics.csv`: per row the gradient norm of the total and of each term (0 for a
     /// term not active in the phase), the norm of the Adam update and of the parameters.
     fn diagnostics(m: &Model) -> History {
-        let mut header = String::from("step,phase,window,lr,grad_total");
+        History::with_columns(
+            m,
+            "step,phase,window,lr,grad_total",
+            "grad_",
+            ",update,params",
+        )
+    }
+
+    /// An empty table whose header is `head`, a column per loss term (its name after
+    /// `prefix`), then `tail`.
+    fn with_columns(m: &Model, head: &str, prefix: &str, tail: &str) -> History {
+        let mut header = head.to_string();
         for t in &m.losses {
-            let _ = write!(header, ",grad_{}", t.name);
+            let _ = write!(header, ",{prefix}{}", t.name);
         }
-        header.push_str(",update,params");
+        header.push_str(tail);
         History {
             header,
             rows: vec![],
