@@ -57,10 +57,13 @@ impl Display {
         let overall = multi.add(ProgressBar::new(total as u64));
         overall.set_style(
             ProgressStyle::with_template(
-                "sweep {bar:30} {pos}/{len} runs [{elapsed_precise}, eta {eta}] {msg}",
+                "sweep {bar:30} {pos}/{len} runs [{elapsed_precise}] {msg}",
             )
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
+        // Drawn from the start and redrawn every second, so the elapsed time moves while
+        // the first runs are still training.
+        overall.enable_steady_tick(std::time::Duration::from_secs(1));
         Display {
             multi,
             overall,
@@ -73,6 +76,23 @@ impl Display {
             let _ = self.multi.println(line);
         } else {
             eprintln!("{line}");
+        }
+    }
+
+    /// One more run is done: the bar moves, and the time left is estimated from the runs so
+    /// far (finished runs only, so skipped ones make it optimistic at first).
+    fn finished_one(&self, elapsed: f64) {
+        self.overall.inc(1);
+        let (done, total) = (self.overall.position(), self.overall.length().unwrap_or(0));
+        if done > 0 && done < total {
+            let left = elapsed / done as f64 * (total - done) as f64;
+            self.overall.set_message(if left < 60.0 {
+                "under a minute left".to_string()
+            } else {
+                format!("about {:.0} min left", (left / 60.0).round())
+            });
+        } else {
+            self.overall.set_message("");
         }
     }
 
@@ -102,6 +122,7 @@ pub fn run(plan: &Plan, opts: &LocalOptions) -> Result<Tally, String> {
     let display = Display::new(plan.runs.len());
     let queue = Mutex::new(plan.runs.iter().collect::<std::collections::VecDeque<_>>());
     let tally = Mutex::new(Tally::default());
+    let started = Instant::now();
     std::thread::scope(|s| {
         for _ in 0..opts.jobs.max(1) {
             s.spawn(|| {
@@ -118,7 +139,8 @@ pub fn run(plan: &Plan, opts: &LocalOptions) -> Result<Tally, String> {
                         Ok(Action::Skip) => t.skipped += 1,
                         Err(()) => t.failed += 1,
                     }
-                    display.overall.inc(1);
+                    drop(t);
+                    display.finished_one(started.elapsed().as_secs_f64());
                 }
             });
         }
