@@ -180,22 +180,13 @@ pub fn build(plan: &Plan, records: &[Record]) -> Tables {
     }
 }
 
-fn number(_metric: &str, v: f64) -> String {
-    sig4(v)
-}
-
-fn cell(m: &str, s: &Option<Stats>, seeds: usize) -> String {
+fn cell(s: &Option<Stats>, seeds: usize) -> String {
     let Some(s) = s else {
         return "—".into();
     };
-    let mut c = format!(
-        "{} [{}–{}]",
-        number(m, s.median),
-        number(m, s.min),
-        number(m, s.max)
-    );
+    let mut c = format!("{} [{}–{}]", sig4(s.median), sig4(s.min), sig4(s.max));
     if let Some((q1, q3)) = s.iqr {
-        let _ = write!(c, " IQR {}–{}", number(m, q1), number(m, q3));
+        let _ = write!(c, " IQR {}–{}", sig4(q1), sig4(q3));
     }
     if s.n < seeds {
         let _ = write!(c, " (n={})", s.n);
@@ -258,7 +249,7 @@ impl Tables {
                     cells.push(r.counts["pending"].to_string());
                 }
                 for m in &self.metrics {
-                    cells.push(cell(m, &r.stats[m], r.seeds));
+                    cells.push(cell(&r.stats[m], r.seeds));
                 }
                 table_line(&mut o, &cells);
             }
@@ -275,11 +266,7 @@ impl Tables {
                 r.outcome.word().to_string(),
             ];
             for m in &self.metrics {
-                cells.push(
-                    r.values
-                        .get(m.as_str())
-                        .map_or("—".into(), |&v| number(m, v)),
-                );
+                cells.push(r.values.get(m.as_str()).map_or("—".into(), |&v| sig4(v)));
             }
             cells.push(r.reason.replace('|', "\\|"));
             table_line(&mut o, &cells);
@@ -409,11 +396,11 @@ mod tests {
     #[test]
     fn a_cell_shows_the_spread_and_how_many_seeds_measured_it() {
         let s = stats(&[0.5, 2.0, 1.0]);
-        assert_eq!(cell("track_err", &s, 3), "1.000 [0.5000–2.000]");
-        assert_eq!(cell("track_err", &s, 4), "1.000 [0.5000–2.000] (n=3)");
+        assert_eq!(cell(&s, 3), "1.000 [0.5000–2.000]");
+        assert_eq!(cell(&s, 4), "1.000 [0.5000–2.000] (n=3)");
         let s = stats(&[1.0, 2.0, 3.0, 4.0, 5.0]);
-        assert_eq!(cell("wall", &s, 5), "3.000 [1.000–5.000] IQR 2.000–4.000");
-        assert_eq!(cell("wall", &None, 5), "—");
+        assert_eq!(cell(&s, 5), "3.000 [1.000–5.000] IQR 2.000–4.000");
+        assert_eq!(cell(&None, 5), "—");
     }
 
     #[test]

@@ -284,38 +284,36 @@ pub fn clip_norm<F: Float>(g: &mut [F], max: f64) {
     }
 }
 
-/// grad_total, grad of each term (0 where inactive), update norm and parameter norm of an
-/// Adam step: `grad_norm` is the norm of the step's gradient (before any clipping), taken at
-/// `before`; `net` holds the parameters after the step. The per-term gradients are taken at `before` too, on the step's batch.
-fn diagnostic_row<F: Float>(
+/// grad_total and the gradient norm of each term (0 where inactive), at the network's
+/// parameters on the current batch: `grad` is the total's gradient, before any clipping.
+fn gradient_norms<F: Float>(
     m: &Model,
     runner: &mut LossRunner<F>,
     net: &Net<F>,
     active: &[usize],
     window: f64,
-    grad_norm: f64,
-    before: &[F],
+    grad: &[F],
 ) -> Vec<f64> {
-    let mut at_before = net.clone();
-    at_before.set_params(before).expect("same size");
-    let mut scratch = vec![<F as Float>::zero(); before.len()];
-    let per_term = runner.term_gradient_norms(&at_before, active, window, &mut scratch);
-    let mut row = vec![grad_norm];
+    let mut scratch = vec![<F as Float>::zero(); grad.len()];
+    let per_term = runner.term_gradient_norms(net, active, window, &mut scratch);
+    let mut row = vec![norm(grad)];
     row.extend((0..m.losses.len()).map(|k| {
         active
             .iter()
             .position(|&a| a == k)
             .map_or(0.0, |i| per_term[i])
     }));
-    let after = net.params();
+    row
+}
+
+/// The norm of an Adam update (`after` − `before`) and of the parameters after it.
+fn step_norms<F: Float>(before: &[F], after: &[F]) -> [f64; 2] {
     let step: Vec<f64> = after
         .iter()
         .zip(before)
         .map(|(a, b)| a.to_f64() - b.to_f64())
         .collect();
-    row.push(norm(&step));
-    row.push(norm(after));
-    row
+    [norm(&step), norm(after)]
 }
 
 /// The checkpoint label carrying the wall time spent on the run so far.
@@ -534,18 +532,20 @@ pub fn train_until<F: Float>(
                 let diagnose = settings
                     .diagnostics_every
                     .is_some_and(|every| g % every == 0);
-                // The state before the step and the gradient's own norm, before any clipping.
-                let before = diagnose.then(|| (net.params().to_vec(), norm(&grad)));
+                // Gradient norms at the step's parameters, before any clipping; the
+                // parameters themselves, for the size of the update.
+                let before = diagnose.then(|| {
+                    let mut row = vec![rate];
+                    row.extend(gradient_norms(m, &mut runner, &net, active, window, &grad));
+                    (row, net.params().to_vec())
+                });
                 if let Some(c) = clip {
                     clip_norm(&mut grad, *c);
                 }
                 adam.step(net.params_mut(), &grad, rate);
-                if let Some((before, grad_norm)) = before {
-                    let row =
-                        diagnostic_row(m, &mut runner, &net, active, window, grad_norm, &before);
-                    let mut numbers = vec![rate];
-                    numbers.extend(row);
-                    diagnostics.push_row(g, &phase.name, window, &numbers);
+                if let Some((mut row, params)) = before {
+                    row.extend(step_norms(&params, net.params()));
+                    diagnostics.push_row(g, &phase.name, window, &row);
                 }
                 adam_steps += 1;
                 history.push(g, &phase.name, window, &values_f64, total.to_f64(), rate);
