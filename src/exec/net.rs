@@ -16,6 +16,10 @@
 //! so its output is still in cache for the activation loop (a fused GEMM + elementwise
 //! pipeline), and threads only meet to sum their gradient accumulators. Results are
 //! deterministic for a given thread count and chunk size.
+//!
+//! Size: ~1,000 lines, one concept: the network's forward jets and their adjoint share the
+//! stored activation blocks and their layout (`block`), which a split would have to expose
+//! across files; the activation kernels already live in `activation.rs`.
 
 use super::Float;
 use super::activation::{self, Activation};

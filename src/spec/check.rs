@@ -6,6 +6,10 @@
 //! and lowering continues with a placeholder, so one run reports every error in the file.
 //! Definitions may appear in any order; they are resolved on first use, and a definition met
 //! again while it is being resolved is a cycle.
+//!
+//! Size: one file of ~2,900 lines, kept whole for now because splitting it into rooms (names,
+//! expressions, loss terms, schedule, evaluation) is the work of the structure issue (13),
+//! which moves it behind one built-in table at the same time.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
