@@ -235,6 +235,12 @@ cases! {
     split_sum => [(6, 75, "the split must give one step count per window (2)")],
     lbfgs_windows => [(6, 51, "L-BFGS runs on one fixed batch")],
     slice_outside => [(5, 18, "x = 2 is outside the domain")],
+    guard_unknown_name => [(7, 11, "no monitor or loss term named `tpo`")],
+    guard_not_comparison => [(7, 11, "a guard is comparisons joined by `and`")],
+    monitor_not_grid => [
+        (5, 27, "a monitor is evaluated on `times(n) x grid(m)`"),
+        (6, 15, "unknown reduction `smallest`"),
+    ],
     several_errors => [
         (4, 24, "undefined name `k`"),
         (6, 31, "a network output `u` cannot appear in a loss weight"),

@@ -265,10 +265,25 @@ pub enum Item {
         /// Where the whole item is.
         span: Span,
     },
-    /// `train { phase ... }`
+    /// `monitor name = reduce(expr) on points`
+    Monitor {
+        /// Name.
+        name: Name,
+        /// The reduction (`max`, `min`, `mean`).
+        reduce: Name,
+        /// The expression reduced.
+        body: Expr,
+        /// Where it is evaluated.
+        points: Points,
+        /// Where the whole item is.
+        span: Span,
+    },
+    /// `train { guard ... phase ... }`
     Train {
         /// The phases in order.
         phases: Vec<Phase>,
+        /// The guards in order.
+        guards: Vec<Guard>,
         /// Where.
         span: Span,
     },
@@ -288,6 +303,17 @@ pub struct Phase {
     pub name: Name,
     /// Entries: an optimiser object and `key = value` settings.
     pub entries: Vec<Arg>,
+    /// Where.
+    pub span: Span,
+}
+
+/// `guard condition, key = value, ...`
+#[derive(Clone, PartialEq, Debug)]
+pub struct Guard {
+    /// The condition that must hold.
+    pub condition: Expr,
+    /// Its settings (`every`, `retries`, ...).
+    pub settings: Vec<Arg>,
     /// Where.
     pub span: Span,
 }

@@ -21,6 +21,8 @@ use super::model::*;
 use crate::expr::diff::derivative;
 use crate::expr::{CmpOp, Deriv, Fun, Graph, Id, MAX_COORDS, Node};
 
+mod guard;
+
 /// Parses and checks a spec text. `base_dir` is where relative data paths start (the spec
 /// file's directory). Returns the model when there are no errors, and every diagnostic
 /// (warnings included) either way.
@@ -106,6 +108,7 @@ enum What {
     Weight,
     Gate,
     Setting,
+    Monitor,
 }
 
 impl What {
@@ -119,6 +122,7 @@ impl What {
             What::Weight => "a loss weight",
             What::Gate => "a `where` condition",
             What::Setting => "a setting",
+            What::Monitor => "a monitor",
         }
     }
 }
@@ -150,11 +154,14 @@ impl Cx<'_> {
     fn coords_ok(&self) -> bool {
         matches!(
             self.what,
-            What::Field | What::Equation | What::Body | What::Weight | What::Gate
+            What::Field | What::Equation | What::Body | What::Weight | What::Gate | What::Monitor
         ) && self.columns.is_none()
     }
     fn network_ok(&self) -> bool {
-        matches!(self.what, What::Field | What::Equation | What::Body)
+        matches!(
+            self.what,
+            What::Field | What::Equation | What::Body | What::Monitor
+        )
     }
     fn window_ok(&self) -> bool {
         matches!(self.what, What::Body | What::Weight | What::Gate)
@@ -303,7 +310,7 @@ impl<'a> Checker<'a> {
         let file = self.file;
         let mut domain: Option<(&'a [ast::CoordDecl], Span)> = None;
         let mut network: Option<(&'a [Name], &'a [Name], &'a Object, Span)> = None;
-        let mut train: Option<(&'a [ast::Phase], Span)> = None;
+        let mut train: Option<(&'a [ast::Phase], &'a [ast::Guard], Span)> = None;
         let mut evaluate: Option<(&'a [ast::Arg], Span)> = None;
 
         // Pass 1: collect every declaration, so use may precede definition.
@@ -328,11 +335,15 @@ impl<'a> Checker<'a> {
                         network = Some((inputs, outputs, arch, *span));
                     }
                 }
-                Item::Train { phases, span } => {
-                    if let Some((_, first)) = train {
+                Item::Train {
+                    phases,
+                    guards,
+                    span,
+                } => {
+                    if let Some((.., first)) = train {
                         self.err(once_only("train", *span, first));
                     } else {
-                        train = Some((phases, *span));
+                        train = Some((phases, guards, *span));
                     }
                 }
                 Item::Evaluate { settings, span } => {
@@ -480,9 +491,14 @@ impl<'a> Checker<'a> {
             );
         }
 
+        let monitors = self.monitors();
         let phases = match train {
-            Some((ps, span)) => self.phases(ps, span),
+            Some((ps, _, span)) => self.phases(ps, span),
             None => vec![],
+        };
+        let guard = match train {
+            Some((_, gs, _)) => self.guard(gs, &monitors, &phases),
+            None => None,
         };
         let evaluation = self.evaluation(evaluate.map(|(s, _)| s).unwrap_or(&[]));
 
@@ -516,6 +532,8 @@ impl<'a> Checker<'a> {
             datasets: std::mem::take(&mut self.datasets),
             losses,
             phases,
+            monitors,
+            guard,
             evaluation,
         })
     }

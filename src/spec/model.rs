@@ -316,6 +316,115 @@ pub struct Reference {
     pub span: Span,
 }
 
+/// How a monitor reduces its values over its points.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Reduce {
+    /// The largest value.
+    Max,
+    /// The smallest value.
+    Min,
+    /// The mean.
+    Mean,
+}
+
+impl Reduce {
+    /// Spec name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Reduce::Max => "max",
+            Reduce::Min => "min",
+            Reduce::Mean => "mean",
+        }
+    }
+}
+
+/// A named scalar of the network's fields: `reduce(field)` over `times` times spread evenly
+/// over the current window (from the time domain's start to the window, both included), each
+/// with a uniform `grid`-point grid over the space coordinate. The points are fixed, so a
+/// monitor's value moves only with the network.
+#[derive(Clone, Debug)]
+pub struct Monitor {
+    /// Name.
+    pub name: String,
+    /// Reduction.
+    pub reduce: Reduce,
+    /// The expression reduced, expanded in network leaves.
+    pub field: Id,
+    /// Number of times.
+    pub times: usize,
+    /// Grid points per time.
+    pub grid: usize,
+    /// The gridded coordinate.
+    pub space: usize,
+    /// The time coordinate.
+    pub time: usize,
+    /// Where it was defined.
+    pub span: Span,
+}
+
+/// What a guard condition watches.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Watched {
+    /// A monitor (index into [`Model::monitors`]).
+    Monitor(usize),
+    /// A loss term's mean over the steps since the last check (index into
+    /// [`Model::losses`]).
+    Term(usize),
+}
+
+/// One comparison of a guard: `watched op bound`, or `growth(watched) op bound`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GuardCondition {
+    /// What is compared.
+    pub watched: Watched,
+    /// Compare the value's ratio to its value at the last check that passed, not the value.
+    pub growth: bool,
+    /// `<`, `<=`, `>` or `>=`.
+    pub op: crate::expr::CmpOp,
+    /// The bound.
+    pub bound: f64,
+    /// The comparison as written, for messages (`wet >= 0.05`).
+    pub text: String,
+}
+
+impl GuardCondition {
+    /// Whether `value` satisfies the condition (NaN never does).
+    pub fn holds(&self, value: f64) -> bool {
+        use crate::expr::CmpOp;
+        match self.op {
+            CmpOp::Lt => value < self.bound,
+            CmpOp::Le => value <= self.bound,
+            CmpOp::Gt => value > self.bound,
+            CmpOp::Ge => value >= self.bound,
+            CmpOp::Eq | CmpOp::Ne => unreachable!("rejected by the checker"),
+        }
+    }
+}
+
+/// A guard on the Adam phases: every `every` steps of a stage, and at its end, all
+/// conditions must hold; otherwise the run goes back to the last state where they held, with
+/// the learning rate scaled by `backoff` (compounding with each consecutive retry) and rising
+/// linearly back to its schedule over `cooldown` steps, and a fresh stream of sampled points,
+/// at most `retries` times per phase.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Guard {
+    /// The conditions, all of which must hold.
+    pub conditions: Vec<GuardCondition>,
+    /// Steps between checks (not scaled by `--budget`: it is a time of the optimiser's
+    /// dynamics, not of the schedule).
+    pub every: u64,
+    /// Rollbacks allowed per phase (0: the guard only watches and records).
+    pub retries: u32,
+    /// Learning-rate factor after a rollback.
+    pub backoff: f64,
+    /// Steps the backed-off rate lasts.
+    pub cooldown: u64,
+    /// The phases it guards (indices into [`Model::phases`]).
+    pub phases: Vec<usize>,
+    /// Where it was written.
+    pub span: Span,
+}
+
 /// A checked spec.
 #[derive(Clone, Debug)]
 pub struct Model {
@@ -341,6 +450,10 @@ pub struct Model {
     pub losses: Vec<LossTerm>,
     /// Training phases.
     pub phases: Vec<Phase>,
+    /// Monitors, in source order.
+    pub monitors: Vec<Monitor>,
+    /// The guard of the train block, if any.
+    pub guard: Option<Guard>,
     /// Evaluation settings.
     pub evaluation: Evaluation,
 }

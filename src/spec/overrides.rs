@@ -175,6 +175,19 @@ fn apply_one(
             }
         }
     }
+    if head == "guard" {
+        for it in &mut file.items {
+            if let Item::Train { guards, .. } = it
+                && let Some(g) = guards.first_mut()
+            {
+                set_arg(&mut g.settings, field, value, key_span);
+                return Ok(());
+            }
+        }
+        return Err(Diagnostic::error(key_span, "the spec has no `guard` to set this on")
+            .label("no guard in the train block")
+            .help("write the guard in the spec, e.g. `guard wet >= 0.05, retries = 0`, and switch it on with `--set guard.retries=4`"));
+    }
     if head == "evaluate" {
         for it in &mut file.items {
             if let Item::Evaluate { settings, .. } = it {

@@ -243,6 +243,8 @@ fn is_keyword(r: Rule) -> bool {
             | Rule::kw_in
             | Rule::kw_times
             | Rule::kw_grid
+            | Rule::kw_monitor
+            | Rule::kw_guard
     )
 }
 
@@ -357,21 +359,47 @@ fn item(p: Pair<Rule>) -> Item {
                 span: sp,
             }
         }
+        Rule::monitor => {
+            let n = name(next());
+            let reduce = name(next());
+            let body = expr(next());
+            let points = points(next());
+            Item::Monitor {
+                name: n,
+                reduce,
+                body,
+                points,
+                span: sp,
+            }
+        }
         Rule::train => {
-            let phases = std::iter::from_fn(|| k.next())
-                .map(|ph| {
-                    let psp = span(&ph);
-                    let mut it = kids(ph).into_iter();
+            let mut phases = vec![];
+            let mut guards = vec![];
+            for q in std::iter::from_fn(|| k.next()) {
+                let qsp = span(&q);
+                let is_guard = q.as_rule() == Rule::guard;
+                let mut it = kids(q).into_iter();
+                if is_guard {
+                    let condition = expr(it.next().expect("guard condition"));
+                    guards.push(Guard {
+                        condition,
+                        settings: it.map(arg).collect(),
+                        span: qsp,
+                    });
+                } else {
                     let n = name(it.next().expect("phase name"));
-                    let entries = it.map(arg).collect();
-                    Phase {
+                    phases.push(Phase {
                         name: n,
-                        entries,
-                        span: psp,
-                    }
-                })
-                .collect();
-            Item::Train { phases, span: sp }
+                        entries: it.map(arg).collect(),
+                        span: qsp,
+                    });
+                }
+            }
+            Item::Train {
+                phases,
+                guards,
+                span: sp,
+            }
         }
         Rule::evaluate => {
             let settings = std::iter::from_fn(|| k.next()).map(arg).collect();
@@ -625,6 +653,8 @@ impl Wants {
             | Rule::kw_data
             | Rule::kw_train
             | Rule::kw_evaluate
+            | Rule::kw_monitor
+            | Rule::monitor
             | Rule::domain
             | Rule::constant
             | Rule::network
@@ -651,7 +681,7 @@ impl Wants {
         const COVERED: &[&str] = &[
             "+", "-", "*", "/", "^", "<", "<=", ">", ">=", "==", "!=", "and", "or", "not", "deg",
             "rad", "domain", "const", "network", "equation", "loss", "data", "train", "evaluate",
-            "#", "_", ".", "E", "e", "\"",
+            "monitor", "#", "_", ".", "E", "e", "\"",
         ];
         if token.trim().is_empty()
             || token == "BUILTIN_RULE"
@@ -717,6 +747,7 @@ fn describe(r: Rule) -> Option<&'static str> {
         Rule::sobject => "an object like `name(...)`",
         Rule::slist | Rule::srepeat => "a list `[...]`",
         Rule::phase | Rule::kw_phase => "`phase`",
+        Rule::guard | Rule::kw_guard => "`guard`",
         Rule::kw_on => "`on`",
         Rule::kw_where | Rule::gate => "`where`",
         Rule::kw_weight | Rule::weight => "`, weight`",
@@ -857,13 +888,15 @@ fn reads_like(r: Rule) -> Option<&'static str> {
         Rule::train | Rule::phase => {
             "a phase reads `phase name: adam(steps = 1000, lr = 1e-3), window = 1`"
         }
+        Rule::guard => "a guard reads `guard monitor >= value, every = 25, retries = 4`",
+        Rule::monitor => "a monitor reads `monitor name = max(field) on times(8) x grid(256)`",
         Rule::evaluate => "evaluate reads `evaluate { name = value, ... }`",
         _ => return None,
     })
 }
 
 const ITEM_KEYWORDS: &[&str] = &[
-    "domain", "const", "network", "equation", "loss", "data", "train", "evaluate",
+    "domain", "const", "network", "equation", "loss", "data", "train", "evaluate", "monitor",
 ];
 
 /// The name that starts the line of `pos` (unindented), the item's first word.

@@ -74,12 +74,34 @@ fn item(it: &mut Item, f: &mut impl FnMut(&mut Span)) {
             gate.iter_mut().chain(weight).for_each(|e| expr(e, f));
             expr(body, f);
         }
-        Item::Train { phases, span } => {
+        Item::Monitor {
+            name: n,
+            reduce,
+            body,
+            points: p,
+            span,
+        } => {
+            f(span);
+            name(n, f);
+            name(reduce, f);
+            expr(body, f);
+            points(p, f);
+        }
+        Item::Train {
+            phases,
+            guards,
+            span,
+        } => {
             f(span);
             for p in phases {
                 f(&mut p.span);
                 name(&mut p.name, f);
                 p.entries.iter_mut().for_each(|a| arg(a, f));
+            }
+            for g in guards {
+                f(&mut g.span);
+                expr(&mut g.condition, f);
+                g.settings.iter_mut().for_each(|a| arg(a, f));
             }
         }
         Item::Evaluate { settings, span } => {

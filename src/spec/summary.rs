@@ -147,6 +147,43 @@ pub fn summary(m: &Model) -> String {
             losses.join(", ")
         );
     }
+    for (i, mon) in m.monitors.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "  {:<10} {} = {}({}) on times({}) x grid({}), times spread over the window",
+            if i == 0 { "monitors" } else { "" },
+            mon.name,
+            mon.reduce.name(),
+            crate::expr::print::plain(g, mon.field),
+            mon.times,
+            mon.grid
+        );
+    }
+    if let Some(gd) = &m.guard {
+        let conds: Vec<&str> = gd.conditions.iter().map(|c| c.text.as_str()).collect();
+        let phases: Vec<&str> = gd
+            .phases
+            .iter()
+            .map(|&i| m.phases[i].name.as_str())
+            .collect();
+        let action = if gd.retries == 0 {
+            "watches only (retries = 0)".to_string()
+        } else {
+            format!(
+                "up to {} rollbacks a phase, lr x {} for {} steps",
+                gd.retries,
+                fmt_num(gd.backoff),
+                gd.cooldown
+            )
+        };
+        let _ = writeln!(
+            out,
+            "  guard      {} every {} steps of a stage; {action}; phases {}",
+            conds.join(" and "),
+            gd.every,
+            phases.join(", ")
+        );
+    }
     let all: Vec<_> = m.losses.iter().map(|t| t.body).collect();
     let _ = writeln!(out, "  jets       {}", jet_set(g, &all).describe(g));
     out

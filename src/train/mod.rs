@@ -4,6 +4,7 @@
 //! - [`sample`]: points of each term per step; [`step`]: loss + gradient over active terms;
 //! - [`plan`]: the schedule flattened and scaled by the budget; [`run`]: the whole run;
 //! - [`adam`], [`lbfgs`], [`schedule`]: optimisers and learning rates;
+//! - [`monitor`], [`guard`]: scalars of the fields between steps, and the rollback they drive;
 //! - [`rng`], [`checkpoint`], [`export`]: reproducibility and outputs;
 //! - [`bench`]: step time against the GEMM floor.
 
@@ -11,7 +12,9 @@ pub mod adam;
 pub mod bench;
 pub mod checkpoint;
 pub mod export;
+pub mod guard;
 pub mod lbfgs;
+pub mod monitor;
 pub mod plan;
 pub mod rng;
 pub mod run;

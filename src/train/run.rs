@@ -20,7 +20,9 @@ use serde::{Deserialize, Serialize};
 use super::adam::{Adam, AdamConfig};
 use super::checkpoint::{self, Checkpoint, OptimiserState, Position, write_atomic};
 use super::export::{Tensor, write_safetensors};
+use super::guard::{GuardCounters, GuardEvent, GuardRun, Snapshot, fresh_stream};
 use super::lbfgs::{Lbfgs, LbfgsConfig, StopReason};
+use super::monitor::Monitors;
 use super::plan::{PlannedPhase, plan};
 use super::rng::TrainRng;
 use super::schedule::Schedule;
@@ -28,7 +30,7 @@ use super::step::LossRunner;
 use crate::exec::loss::net_config;
 use crate::exec::{Float, Net};
 use crate::spec::Model;
-use crate::spec::model::{LrSchedule, Optimizer};
+use crate::spec::model::{Guard, LrSchedule, Optimizer, Watched};
 use crate::spec::overrides::Override;
 
 /// The identity of a run: everything needed to reproduce or resume it.
@@ -111,6 +113,9 @@ pub struct Summary {
     /// earlier processes' part is carried in the checkpoint.
     #[serde(default)]
     pub total_wall_seconds: f64,
+    /// Every failed guard check: where, why, and where the run went back to.
+    #[serde(default)]
+    pub guard_events: Vec<GuardEvent>,
     /// The run's settings.
     pub settings: Settings,
 }
@@ -127,14 +132,14 @@ impl History {
     }
 
     /// `diagnostics.csv`: per row the gradient norm of the total and of each term (0 for a
-    /// term not active in the phase), the norm of the Adam update and of the parameters.
+    /// term not active in the phase), the norm of the Adam update and of the parameters, and
+    /// each monitor's value after the step.
     fn diagnostics(m: &Model) -> History {
-        History::with_columns(
-            m,
-            "step,phase,window,lr,grad_total",
-            "grad_",
-            ",update,params",
-        )
+        let mut tail = ",update,params".to_string();
+        for mon in &m.monitors {
+            let _ = write!(tail, ",{}", mon.name);
+        }
+        History::with_columns(m, "step,phase,window,lr,grad_total", "grad_", &tail)
     }
 
     /// An empty table whose header is `head`, a column per loss term (its name after
@@ -316,8 +321,57 @@ fn step_norms<F: Float>(before: &[F], after: &[F]) -> [f64; 2] {
     [norm(&step), norm(after)]
 }
 
+/// The guard's conditions that fail, each with the value found (empty: all hold).
+/// `watched` holds the monitors' values, then the terms'; `good` the same at the last check
+/// that passed (empty when there was none, and then no growth is measured). Conditions on
+/// loss terms not active in the phase are not checked.
+fn failed_conditions(
+    g: &Guard,
+    watched: &[f64],
+    good: &[f64],
+    n_monitors: usize,
+    active: &[usize],
+) -> String {
+    let mut out = vec![];
+    for c in &g.conditions {
+        let i = match c.watched {
+            Watched::Monitor(i) => i,
+            Watched::Term(k) if active.contains(&k) => n_monitors + k,
+            Watched::Term(_) => continue,
+        };
+        let value = match (c.growth, good.get(i)) {
+            (false, _) => watched[i],
+            (true, Some(&base)) if base > 0.0 => watched[i] / base,
+            (true, _) => continue,
+        };
+        if !c.holds(value) {
+            out.push(format!("{}: {value:.4e}", c.text));
+        }
+    }
+    out.join(", ")
+}
+
+/// A failed check in words, for the log.
+fn describe_event(e: &GuardEvent) -> String {
+    let head = format!(
+        "guard failed after global step {} (phase `{}`, window {}): {}",
+        e.at_step, e.phase, e.window, e.failed
+    );
+    match e.to_step {
+        Some(to) => format!(
+            "{head}; back to step {to}, learning rate x {} for the cool-down, fresh samples",
+            e.lr_factor
+        ),
+        None => format!(
+            "{head}; no rollback (this phase's retries are used up, or none of its states passed a check), going on"
+        ),
+    }
+}
+
 /// The checkpoint label carrying the wall time spent on the run so far.
 const WALL_LABEL: &str = "wall_seconds";
+/// The checkpoint label carrying the guard's counters and events (JSON).
+const GUARD_LABEL: &str = "guard";
 
 /// Trains `m` in float type `F`, writing into `out`. With `resume`, continues from the
 /// checkpoint in `out`.
@@ -377,6 +431,7 @@ pub fn train_until<F: Float>(
     let mut diagnostics = History::diagnostics(m);
     // Wall time spent on this run by the processes before this one (resumed runs).
     let mut earlier_seconds = 0.0;
+    let mut guard_counters = GuardCounters::default();
     if resume {
         let c: Checkpoint<F> = setup(checkpoint::load(&ckpt_path, net.n_params()))?;
         setup(net.set_params(&c.params))?;
@@ -385,6 +440,12 @@ pub fn train_until<F: Float>(
         start = c.position;
         if let OptimiserState::Adam(s) = c.optimiser {
             adam_state = Some(s);
+        }
+        if let Some(text) = c.labels.get(GUARD_LABEL) {
+            guard_counters = setup(
+                serde_json::from_str(text)
+                    .map_err(|e| format!("checkpoint has an invalid guard state: {e}")),
+            )?;
         }
         earlier_seconds = c
             .labels
@@ -451,23 +512,33 @@ pub fn train_until<F: Float>(
     let mut lbfgs_iterations = 0u64;
     let mut lbfgs_stops = vec![];
     let mut last_values = vec![0.0; m.losses.len()];
+    let mut monitors = Monitors::<F>::new(m, par);
+    let mut guard_run = GuardRun::<F>::resume(guard_counters);
 
     let save = |net: &Net<F>,
                 rng: &TrainRng,
                 pos: Position,
                 opt: OptimiserState<F>,
+                guard: &GuardCounters,
                 history: &History,
                 diagnostics: &History|
      -> Result<(), TrainError> {
+        let mut labels = BTreeMap::from([(
+            WALL_LABEL.to_string(),
+            (earlier_seconds + started.elapsed().as_secs_f64()).to_string(),
+        )]);
+        if m.guard.is_some() {
+            labels.insert(
+                GUARD_LABEL.to_string(),
+                setup(serde_json::to_string(guard))?,
+            );
+        }
         let c = Checkpoint {
             position: pos,
             params: net.params().to_vec(),
             optimiser: opt,
             rng: rng.state(),
-            labels: BTreeMap::from([(
-                WALL_LABEL.to_string(),
-                (earlier_seconds + started.elapsed().as_secs_f64()).to_string(),
-            )]),
+            labels,
         };
         setup(checkpoint::save(&ckpt_path, &c))?;
         if settings.diagnostics_every.is_some() {
@@ -503,7 +574,35 @@ pub fn train_until<F: Float>(
                 Some(s) => setup(Adam::resume(AdamConfig::default(), s))?,
                 _ => setup(Adam::new(net.n_params(), AdamConfig::default()))?,
             };
-            for step in first_step..n {
+            // The guard of this phase, if it has one; its first good state is where the
+            // phase starts (or resumes).
+            let guard = m.guard.as_ref().filter(|g| g.phases.contains(&pp.phase));
+            if first_step == 0 {
+                guard_run.start_phase();
+            }
+            let mut last_checkpoint = first_step;
+            // The phase's start is its first good state if the monitors hold there (term
+            // conditions need steps to average over and wait for the first check).
+            let start_holds = guard.is_some_and(|gd| {
+                let watched = monitors.values(m, &net, pp.window_at(first_step));
+                failed_conditions(gd, &watched, &[], m.monitors.len(), &[]).is_empty()
+            });
+            if start_holds {
+                guard_run.passed(Snapshot::new(
+                    first_step,
+                    net.params().to_vec(),
+                    adam.state().clone(),
+                    rng.state(),
+                    vec![],
+                    history.rows.len(),
+                    diagnostics.rows.len(),
+                ));
+            }
+            // Each term's sum over the steps since the last check, for the guard.
+            let mut interval = vec![0.0; m.losses.len()];
+            let mut interval_steps = 0usize;
+            let mut step = first_step;
+            while step < n {
                 let window = pp.window_at(step);
                 let mut uniform = || rng.uniform();
                 setup(runner.sample(m, active, window, settings.points, &mut uniform))?;
@@ -528,7 +627,8 @@ pub fn train_until<F: Float>(
                         &history,
                     ));
                 }
-                let rate = schedule.lr(step) * pp.lr_factor(step);
+                let backoff = guard.map_or(1.0, |gd| guard_run.lr_factor(gd));
+                let rate = schedule.lr(step) * pp.lr_factor(step) * backoff;
                 let diagnose = settings
                     .diagnostics_every
                     .is_some_and(|every| g % every == 0);
@@ -545,33 +645,102 @@ pub fn train_until<F: Float>(
                 adam.step(net.params_mut(), &grad, rate);
                 if let Some((mut row, params)) = before {
                     row.extend(step_norms(&params, net.params()));
+                    row.extend(monitors.values(m, &net, window));
                     diagnostics.push_row(g, &phase.name, window, &row);
                 }
                 adam_steps += 1;
+                guard_run.tick();
+                interval
+                    .iter_mut()
+                    .zip(&values_f64)
+                    .for_each(|(a, v)| *a += v);
+                interval_steps += 1;
                 history.push(g, &phase.name, window, &values_f64, total.to_f64(), rate);
                 last_values.clone_from(&values_f64);
                 let done = step + 1;
+                step = done;
+                let rollbacks = guard_run.counters.events.len();
                 progress.update(
                     g + 1,
                     || {
-                        format!(
+                        let mut msg = format!(
                             "{} w={window} {}",
                             phase.name,
                             term_message(m, &values_f64, active)
-                        )
+                        );
+                        if rollbacks > 0 {
+                            let _ = write!(msg, "  guard: {rollbacks} failed checks");
+                        }
+                        msg
                     },
                     false,
                 );
+                // A guarded phase checkpoints only states that passed a check, so a resumed
+                // run never starts from a state the guard would have rolled back.
+                let mut checkpoint_due = done < n && done % settings.checkpoint_every == 0;
+                if let Some(gd) = guard
+                    && GuardRun::<F>::is_check(gd, pp, done)
+                {
+                    // Watched values: the monitors, then each term's mean since the last check.
+                    let mut watched = monitors.values(m, &net, window);
+                    watched.extend(interval.iter().map(|v| v / interval_steps.max(1) as f64));
+                    interval.iter_mut().for_each(|v| *v = 0.0);
+                    interval_steps = 0;
+                    let failed = failed_conditions(
+                        gd,
+                        &watched,
+                        guard_run.good_values(),
+                        m.monitors.len(),
+                        active,
+                    );
+                    if failed.is_empty() {
+                        guard_run.passed(Snapshot::new(
+                            done,
+                            net.params().to_vec(),
+                            adam.state().clone(),
+                            rng.state(),
+                            watched,
+                            history.rows.len(),
+                            diagnostics.rows.len(),
+                        ));
+                        checkpoint_due =
+                            done < n && done - last_checkpoint >= settings.checkpoint_every;
+                    } else {
+                        checkpoint_due = false;
+                        let event = GuardEvent {
+                            phase: phase.name.clone(),
+                            at_step: g + 1,
+                            window,
+                            failed,
+                            to_step: None,
+                            lr_factor: 1.0,
+                        };
+                        let base = global(Position { phase: pi, step: 0 });
+                        let n_events = guard_run.counters.events.len();
+                        if let Some(snap) = guard_run.failed(gd, event, base).cloned() {
+                            net.params_mut().copy_from_slice(&snap.params);
+                            adam = setup(Adam::resume(AdamConfig::default(), snap.adam))?;
+                            rng = fresh_stream(&snap.rng, n_events);
+                            history.rows.truncate(snap.history_len);
+                            diagnostics.rows.truncate(snap.diagnostics_len);
+                            step = snap.step;
+                        }
+                        if let Some(e) = guard_run.counters.events.get(n_events) {
+                            eprintln!("{}", describe_event(e));
+                        }
+                    }
+                } else if guard.is_some() {
+                    checkpoint_due = false;
+                }
                 let stop = stop_after == Some(g + 1);
-                if stop || (done < n && done % settings.checkpoint_every == 0) {
+                if stop || checkpoint_due {
+                    last_checkpoint = step;
                     save(
                         &net,
                         &rng,
-                        Position {
-                            phase: pi,
-                            step: done,
-                        },
+                        Position { phase: pi, step },
                         OptimiserState::Adam(adam.state().clone()),
+                        &guard_run.counters,
                         &history,
                         &diagnostics,
                     )?;
@@ -701,6 +870,7 @@ pub fn train_until<F: Float>(
                 step: 0,
             },
             carried,
+            &guard_run.counters,
             &history,
             &diagnostics,
         )?;
@@ -721,6 +891,7 @@ pub fn train_until<F: Float>(
         lbfgs_stops,
         wall_seconds: started.elapsed().as_secs_f64(),
         total_wall_seconds: earlier_seconds + started.elapsed().as_secs_f64(),
+        guard_events: guard_run.counters.events.clone(),
         settings: settings.clone(),
     };
     let json = setup(serde_json::to_string_pretty(&summary))?;

@@ -1,0 +1,328 @@
+//! The guard at run time: good states kept in memory, and the rollback to one of them when a
+//! check fails. The trainer asks [`GuardRun::is_check`] after every Adam step; on a pass it
+//! hands over a [`Snapshot`], on a failure it gets one back to restore.
+//!
+//! Which state to go back to: a check can pass while the run is already on its way down
+//! (the network wrecked by one large step, the monitor not yet below its bound), so a state
+//! that fails again after being restored is discarded and the one before it is tried next.
+//! The snapshot taken at the start of each stage is a check like any other, so a collapse
+//! right after a window switch goes back to the state before the switch.
+
+use serde::{Deserialize, Serialize};
+
+use super::adam::AdamState;
+use super::plan::PlannedPhase;
+use super::rng::RngState;
+use crate::exec::Float;
+use crate::spec::model::Guard;
+
+/// Most good states kept; older ones are dropped.
+const DEPTH: usize = 8;
+
+/// A state the guard's conditions held in.
+#[derive(Clone, Debug)]
+pub struct Snapshot<F> {
+    /// Steps done in the phase.
+    pub step: u64,
+    /// The parameters.
+    pub params: Vec<F>,
+    /// Adam's moments.
+    pub adam: AdamState<F>,
+    /// The sampler's state.
+    pub rng: RngState,
+    /// The watched values there (monitors, then loss terms; empty at a phase start), the
+    /// base of `growth(...)` conditions.
+    pub values: Vec<f64>,
+    /// Rows of history.csv and diagnostics.csv at that point.
+    pub history_len: usize,
+    /// See `history_len`.
+    pub diagnostics_len: usize,
+    /// Times it has been restored.
+    restored: u32,
+}
+
+impl<F> Snapshot<F> {
+    /// A snapshot of a state that passed.
+    pub fn new(
+        step: u64,
+        params: Vec<F>,
+        adam: AdamState<F>,
+        rng: RngState,
+        values: Vec<f64>,
+        history_len: usize,
+        diagnostics_len: usize,
+    ) -> Snapshot<F> {
+        Snapshot {
+            step,
+            params,
+            adam,
+            rng,
+            values,
+            history_len,
+            diagnostics_len,
+            restored: 0,
+        }
+    }
+}
+
+/// One failed check, as summary.json records it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GuardEvent {
+    /// The phase.
+    pub phase: String,
+    /// Global step after which the check failed.
+    pub at_step: u64,
+    /// The window then.
+    pub window: f64,
+    /// The conditions that failed, with the values found (`wet >= 0.05: 0.0012`).
+    pub failed: String,
+    /// Global step the run went back to (none: no retries left, the run went on).
+    pub to_step: Option<u64>,
+    /// Learning-rate factor for the cool-down after the rollback.
+    pub lr_factor: f64,
+}
+
+/// The counters a resumed run must continue with (checkpointed; the snapshots are not:
+/// after a resume the first check's state is the first good one).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct GuardCounters {
+    /// Rollbacks in the current phase.
+    pub retries_used: u32,
+    /// Rollbacks since the last cool-down ended (the back-off compounds over them).
+    pub consecutive: u32,
+    /// Steps of backed-off learning rate left.
+    pub cooldown_left: u64,
+    /// Whether the retries of this phase ran out (recorded once).
+    pub exhausted: bool,
+    /// Every failed check of the run so far.
+    pub events: Vec<GuardEvent>,
+}
+
+/// The guard's state during a run.
+#[derive(Clone, Debug, Default)]
+pub struct GuardRun<F> {
+    snapshots: Vec<Snapshot<F>>,
+    /// What a checkpoint carries.
+    pub counters: GuardCounters,
+}
+
+impl<F: Float> GuardRun<F> {
+    /// Continues from checkpointed counters.
+    pub fn resume(counters: GuardCounters) -> GuardRun<F> {
+        GuardRun {
+            snapshots: vec![],
+            counters,
+        }
+    }
+
+    /// A new phase: no good states yet, its own retries.
+    pub fn start_phase(&mut self) {
+        self.snapshots.clear();
+        let c = &mut self.counters;
+        (c.retries_used, c.consecutive, c.cooldown_left, c.exhausted) = (0, 0, 0, false);
+    }
+
+    /// Whether the guard checks after `done` steps of phase `pp`: every `every` steps from
+    /// the start of each stage, and at the end of every stage.
+    pub fn is_check(g: &Guard, pp: &PlannedPhase, done: u64) -> bool {
+        let mut start = 0;
+        for s in &pp.stages {
+            let end = start + s.steps;
+            if done <= end {
+                return done > start && ((done - start).is_multiple_of(g.every) || done == end);
+            }
+            start = end;
+        }
+        false
+    }
+
+    /// The factor on the learning rate for the next step: `backoff^consecutive` right after
+    /// a rollback, rising linearly back to 1 over the cool-down. (A cool-down that ended in
+    /// one jump back to the full rate was itself measured to set off collapses, 200 steps
+    /// after the rollback: docs/robustness.md.)
+    pub fn lr_factor(&self, g: &Guard) -> f64 {
+        let c = &self.counters;
+        if c.cooldown_left == 0 || g.cooldown == 0 {
+            return 1.0;
+        }
+        let low = g.backoff.powi(c.consecutive as i32);
+        let done = (g.cooldown - c.cooldown_left.min(g.cooldown)) as f64 / g.cooldown as f64;
+        low + (1.0 - low) * done
+    }
+
+    /// Counts one step of the cool-down.
+    pub fn tick(&mut self) {
+        let c = &mut self.counters;
+        if c.cooldown_left > 0 {
+            c.cooldown_left -= 1;
+            if c.cooldown_left == 0 {
+                c.consecutive = 0;
+            }
+        }
+    }
+
+    /// The watched values at the last check that passed (empty: none in this phase yet).
+    pub fn good_values(&self) -> &[f64] {
+        self.snapshots.last().map_or(&[], |s| s.values.as_slice())
+    }
+
+    /// A check passed in state `s`.
+    pub fn passed(&mut self, s: Snapshot<F>) {
+        if self.snapshots.len() == DEPTH {
+            self.snapshots.remove(0);
+        }
+        self.snapshots.push(s);
+    }
+
+    /// A check failed: the state to go back to, or `None` when the phase has no retries
+    /// left (or no good state yet). The event is recorded either way; `to_step` and
+    /// `lr_factor` are filled in here, the rest by the caller.
+    pub fn failed(&mut self, g: &Guard, mut event: GuardEvent, base: u64) -> Option<&Snapshot<F>> {
+        let c = &mut self.counters;
+        if c.retries_used >= g.retries || self.snapshots.is_empty() {
+            if !c.exhausted {
+                c.exhausted = true;
+                event.to_step = None;
+                event.lr_factor = 1.0;
+                c.events.push(event);
+            }
+            return None;
+        }
+        // A state that failed again after a restore is no good: try the one before it.
+        if self.snapshots.last().is_some_and(|s| s.restored > 0) && self.snapshots.len() > 1 {
+            self.snapshots.pop();
+        }
+        c.retries_used += 1;
+        c.consecutive += 1;
+        c.cooldown_left = g.cooldown;
+        let top = self.snapshots.last_mut().expect("not empty");
+        top.restored += 1;
+        event.to_step = Some(base + top.step);
+        event.lr_factor = g.backoff.powi(c.consecutive as i32);
+        c.events.push(event);
+        Some(top)
+    }
+}
+
+/// A fresh sampling stream after a rollback: the restored state's next word, mixed with the
+/// number of rollbacks so far, seeds it (deterministic, so a guarded run is reproducible).
+pub fn fresh_stream(rng: &RngState, rollbacks: usize) -> super::rng::TrainRng {
+    let mut r = super::rng::TrainRng::from_state(rng).expect("a state the run was in");
+    let mix = (rollbacks as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    super::rng::TrainRng::from_seed(r.next_u64() ^ mix)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expr::CmpOp;
+    use crate::spec::model::{GuardCondition, Watched};
+    use crate::train::plan::Stage;
+
+    fn guard(every: u64, retries: u32) -> Guard {
+        Guard {
+            conditions: vec![GuardCondition {
+                watched: Watched::Monitor(0),
+                growth: false,
+                op: CmpOp::Ge,
+                bound: 0.05,
+                text: "wet >= 0.05".into(),
+            }],
+            every,
+            retries,
+            backoff: 0.5,
+            cooldown: 3,
+            phases: vec![0],
+            span: Default::default(),
+        }
+    }
+
+    fn snap(step: u64) -> Snapshot<f64> {
+        let rng = crate::train::rng::TrainRng::from_seed(1).state();
+        Snapshot::new(
+            step,
+            vec![step as f64],
+            AdamState::new(1),
+            rng,
+            vec![],
+            0,
+            0,
+        )
+    }
+
+    fn event() -> GuardEvent {
+        GuardEvent {
+            phase: "p".into(),
+            at_step: 0,
+            window: 1.0,
+            failed: "wet >= 0.05: 0".into(),
+            to_step: None,
+            lr_factor: 0.0,
+        }
+    }
+
+    #[test]
+    fn checks_fall_every_n_steps_of_a_stage_and_at_its_end() {
+        let pp = PlannedPhase {
+            phase: 0,
+            stages: vec![
+                Stage {
+                    window: 1.0,
+                    steps: 7,
+                },
+                Stage {
+                    window: 2.0,
+                    steps: 5,
+                },
+            ],
+            lbfgs: false,
+            warmup: 0,
+        };
+        let checks: Vec<u64> = (0..=12)
+            .filter(|&d| GuardRun::<f64>::is_check(&guard(3, 1), &pp, d))
+            .collect();
+        assert_eq!(checks, vec![3, 6, 7, 10, 12]);
+    }
+
+    #[test]
+    fn a_state_that_fails_again_is_dropped_and_the_back_off_compounds() {
+        let g = guard(3, 3);
+        let mut run = GuardRun::<f64>::default();
+        run.passed(snap(0));
+        run.passed(snap(3));
+        assert_eq!(run.failed(&g, event(), 100).map(|s| s.step), Some(3));
+        assert_eq!(run.lr_factor(&g), 0.5);
+        // Restored step 3 failed again: back to step 0, at a quarter of the rate, which
+        // rises linearly back to the full rate over the 3-step cool-down.
+        assert_eq!(run.failed(&g, event(), 100).map(|s| s.step), Some(0));
+        assert_eq!(run.lr_factor(&g), 0.25);
+        run.tick();
+        assert_eq!(run.lr_factor(&g), 0.5);
+        run.tick();
+        assert_eq!(run.lr_factor(&g), 0.75);
+        assert_eq!(run.counters.events[1].to_step, Some(100));
+        // The cool-down ends after 3 steps and the factor returns to 1.
+        run.tick();
+        assert_eq!((run.lr_factor(&g), run.counters.consecutive), (1.0, 0));
+        // The third retry is the last; the fourth failure is recorded once and not retried.
+        assert!(run.failed(&g, event(), 100).is_some());
+        assert!(run.failed(&g, event(), 100).is_none());
+        assert!(run.failed(&g, event(), 100).is_none());
+        assert_eq!(run.counters.events.len(), 4);
+        assert_eq!(run.counters.events[3].to_step, None);
+        run.start_phase();
+        assert_eq!(run.counters.retries_used, 0);
+        assert!(run.failed(&g, event(), 0).is_none(), "no good state yet");
+    }
+
+    #[test]
+    fn fresh_streams_differ_per_rollback() {
+        let s = crate::train::rng::TrainRng::from_seed(7).state();
+        let a = fresh_stream(&s, 0).next_u64();
+        let b = fresh_stream(&s, 1).next_u64();
+        let mut same = crate::train::rng::TrainRng::from_state(&s).unwrap();
+        assert_ne!(a, b);
+        assert_ne!(a, same.next_u64());
+        assert_eq!(a, fresh_stream(&s, 0).next_u64());
+    }
+}
