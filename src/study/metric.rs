@@ -25,10 +25,12 @@ pub enum Metric {
     RefL1H,
     /// Wall time of the training, over all its resumptions (seconds).
     Wall,
+    /// Rollbacks of the spec's guard (failed checks it went back from).
+    Rollbacks,
 }
 
 /// Every metric, in the order tables list them.
-pub const ALL: [Metric; 8] = [
+pub const ALL: [Metric; 9] = [
     Metric::TrackErr,
     Metric::RmseFront,
     Metric::RmseRear,
@@ -37,6 +39,7 @@ pub const ALL: [Metric; 8] = [
     Metric::RefTrackErr,
     Metric::RefL1H,
     Metric::Wall,
+    Metric::Rollbacks,
 ];
 
 impl Metric {
@@ -51,6 +54,7 @@ impl Metric {
             Metric::RefTrackErr => "ref_track_err",
             Metric::RefL1H => "ref_l1_h",
             Metric::Wall => "wall",
+            Metric::Rollbacks => "rollbacks",
         }
     }
 
@@ -65,6 +69,7 @@ impl Metric {
             Metric::RefTrackErr => "track_err vs solver",
             Metric::RefL1H => "L1(h) vs solver",
             Metric::Wall => "wall s",
+            Metric::Rollbacks => "rollbacks",
         }
     }
 
@@ -73,7 +78,8 @@ impl Metric {
         ALL.into_iter().find(|m| m.name() == name)
     }
 
-    /// The value in a run's `eval.json` (or `summary.json` for wall time), if it was measured.
+    /// The value in a run's `eval.json` (or `summary.json` for wall time and rollbacks), if it
+    /// was measured.
     pub fn read(self, eval: &Value, summary: Option<&Value>) -> Option<f64> {
         let path: &[&str] = match self {
             Metric::TrackErr => &["edges", "summary", "track_err"],
@@ -91,6 +97,16 @@ impl Metric {
                     .get("total_wall_seconds")
                     .or_else(|| s.get("wall_seconds"))
                     .and_then(Value::as_f64);
+            }
+            Metric::Rollbacks => {
+                let events = summary?.get("guard_events");
+                // Summaries from before the guard have no events: no rollbacks.
+                let n = events.and_then(Value::as_array).map_or(0, |ev| {
+                    ev.iter()
+                        .filter(|e| e.get("to_step").is_some_and(|t| !t.is_null()))
+                        .count()
+                });
+                return Some(n as f64);
             }
         };
         path.iter()
