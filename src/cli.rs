@@ -160,6 +160,10 @@ struct TrainArgs {
     /// Adam update to diagnostics.csv (one more evaluation per term on those steps).
     #[arg(long, value_name = "N")]
     diagnostics: Option<u64>,
+    /// Keep a copy of every checkpoint in checkpoints/<global step>.json (to evaluate the run
+    /// as it trained, e.g. for the time to a given accuracy).
+    #[arg(long)]
+    keep_checkpoints: bool,
 }
 
 #[derive(clap::Args)]
@@ -355,6 +359,7 @@ fn train(a: TrainArgs) -> i32 {
                     points: a.points,
                     checkpoint_every: a.checkpoint_every,
                     diagnostics_every: a.diagnostics,
+                    keep_checkpoints: a.keep_checkpoints,
                 };
                 (s, out, false)
             }

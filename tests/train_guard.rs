@@ -28,6 +28,7 @@ fn settings(spec: &str, sets: &[(&str, &str)]) -> Settings {
         points: 1.0,
         checkpoint_every: 25,
         diagnostics_every: None,
+        keep_checkpoints: false,
     }
 }
 

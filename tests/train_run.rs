@@ -28,6 +28,7 @@ fn settings(seed: u64, sets: &[(&str, &str)]) -> Settings {
         points: 1.0,
         checkpoint_every: 25,
         diagnostics_every: None,
+        keep_checkpoints: false,
     }
 }
 
@@ -434,4 +435,27 @@ fn gradient_clipping_bounds_what_adam_sees_and_is_inert_above_every_norm() {
     for d in [plain, loose, tight] {
         let _ = std::fs::remove_dir_all(&d);
     }
+}
+
+#[test]
+fn kept_checkpoints_are_the_checkpoints_as_they_were_written() {
+    let out = tmp("kept");
+    let mut s = settings(2, &[]);
+    s.keep_checkpoints = true;
+    run(&s, &out, false).unwrap();
+    let mut kept: Vec<u64> = std::fs::read_dir(out.join("checkpoints"))
+        .unwrap()
+        .map(|e| {
+            let p = e.unwrap().path();
+            p.file_stem().unwrap().to_str().unwrap().parse().unwrap()
+        })
+        .collect();
+    kept.sort();
+    // Every 25 Adam steps within a phase, and at every phase end (20, 80, 120 and the
+    // L-BFGS phase's end, which is the last checkpoint.json).
+    assert_eq!(kept, vec![20, 45, 70, 80, 105, 120, 130]);
+    assert_eq!(
+        std::fs::read(out.join("checkpoints/130.json")).unwrap(),
+        std::fs::read(out.join("checkpoint.json")).unwrap()
+    );
 }

@@ -54,6 +54,8 @@ pub struct Study {
     pub threads: usize,
     /// `--checkpoint-every` of every run, when the file sets it.
     pub checkpoint_every: Option<u64>,
+    /// `--keep-checkpoints` on every run (`keep_checkpoints = true`).
+    pub keep_checkpoints: bool,
     /// What a successful run is.
     pub success: Criterion,
     /// The metrics tabulated, in order.
@@ -221,6 +223,7 @@ const SETTINGS: &[&str] = &[
     "points",
     "threads",
     "checkpoint_every",
+    "keep_checkpoints",
     "success",
     "metrics",
 ];
@@ -279,6 +282,7 @@ struct Builder {
     points: Option<f64>,
     threads: Option<usize>,
     checkpoint_every: Option<u64>,
+    keep_checkpoints: bool,
     success: Option<Criterion>,
     metrics: Option<Vec<Metric>>,
     seen: Vec<(String, Span)>,
@@ -352,6 +356,15 @@ impl Builder {
             "checkpoint_every" => {
                 self.checkpoint_every = self.count(&value, "checkpoint_every", u64::MAX >> 11)
             }
+            "keep_checkpoints" => match value.as_str() {
+                "true" => self.keep_checkpoints = true,
+                "false" => self.keep_checkpoints = false,
+                _ => self.error(
+                    span(&value),
+                    "keep_checkpoints is true or false",
+                    "not a truth value",
+                ),
+            },
             "success" => self.success = self.criterion(&value),
             "metrics" => self.metrics = self.metric_list(&value),
             other => {
@@ -613,6 +626,7 @@ impl Builder {
             points: self.points.unwrap_or(1.0),
             threads: self.threads.unwrap_or(1),
             checkpoint_every: self.checkpoint_every,
+            keep_checkpoints: self.keep_checkpoints,
             success: self.success.unwrap_or_default(),
             metrics: self.metrics.unwrap_or_else(|| {
                 vec![

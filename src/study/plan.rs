@@ -181,6 +181,9 @@ impl Plan {
         if let Some(c) = s.checkpoint_every {
             a.extend(["--checkpoint-every".into(), c.to_string()]);
         }
+        if s.keep_checkpoints {
+            a.push("--keep-checkpoints".into());
+        }
         for o in &s.variants[run.variant].overrides {
             a.push("--set".into());
             a.push(format!("{}={}", o.key, o.value));

@@ -58,6 +58,9 @@ pub struct Settings {
     /// evaluation per term on the rows' steps and change nothing of the run.
     #[serde(default)]
     pub diagnostics_every: Option<u64>,
+    /// Keep every checkpoint as `checkpoints/<global step>.json` besides the latest.
+    #[serde(default)]
+    pub keep_checkpoints: bool,
 }
 
 impl Settings {
@@ -541,6 +544,15 @@ pub fn train_until<F: Float>(
             labels,
         };
         setup(checkpoint::save(&ckpt_path, &c))?;
+        if settings.keep_checkpoints {
+            let dir = out.join("checkpoints");
+            setup(std::fs::create_dir_all(&dir))?;
+            let kept = dir.join(format!("{}.json", global(pos)));
+            setup(
+                std::fs::copy(&ckpt_path, &kept)
+                    .map_err(|e| format!("cannot keep the checkpoint as {}: {e}", kept.display())),
+            )?;
+        }
         if settings.diagnostics_every.is_some() {
             diagnostics.write(&out.join("diagnostics.csv"))?;
         }
