@@ -1656,6 +1656,23 @@ impl<'a> Checker<'a> {
         self.setting_number(e, what)
     }
 
+    /// A whole number of steps, 0 or more, with the span of its value.
+    fn step_count(&mut self, v: &SValue, what: &str) -> Option<(u64, Span)> {
+        let n = self.svalue_number(v, what)?;
+        if n >= 0.0 && n.fract() == 0.0 && n < 1e15 {
+            Some((n as u64, v.span()))
+        } else {
+            self.err(
+                Diagnostic::error(
+                    v.span(),
+                    format!("{what} is a whole number of steps, 0 or more"),
+                )
+                .label("not a step count"),
+            );
+            None
+        }
+    }
+
     fn svalue_count(&mut self, v: &SValue, what: &str) -> Option<u64> {
         let e = self.svalue_expr(v, what)?;
         self.setting_count(e, what, false)
@@ -2246,6 +2263,7 @@ impl<'a> Checker<'a> {
             let mut losses: Option<Vec<usize>> = None;
             let mut resample = true;
             let mut warmup: Option<(u64, Span)> = None;
+            let mut ramp: Option<(u64, Span)> = None;
             for e in &p.entries {
                 match (&e.key, &e.value) {
                     (None, SValue::Object(o)) => {
@@ -2310,25 +2328,14 @@ impl<'a> Checker<'a> {
                                 resample = w == "resample";
                             }
                         }
-                        "warmup" => {
-                            if let Some(n) = self.svalue_number(v, "the warm-up") {
-                                if n >= 0.0 && n.fract() == 0.0 && n < 1e15 {
-                                    warmup = Some((n as u64, v.span()));
-                                } else {
-                                    self.err(
-                                        Diagnostic::error(
-                                            v.span(),
-                                            "the warm-up is a whole number of steps, 0 or more",
-                                        )
-                                        .label("not a step count"),
-                                    );
-                                }
-                            }
-                        }
+                        "warmup" => warmup = self.step_count(v, "the warm-up"),
+                        "ramp" => ramp = self.step_count(v, "the window ramp"),
                         _ => self.unknown_key(
                             k,
                             "a phase",
-                            &["window", "windows", "split", "losses", "batch", "warmup"],
+                            &[
+                                "window", "windows", "split", "losses", "batch", "warmup", "ramp",
+                            ],
                         ),
                     },
                 }
@@ -2450,6 +2457,17 @@ impl<'a> Checker<'a> {
                         .label("only Adam phases take `warmup`"),
                 );
             }
+            if let (Windows::Fixed(_), Some((n, sp))) = (&windows, ramp)
+                && n > 0
+            {
+                self.err(
+                    Diagnostic::error(sp, "a window ramp needs `windows = [...]`")
+                        .label("one window: nothing to ramp between")
+                        .help(
+                            "the ramp widens the window gradually from one stage's to the next's",
+                        ),
+                );
+            }
             let resample = resample && !matches!(optimizer, Optimizer::Lbfgs { .. });
             let losses = losses.unwrap_or_else(|| (0..self.losses_names.len()).collect());
             out.push(Phase {
@@ -2459,6 +2477,7 @@ impl<'a> Checker<'a> {
                 losses,
                 resample,
                 warmup: warmup.map_or(0, |w| w.0),
+                ramp: ramp.map_or(0, |w| w.0),
                 span: p.span,
             });
         }

@@ -256,6 +256,10 @@ pub struct Phase {
     /// the start of every stage (0: no warm-up). A window switch brings new points whose
     /// gradients Adam's second moments have not seen; the ramp keeps its first steps small.
     pub warmup: u64,
+    /// Adam steps over which the window widens linearly from the previous stage's to this
+    /// stage's, at the start of every stage but the first (0: the window jumps). A jump
+    /// exposes the whole new interval at once, where the network has only extrapolated.
+    pub ramp: u64,
     /// Where it was defined.
     pub span: Span,
 }

@@ -111,7 +111,12 @@ pub fn summary(m: &Model) -> String {
                 } else {
                     String::new()
                 };
-                format!("adam {steps} steps, {lr}{clip}{warmup}")
+                let ramp = if p.ramp > 0 {
+                    format!(", window ramp {} steps", p.ramp)
+                } else {
+                    String::new()
+                };
+                format!("adam {steps} steps, {lr}{clip}{warmup}{ramp}")
             }
             Optimizer::Lbfgs {
                 max_iter,

@@ -277,6 +277,7 @@ mod tests {
             ],
             lbfgs: false,
             warmup: 0,
+            ramp: 0,
         };
         let checks: Vec<u64> = (0..=12)
             .filter(|&d| GuardRun::<f64>::is_check(&guard(3, 1), &pp, d))

@@ -24,6 +24,9 @@ pub struct PlannedPhase {
     pub lbfgs: bool,
     /// Warm-up steps at the start of each stage (scaled like the stages; 0: none).
     pub warmup: u64,
+    /// Steps over which the window widens from the previous stage's (scaled; 0: a jump).
+    #[serde(default)]
+    pub ramp: u64,
 }
 
 impl PlannedPhase {
@@ -32,11 +35,16 @@ impl PlannedPhase {
         self.stages.iter().map(|s| s.steps).sum()
     }
 
-    /// The window at step `step` of the phase.
+    /// The window at step `step` of the phase: the stage's, or during the first `ramp` steps
+    /// of a stage after the first, (k + 1) / ramp of the way from the previous stage's.
     pub fn window_at(&self, step: u64) -> f64 {
         let mut left = step;
-        for s in &self.stages {
+        for (i, s) in self.stages.iter().enumerate() {
             if left < s.steps {
+                if i > 0 && left < self.ramp {
+                    let prev = self.stages[i - 1].window;
+                    return prev + (s.window - prev) * (left + 1) as f64 / self.ramp as f64;
+                }
                 return s.window;
             }
             left -= s.steps;
@@ -124,6 +132,11 @@ pub fn plan(m: &Model, budget: f64) -> Vec<PlannedPhase> {
                 } else {
                     scale(p.warmup, budget)
                 },
+                ramp: if p.ramp == 0 {
+                    0
+                } else {
+                    scale(p.ramp, budget)
+                },
             }
         })
         .collect()
@@ -149,10 +162,39 @@ mod warmup_tests {
             ],
             lbfgs: false,
             warmup: 4,
+            ramp: 0,
         };
         let f: Vec<f64> = (0..8).map(|s| p.lr_factor(s)).collect();
         assert_eq!(f, [0.25, 0.5, 0.75, 1.0, 1.0, 0.25, 0.5, 0.75]);
-        let none = PlannedPhase { warmup: 0, ..p };
+        let none = PlannedPhase {
+            warmup: 0,
+            ..p.clone()
+        };
         assert!((0..8).all(|s| none.lr_factor(s) == 1.0));
+    }
+
+    #[test]
+    fn the_window_widens_over_the_ramp_from_the_previous_stage() {
+        let p = PlannedPhase {
+            phase: 0,
+            stages: vec![
+                Stage {
+                    window: 1.0,
+                    steps: 3,
+                },
+                Stage {
+                    window: 3.0,
+                    steps: 6,
+                },
+            ],
+            lbfgs: false,
+            warmup: 0,
+            ramp: 4,
+        };
+        let w: Vec<f64> = (0..9).map(|s| p.window_at(s)).collect();
+        // The first stage does not ramp; the second goes 1 -> 3 in four steps.
+        assert_eq!(w, [1.0, 1.0, 1.0, 1.5, 2.0, 2.5, 3.0, 3.0, 3.0]);
+        let jump = PlannedPhase { ramp: 0, ..p };
+        assert_eq!(jump.window_at(3), 3.0);
     }
 }
