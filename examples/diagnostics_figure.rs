@@ -87,6 +87,13 @@ fn main() -> Result<(), String> {
     let losses = series(&read(&dir.join("history.csv"))?, from, to, &["lr"], "loss");
     let fig = Figure::new("Loss terms").with_caption(format!("{}, {range}", dir.display()));
     plot_losses(&dir.join("diag_losses"), &fig, &losses).map_err(|e| e.to_string())?;
+    if !dir.join("diagnostics.csv").exists() {
+        println!(
+            "wrote {}/diag_losses.png (no diagnostics.csv: trained without --diagnostics)",
+            dir.display()
+        );
+        return Ok(());
+    }
     let grads = series(
         &read(&dir.join("diagnostics.csv"))?,
         from,

@@ -1,11 +1,12 @@
 //! How long a run took to reach an accuracy: evaluates every checkpoint a run kept
 //! (`talus train --keep-checkpoints`, or `keep_checkpoints = true` in a study) with the same
 //! code as `talus eval`, in a scratch copy of the run directory, and prints one CSV row per
-//! checkpoint, then the first step and wall time at which held-out track_err fell below the
-//! bound.
+//! checkpoint up to the first at which held-out track_err is at most the bound (every one with
+//! `--all`), then that step and its wall time. Each evaluation runs the reference solver too,
+//! a few seconds each.
 //!
 //! ```sh
-//! cargo run --release --example time_to_accuracy -- runs/seeds/guard/seed0 0.1
+//! cargo run --release --example time_to_accuracy -- runs/robust/ramp_guard/seed0 0.1 [--all]
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -14,22 +15,24 @@ use serde_json::Value;
 use talus::study::metric::Metric;
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let all = args.iter().any(|a| a == "--all");
+    args.retain(|a| a != "--all");
     let (Some(dir), bound) = (args.first(), args.get(1)) else {
-        eprintln!("usage: time_to_accuracy RUN_DIR [BOUND (default 0.1)]");
+        eprintln!("usage: time_to_accuracy RUN_DIR [BOUND (default 0.1)] [--all]");
         std::process::exit(2);
     };
     let bound: f64 = bound.map_or(Ok(0.1), |b| b.parse()).unwrap_or_else(|_| {
         eprintln!("the bound must be a number");
         std::process::exit(2)
     });
-    if let Err(e) = run(Path::new(dir), bound) {
+    if let Err(e) = run(Path::new(dir), bound, all) {
         eprintln!("error: {e}");
         std::process::exit(1);
     }
 }
 
-fn run(dir: &Path, bound: f64) -> Result<(), String> {
+fn run(dir: &Path, bound: f64, all: bool) -> Result<(), String> {
     let kept = dir.join("checkpoints");
     let mut steps: Vec<(u64, PathBuf)> = std::fs::read_dir(&kept)
         .map_err(|e| format!("{}: {e} (train with --keep-checkpoints)", kept.display()))?
@@ -76,6 +79,9 @@ fn run(dir: &Path, bound: f64) -> Result<(), String> {
         );
         if first.is_none() && track.is_some_and(|t| t <= bound) {
             first = Some((*step, wall));
+            if !all {
+                break;
+            }
         }
     }
     let _ = std::fs::remove_dir_all(&scratch);
