@@ -229,13 +229,20 @@ impl Draw for StripChart<'_> {
         }
         let gstyle = k.font(18.0).pos(Pos::new(HPos::Left, VPos::Bottom));
         let top = to_area(chart.backend_coord(&(0.0, y1))).1;
-        for (first, name) in &d.groups {
+        for (i, (first, name)) in d.groups.iter().enumerate() {
             let (x, _) = to_area(chart.backend_coord(&(*first as f64 - 0.45, y1)));
-            area.draw(&Text::new(
-                name.clone(),
-                (x, top - k.px(4.0) as i32),
-                gstyle.clone(),
-            ))?;
+            // A title as wide as its group at most (about 0.55 em a character), so the titles
+            // of narrow groups do not run into each other.
+            let end = d.groups.get(i + 1).map_or(n, |g| g.0) as f64 - 0.55;
+            let (x_end, _) = to_area(chart.backend_coord(&(end, y1)));
+            let fits = ((x_end - x).max(0) as f64 / (0.55 * k.px(18.0) as f64)) as usize;
+            let shown = if name.chars().count() <= fits {
+                name.clone()
+            } else {
+                let cut: String = name.chars().take(fits.saturating_sub(1)).collect();
+                format!("{cut}…")
+            };
+            area.draw(&Text::new(shown, (x, top - k.px(4.0) as i32), gstyle.clone()))?;
         }
         Ok(())
     }
