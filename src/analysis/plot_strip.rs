@@ -242,7 +242,11 @@ impl Draw for StripChart<'_> {
                 let cut: String = name.chars().take(fits.saturating_sub(1)).collect();
                 format!("{cut}…")
             };
-            area.draw(&Text::new(shown, (x, top - k.px(4.0) as i32), gstyle.clone()))?;
+            area.draw(&Text::new(
+                shown,
+                (x, top - k.px(4.0) as i32),
+                gstyle.clone(),
+            ))?;
         }
         Ok(())
     }
