@@ -3,6 +3,8 @@
 //! learning rate, and stops retrying when its retries run out; monitors land in diagnostics.
 //! Which earlier state a rollback picks is unit-tested in src/train/guard.rs.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use talus::train::run::{Settings, Summary, TrainError, train};
@@ -14,22 +16,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn settings(spec: &str, sets: &[(&str, &str)]) -> Settings {
-    Settings {
-        spec: format!("tests/specs/{spec}"),
-        spec_dir: PathBuf::from("tests/specs"),
-        overrides: sets
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string()))
-            .collect(),
-        seed: 3,
-        threads: 1,
-        precision: "f64".into(),
-        budget: 1.0,
-        points: 1.0,
-        checkpoint_every: 25,
-        diagnostics_every: None,
-        keep_checkpoints: false,
-    }
+    common::tiny_settings(spec, 3, sets)
 }
 
 fn run(s: &Settings, out: &Path) -> Result<Summary, TrainError> {

@@ -2,6 +2,8 @@
 //! resumed run ends bit-identical to an uninterrupted one, rows enter with the window, and
 //! bad input leaves no output directory behind.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use talus::spec::overrides::{Override, load_with};
@@ -14,22 +16,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn settings(seed: u64, sets: &[(&str, &str)]) -> Settings {
-    Settings {
-        spec: "tests/specs/tiny.pinn".into(),
-        spec_dir: PathBuf::from("tests/specs"),
-        overrides: sets
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string()))
-            .collect(),
-        seed,
-        threads: 1,
-        precision: "f64".into(),
-        budget: 1.0,
-        points: 1.0,
-        checkpoint_every: 25,
-        diagnostics_every: None,
-        keep_checkpoints: false,
-    }
+    common::tiny_settings("tiny.pinn", seed, sets)
 }
 
 fn run(s: &Settings, out: &Path, resume: bool) -> Result<talus::train::run::Summary, TrainError> {

@@ -37,3 +37,24 @@ pub fn chute(friction: talus::fv::FrictionLaw) -> talus::fv::Problem {
     p.friction = friction;
     p
 }
+
+/// Settings of a small f64 training run of `spec` (a path under tests/specs/) with
+/// `--set` overrides, one thread, full budget and points, a checkpoint every 25 steps.
+pub fn tiny_settings(spec: &str, seed: u64, sets: &[(&str, &str)]) -> talus::train::run::Settings {
+    talus::train::run::Settings {
+        spec: format!("tests/specs/{spec}"),
+        spec_dir: std::path::PathBuf::from("tests/specs"),
+        overrides: sets
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect(),
+        seed,
+        threads: 1,
+        precision: "f64".into(),
+        budget: 1.0,
+        points: 1.0,
+        checkpoint_every: 25,
+        diagnostics_every: None,
+        keep_checkpoints: false,
+    }
+}
