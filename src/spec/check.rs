@@ -7,9 +7,10 @@
 //! Definitions may appear in any order; they are resolved on first use, and a definition met
 //! again while it is being resolved is a cycle.
 //!
-//! Size: one file of ~2,900 lines, kept whole for now because splitting it into rooms (names,
+//! Size: one file of ~3,000 lines, kept whole for now because splitting it into rooms (names,
 //! expressions, loss terms, schedule, evaluation) is the work of the structure issue (13),
-//! which moves it behind one built-in table at the same time.
+//! which moves it behind one built-in table at the same time. The first room, monitors and
+//! the guard, is `check/guard.rs`.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};

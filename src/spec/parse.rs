@@ -1,7 +1,7 @@
 //! Text → [`SpecFile`]: the pest grammar in `grammar/pinn.pest`, a Pratt parser for operator
 //! precedence, and syntax errors turned into diagnostics that say "expected …" in words.
 //!
-//! Size: ~1,060 lines, one concept: pest pairs to syntax tree (about half) and pest errors to
+//! Size: ~1,100 lines, one concept: pest pairs to syntax tree (about half) and pest errors to
 //! diagnostics in words (the other half, `Wants` and `syntax_error`). The error half is the
 //! natural split, left for the structure issue (13) so the parser moves once.
 

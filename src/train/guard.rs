@@ -1,5 +1,5 @@
 //! The guard at run time: good states kept in memory, and the rollback to one of them when a
-//! check fails. The trainer asks [`GuardRun::is_check`] after every Adam step; on a pass it
+//! check fails. The trainer asks [`is_check`] after every Adam step; on a pass it
 //! hands over a [`Snapshot`], on a failure it gets one back to restore.
 //!
 //! Which state to go back to: a check can pass while the run is already on its way down
@@ -122,20 +122,6 @@ impl<F: Float> GuardRun<F> {
         (c.retries_used, c.consecutive, c.cooldown_left, c.exhausted) = (0, 0, 0, false);
     }
 
-    /// Whether the guard checks after `done` steps of phase `pp`: every `every` steps from
-    /// the start of each stage, and at the end of every stage.
-    pub fn is_check(g: &Guard, pp: &PlannedPhase, done: u64) -> bool {
-        let mut start = 0;
-        for s in &pp.stages {
-            let end = start + s.steps;
-            if done <= end {
-                return done > start && ((done - start).is_multiple_of(g.every) || done == end);
-            }
-            start = end;
-        }
-        false
-    }
-
     /// The factor on the learning rate for the next step: `backoff^consecutive` right after
     /// a rollback, rising linearly back to 1 over the cool-down. (A cool-down that ended in
     /// one jump back to the full rate was itself measured to set off collapses, 200 steps
@@ -202,6 +188,20 @@ impl<F: Float> GuardRun<F> {
         c.events.push(event);
         Some(top)
     }
+}
+
+/// Whether the guard checks after `done` steps of phase `pp`: every `every` steps from
+/// the start of each stage, and at the end of every stage.
+pub fn is_check(g: &Guard, pp: &PlannedPhase, done: u64) -> bool {
+    let mut start = 0;
+    for s in &pp.stages {
+        let end = start + s.steps;
+        if done <= end {
+            return done > start && ((done - start).is_multiple_of(g.every) || done == end);
+        }
+        start = end;
+    }
+    false
 }
 
 /// A fresh sampling stream after a rollback: the restored state's next word, mixed with the
@@ -280,7 +280,7 @@ mod tests {
             ramp: 0,
         };
         let checks: Vec<u64> = (0..=12)
-            .filter(|&d| GuardRun::<f64>::is_check(&guard(3, 1), &pp, d))
+            .filter(|&d| is_check(&guard(3, 1), &pp, d))
             .collect();
         assert_eq!(checks, vec![3, 6, 7, 10, 12]);
     }

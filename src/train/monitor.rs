@@ -67,15 +67,22 @@ fn fill_grid<F: Float>(m: &Model, mon: &Monitor, window: f64, batch: &mut TermBa
     }
 }
 
-/// `values` reduced; a NaN anywhere makes the result NaN (a guard then fails).
+/// `values` reduced in one pass; a NaN anywhere makes the result NaN (a guard then fails).
 pub fn reduce<F: Float>(how: Reduce, values: &[F]) -> f64 {
+    // f64::max and f64::min skip NaN; a monitor must not.
+    let keep_nan = |f: fn(f64, f64) -> f64| {
+        move |a: f64, b: f64| {
+            if a.is_nan() || b.is_nan() {
+                f64::NAN
+            } else {
+                f(a, b)
+            }
+        }
+    };
     let it = values.iter().map(|v| v.to_f64());
-    if values.iter().any(|v| v.to_f64().is_nan()) {
-        return f64::NAN;
-    }
     match how {
-        Reduce::Max => it.fold(f64::NEG_INFINITY, f64::max),
-        Reduce::Min => it.fold(f64::INFINITY, f64::min),
+        Reduce::Max => it.fold(f64::NEG_INFINITY, keep_nan(f64::max)),
+        Reduce::Min => it.fold(f64::INFINITY, keep_nan(f64::min)),
         Reduce::Mean => it.sum::<f64>() / values.len().max(1) as f64,
     }
 }

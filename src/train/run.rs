@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::adam::{Adam, AdamConfig};
 use super::checkpoint::{self, Checkpoint, OptimiserState, Position, write_atomic};
 use super::export::{Tensor, write_safetensors};
-use super::guard::{GuardCounters, GuardEvent, GuardRun, Snapshot, fresh_stream};
+use super::guard::{GuardCounters, GuardEvent, GuardRun, Snapshot, fresh_stream, is_check};
 use super::lbfgs::{Lbfgs, LbfgsConfig, StopReason};
 use super::monitor::Monitors;
 use super::plan::{PlannedPhase, plan};
@@ -691,7 +691,7 @@ pub fn train_until<F: Float>(
                 // run never starts from a state the guard would have rolled back.
                 let mut checkpoint_due = done < n && done % settings.checkpoint_every == 0;
                 if let Some(gd) = guard
-                    && GuardRun::<F>::is_check(gd, pp, done)
+                    && is_check(gd, pp, done)
                 {
                     // Watched values: the monitors, then each term's mean since the last check.
                     let mut watched = monitors.values(m, &net, window);
