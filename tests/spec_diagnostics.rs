@@ -241,6 +241,12 @@ cases! {
         (5, 27, "a monitor is evaluated on `times(n) x grid(m)`"),
         (6, 15, "unknown reduction `smallest`"),
     ],
+    causal_misused => [
+        (4, 43, "a number of slabs must be at least 1"),
+        (5, 24, "causal weights need points drawn over the window"),
+        (6, 44, "unknown setting `epsilon` for causal(...)"),
+        (7, 23, "unknown way to draw times `evenly`"),
+    ],
     several_errors => [
         (4, 24, "undefined name `k`"),
         (6, 31, "a network output `u` cannot appear in a loss weight"),

@@ -190,6 +190,19 @@ impl<F: Float> TermEngine<F> {
         window: F,
         grad: Option<&mut [F]>,
     ) -> F {
+        self.evaluate_scaled(net, batch, window, grad, <F as Float>::one())
+    }
+
+    /// As [`TermEngine::evaluate`], but the gradient added is `scale` times the term's (the
+    /// value returned is the term's own).
+    pub fn evaluate_scaled(
+        &mut self,
+        net: &Net<F>,
+        batch: &TermBatch<F>,
+        window: F,
+        grad: Option<&mut [F]>,
+        scale: F,
+    ) -> F {
         let n = batch.n;
         // Network passes, one per site.
         for s in &mut self.sites {
@@ -253,7 +266,7 @@ impl<F: Float> TermEngine<F> {
         }
         {
             let mut adj: Vec<&mut [F]> = self.leaf_adj.iter_mut().map(Vec::as_mut_slice).collect();
-            self.run.reverse(&self.tape, &inp, &mut adj);
+            self.run.reverse_weighted(&self.tape, &inp, &mut adj, scale);
         }
         drop(leaves);
         for (si, s) in self.sites.iter_mut().enumerate() {
@@ -427,6 +440,32 @@ impl<F: Float> FusedTerms<F> {
         values: &mut [F],
     ) {
         let zero = <F as Float>::zero();
+        let sums = self.sums(net, terms, window, grad.is_some());
+        let mut scales = vec![zero; terms.len()];
+        for ((v, sc), (total, count)) in values.iter_mut().zip(&mut scales).zip(sums) {
+            if count != zero {
+                *v = total / count;
+                *sc = <F as Float>::one() / count;
+            } else {
+                *v = zero;
+            }
+        }
+        if let Some(g) = grad {
+            self.add_gradient(&scales, g);
+        }
+    }
+
+    /// One fused pass over `terms`: each batch's sum of gate · weight · body and its number
+    /// of counted points. With `grad`, each batch's unnormalised gradient is kept for
+    /// [`FusedTerms::add_gradient`].
+    pub fn sums(
+        &mut self,
+        net: &Net<F>,
+        terms: &[(&TermEngine<F>, &TermBatch<F>)],
+        window: F,
+        grad: bool,
+    ) -> Vec<(F, F)> {
+        let zero = <F as Float>::zero();
         self.states.resize_with(self.pass.threads(), Vec::new);
         for st in &mut self.states {
             st.resize_with(terms.len(), ChunkTape::default);
@@ -436,7 +475,6 @@ impl<F: Float> FusedTerms<F> {
             }
         }
         let batches = Self::batches(terms);
-        let want = grad.is_some();
         self.pass.run(
             net,
             &batches,
@@ -444,26 +482,25 @@ impl<F: Float> FusedTerms<F> {
             |st, chunk: Chunk<'_, F>| {
                 let i = chunk.batch;
                 let (e, b) = terms[i];
-                e.run_chunk(&mut st[i], b, window, chunk, want)
+                e.run_chunk(&mut st[i], b, window, chunk, grad)
             },
         );
-        let mut scales = vec![zero; terms.len()];
-        for (i, (v, sc)) in values.iter_mut().zip(&mut scales).enumerate() {
-            let (mut total, mut count) = (zero, zero);
-            for st in &self.states {
-                total += st[i].total;
-                count += st[i].count;
-            }
-            if count != zero {
-                *v = total / count;
-                *sc = <F as Float>::one() / count;
-            } else {
-                *v = zero;
-            }
-        }
-        if let Some(g) = grad {
-            self.pass.add_gradient(&scales, g);
-        }
+        (0..terms.len())
+            .map(|i| {
+                let (mut total, mut count) = (zero, zero);
+                for st in &self.states {
+                    total += st[i].total;
+                    count += st[i].count;
+                }
+                (total, count)
+            })
+            .collect()
+    }
+
+    /// After [`FusedTerms::sums`] with `grad`, ADDS Σ_b scales[b] · ∇(sum of batch b) to
+    /// `grad`.
+    pub fn add_gradient(&self, scales: &[F], grad: &mut [F]) {
+        self.pass.add_gradient(scales, grad);
     }
 
     /// The GEMMs alone of the fused pass over `terms`, run exactly as

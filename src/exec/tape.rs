@@ -388,10 +388,21 @@ impl<F: Float> TapeRun<F> {
     /// After `forward`, accumulates d(term value)/d(leaf column) into `leaf_adj` (one
     /// column per tape leaf, each `n_points` long; added to, not overwritten).
     pub fn reverse(&mut self, tape: &Tape, inp: &TapeInputs<'_, F>, leaf_adj: &mut [&mut [F]]) {
+        self.reverse_weighted(tape, inp, leaf_adj, <F as Float>::one());
+    }
+
+    /// As [`TapeRun::reverse`], for `factor` times the term value.
+    pub fn reverse_weighted(
+        &mut self,
+        tape: &Tape,
+        inp: &TapeInputs<'_, F>,
+        leaf_adj: &mut [&mut [F]],
+        factor: F,
+    ) {
         if self.count == <F as Float>::zero() {
             return;
         }
-        let inv = <F as Float>::one() / self.count;
+        let inv = factor / self.count;
         self.reverse_scaled(tape, inp, leaf_adj, inv);
     }
 

@@ -190,6 +190,8 @@ pub enum Points {
     Slices {
         /// Number of sampled times.
         times: Expr,
+        /// How the times are drawn (`times(16, stratified)`); i.i.d. uniform without it.
+        draw: Option<Name>,
         /// Grid points per time.
         grid: Expr,
         /// Where.
@@ -260,6 +262,8 @@ pub enum Item {
         gate: Option<Expr>,
         /// Weight.
         weight: Option<Expr>,
+        /// Options after the weight, e.g. `causal(slabs = 16, eps = 1)`.
+        options: Vec<Object>,
         /// Body.
         body: Expr,
         /// Where the whole item is.

@@ -23,6 +23,7 @@ use crate::expr::diff::derivative;
 use crate::expr::{CmpOp, Deriv, Fun, Graph, Id, MAX_COORDS, Node};
 
 mod guard;
+mod options;
 
 /// Parses and checks a spec text. `base_dir` is where relative data paths start (the spec
 /// file's directory). Returns the model when there are no errors, and every diagnostic
@@ -471,15 +472,17 @@ impl<'a> Checker<'a> {
                 points,
                 gate,
                 weight,
+                options,
                 body,
                 span,
             } = item
             {
                 self.unique_in(&mut loss_seen, name, "loss term");
                 self.losses_names.push(name.text.clone());
-                if let Some(t) =
+                if let Some(mut t) =
                     self.loss(name, points, gate.as_ref(), weight.as_ref(), body, *span)
                 {
+                    self.term_options(&mut t, options);
                     losses.push(t);
                 }
             }
@@ -2062,7 +2065,24 @@ impl<'a> Checker<'a> {
                     n: n as usize,
                 })
             }
-            Points::Slices { times, grid, span } => {
+            Points::Slices {
+                times,
+                draw,
+                grid,
+                span,
+            } => {
+                let stratified = match draw {
+                    None => false,
+                    Some(d) if d.text == "stratified" => true,
+                    Some(d) => {
+                        self.err(
+                            Diagnostic::error(d.span, format!("unknown way to draw times `{}`", d.text))
+                                .label("expected `stratified`")
+                                .help("`times(n)` draws n uniform times; `times(n, stratified)` one in each n-th of the window"),
+                        );
+                        return None;
+                    }
+                };
                 let t = self.setting_count(times, "a number of times", true);
                 let m = self.setting_count(grid, "a grid size", true);
                 let (t, m) = (t?, m?);
@@ -2096,6 +2116,7 @@ impl<'a> Checker<'a> {
                 }
                 Some(PointSet::Slices {
                     times: t as usize,
+                    stratified,
                     grid: m as usize,
                     space: 1 - time,
                     time,
@@ -2125,6 +2146,10 @@ impl<'a> Checker<'a> {
         if matches!(points, Points::Object(o) if o.name.text == "rows") && columns.is_none() {
             // The rows selection failed and was reported; its columns are unknown, so the
             // body cannot be checked meaningfully.
+            return None;
+        }
+        if matches!(points, Points::Slices { .. }) && ps.is_none() {
+            // So is a grid that failed: without it, every `integral` would be reported too.
             return None;
         }
         let n0 = self.diags.len();
@@ -2197,6 +2222,7 @@ impl<'a> Checker<'a> {
             gate: gt,
             weight: w,
             body: b,
+            causal: None,
             span,
         })
     }
@@ -2265,6 +2291,7 @@ impl<'a> Checker<'a> {
             let mut resample = true;
             let mut warmup: Option<(u64, Span)> = None;
             let mut ramp: Option<(u64, Span)> = None;
+            let mut balance: Option<(Balance, Span)> = None;
             for e in &p.entries {
                 match (&e.key, &e.value) {
                     (None, SValue::Object(o)) => {
@@ -2331,11 +2358,13 @@ impl<'a> Checker<'a> {
                         }
                         "warmup" => warmup = self.step_count(v, "the warm-up"),
                         "ramp" => ramp = self.step_count(v, "the window ramp"),
+                        "balance" => balance = self.balance(v),
                         _ => self.unknown_key(
                             k,
                             "a phase",
                             &[
                                 "window", "windows", "split", "losses", "batch", "warmup", "ramp",
+                                "balance",
                             ],
                         ),
                     },
@@ -2458,6 +2487,15 @@ impl<'a> Checker<'a> {
                         .label("only Adam phases take `warmup`"),
                 );
             }
+            if let (Optimizer::Lbfgs { .. }, Some((_, sp))) = (&optimizer, balance) {
+                self.err(
+                    Diagnostic::error(sp, "L-BFGS keeps its term weights fixed")
+                        .label("only Adam phases take `balance`")
+                        .help(
+                            "the weights an Adam phase balanced carry over to the phases after it",
+                        ),
+                );
+            }
             if let (Windows::Fixed(_), Some((n, sp))) = (&windows, ramp)
                 && n > 0
             {
@@ -2479,6 +2517,7 @@ impl<'a> Checker<'a> {
                 resample,
                 warmup: warmup.map_or(0, |w| w.0),
                 ramp: ramp.map_or(0, |w| w.0),
+                balance: balance.map(|b| b.0),
                 span: p.span,
             });
         }

@@ -134,6 +134,8 @@ pub enum PointSet {
     Slices {
         /// Number of times.
         times: usize,
+        /// One time in each of `times` equal sub-intervals of the window, instead of i.i.d.
+        stratified: bool,
         /// Grid points per time.
         grid: usize,
         /// The gridded coordinate.
@@ -164,7 +166,15 @@ impl PointSet {
                     }
                 }
             }
-            PointSet::Slices { times, grid, .. } => format!("times({times}) x grid({grid})"),
+            PointSet::Slices {
+                times,
+                grid,
+                stratified,
+                ..
+            } => {
+                let how = if *stratified { ", stratified" } else { "" };
+                format!("times({times}{how}) x grid({grid})")
+            }
         }
     }
 }
@@ -182,8 +192,22 @@ pub struct LossTerm {
     pub weight: Id,
     /// The body, expanded in network leaves.
     pub body: Id,
+    /// Causal weights over time slabs (`causal(slabs = 16, eps = 1)`), if asked for.
+    pub causal: Option<Causal>,
     /// Where it was defined.
     pub span: Span,
+}
+
+/// Causal weights of a pointwise term (Wang, Sankaran & Perdikaris, "Respecting causality"):
+/// its points are split by time into `slabs` equal slabs of the current window, and slab i's
+/// points are weighted by exp(-eps · Σ_{j<i} L_j), L_j being slab j's mean of weight · body.
+/// The weights are constants of the step: no gradient flows through them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Causal {
+    /// Number of time slabs.
+    pub slabs: usize,
+    /// How fast a slab's weight falls with the loss before it.
+    pub eps: f64,
 }
 
 /// Learning-rate schedule of an Adam phase.
@@ -260,8 +284,22 @@ pub struct Phase {
     /// stage's, at the start of every stage but the first (0: the window jumps). A jump
     /// exposes the whole new interval at once, where the network has only extrapolated.
     pub ramp: u64,
+    /// Term weights balanced by their gradient norms during the phase, if asked for.
+    pub balance: Option<Balance>,
     /// Where it was defined.
     pub span: Span,
+}
+
+/// Adaptive term weights from gradient norms (`balance = grad_norm(every = 100, alpha = 0.9)`;
+/// Wang et al. 2023, the scheme of the jaxpi library): every `every` steps each active term's
+/// weight is set towards mean_j ‖∇L_j‖ / ‖∇L_k‖, smoothed as λ ← alpha·λ + (1 − alpha)·new.
+/// The weights multiply the terms' values in the total; history.csv keeps the raw values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Balance {
+    /// Steps between updates (not scaled by `--budget`: a time of the optimiser's dynamics).
+    pub every: u64,
+    /// Smoothing of the weights, in [0, 1).
+    pub alpha: f64,
 }
 
 /// The evaluation block.

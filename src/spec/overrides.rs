@@ -40,6 +40,9 @@ impl Override {
     }
 }
 
+/// The options a loss term can carry after its weight (checked in `spec::check`).
+pub const TERM_OPTIONS: &[&str] = &["causal"];
+
 fn shift_span(s: &mut Span, by: usize) {
     s.start += by;
     s.end += by;
@@ -220,6 +223,7 @@ fn apply_one(
                 name,
                 points,
                 weight,
+                options,
                 ..
             } = it
             else {
@@ -231,6 +235,22 @@ fn apply_one(
             match (field, points) {
                 ("weight", _) => {
                     *weight = Some(as_expr(value, "a weight", key_span)?);
+                    return Ok(());
+                }
+                // A term option is replaced whole: `pde.causal = causal(slabs = 16, eps = 1)`.
+                (opt, _) if TERM_OPTIONS.contains(&opt) => {
+                    let SValue::Object(o) = value else {
+                        return Err(Diagnostic::error(
+                            value.span(),
+                            format!("`{head}.{opt}` takes `{opt}(...)`"),
+                        )
+                        .label("not an option object")
+                        .help(format!(
+                            "e.g. `{head}.causal = causal(slabs = 16, eps = 1)`"
+                        )));
+                    };
+                    options.retain(|x| x.name.text != opt);
+                    options.push(o);
                     return Ok(());
                 }
                 ("count", Points::Object(o)) if o.name.text == "interior" => {
@@ -256,7 +276,7 @@ fn apply_one(
                 _ => {
                     return Err(Diagnostic::error(key_span, format!("loss term `{head}` has no setting `{field}`"))
                         .label("not a setting of this term")
-                        .help("loss terms have `weight`, `count` (interior and slice terms) and a row column (rows terms)"));
+                        .help("loss terms have `weight`, `causal`, `count` (interior and slice terms) and a row column (rows terms)"));
                 }
             }
         }

@@ -342,11 +342,13 @@ fn item(p: Pair<Rule>) -> Item {
             let pts = points(next());
             let mut gate = None;
             let mut weight = None;
+            let mut options = vec![];
             let mut body = None;
             for q in std::iter::from_fn(|| k.next()) {
                 match q.as_rule() {
                     Rule::gate => gate = Some(expr(kids(q).remove(0))),
                     Rule::weight => weight = Some(expr(kids(q).remove(0))),
+                    Rule::loss_opt => options.push(object(kids(q).remove(0))),
                     _ => body = Some(expr(q)),
                 }
             }
@@ -355,6 +357,7 @@ fn item(p: Pair<Rule>) -> Item {
                 points: pts,
                 gate,
                 weight,
+                options,
                 body: body.expect("loss body"),
                 span: sp,
             }
@@ -456,9 +459,12 @@ fn points(p: Pair<Rule>) -> Points {
         Rule::slices => {
             let mut k = kids(inner).into_iter();
             let times = expr(k.next().expect("times"));
-            let grid = expr(k.next().expect("grid"));
+            let mut rest: Vec<Pair<Rule>> = k.collect();
+            let grid = expr(rest.pop().expect("grid"));
+            let draw = rest.pop().map(name);
             Points::Slices {
                 times,
+                draw,
                 grid,
                 span: sp,
             }

@@ -65,6 +65,7 @@ fn item(it: &mut Item, f: &mut impl FnMut(&mut Span)) {
             points: p,
             gate,
             weight,
+            options,
             body,
             span,
         } => {
@@ -72,6 +73,7 @@ fn item(it: &mut Item, f: &mut impl FnMut(&mut Span)) {
             name(n, f);
             points(p, f);
             gate.iter_mut().chain(weight).for_each(|e| expr(e, f));
+            options.iter_mut().for_each(|o| object(o, f));
             expr(body, f);
         }
         Item::Monitor {
@@ -125,9 +127,15 @@ fn points(p: &mut Points, f: &mut impl FnMut(&mut Span)) {
             expr(at, f);
             expr(count, f);
         }
-        Points::Slices { times, grid, span } => {
+        Points::Slices {
+            times,
+            draw,
+            grid,
+            span,
+        } => {
             f(span);
             expr(times, f);
+            draw.iter_mut().for_each(|d| name(d, f));
             expr(grid, f);
         }
     }

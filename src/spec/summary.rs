@@ -61,9 +61,17 @@ pub fn summary(m: &Model) -> String {
             "             "
         };
         let gate = if t.gate.is_some() { " (gated)" } else { "" };
+        let causal = match t.causal {
+            Some(c) => format!(
+                ", causal weights over {} slabs, eps {}",
+                c.slabs,
+                fmt_num(c.eps)
+            ),
+            None => String::new(),
+        };
         let _ = writeln!(
             out,
-            "{head}{:<6} on {}{gate}; jets {}",
+            "{head}{:<6} on {}{gate}{causal}; jets {}",
             t.name,
             t.points.describe(m),
             jet_set(g, &[t.body]).describe(g)

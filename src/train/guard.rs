@@ -37,6 +37,8 @@ pub struct Snapshot<F> {
     pub history_len: usize,
     /// See `history_len`.
     pub diagnostics_len: usize,
+    /// The balance weights of the terms there (empty when no phase balances).
+    pub balance: Vec<f64>,
     /// Times it has been restored.
     restored: u32,
 }
@@ -60,8 +62,15 @@ impl<F> Snapshot<F> {
             values,
             history_len,
             diagnostics_len,
+            balance: vec![],
             restored: 0,
         }
+    }
+
+    /// The same snapshot, with the terms' balance weights.
+    pub fn with_balance(mut self, weights: &[f64]) -> Snapshot<F> {
+        self.balance = weights.to_vec();
+        self
     }
 }
 

@@ -4,12 +4,16 @@
 //! - [`sample`]: points of each term per step; [`step`]: loss + gradient over active terms;
 //! - [`plan`]: the schedule flattened and scaled by the budget; [`run`]: the whole run;
 //! - [`adam`], [`lbfgs`], [`schedule`]: optimisers and learning rates;
+//! - [`causal`], [`balance`]: causal weights over time slabs of a term, and adaptive term
+//!   weights from gradient norms;
 //! - [`monitor`], [`guard`]: scalars of the fields between steps, and the rollback they drive;
 //! - [`rng`], [`checkpoint`], [`export`]: reproducibility and outputs;
 //! - [`bench`]: step time against the GEMM floor.
 
 pub mod adam;
+pub mod balance;
 pub mod bench;
+pub mod causal;
 pub mod checkpoint;
 pub mod export;
 pub mod guard;

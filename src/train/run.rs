@@ -18,6 +18,7 @@ use faer::Par;
 use serde::{Deserialize, Serialize};
 
 use super::adam::{Adam, AdamConfig};
+use super::balance::Balancer;
 use super::checkpoint::{self, Checkpoint, OptimiserState, Position, write_atomic};
 use super::export::{Tensor, write_safetensors};
 use super::guard::{GuardCounters, GuardEvent, GuardRun, Snapshot, fresh_stream, is_check};
@@ -143,6 +144,21 @@ impl History {
             let _ = write!(tail, ",{}", mon.name);
         }
         History::with_columns(m, "step,phase,window,lr,grad_total", "grad_", &tail)
+    }
+
+    /// `balance.csv`: per update of a balanced phase, every term's balance weight after it.
+    fn balance(m: &Model) -> History {
+        History::with_columns(m, "step,phase,window", "lambda_", "")
+    }
+
+    /// Drops the rows of global steps at or after `upto`.
+    fn truncate_to_step(&mut self, upto: u64) {
+        self.rows.retain(|r| {
+            r.split(',')
+                .next()
+                .and_then(|v| v.parse::<u64>().ok())
+                .is_some_and(|v| v < upto)
+        });
     }
 
     /// An empty table whose header is `head`, a column per loss term (its name after
@@ -375,6 +391,8 @@ fn describe_event(e: &GuardEvent) -> String {
 const WALL_LABEL: &str = "wall_seconds";
 /// The checkpoint label carrying the guard's counters and events (JSON).
 const GUARD_LABEL: &str = "guard";
+/// Checkpoint label of the terms' balance weights (runs with a balanced phase).
+const BALANCE_LABEL: &str = "balance";
 
 /// Trains `m` in float type `F`, writing into `out`. With `resume`, continues from the
 /// checkpoint in `out`.
@@ -435,6 +453,9 @@ pub fn train_until<F: Float>(
     // Wall time spent on this run by the processes before this one (resumed runs).
     let mut earlier_seconds = 0.0;
     let mut guard_counters = GuardCounters::default();
+    let mut balancer = Balancer::new(m.losses.len());
+    let balanced = m.phases.iter().any(|p| p.balance.is_some());
+    let mut balance_rows = History::balance(m);
     if resume {
         let c: Checkpoint<F> = setup(checkpoint::load(&ckpt_path, net.n_params()))?;
         setup(net.set_params(&c.params))?;
@@ -450,6 +471,14 @@ pub fn train_until<F: Float>(
                     .map_err(|e| format!("checkpoint has an invalid guard state: {e}")),
             )?;
         }
+        if let Some(text) = c.labels.get(BALANCE_LABEL) {
+            balancer = setup(
+                serde_json::from_str::<Balancer>(text)
+                    .ok()
+                    .filter(|b| b.weights.len() == m.losses.len())
+                    .ok_or("checkpoint has an invalid balance state"),
+            )?;
+        }
         earlier_seconds = c
             .labels
             .get(WALL_LABEL)
@@ -457,6 +486,10 @@ pub fn train_until<F: Float>(
             .filter(|v| v.is_finite() && *v >= 0.0)
             .unwrap_or(0.0);
         history = History::read(History::new(m), &out.join("history.csv"), global(start))?;
+        if balanced && out.join("balance.csv").exists() {
+            balance_rows =
+                History::read(History::balance(m), &out.join("balance.csv"), global(start))?;
+        }
         if settings.diagnostics_every.is_some() && out.join("diagnostics.csv").exists() {
             diagnostics = History::read(
                 History::diagnostics(m),
@@ -517,12 +550,14 @@ pub fn train_until<F: Float>(
     let mut last_values = vec![0.0; m.losses.len()];
     let mut monitors = Monitors::<F>::new(m, par);
     let mut guard_run = GuardRun::<F>::resume(guard_counters);
+    runner.set_term_scales(&balancer.weights);
 
     let save = |net: &Net<F>,
                 rng: &TrainRng,
                 pos: Position,
                 opt: OptimiserState<F>,
                 guard: &GuardCounters,
+                balance: (&Balancer, &History),
                 history: &History,
                 diagnostics: &History|
      -> Result<(), TrainError> {
@@ -534,6 +569,12 @@ pub fn train_until<F: Float>(
             labels.insert(
                 GUARD_LABEL.to_string(),
                 setup(serde_json::to_string(guard))?,
+            );
+        }
+        if balanced {
+            labels.insert(
+                BALANCE_LABEL.to_string(),
+                setup(serde_json::to_string(balance.0))?,
             );
         }
         let c = Checkpoint {
@@ -555,6 +596,9 @@ pub fn train_until<F: Float>(
         }
         if settings.diagnostics_every.is_some() {
             diagnostics.write(&out.join("diagnostics.csv"))?;
+        }
+        if balanced {
+            balance.1.write(&out.join("balance.csv"))?;
         }
         history.write(&out.join("history.csv"))
     };
@@ -600,15 +644,18 @@ pub fn train_until<F: Float>(
                 failed_conditions(gd, &watched, &[], m.monitors.len(), &[]).is_empty()
             });
             if start_holds {
-                guard_run.passed(Snapshot::new(
-                    first_step,
-                    net.params().to_vec(),
-                    adam.state().clone(),
-                    rng.state(),
-                    vec![],
-                    history.rows.len(),
-                    diagnostics.rows.len(),
-                ));
+                guard_run.passed(
+                    Snapshot::new(
+                        first_step,
+                        net.params().to_vec(),
+                        adam.state().clone(),
+                        rng.state(),
+                        vec![],
+                        history.rows.len(),
+                        diagnostics.rows.len(),
+                    )
+                    .with_balance(&balancer.weights),
+                );
             }
             // Each term's sum over the steps since the last check, for the guard.
             let mut interval = vec![0.0; m.losses.len()];
@@ -618,6 +665,15 @@ pub fn train_until<F: Float>(
                 let window = pp.window_at(step);
                 let mut uniform = || rng.uniform();
                 setup(runner.sample(m, active, window, settings.points, &mut uniform))?;
+                if let Some(b) = phase.balance
+                    && Balancer::due(b.every, step)
+                {
+                    let norms = runner.term_gradient_norms(&net, active, window, &mut grad);
+                    balancer.update(active, &norms, b.alpha);
+                    runner.set_term_scales(&balancer.weights);
+                    let g = global(Position { phase: pi, step });
+                    balance_rows.push_row(g, &phase.name, window, &balancer.weights);
+                }
                 let total = runner.evaluate(&net, active, window, Some(&mut grad));
                 for (v, r) in values_f64.iter_mut().zip(&runner.values) {
                     *v = r.to_f64();
@@ -706,15 +762,18 @@ pub fn train_until<F: Float>(
                         active,
                     );
                     if failed.is_empty() {
-                        guard_run.passed(Snapshot::new(
-                            done,
-                            net.params().to_vec(),
-                            adam.state().clone(),
-                            rng.state(),
-                            watched,
-                            history.rows.len(),
-                            diagnostics.rows.len(),
-                        ));
+                        guard_run.passed(
+                            Snapshot::new(
+                                done,
+                                net.params().to_vec(),
+                                adam.state().clone(),
+                                rng.state(),
+                                watched,
+                                history.rows.len(),
+                                diagnostics.rows.len(),
+                            )
+                            .with_balance(&balancer.weights),
+                        );
                         checkpoint_due =
                             done < n && done - last_checkpoint >= settings.checkpoint_every;
                     } else {
@@ -735,6 +794,11 @@ pub fn train_until<F: Float>(
                             rng = fresh_stream(&snap.rng, n_events);
                             history.rows.truncate(snap.history_len);
                             diagnostics.rows.truncate(snap.diagnostics_len);
+                            if balanced {
+                                balancer.weights.clone_from(&snap.balance);
+                                runner.set_term_scales(&balancer.weights);
+                                balance_rows.truncate_to_step(base + snap.step);
+                            }
                             step = snap.step;
                         }
                         if let Some(e) = guard_run.counters.events.get(n_events) {
@@ -753,6 +817,7 @@ pub fn train_until<F: Float>(
                         Position { phase: pi, step },
                         OptimiserState::Adam(adam.state().clone()),
                         &guard_run.counters,
+                        (&balancer, &balance_rows),
                         &history,
                         &diagnostics,
                     )?;
@@ -883,6 +948,7 @@ pub fn train_until<F: Float>(
             },
             carried,
             &guard_run.counters,
+            (&balancer, &balance_rows),
             &history,
             &diagnostics,
         )?;

@@ -132,6 +132,7 @@ pub fn sample_term<F: Float>(
         }
         PointSet::Slices {
             times,
+            stratified,
             grid,
             space,
             time,
@@ -140,7 +141,16 @@ pub fn sample_term<F: Float>(
             batch.n = t * g;
             let (lo, hi) = (m.coords[*space].lo, m.coords[*space].hi);
             let dx = (hi - lo) / (g - 1) as f64;
-            let ts: Vec<F> = (0..t).map(|_| draw(*time)).collect();
+            let ts: Vec<F> = if *stratified {
+                // One uniform time in each of t equal sub-intervals of [t_lo, window].
+                let (t_lo, t_top) = (m.coords[*time].lo, t_hi(*time));
+                let width = (t_top - t_lo) / t as f64;
+                (0..t)
+                    .map(|i| F::from_f64(t_lo + (i as f64 + uniform()) * width))
+                    .collect()
+            } else {
+                (0..t).map(|_| draw(*time)).collect()
+            };
             for c in batch.coords.iter_mut() {
                 c.clear();
             }
@@ -158,4 +168,42 @@ pub fn sample_term<F: Float>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(times: &str) -> Model {
+        let text = format!(
+            "domain x in [0, 1], time t in [0, 2]\n\
+             network (x, t) -> (u): mlp(hidden = [4], activation = tanh, init = xavier)\n\
+             loss mass on {times} x grid(3): (integral(u, x) - 1)^2\n"
+        );
+        let src = crate::spec::Source::new("t.pinn", &text);
+        crate::spec::check_source(&src, std::path::Path::new("."))
+            .0
+            .expect("valid")
+    }
+
+    fn times(spec: &str, draws: &[f64]) -> Vec<f64> {
+        let m = model(spec);
+        let mut it = draws.iter().copied();
+        let mut batch = TermBatch::<f64>::default();
+        sample_term(&m, 0, 1.6, 1.0, &mut || it.next().unwrap(), &mut batch).unwrap();
+        batch.group_coords[1].clone()
+    }
+
+    #[test]
+    fn stratified_times_fall_one_in_each_part_of_the_window() {
+        // Window [0, 1.6] in 4 parts of 0.4: the i-th draw lands in the i-th part.
+        let got = times("times(4, stratified)", &[0.5, 0.0, 0.99, 0.25]);
+        let want = [0.2, 0.4, 0.8 + 0.396, 1.2 + 0.1];
+        for (a, b) in got.iter().zip(want) {
+            assert!((a - b).abs() < 1e-12, "{got:?}");
+        }
+        // The same draws i.i.d.: anywhere in the window.
+        let iid = times("times(4)", &[0.5, 0.0, 0.99, 0.25]);
+        assert_eq!(iid, vec![0.8, 0.0, 0.99 * 1.6, 0.4]);
+    }
 }

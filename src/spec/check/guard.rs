@@ -86,11 +86,14 @@ impl Checker<'_> {
             return None;
         }
         self.check_jet_order(field, body.span);
+        // A monitor's times are spread evenly over the window; how a loss term would draw
+        // them (`stratified`) does not apply.
         let Some(PointSet::Slices {
             times,
             grid,
             space,
             time,
+            ..
         }) = pts
         else {
             return None;
