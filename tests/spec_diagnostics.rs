@@ -247,6 +247,12 @@ cases! {
         (6, 44, "unknown setting `epsilon` for causal(...)"),
         (7, 23, "unknown way to draw times `evenly`"),
     ],
+    rows_grid_misused => [
+        (7, 11, "`interior x grid(m)` is not a point set"),
+        (8, 11, "`edges` has no column `t` for the rows' times"),
+        (9, 28, "a grid needs at least 2 points"),
+        (10, 37, "`x_frnt` is not a column of `obs`"),
+    ],
     several_errors => [
         (4, 24, "undefined name `k`"),
         (6, 31, "a network output `u` cannot appear in a loss weight"),

@@ -268,3 +268,45 @@ fn a_balanced_phase_records_its_weights_weights_the_total_and_resumes_exactly() 
         );
     }
 }
+
+// ---- grids at data rows (`rows(obs) x grid(m)`) -----------------------------------------------
+
+#[test]
+fn a_grid_at_data_rows_equals_the_same_points_written_as_explicit_coordinates() {
+    // x in [0, 2] on 5 points (0, 0.5, ..., 2) at each row's time; the mask reads a column.
+    let head = "domain x in [0, 2], time t in [0, 1]\n\
+        network (x, t) -> (u): mlp(hidden = [6, 6], activation = tanh, init = xavier)\n\
+        data obs = csv(\"../tests/specs/tiny_obs.csv\", columns = [t, x_obs, u_obs])\n\
+        ux = dx(u)\n";
+    let grid = common::model(&format!(
+        "{head}loss dry on rows(obs) x grid(5) where t <= window, weight 1 + t:\n\
+         (u + ux)^2 * [x > x_obs]\n"
+    ));
+    let sites: Vec<String> = (0..5)
+        .map(|j| {
+            let x = j as f64 * 0.5;
+            format!("(u({x}, t) + ux({x}, t))^2 * [{x} > x_obs]")
+        })
+        .collect();
+    let explicit = common::model(&format!(
+        "{head}loss dry on rows(obs) where t <= window, weight 1 + t:\n({}) / 5\n",
+        sites.join(" + ")
+    ));
+    let net: Net<f64> = Net::new(net_config(&grid), 8).unwrap();
+    let mut eval = |m: &talus::spec::Model| {
+        let mut runner = LossRunner::<f64>::new(m, Par::Seq);
+        runner.sample(m, &[0], 1.0, 1.0, &mut || 0.5).unwrap();
+        let mut g = vec![0.0; net.n_params()];
+        let v = runner.evaluate(&net, &[0], 1.0, Some(&mut g));
+        (v, g, runner.batch_len(0))
+    };
+    let (vg, gg, ng) = eval(&grid);
+    let (ve, ge, ne) = eval(&explicit);
+    assert_eq!((ng, ne), (10, 2), "5 points at each of 2 rows");
+    assert!(vg > 0.0);
+    assert!((vg - ve).abs() <= 1e-13 * ve, "{vg} vs {ve}");
+    let scale = ge.iter().map(|g| g.abs()).fold(0.0, f64::max);
+    for (a, b) in gg.iter().zip(&ge) {
+        assert!((a - b).abs() <= 1e-12 * scale, "{a} vs {b}");
+    }
+}

@@ -186,6 +186,15 @@ pub enum Points {
         /// Where.
         span: Span,
     },
+    /// `rows(obs, ...) x grid(m)`: a grid over space at each selected row's time.
+    RowsGrid {
+        /// The row selection (`rows(...)`).
+        rows: Object,
+        /// Grid points per row.
+        grid: Expr,
+        /// Where.
+        span: Span,
+    },
     /// `times(n) x grid(m)`: n sampled times, each with an m-point grid over space.
     Slices {
         /// Number of sampled times.

@@ -135,6 +135,9 @@ struct Cx<'c> {
     locals: &'c [(String, Id)],
     /// Dataset whose columns are in scope (a rows term).
     columns: Option<usize>,
+    /// Whether the term has points of its own besides its rows (`rows(...) x grid(m)`):
+    /// coordinates then mean the point's, and a bare field is evaluated there.
+    own_points: bool,
     /// Whether a comparison is expected here (inside `[ ]` or a gate).
     truth: bool,
     /// The coordinate `integral(e, x)` may integrate over (a times x grid term).
@@ -148,6 +151,7 @@ impl Cx<'_> {
             what,
             locals: &[],
             columns: None,
+            own_points: false,
             truth: false,
             integral: None,
         }
@@ -157,7 +161,7 @@ impl Cx<'_> {
         matches!(
             self.what,
             What::Field | What::Equation | What::Body | What::Weight | What::Gate | What::Monitor
-        ) && self.columns.is_none()
+        ) && (self.columns.is_none() || self.own_points)
     }
     fn network_ok(&self) -> bool {
         matches!(
@@ -887,6 +891,7 @@ impl<'a> Checker<'a> {
             what: What::Function,
             locals: &locals,
             columns: None,
+            own_points: false,
             truth: false,
             integral: None,
         };
@@ -1109,8 +1114,12 @@ impl<'a> Checker<'a> {
         if let Some((_, id)) = cx.locals.iter().find(|(p, _)| *p == n.text) {
             return *id;
         }
+        // On a grid at data rows a coordinate is the point's, also where a column has its
+        // name (the time column is the row's time, which is the point's time).
+        let point_coord = cx.own_points && self.coords.iter().any(|c| c.name == n.text);
         if let Some(d) = cx.columns
             && self.datasets[d].columns.contains(&n.text)
+            && !point_coord
         {
             return self.g.input(&n.text);
         }
@@ -1141,7 +1150,7 @@ impl<'a> Checker<'a> {
         };
         match sym {
             Symbol::Coord(c) => {
-                if cx.columns.is_some() {
+                if cx.columns.is_some() && !cx.own_points {
                     self.undefined(n, cx);
                     return self.poison();
                 }
@@ -1196,7 +1205,9 @@ impl<'a> Checker<'a> {
                 let Some(id) = self.network_symbol(n, sym) else {
                     return self.poison();
                 };
-                if let Some(d) = cx.columns {
+                if let Some(d) = cx.columns
+                    && !cx.own_points
+                {
                     // In a rows term a bare field means "at the row's coordinates", which
                     // needs a column for every coordinate.
                     let cols = &self.datasets[d].columns;
@@ -1536,6 +1547,7 @@ impl<'a> Checker<'a> {
                     what: What::Function,
                     locals: &vals,
                     columns: None,
+                    own_points: false,
                     truth: false,
                     integral: None,
                 };
@@ -2065,6 +2077,7 @@ impl<'a> Checker<'a> {
                     n: n as usize,
                 })
             }
+            Points::RowsGrid { rows, grid, span } => self.rows_grid(name, rows, grid, *span),
             Points::Slices {
                 times,
                 draw,
@@ -2125,6 +2138,72 @@ impl<'a> Checker<'a> {
         }
     }
 
+    /// `rows(obs, ...) x grid(m)`.
+    fn rows_grid(
+        &mut self,
+        name: &Name,
+        rows: &Object,
+        grid: &Expr,
+        span: Span,
+    ) -> Option<PointSet> {
+        if rows.name.text != "rows" {
+            self.err(
+                Diagnostic::error(rows.name.span, format!("`{} x grid(m)` is not a point set", rows.name.text))
+                    .label("expected rows(data, ...)")
+                    .help("a grid is laid at data rows (`rows(obs) x grid(m)`) or at sampled times (`times(n) x grid(m)`)"),
+            );
+            return None;
+        }
+        let sel = self.rows(rows);
+        let m = self.setting_count(grid, "a grid size", true);
+        let (sel, m) = (sel?, m?);
+        let Some(time) = self.time else {
+            self.err(
+                Diagnostic::error(span, "`rows(...) x grid(m)` needs a time coordinate")
+                    .label("the domain has none"),
+            );
+            return None;
+        };
+        if self.coords.len() != 2 {
+            self.err(
+                Diagnostic::error(
+                    span,
+                    "`rows(...) x grid(m)` needs exactly one space coordinate besides time",
+                )
+                .label("ambiguous grid"),
+            );
+            return None;
+        }
+        let ds = &self.datasets[sel.dataset];
+        let t_name = self.coords[time].name.clone();
+        if !ds.columns.contains(&t_name) {
+            let msg = format!("`{}` has no column `{t_name}` for the rows' times", ds.name);
+            let help = format!("its columns are: {}", ds.columns.join(", "));
+            self.err(
+                Diagnostic::error(rows.span, msg)
+                    .label("each row's grid lies at its time")
+                    .help(help),
+            );
+            return None;
+        }
+        if m == 0 {
+            self.no_points(grid.span, name);
+            return None;
+        }
+        if m < 2 {
+            self.err(
+                Diagnostic::error(grid.span, "a grid needs at least 2 points").label("too few"),
+            );
+            return None;
+        }
+        Some(PointSet::RowsGrid {
+            sel,
+            grid: m as usize,
+            space: 1 - time,
+            time,
+        })
+    }
+
     fn loss(
         &mut self,
         name: &Name,
@@ -2135,9 +2214,10 @@ impl<'a> Checker<'a> {
         span: Span,
     ) -> Option<LossTerm> {
         let ps = self.points(name, points);
-        let columns = match &ps {
-            Some(PointSet::Rows(sel)) => Some(sel.dataset),
-            _ => None,
+        let (columns, own_points) = match &ps {
+            Some(PointSet::Rows(sel)) => (Some(sel.dataset), false),
+            Some(PointSet::RowsGrid { sel, .. }) => (Some(sel.dataset), true),
+            _ => (None, false),
         };
         let (integral, slices) = match &ps {
             Some(PointSet::Slices { space, .. }) => (Some(*space), true),
@@ -2148,7 +2228,7 @@ impl<'a> Checker<'a> {
             // body cannot be checked meaningfully.
             return None;
         }
-        if matches!(points, Points::Slices { .. }) && ps.is_none() {
+        if matches!(points, Points::Slices { .. } | Points::RowsGrid { .. }) && ps.is_none() {
             // So is a grid that failed: without it, every `integral` would be reported too.
             return None;
         }
@@ -2157,6 +2237,7 @@ impl<'a> Checker<'a> {
             what: What::Body,
             locals: &[],
             columns,
+            own_points,
             truth: false,
             integral,
         };
@@ -2783,6 +2864,7 @@ impl<'a> Checker<'a> {
                         what: What::Function,
                         locals: &locals,
                         columns: None,
+                        own_points: false,
                         truth: false,
                         integral: None,
                     };

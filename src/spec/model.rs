@@ -130,6 +130,19 @@ pub enum PointSet {
     },
     /// Data rows.
     Rows(RowSelect),
+    /// At each selected data row, a uniform `grid`-point grid over coordinate `space`, at
+    /// the row's value of the time coordinate (a column of the same name); the row's other
+    /// columns are in scope at every point of its grid.
+    RowsGrid {
+        /// The rows.
+        sel: RowSelect,
+        /// Grid points per row.
+        grid: usize,
+        /// The gridded coordinate.
+        space: usize,
+        /// The time coordinate (and column).
+        time: usize,
+    },
     /// `times` sampled times, each with a uniform `grid`-point grid over coordinate `space`.
     Slices {
         /// Number of times.
@@ -165,6 +178,10 @@ impl PointSet {
                         format!("rows({}, {col} in {} values)", ds.name, vals.len())
                     }
                 }
+            }
+            PointSet::RowsGrid { sel, grid, .. } => {
+                let rows = PointSet::Rows(sel.clone()).describe(m);
+                format!("{rows} x grid({grid})")
             }
             PointSet::Slices {
                 times,

@@ -456,6 +456,16 @@ fn points(p: Pair<Rule>) -> Points {
                 span: sp,
             }
         }
+        Rule::rows_grid => {
+            let mut k = kids(inner).into_iter();
+            let rows = object(k.next().expect("rows"));
+            let grid = expr(k.next().expect("grid"));
+            Points::RowsGrid {
+                rows,
+                grid,
+                span: sp,
+            }
+        }
         Rule::slices => {
             let mut k = kids(inner).into_iter();
             let times = expr(k.next().expect("times"));
@@ -761,7 +771,7 @@ fn describe(r: Rule) -> Option<&'static str> {
         Rule::kw_times => "`times`",
         Rule::kw_grid => "`grid`",
         Rule::kw_time => "`time`",
-        Rule::points | Rule::slices | Rule::slice_pts => {
+        Rule::points | Rule::slices | Rule::slice_pts | Rule::rows_grid => {
             "a point set (`interior(n)`, `t = 0 (n)`, `rows(...)`, `times(n) x grid(m)`)"
         }
         Rule::coord_decl => "a coordinate `x in [a, b]`",
@@ -888,7 +898,13 @@ fn reads_like(r: Rule) -> Option<&'static str> {
         }
         Rule::equation => "an equation reads `equation name: left side = right side`",
         Rule::data_decl => "a data set reads `data name = csv(\"file.csv\", columns = [t, x])`",
-        Rule::loss | Rule::points | Rule::slice_pts | Rule::slices | Rule::gate | Rule::weight => {
+        Rule::loss
+        | Rule::points
+        | Rule::slice_pts
+        | Rule::slices
+        | Rule::rows_grid
+        | Rule::gate
+        | Rule::weight => {
             "a loss term reads `loss name on points [where condition] [, weight w]: body`"
         }
         Rule::train | Rule::phase => {

@@ -127,6 +127,11 @@ fn points(p: &mut Points, f: &mut impl FnMut(&mut Span)) {
             expr(at, f);
             expr(count, f);
         }
+        Points::RowsGrid { rows, grid, span } => {
+            f(span);
+            object(rows, f);
+            expr(grid, f);
+        }
         Points::Slices {
             times,
             draw,

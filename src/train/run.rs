@@ -426,7 +426,9 @@ pub fn train_until<F: Float>(
     }
     for p in &m.phases {
         for &k in &p.losses {
-            if let crate::spec::model::PointSet::Rows(sel) = &m.losses[k].points {
+            if let crate::spec::model::PointSet::Rows(sel)
+            | crate::spec::model::PointSet::RowsGrid { sel, .. } = &m.losses[k].points
+            {
                 setup(super::sample::selected_rows(m, sel))?;
             }
         }
@@ -530,7 +532,7 @@ pub fn train_until<F: Float>(
                     crate::spec::model::PointSet::Slices { times, grid, .. } => {
                         Some(super::sample::scaled(*times, settings.points) * grid)
                     }
-                    crate::spec::model::PointSet::Rows(_) => None,
+                    crate::spec::model::PointSet::Rows(_) | crate::spec::model::PointSet::RowsGrid { .. } => None,
                 },
             })).collect::<Vec<_>>(),
         });

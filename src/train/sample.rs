@@ -4,7 +4,8 @@
 //! t ~ U[t_lo, window], and the sampled times of integral terms too. Rows terms take their
 //! selected data rows (gating by the window happens in the tape, so a row's contribution
 //! switches on exactly when the window reaches it). Integral terms are laid out group-major:
-//! point `g * m + k` is grid node `k` at sampled time `g`.
+//! point `g * m + k` is grid node `k` at sampled time `g`. Grids at data rows are laid out
+//! the same way, row-major, with the row's columns repeated at each of its points.
 
 use std::fmt;
 
@@ -125,6 +126,47 @@ pub fn sample_term<F: Float>(
                     Some(c) => rows
                         .iter()
                         .map(|&r| F::from_f64(table.rows[r][c]))
+                        .collect(),
+                    None => vec![],
+                })
+                .collect();
+        }
+        PointSet::RowsGrid {
+            sel,
+            grid,
+            space,
+            time,
+        } => {
+            let rows = selected_rows(m, sel)?;
+            let table = m.datasets[sel.dataset]
+                .table
+                .as_ref()
+                .expect("selected_rows checked");
+            let t_col = table
+                .column(&m.coords[*time].name)
+                .expect("checked: the data has the time column");
+            let g = *grid;
+            batch.n = rows.len() * g;
+            let (lo, hi) = (m.coords[*space].lo, m.coords[*space].hi);
+            let dx = (hi - lo) / (g - 1) as f64;
+            for c in batch.coords.iter_mut() {
+                c.clear();
+            }
+            for &r in &rows {
+                for j in 0..g {
+                    batch.coords[*space].push(F::from_f64(lo + j as f64 * dx));
+                    batch.coords[*time].push(F::from_f64(table.rows[r][t_col]));
+                }
+            }
+            // Every column of a row at each of its grid points.
+            batch.inputs = m
+                .graph
+                .input_names
+                .iter()
+                .map(|name| match table.column(name) {
+                    Some(c) => rows
+                        .iter()
+                        .flat_map(|&r| std::iter::repeat_n(F::from_f64(table.rows[r][c]), g))
                         .collect(),
                     None => vec![],
                 })

@@ -70,7 +70,9 @@ impl Checker<'_> {
         if !matches!(points, Points::Slices { .. }) {
             let at = match points {
                 Points::Object(o) => o.span,
-                Points::Slice { span, .. } | Points::Slices { span, .. } => *span,
+                Points::Slice { span, .. }
+                | Points::Slices { span, .. }
+                | Points::RowsGrid { span, .. } => *span,
             };
             self.err(
                 Diagnostic::error(at, "a monitor is evaluated on `times(n) x grid(m)`")

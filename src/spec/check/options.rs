@@ -87,7 +87,7 @@ impl Checker<'_> {
         let timed = match term.points {
             PointSet::Interior { .. } => true,
             PointSet::Slice { coord, .. } => coord != time,
-            PointSet::Rows(_) | PointSet::Slices { .. } => false,
+            PointSet::Rows(_) | PointSet::RowsGrid { .. } | PointSet::Slices { .. } => false,
         };
         if !timed {
             self.err(
