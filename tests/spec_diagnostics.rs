@@ -263,7 +263,7 @@ cases! {
 syntax_cases! {
     syntax_missing_paren => (3, 21, "expected `)`, `,` or an operator, found `=`"),
     syntax_unclosed_bracket => (1, 18, "expected `]` or an operator, found `,`"),
-    syntax_missing_colon => (4, 27, "expected `:`, `where` or `, weight`, found `heat`"),
+    syntax_missing_colon => (4, 27, "expected `:`, `x grid(m)`, `where` or `, weight`, found `heat`"),
     syntax_stray_token => (4, 1, "expected an operator or a new item, found `}`"),
     syntax_unterminated_string => (3, 16, "unterminated string"),
     syntax_operator_eof => (4, 36, "expected an expression after `+`, found the end of the file"),

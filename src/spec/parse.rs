@@ -706,7 +706,12 @@ impl Wants {
         {
             return;
         }
-        let t = format!("`{token}`");
+        // `x` on its own is the product of a point set with a grid.
+        let t = if token == "x" {
+            "`x grid(m)`".to_string()
+        } else {
+            format!("`{token}`")
+        };
         if !self.tokens.contains(&t) {
             self.tokens.push(t);
         }
