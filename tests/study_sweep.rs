@@ -155,6 +155,18 @@ fn two_variants_by_two_seeds_then_a_second_sweep_retrains_nothing() {
         );
     }
     assert_eq!(runs_of(&json(&root.join("tables.json"))), first);
+
+    // The directories do not name the budget: tables asked for at another budget must not
+    // show these runs' numbers under it (a sweep skips them as foreign).
+    sweep(&s, &runs, &["--collect", "--budget", "0.004"]);
+    let t = json(&root.join("tables.json"));
+    for (v, seed, outcome, reason) in runs_of(&t) {
+        assert_eq!(outcome, "failed", "{v} seed {seed}");
+        assert!(
+            reason.contains("made with other settings (budget 0.002, not 0.004)"),
+            "{v} seed {seed}: {reason}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

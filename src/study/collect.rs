@@ -7,7 +7,7 @@ use serde_json::Value;
 use super::file::Study;
 use super::metric::Metric;
 use super::plan::{Plan, Run, VariantPlan};
-use super::rundir::{RunState, last_error, state};
+use super::rundir::{RunState, last_error};
 
 /// How a run ended, as tables count it.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize)]
@@ -81,7 +81,7 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
         data_note: None,
     };
     let log_error = || last_error(&plan.log_path(run));
-    match state(&run.dir) {
+    match plan.run_state(run) {
         RunState::Evaluated => {}
         RunState::Failed(reason) => {
             r.outcome = Outcome::Failed;

@@ -13,7 +13,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::collect::{Outcome, record};
 use super::plan::{Plan, Run, shell_line};
-use super::rundir::{Action, COMMAND_MARK, RunState, action, clear_started, state};
+use super::rundir::{Action, COMMAND_MARK, RunState, action, clear_started};
 
 /// What a sweep does on this machine.
 pub struct LocalOptions {
@@ -152,7 +152,7 @@ pub fn run(plan: &Plan, opts: &LocalOptions) -> Result<Tally, String> {
 /// Runs one run as far as it needs; `Err` if a process failed.
 fn one(plan: &Plan, run: &Run, opts: &LocalOptions, display: &Display) -> Result<Action, ()> {
     let name = format!("{} seed{}", plan.study.variants[run.variant].name, run.seed);
-    let st = state(&run.dir);
+    let st = plan.run_state(run);
     let act = action(&st);
     if act == Action::Skip {
         let r = record(plan, run);

@@ -10,6 +10,7 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use super::file::Study;
+use super::rundir::{RunState, state};
 use crate::spec::overrides::identity;
 
 /// What became of one variant of the study.
@@ -161,6 +162,59 @@ impl Plan {
         ))
     }
 
+    /// The state of a run's directory, as [`state`] reads it, except that a run made with
+    /// other settings than this plan's (another `--budget`, `--points`, seed or overrides:
+    /// the directory's name does not say) is foreign: its numbers would be tabulated under
+    /// the wrong settings, and resuming it would mix two runs.
+    pub fn run_state(&self, run: &Run) -> RunState {
+        let st = state(&run.dir);
+        if matches!(st, RunState::Missing | RunState::Foreign(_)) {
+            return st;
+        }
+        match self.settings_mismatch(run) {
+            Some(why) => RunState::Foreign(format!(
+                "{} was made with other settings ({why}): remove it or use another --runs directory",
+                run.dir.display()
+            )),
+            None => st,
+        }
+    }
+
+    fn settings_mismatch(&self, run: &Run) -> Option<String> {
+        let path = run.dir.join("settings.json");
+        let text = std::fs::read_to_string(&path).ok()?;
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+            return Some("settings.json is unreadable".into());
+        };
+        let s = &self.study;
+        let mut diffs = vec![];
+        let num = |k: &str| v.get(k).and_then(serde_json::Value::as_f64);
+        for (key, want) in [
+            ("budget", s.budget),
+            ("points", s.points),
+            ("seed", run.seed as f64),
+        ] {
+            if num(key) != Some(want) {
+                let had = num(key).map_or("none".into(), |x| x.to_string());
+                diffs.push(format!("{key} {had}, not {want}"));
+            }
+        }
+        let had: Vec<(String, String)> = (v.get("overrides").and_then(serde_json::Value::as_array))
+            .map(|a| {
+                a.iter()
+                    .filter_map(|p| Some((p.get(0)?.as_str()?.into(), p.get(1)?.as_str()?.into())))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let want: Vec<(String, String)> = (s.variants[run.variant].overrides.iter())
+            .map(|o| (o.key.clone(), o.value.clone()))
+            .collect();
+        if had != want {
+            diffs.push("other --set overrides".into());
+        }
+        (!diffs.is_empty()).then(|| diffs.join(", "))
+    }
+
     /// `talus train ...` arguments (after the program name) of a fresh run.
     pub fn train_args(&self, run: &Run) -> Vec<String> {
         let s = &self.study;
@@ -227,7 +281,7 @@ impl Plan {
     /// What `talus sweep --dry-run` prints: the variants (which read another's runs, which do
     /// not load), each run, what it needs next, and its command lines.
     pub fn describe(&self) -> String {
-        use super::rundir::{Action, action, state};
+        use super::rundir::{Action, action};
         let mut o = String::new();
         let s = &self.study;
         let _ = writeln!(
@@ -264,7 +318,7 @@ impl Plan {
         }
         let _ = writeln!(o, "{} run(s):", self.runs.len());
         for run in &self.runs {
-            let st = state(&run.dir);
+            let st = self.run_state(run);
             let (what, args) = match action(&st) {
                 Action::Train => ("train", vec![self.train_args(run), self.eval_args(run)]),
                 Action::Resume => ("resume", vec![self.resume_args(run), self.eval_args(run)]),
