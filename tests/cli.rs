@@ -128,3 +128,19 @@ fn train_then_eval_the_reference_spec_at_a_tiny_budget() {
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Output into a pipe nobody reads any more (`talus check spec | head -0`) ends talus the way
+/// it ends other tools (SIGPIPE), not with a panic and exit code 101.
+#[test]
+fn output_into_a_closed_pipe_is_not_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let status = Command::new(env!("CARGO_BIN_EXE_talus"))
+        .args(["check", "specs/savage_hutter_curved.pinn"])
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .status()
+        .unwrap();
+    assert_eq!(status.signal(), Some(libc::SIGPIPE), "{status:?}");
+}
