@@ -12,6 +12,7 @@ use std::fmt;
 use crate::exec::Float;
 use crate::exec::loss::TermBatch;
 use crate::spec::Model;
+use crate::spec::data::Table;
 use crate::spec::model::{PointSet, RowSelect};
 
 /// A term that cannot be sampled (its data is missing).
@@ -45,6 +46,19 @@ pub fn selected_rows(m: &Model, sel: &RowSelect) -> Result<Vec<usize>, SampleErr
             rows
         }
     })
+}
+
+/// The graph's data inputs at `rows` of `table`, each row's value `repeat` times in a row
+/// (empty for inputs that are not columns of the table).
+fn row_inputs<F: Float>(m: &Model, table: &Table, rows: &[usize], repeat: usize) -> Vec<Vec<F>> {
+    (m.graph.input_names.iter())
+        .map(|name| match table.column(name) {
+            Some(c) => (rows.iter())
+                .flat_map(|&r| std::iter::repeat_n(F::from_f64(table.rows[r][c]), repeat))
+                .collect(),
+            None => vec![],
+        })
+        .collect()
 }
 
 /// Number of points term `k` draws per step, after scaling counts by `points` (≥ 1 each).
@@ -118,18 +132,7 @@ pub fn sample_term<F: Float>(
                 .expect("selected_rows checked");
             batch.n = rows.len();
             batch.coords.clear();
-            batch.inputs = m
-                .graph
-                .input_names
-                .iter()
-                .map(|name| match table.column(name) {
-                    Some(c) => rows
-                        .iter()
-                        .map(|&r| F::from_f64(table.rows[r][c]))
-                        .collect(),
-                    None => vec![],
-                })
-                .collect();
+            batch.inputs = row_inputs(m, table, &rows, 1);
         }
         PointSet::RowsGrid {
             sel,
@@ -159,18 +162,7 @@ pub fn sample_term<F: Float>(
                 }
             }
             // Every column of a row at each of its grid points.
-            batch.inputs = m
-                .graph
-                .input_names
-                .iter()
-                .map(|name| match table.column(name) {
-                    Some(c) => rows
-                        .iter()
-                        .flat_map(|&r| std::iter::repeat_n(F::from_f64(table.rows[r][c]), g))
-                        .collect(),
-                    None => vec![],
-                })
-                .collect();
+            batch.inputs = row_inputs(m, table, &rows, g);
         }
         PointSet::Slices {
             times,

@@ -3,7 +3,7 @@
 //! (`balance = grad_norm(every = 100, alpha = 0.9)`).
 
 use super::Checker;
-use crate::spec::ast::{Object, SValue, Span};
+use crate::spec::ast::{Expr, Name, Object, SValue, Span};
 use crate::spec::diag::Diagnostic;
 use crate::spec::model::{Balance, Causal, LossTerm, PointSet};
 
@@ -35,15 +35,7 @@ impl Checker<'_> {
 
     fn causal(&mut self, term: &LossTerm, o: &Object) -> Option<Causal> {
         let (mut slabs, mut eps) = (None, None);
-        for a in &o.args {
-            let Some(k) = &a.key else {
-                self.err(
-                    Diagnostic::error(a.value.span(), "causal(...) takes named settings")
-                        .label("e.g. causal(slabs = 16, eps = 1)"),
-                );
-                return None;
-            };
-            let e = self.svalue_expr(&a.value, &format!("`{}`", k.text))?;
+        for (k, e) in self.named_numbers(o, "causal(slabs = 16, eps = 1)")? {
             match k.text.as_str() {
                 "slabs" => {
                     slabs = Some((self.setting_count(e, "a number of slabs", false)?, e.span))
@@ -118,6 +110,25 @@ impl Checker<'_> {
 }
 
 impl Checker<'_> {
+    /// The `key = number` arguments of `o`; a positional or non-number argument is reported
+    /// (`example` shows the right form).
+    fn named_numbers<'o>(
+        &mut self,
+        o: &'o Object,
+        example: &str,
+    ) -> Option<Vec<(&'o Name, &'o Expr)>> {
+        let mut out = vec![];
+        for a in &o.args {
+            let Some(k) = &a.key else {
+                let msg = format!("{}(...) takes named settings", o.name.text);
+                self.err(Diagnostic::error(a.value.span(), msg).label(format!("e.g. {example}")));
+                return None;
+            };
+            out.push((k, self.svalue_expr(&a.value, &format!("`{}`", k.text))?));
+        }
+        Some(out)
+    }
+
     /// A phase's `balance = grad_norm(every = n, alpha = a)`.
     pub(super) fn balance(&mut self, v: &SValue) -> Option<(Balance, Span)> {
         let o = match v {
@@ -132,15 +143,7 @@ impl Checker<'_> {
             }
         };
         let (mut every, mut alpha) = (None, None);
-        for a in &o.args {
-            let Some(k) = &a.key else {
-                self.err(
-                    Diagnostic::error(a.value.span(), "grad_norm(...) takes named settings")
-                        .label("e.g. grad_norm(every = 100, alpha = 0.9)"),
-                );
-                return None;
-            };
-            let e = self.svalue_expr(&a.value, &format!("`{}`", k.text))?;
+        for (k, e) in self.named_numbers(o, "grad_norm(every = 100, alpha = 0.9)")? {
             match k.text.as_str() {
                 "every" => {
                     every = Some(self.setting_count(e, "the steps between updates", false)?)
