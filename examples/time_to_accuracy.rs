@@ -3,10 +3,11 @@
 //! code as `talus eval`, in a scratch copy of the run directory, and prints one CSV row per
 //! checkpoint up to the first at which held-out track_err is at most the bound (every one with
 //! `--all`), then that step and its wall time. Each evaluation runs the reference solver too,
-//! a few seconds each.
+//! a few seconds each. `--from STEP` skips the checkpoints before a global step (e.g. to
+//! evaluate only the last one before an L-BFGS polish).
 //!
 //! ```sh
-//! cargo run --release --example time_to_accuracy -- runs/robust/ramp_guard/seed0 0.1 [--all]
+//! cargo run --release --example time_to_accuracy -- runs/robust/chosen/seed0 0.1 [--all] [--from 2500]
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -18,21 +19,36 @@ fn main() {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
     let all = args.iter().any(|a| a == "--all");
     args.retain(|a| a != "--all");
+    let from = match args.iter().position(|a| a == "--from") {
+        Some(i) if i + 1 < args.len() => {
+            let v = args.remove(i + 1);
+            args.remove(i);
+            v.parse::<u64>().unwrap_or_else(|_| {
+                eprintln!("--from takes a step number, not {v:?}");
+                std::process::exit(2)
+            })
+        }
+        Some(_) => {
+            eprintln!("--from takes a step number");
+            std::process::exit(2)
+        }
+        None => 0,
+    };
     let (Some(dir), bound) = (args.first(), args.get(1)) else {
-        eprintln!("usage: time_to_accuracy RUN_DIR [BOUND (default 0.1)] [--all]");
+        eprintln!("usage: time_to_accuracy RUN_DIR [BOUND (default 0.1)] [--all] [--from STEP]");
         std::process::exit(2);
     };
     let bound: f64 = bound.map_or(Ok(0.1), |b| b.parse()).unwrap_or_else(|_| {
         eprintln!("the bound must be a number");
         std::process::exit(2)
     });
-    if let Err(e) = run(Path::new(dir), bound, all) {
+    if let Err(e) = run(Path::new(dir), bound, all, from) {
         eprintln!("error: {e}");
         std::process::exit(1);
     }
 }
 
-fn run(dir: &Path, bound: f64, all: bool) -> Result<(), String> {
+fn run(dir: &Path, bound: f64, all: bool, from: u64) -> Result<(), String> {
     let kept = dir.join("checkpoints");
     let mut steps: Vec<(u64, PathBuf)> = std::fs::read_dir(&kept)
         .map_err(|e| format!("{}: {e} (train with --keep-checkpoints)", kept.display()))?
@@ -42,6 +58,7 @@ fn run(dir: &Path, bound: f64, all: bool) -> Result<(), String> {
         })
         .collect();
     steps.sort();
+    steps.retain(|(s, _)| *s >= from);
     let scratch = std::env::temp_dir().join(format!("talus-tta-{}", std::process::id()));
     println!("step,wall_seconds,track_err,mass_err,ref_track_err");
     let mut first = None;
