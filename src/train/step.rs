@@ -115,15 +115,10 @@ impl<F: Float> LossRunner<F> {
             self.values[k] = v;
         }
         // Summed in the order of `active`, whichever way each term ran.
-        let one = <F as Float>::one();
+        // (A scale of 1 leaves a value exact, so unbalanced runs are unchanged.)
         let mut total = <F as Float>::zero();
         for &k in active {
-            let s = self.term_scales[k];
-            total += if s == one {
-                self.values[k]
-            } else {
-                s * self.values[k]
-            };
+            total += self.term_scales[k] * self.values[k];
         }
         total
     }
