@@ -293,7 +293,7 @@ fn a_grid_at_data_rows_equals_the_same_points_written_as_explicit_coordinates() 
         sites.join(" + ")
     ));
     let net: Net<f64> = Net::new(net_config(&grid), 8).unwrap();
-    let mut eval = |m: &talus::spec::Model| {
+    let eval = |m: &talus::spec::Model| {
         let mut runner = LossRunner::<f64>::new(m, Par::Seq);
         runner.sample(m, &[0], 1.0, 1.0, &mut || 0.5).unwrap();
         let mut g = vec![0.0; net.n_params()];
