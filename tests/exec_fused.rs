@@ -118,15 +118,16 @@ fn check_model(m: &Model, window: f64, points: f64) -> usize {
 #[test]
 fn paper_loss_fused_matches_batched() {
     let m = paper_model();
-    // pde, ic and wall fuse; data (explicit coordinates) and mass (an integral) do not.
+    // pde, ic, wall and dry (a grid at data rows) fuse; data (explicit coordinates) and mass
+    // (an integral) do not.
     let names: Vec<&str> = m.losses.iter().map(|t| t.name.as_str()).collect();
     let b = batches(&m, 6.0, 0.01, 3);
     let fusable: Vec<&str> = (0..m.losses.len())
         .filter(|&k| TermEngine::<f64>::new(&m, k, Par::Seq).fusable(&b[k]))
         .map(|k| names[k])
         .collect();
-    assert_eq!(fusable, ["pde", "ic", "wall"]);
-    assert_eq!(check_model(&m, 6.0, 0.01), 3);
+    assert_eq!(fusable, ["pde", "ic", "wall", "dry"]);
+    assert_eq!(check_model(&m, 6.0, 0.01), 4);
 }
 
 #[test]
