@@ -9,8 +9,8 @@
 //!
 //! Size: one file of ~3,000 lines, kept whole for now because splitting it into rooms (names,
 //! expressions, loss terms, schedule, evaluation) is the work of the structure issue (13),
-//! which moves it behind one built-in table at the same time. The first room, monitors and
-//! the guard, is `check/guard.rs`.
+//! which moves it behind one built-in table at the same time. The first rooms are
+//! `check/guard.rs` (monitors and the guard) and `check/options.rs` (causal weights, balance).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};

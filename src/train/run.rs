@@ -7,6 +7,13 @@
 //! (one row per optimiser step), `checkpoint.json` (the latest, written atomically),
 //! `weights.safetensors` (portable weights) and, only when the run finished, `summary.json`.
 //! A run that stopped on a non-finite loss leaves `failed.json` instead of a summary.
+//! Optional: `diagnostics.csv` (`--diagnostics N`), `balance.csv` (phases that balance their
+//! terms), `checkpoints/` (`--keep-checkpoints`).
+//!
+//! Size: ~1,040 lines, most of it `train_until`, one function that threads the run's state
+//! (network, optimiser, sampler, guard, balance, history) through the phases. Splitting it
+//! into a run-directory type, a trainer state and one function per phase kind is item 4 of
+//! the structure issue (13); done here piecemeal it would move twice.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
