@@ -194,7 +194,9 @@ impl Plan {
             ("points", s.points),
             ("seed", run.seed as f64),
         ] {
-            if num(key) != Some(want) {
+            // serde_json's float parser may differ from Rust's by an ulp on long decimals.
+            let same = num(key).is_some_and(|had| (had - want).abs() <= 1e-12 * want.abs());
+            if !same {
                 let had = num(key).map_or("none".into(), |x| x.to_string());
                 diffs.push(format!("{key} {had}, not {want}"));
             }
