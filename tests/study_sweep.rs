@@ -167,6 +167,25 @@ fn two_variants_by_two_seeds_then_a_second_sweep_retrains_nothing() {
             "{v} seed {seed}: {reason}"
         );
     }
+
+    // Nor numbers of a spec edited since: a run's own copy of the spec is compared with the
+    // base, comments and layout aside.
+    let copy = root.join("reference/seed0/spec.pinn");
+    let trained = std::fs::read_to_string(&copy).unwrap();
+    let outcome_of = |v: &str, k: u64| {
+        sweep(&s, &runs, &["--collect"]);
+        let t = json(&root.join("tables.json"));
+        let r = runs_of(&t).into_iter().find(|r| r.0 == v && r.1 == k);
+        r.unwrap()
+    };
+    std::fs::write(&copy, format!("# a comment added\n{trained}")).unwrap();
+    let before = first.iter().find(|r| r.0 == "reference" && r.1 == 0);
+    assert_eq!(Some(&outcome_of("reference", 0)), before);
+    assert!(trained.contains("weight 5:"));
+    std::fs::write(&copy, trained.replacen("weight 5:", "weight 6:", 1)).unwrap();
+    let (_, _, outcome, reason) = outcome_of("reference", 0);
+    assert_eq!(outcome, "failed");
+    assert!(reason.contains("its spec.pinn differs from"), "{reason}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -54,6 +54,9 @@ pub struct Plan {
     pub selected: Vec<bool>,
     /// The runs to make, owners in file order, seeds in study order.
     pub runs: Vec<Run>,
+    /// Per variant, its spec after overrides with positions erased (None if invalid): what
+    /// a run directory's own copy of the spec must match.
+    identities: Vec<Option<String>>,
 }
 
 /// Builds the plan of `study` with its runs under `runs_dir/<study name>/`.
@@ -126,6 +129,7 @@ pub fn plan(study: Study, runs_dir: &Path, only: &[String]) -> Result<Plan, Stri
         variants,
         selected,
         runs,
+        identities,
     })
 }
 
@@ -163,8 +167,8 @@ impl Plan {
     }
 
     /// The state of a run's directory, as [`state`] reads it, except that a run made with
-    /// other settings than this plan's (another `--budget`, `--points`, seed or overrides:
-    /// the directory's name does not say) is foreign: its numbers would be tabulated under
+    /// other settings than this plan's (another `--budget`, `--points`, seed, overrides or
+    /// an edited spec: the directory's name does not say) is foreign: its numbers would be tabulated under
     /// the wrong settings, and resuming it would mix two runs.
     pub fn run_state(&self, run: &Run) -> RunState {
         let st = state(&run.dir);
@@ -213,8 +217,39 @@ impl Plan {
             .collect();
         if had != want {
             diffs.push("other --set overrides".into());
+        } else if let Some(why) = self.spec_mismatch(run, &v) {
+            diffs.push(why);
         }
         (!diffs.is_empty()).then(|| diffs.join(", "))
+    }
+
+    /// Whether the run's own copy of the spec (`spec.pinn`, as it was trained) differs from
+    /// the study's base spec in anything but layout and comments: a spec edited since the run
+    /// was made would tabulate the old model's numbers under the new one.
+    fn spec_mismatch(&self, run: &Run, settings: &serde_json::Value) -> Option<String> {
+        let want = self.identities[run.variant].as_deref()?;
+        let copy = run.dir.join("spec.pinn");
+        if !copy.exists() {
+            return None;
+        }
+        // Relative data paths of the copy resolve against the spec's own folder, as in training.
+        let base = (settings.get("spec_dir").and_then(serde_json::Value::as_str))
+            .map(PathBuf::from)
+            .unwrap_or_else(|| {
+                self.study
+                    .base
+                    .parent()
+                    .unwrap_or(Path::new("."))
+                    .to_path_buf()
+            });
+        match identity(&copy, &base, &self.study.variants[run.variant].overrides) {
+            Ok(had) if had == want => None,
+            Ok(_) => Some(format!(
+                "its spec.pinn differs from {}",
+                self.study.base.display()
+            )),
+            Err(_) => Some("its spec.pinn does not load".into()),
+        }
     }
 
     /// `talus train ...` arguments (after the program name) of a fresh run.
