@@ -449,7 +449,7 @@ fn bench(a: BenchArgs) -> i32 {
 }
 
 fn simulate(a: SimulateArgs) -> i32 {
-    use crate::train::checkpoint::write_atomic;
+    use crate::train::atomic::write_atomic;
     exit_code((|| -> Result<(), String> {
         let overrides = parse_sets(&a.sets)?;
         let model = load_spec(&a.spec, &spec_dir(&a.spec)?, &overrides).ok_or_else(String::new)?;

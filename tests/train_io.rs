@@ -7,9 +7,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use talus::train::adam::{Adam, AdamConfig, AdamState};
-use talus::train::checkpoint::{
-    self, Checkpoint, CheckpointError, OptimiserState, Position, write_atomic, write_atomic_with,
-};
+use talus::train::atomic::{write_atomic, write_atomic_with};
+use talus::train::checkpoint::{self, Checkpoint, CheckpointError, OptimiserState, Position};
 use talus::train::export::{Tensor, write_safetensors};
 use talus::train::lbfgs::{Lbfgs, LbfgsConfig};
 use talus::train::rng::{RngState, TrainRng};

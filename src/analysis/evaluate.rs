@@ -321,7 +321,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
     files.extend([f.png, f.svg]);
 
     let json = report.to_json().map_err(err)?;
-    crate::train::checkpoint::write_atomic(&dir.join("eval.json"), json.as_bytes()).map_err(err)?;
+    crate::train::atomic::write_atomic(&dir.join("eval.json"), json.as_bytes()).map_err(err)?;
     files.push(dir.join("eval.json"));
     Ok(Evaluation { report, files })
 }

@@ -114,11 +114,8 @@ pub fn run(plan: &Plan, opts: &LocalOptions) -> Result<Tally, String> {
     let _lock = Lock::take(&plan.root.join(".sweep.lock"))?;
     // The command lines of every run, as a cluster would get them: any run can be redone by
     // hand from here.
-    crate::train::checkpoint::write_atomic(
-        &plan.root.join("manifest.tsv"),
-        plan.manifest().as_bytes(),
-    )
-    .map_err(|e| e.to_string())?;
+    crate::train::atomic::write_atomic(&plan.root.join("manifest.tsv"), plan.manifest().as_bytes())
+        .map_err(|e| e.to_string())?;
     let display = Display::new(plan.runs.len());
     let queue = Mutex::new(plan.runs.iter().collect::<std::collections::VecDeque<_>>());
     let tally = Mutex::new(Tally::default());
@@ -205,7 +202,7 @@ fn one(plan: &Plan, run: &Run, opts: &LocalOptions, display: &Display) -> Result
         .iter()
         .filter_map(|m| {
             r.value(*m)
-                .map(|v| format!("{} {}", m.name(), crate::analysis::report::sig4(v)))
+                .map(|v| format!("{} {}", m.name(), crate::analysis::format::sig4(v)))
         })
         .collect();
     display.say(format!(

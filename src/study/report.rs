@@ -8,7 +8,7 @@ use super::collect::collect;
 use super::metric::Metric;
 use super::plan::Plan;
 use super::tables::{Tables, build};
-use crate::train::checkpoint::write_atomic;
+use crate::train::atomic::write_atomic;
 
 /// Collects the plan's runs and writes every report file; returns the tables and the files.
 pub fn write(plan: &Plan) -> Result<(Tables, Vec<PathBuf>), String> {

@@ -124,7 +124,7 @@ echo "task $task: $variant seed $seed done"
 
 /// Writes `runs/<study>/slurm/manifest.tsv` and `sweep.sbatch`; returns their paths.
 pub fn write(plan: &Plan, opts: &SlurmOptions) -> Result<(PathBuf, PathBuf), String> {
-    use crate::train::checkpoint::write_atomic;
+    use crate::train::atomic::write_atomic;
     let dir = plan.root.join("slurm");
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     if plan.runs.is_empty() {

@@ -12,7 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::exec::Float;
-use crate::train::checkpoint::exact;
+use crate::train::exact;
 
 /// Adam's hyper-parameters other than the learning rate.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Balancer {
     /// λ_k by loss-term index (exact text in checkpoints, so a resumed run is identical).
-    #[serde(with = "super::checkpoint::exact::vec")]
+    #[serde(with = "super::exact::vec")]
     pub weights: Vec<f64>,
 }
 

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use serde_json::{Map, Value, json};
 
 use crate::exec::Float;
-use crate::train::checkpoint::{WriteError, write_atomic_with};
+use crate::train::atomic::{WriteError, write_atomic_with};
 
 /// One tensor to export: a name, a shape, and its values in row-major order.
 #[derive(Clone, Copy, Debug)]

@@ -29,7 +29,7 @@ use std::fmt;
 use serde::{Deserialize, Serialize};
 
 use crate::exec::Float;
-use crate::train::checkpoint::exact;
+use crate::train::exact;
 
 /// L-BFGS settings, named and defaulted as in PyTorch.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

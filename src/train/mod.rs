@@ -7,14 +7,17 @@
 //! - [`causal`], [`balance`]: causal weights over time slabs of a term, and adaptive term
 //!   weights from gradient norms;
 //! - [`monitor`], [`guard`]: scalars of the fields between steps, and the rollback they drive;
-//! - [`rng`], [`checkpoint`], [`export`]: reproducibility and outputs;
+//! - [`rng`], [`checkpoint`], [`exact`], [`atomic`], [`export`]: reproducibility and outputs
+//!   (bit-exact float text, files that are whole or absent);
 //! - [`bench`]: step time against the GEMM floor.
 
 pub mod adam;
+pub mod atomic;
 pub mod balance;
 pub mod bench;
 pub mod causal;
 pub mod checkpoint;
+pub mod exact;
 pub mod export;
 pub mod guard;
 pub mod lbfgs;

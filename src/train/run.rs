@@ -25,8 +25,9 @@ use faer::Par;
 use serde::{Deserialize, Serialize};
 
 use super::adam::{Adam, AdamConfig};
+use super::atomic::write_atomic;
 use super::balance::Balancer;
-use super::checkpoint::{self, Checkpoint, OptimiserState, Position, write_atomic};
+use super::checkpoint::{self, Checkpoint, OptimiserState, Position};
 use super::export::{Tensor, write_safetensors};
 use super::guard::{GuardCounters, GuardEvent, GuardRun, Snapshot, fresh_stream, is_check};
 use super::lbfgs::{Lbfgs, LbfgsConfig, StopReason};
