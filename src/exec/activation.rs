@@ -13,8 +13,8 @@
 //! run through `simd::run_best` to get the widest instruction set.
 
 use super::Float;
+use super::flush::{FlushNegligible, negligible};
 use super::jets::JetPlan;
-use super::net::{FlushNegligible, negligible};
 use super::simd::{Kernel, run_best};
 use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;

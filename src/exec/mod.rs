@@ -8,6 +8,7 @@
 
 pub mod activation;
 pub mod float;
+mod flush;
 pub mod fused;
 pub mod gemm_floor;
 pub mod jets;

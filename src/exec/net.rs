@@ -23,6 +23,7 @@
 
 use super::Float;
 use super::activation::{self, Activation};
+use super::flush::FlushNegligible;
 use super::jets::{Deriv, JetPlan, JetSet};
 use super::simd::{Kernel, run_best};
 use super::workspace::{Sizes, ThreadState, Workspace, chunks};
@@ -668,7 +669,7 @@ impl<F: Float> Net<F> {
     /// ((K·len) × n_out, column-major; components a loss does not read are 0), `c.z`/`c.a`
     /// what forward stored; ADDS the chunk's ∂L/∂parameters to `grad`.
     ///
-    /// Adjoint entries below [`negligible`] are set to 0 before they enter a GEMM (the output
+    /// Adjoint entries below [`negligible`](super::flush::negligible) are set to 0 before they enter a GEMM (the output
     /// adjoint here, each layer's z̄ in [`activation::backward_chunk`]). They arise where a
     /// loss reads a vanishing field (softplus of a very negative output: h ≈ 0 on dry ground,
     /// or everywhere after a collapse) and shrink from layer to layer into subnormals, which
@@ -980,34 +981,8 @@ impl<F: Float> Kernel for FewOutputsAdjoint<'_, F> {
 /// and its input adjoint as axpys ([`FewOutputsAdjoint`]).
 const FEW_OUTPUTS: usize = 4;
 
-/// The magnitude below which an adjoint entry is dropped: MIN_POSITIVE / EPSILON (1e-31 in
-/// f32, 1e-292 in f64). Its product with any operand ≥ EPSILON is still a normal float, and
-/// a contribution that small cannot change a gradient entry of magnitude ≥ MIN_POSITIVE by
-/// more than its rounding.
-pub(crate) fn negligible<F: Float>() -> F {
-    F::MIN_POSITIVE / F::EPSILON
-}
-
 /// `dst = lhs · rhs` or `dst += lhs · rhs`, sequential: every GEMM of the network runs on
 /// one chunk inside one thread's share of the batch.
 fn gemm<F: Float>(dst: MatMut<'_, F>, accum: Accum, lhs: MatRef<'_, F>, rhs: MatRef<'_, F>) {
     matmul(dst, accum, lhs, rhs, <F as Float>::one(), Par::Seq);
-}
-
-/// Sets entries below [`negligible`] in magnitude to 0.
-pub(crate) struct FlushNegligible<'a, F> {
-    pub x: &'a mut [F],
-}
-impl<F: Float> Kernel for FlushNegligible<'_, F> {
-    #[inline(always)]
-    fn run(self) {
-        let t = negligible::<F>();
-        for v in self.x.iter_mut() {
-            *v = if v.abs() < t {
-                <F as Float>::zero()
-            } else {
-                *v
-            };
-        }
-    }
 }
