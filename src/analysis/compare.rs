@@ -10,9 +10,9 @@ use serde::Serialize;
 
 use super::edges::{Edges, edges_from_samples};
 use super::error::{AnalysisError, check_grid, check_len, check_threshold};
-use super::mass::trapezoid_unchecked;
+use super::format::sig4;
 use super::metrics::{EdgeSummary, Scored, edge_problems, summarise};
-use super::report::sig4;
+use super::quadrature::trapezoid_unchecked;
 
 /// Depth and velocity profiles at one time, sampled on the caller's grid.
 #[derive(Clone, Debug, PartialEq, Serialize)]

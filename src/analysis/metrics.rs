@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use super::edges::Edges;
 use super::error::{AnalysisError, check_len};
-use super::report::sig4;
+use super::format::sig4;
 
 /// One observed row: the measured front and rear position at time `t`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

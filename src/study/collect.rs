@@ -168,7 +168,7 @@ fn judge(study: &Study, eval: &Value, r: &mut Record) {
             Some(v) => misses.push(format!(
                 "{} = {} (needs {} {})",
                 b.metric.name(),
-                crate::analysis::report::sig4(v),
+                crate::analysis::format::sig4(v),
                 b.cmp,
                 b.value
             )),

@@ -12,7 +12,7 @@ use serde::Serialize;
 use super::collect::{Outcome, Record};
 use super::metric::Metric;
 use super::plan::{Plan, VariantPlan};
-use crate::analysis::report::sig4;
+use crate::analysis::format::sig4;
 
 /// A metric's spread over the runs that measured it.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -8,13 +8,13 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::edges::Edges;
-use super::error::AnalysisError;
-use super::metrics::Observation;
-use super::plot::{
+use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Polyline, Scale, chart_frame,
     no_data, padded_range, render, runs, star, star_points, thin,
 };
+use crate::analysis::edges::Edges;
+use crate::analysis::error::AnalysisError;
+use crate::analysis::metrics::Observation;
 
 /// Edge trajectories for figure (a). Times where a run is dry or not finite leave a gap.
 #[derive(Clone, Debug, PartialEq)]

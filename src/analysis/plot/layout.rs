@@ -1,18 +1,5 @@
-//! Figures of a run, each written as both PNG and SVG from plain data: edge trajectories
-//! against observed rows, depth profiles over the curved bed, and loss terms against step.
-//!
-//! Text is rasterised from a bundled DejaVu Sans through plotters' pure-Rust ab_glyph path,
-//! so figures look the same on every machine and need no system font libraries. The SVG
-//! files name the family `sans-serif` and leave the glyphs to the viewer.
-//!
-//! Layout is fixed rather than left to plotters' defaults: a title band (title plus an
-//! optional caption line, e.g. "SYNTHETIC twin data"), the chart, and a legend column to its
-//! right that is drawn by hand so that it can never cover data or be clipped. Sizes of text
-//! and lines scale with the figure height.
-//!
-//! This file holds the shared layout and the public entry points; each figure's drawing lives
-//! beside it (`plot_edges.rs`, `plot_profiles.rs`, `plot_losses.rs`, and `plot_strip.rs`, the
-//! spread of a study's runs).
+//! The layout every figure shares: a title band, the chart, and a hand-drawn legend column;
+//! the bundled font; the figure and file types.
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -22,7 +9,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::error::AnalysisError;
+use crate::analysis::error::AnalysisError;
 
 static FONT: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
 const FAMILY: &str = "sans-serif";
@@ -88,11 +75,6 @@ pub struct FigureFiles {
     /// `<stem>.svg`.
     pub svg: PathBuf,
 }
-
-pub use super::plot_edges::{EdgeTrajectories, plot_edge_trajectories};
-pub use super::plot_losses::{LossHistory, plot_losses};
-pub use super::plot_profiles::{DepthProfiles, plot_depth_profiles};
-pub use super::plot_strip::{Strip, StripPoint, plot_strip};
 
 // ---------------------------------------------------------------------------------------
 // Shared layout, for the figure files beside this one

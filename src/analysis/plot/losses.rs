@@ -8,11 +8,11 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::error::{AnalysisError, check_len};
-use super::plot::{
+use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, PALETTE, Polyline, Scale,
     chart_frame, no_data, padded_range, render, runs, thin,
 };
+use crate::analysis::error::{AnalysisError, check_len};
 
 /// Loss history for figure (c).
 #[derive(Clone, Debug, PartialEq)]

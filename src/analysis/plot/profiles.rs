@@ -7,12 +7,12 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::error::{AnalysisError, check_grid, check_len};
-use super::mass::Snapshot;
-use super::plot::{
+use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Polyline, Scale, chart_frame,
     no_data, padded_range, render, runs, thin,
 };
+use crate::analysis::error::{AnalysisError, check_grid, check_len};
+use crate::analysis::mass::Snapshot;
 
 /// Depth profiles over the bed for figure (b).
 ///

@@ -10,11 +10,11 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::error::AnalysisError;
-use super::plot::{
+use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Scale, chart_frame, no_data,
     render,
 };
+use crate::analysis::error::AnalysisError;
 
 /// One point of a strip plot.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,0 +1,26 @@
+//! Figures of a run, each written as both PNG and SVG from plain data: edge trajectories
+//! against observed rows, depth profiles over the curved bed, and loss terms against step.
+//!
+//! Text is rasterised from a bundled DejaVu Sans through plotters' pure-Rust ab_glyph path,
+//! so figures look the same on every machine and need no system font libraries. The SVG
+//! files name the family `sans-serif` and leave the glyphs to the viewer.
+//!
+//! Layout is fixed rather than left to plotters' defaults: a title band (title plus an
+//! optional caption line, e.g. "SYNTHETIC twin data"), the chart, and a legend column to its
+//! right that is drawn by hand so that it can never cover data or be clipped. Sizes of text
+//! and lines scale with the figure height.
+//!
+//! [`layout`] holds the shared layout; each figure's drawing has a file of its own
+//! (`edges.rs`, `profiles.rs`, `losses.rs`, and `strip.rs`, the spread of a study's runs).
+
+mod edges;
+mod layout;
+mod losses;
+mod profiles;
+mod strip;
+
+pub use edges::{EdgeTrajectories, plot_edge_trajectories};
+pub use layout::{Figure, FigureFiles};
+pub use losses::{LossHistory, plot_losses};
+pub use profiles::{DepthProfiles, plot_depth_profiles};
+pub use strip::{Strip, StripPoint, plot_strip};
