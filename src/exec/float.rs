@@ -179,3 +179,60 @@ impl_float!(
     super::simd::exp_f64,
     super::simd::ln_1p_unit_f64
 );
+
+/// The engine's elementary functions for the built-ins' value kernels
+/// (`expr::builtins::Real`): the branch-free exp, tanh and ln(1 + e^x) of [`Float`], which
+/// vectorise inside the tape's loops, and the standard library's for the rest.
+pub struct Vectorised<F>(std::marker::PhantomData<F>);
+
+impl<F: Float> crate::expr::builtins::Real for Vectorised<F> {
+    type F = F;
+    #[inline(always)]
+    fn num(c: f64) -> F {
+        F::from_f64(c)
+    }
+    #[inline(always)]
+    fn sin(x: F) -> F {
+        Float::sin(x)
+    }
+    #[inline(always)]
+    fn cos(x: F) -> F {
+        Float::cos(x)
+    }
+    #[inline(always)]
+    fn tan(x: F) -> F {
+        Float::tan(x)
+    }
+    #[inline(always)]
+    fn exp(x: F) -> F {
+        x.exp_fast()
+    }
+    #[inline(always)]
+    fn ln(x: F) -> F {
+        Float::ln(x)
+    }
+    #[inline(always)]
+    fn sqrt(x: F) -> F {
+        Float::sqrt(x)
+    }
+    #[inline(always)]
+    fn abs(x: F) -> F {
+        Float::abs(x)
+    }
+    #[inline(always)]
+    fn tanh(x: F) -> F {
+        x.tanh_fast()
+    }
+    #[inline(always)]
+    fn ln_1p_exp(x: F) -> F {
+        Float::ln_1p_exp(x)
+    }
+    #[inline(always)]
+    fn max(x: F, y: F) -> F {
+        Float::max(x, y)
+    }
+    #[inline(always)]
+    fn min(x: F, y: F) -> F {
+        Float::min(x, y)
+    }
+}

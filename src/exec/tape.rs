@@ -10,7 +10,9 @@
 use super::simd::{Kernel, run_best};
 use crate::compile::tape::{Level, Op, Tape};
 use crate::exec::Float;
-use crate::expr::{CmpOp, Fun};
+use crate::exec::float::Vectorised;
+use crate::expr::Fun;
+use crate::expr::builtins::{Numbers, each_fun};
 
 /// What a run of a tape reads.
 #[derive(Clone, Copy, Debug)]
@@ -55,23 +57,9 @@ pub struct TapeRun<F> {
     n_groups: usize,
 }
 
-// The elementary functions below are inlined into loops whose function is fixed (see
-// `each_fun!`), and exp, tanh and softplus use the crate's branch-free versions, so the
-// tape's loops vectorise like the network's.
-
-#[inline(always)]
-fn sigmoid<F: Float>(a: F) -> F {
-    let one = <F as Float>::one();
-    // e^-|a| never overflows; σ(a) = 1/(1+e) for a >= 0, e/(1+e) below.
-    let e = (-a.abs()).exp_fast();
-    let s = one / (one + e);
-    if a >= <F as Float>::zero() { s } else { e * s }
-}
-
-#[inline(always)]
-fn softplus<F: Float>(z: F, beta: F) -> F {
-    (beta * z).ln_1p_exp() / beta
-}
+// Built-ins run through their table kernels (`expr::builtins`) with the engine's elementary
+// functions ([`Vectorised`]: branch-free exp, tanh and ln(1 + e^x)), inlined into loops whose
+// function is fixed by `each_fun!`, so the tape's loops vectorise like the network's.
 
 #[inline(always)]
 fn pow<F: Float>(a: F, p: f64) -> F {
@@ -91,90 +79,16 @@ fn ind<F: Float>(b: bool) -> F {
     }
 }
 
+/// `f(a, b)` in the engine's float (`b` is ignored by one-argument functions).
 #[inline(always)]
-fn call1<F: Float>(f: Fun, a: F) -> F {
-    match f {
-        Fun::Sin => a.sin(),
-        Fun::Cos => a.cos(),
-        Fun::Tan => a.tan(),
-        Fun::Exp => a.exp_fast(),
-        Fun::Log => a.ln(),
-        Fun::Sqrt => a.sqrt(),
-        Fun::Abs => a.abs(),
-        Fun::Tanh => a.tanh_fast(),
-        Fun::Sigmoid => sigmoid(a),
-        _ => unreachable!("{} takes two arguments", f.name()),
-    }
+fn call<F: Float>(f: Fun, a: F, b: F) -> F {
+    f.value::<Vectorised<F>>(a, b)
 }
 
+/// ∂f/∂(argument `k`) given the arguments and the stored value out = f(a, b).
 #[inline(always)]
-fn call2<F: Float>(f: Fun, a: F, b: F) -> F {
-    match f {
-        Fun::Softplus => softplus(a, b),
-        Fun::Max => a.max(b),
-        Fun::Min => a.min(b),
-        _ => unreachable!("{} takes one argument", f.name()),
-    }
-}
-
-/// d f(a) / da given a and the stored value out = f(a).
-#[inline(always)]
-fn dcall1<F: Float>(f: Fun, a: F, out: F) -> F {
-    let one = <F as Float>::one();
-    match f {
-        Fun::Sin => a.cos(),
-        Fun::Cos => -a.sin(),
-        Fun::Tan => one + out * out,
-        Fun::Exp => out,
-        Fun::Log => one / a,
-        Fun::Sqrt => F::from_f64(0.5) / out,
-        Fun::Abs => ind::<F>(a > <F as Float>::zero()) - ind::<F>(a < <F as Float>::zero()),
-        Fun::Tanh => one - out * out,
-        Fun::Sigmoid => out * (one - out),
-        _ => unreachable!(),
-    }
-}
-
-/// (∂/∂a, ∂/∂b) of f(a, b) given the stored value.
-#[inline(always)]
-fn dcall2<F: Float>(f: Fun, a: F, b: F, out: F) -> (F, F) {
-    match f {
-        Fun::Softplus => {
-            let s = sigmoid(b * a);
-            (s, (a * s - out) / b)
-        }
-        Fun::Max => (ind(a >= b), ind(a < b)),
-        Fun::Min => (ind(a <= b), ind(a > b)),
-        _ => unreachable!(),
-    }
-}
-
-/// `$body` with `$g` bound to `$f` as a constant, one match arm per listed built-in, so the
-/// loop inside is compiled once per function (no per-element dispatch).
-macro_rules! each_fun {
-    ($f:expr, $g:ident => $body:expr; $other:literal; $($v:ident),*) => {
-        match $f {
-            $(Fun::$v => {
-                let $g = Fun::$v;
-                $body
-            })*
-            f => unreachable!("{} takes {}", f.name(), $other),
-        }
-    };
-}
-
-/// [`each_fun`] over the one-argument built-ins.
-macro_rules! each_fun1 {
-    ($f:expr, $g:ident => $body:expr) => {
-        each_fun!($f, $g => $body; "two arguments"; Sin, Cos, Tan, Exp, Log, Sqrt, Abs, Tanh, Sigmoid)
-    };
-}
-
-/// [`each_fun`] over the two-argument built-ins.
-macro_rules! each_fun2 {
-    ($f:expr, $g:ident => $body:expr) => {
-        each_fun!($f, $g => $body; "one argument"; Softplus, Max, Min)
-    };
+fn dcall<F: Float>(f: Fun, k: usize, a: F, b: F, out: F) -> F {
+    f.partial(&mut Numbers::<Vectorised<F>>::default(), k, a, b, out)
 }
 
 /// Element `i` of a slot that is either a scalar or a column.
@@ -317,19 +231,9 @@ impl<F: Float> TapeRun<F> {
                     }
                 }
                 Op::Pow(a, b) => bin!(a, b, |x, y| x.powf(y)),
-                Op::Call1(f, a) => each_fun1!(f, g => un!(a, |x| call1(g, x))),
-                Op::Call2(f, a, b) => each_fun2!(f, g => bin!(a, b, |x, y| call2(g, x, y))),
-                Op::Cmp(op, a, b) => {
-                    let o = op;
-                    bin!(a, b, |x, y| ind(match o {
-                        CmpOp::Lt => x < y,
-                        CmpOp::Le => x <= y,
-                        CmpOp::Gt => x > y,
-                        CmpOp::Ge => x >= y,
-                        CmpOp::Eq => x == y,
-                        CmpOp::Ne => x != y,
-                    }))
-                }
+                Op::Call1(f, a) => each_fun!(f, g => un!(a, |x| call(g, x, x))),
+                Op::Call2(f, a, b) => each_fun!(f, g => bin!(a, b, |x, y| call(g, x, y))),
+                Op::Cmp(op, a, b) => bin!(a, b, |x, y| ind(op.apply(x, y))),
                 Op::And(a, b) => bin!(a, b, |x, y| ind(
                     x != <F as Float>::zero() && y != <F as Float>::zero()
                 )),
@@ -528,13 +432,13 @@ impl<F: Float> TapeRun<F> {
                 }
                 Op::Call1(f, a) => {
                     let va = v(a);
-                    each_fun1!(f, g => acc!(a, |i| ak[i] * dcall1(g, va[i], out[i])));
+                    each_fun!(f, g => acc!(a, |i| ak[i] * dcall(g, 0, va[i], va[i], out[i])));
                 }
                 Op::Call2(f, a, b) => {
                     let (va, vb) = (v(a), v(b));
-                    each_fun2!(f, g => {
-                        acc!(a, |i| ak[i] * dcall2(g, va[i], vb[i], out[i]).0);
-                        acc!(b, |i| ak[i] * dcall2(g, va[i], vb[i], out[i]).1);
+                    each_fun!(f, g => {
+                        acc!(a, |i| ak[i] * dcall(g, 0, va[i], vb[i], out[i]));
+                        acc!(b, |i| ak[i] * dcall(g, 1, va[i], vb[i], out[i]));
                     });
                 }
                 Op::Integral(a) => {

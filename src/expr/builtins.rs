@@ -1,40 +1,26 @@
-//! The one table of built-in functions: name, arity, value and derivative rule.
+//! The one table of built-ins: every function the spec language knows, with its name, arity,
+//! a one-line doc, its value kernel and its partial-derivative kernel, and the language's
+//! other built-in forms (`d`, `integral`, `window`, `pi`).
 //!
-//! The spec checker reads arity from here, the evaluator and the tape read values from here,
-//! and [`super::diff`] reads derivative rules from here, so adding a function is one entry.
+//! The kernels are written once and serve every evaluator:
+//! - [`Fun::value`] is generic over a [`Real`], the elementary functions of one float type:
+//!   [`Exact`] (f64, the standard library's functions) for constant folding and the pointwise
+//!   evaluator, the engine's vectorisable versions for the tape;
+//! - [`Fun::partial`] is generic over an [`Algebra`]: numbers (the tape's reverse pass) or
+//!   graph nodes (the symbolic derivative of [`super::diff`]), so the derivative the compiler
+//!   prints is the one the engine computes.
+//!
+//! A new built-in is one row of the `builtins!` list below plus one arm in each of the two
+//! kernels; the compiler points at every match that misses it. `talus builtins` prints the
+//! table, with each partial derivative built and printed from its kernel.
 
-use super::graph::{CmpOp, Graph, Id};
+use std::marker::PhantomData;
+use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// A built-in function of the spec language.
-#[derive(Copy, Clone, PartialEq, Eq, Hash, Debug, PartialOrd, Ord)]
-pub enum Fun {
-    /// sin(a)
-    Sin,
-    /// cos(a)
-    Cos,
-    /// tan(a)
-    Tan,
-    /// e^a
-    Exp,
-    /// natural log
-    Log,
-    /// square root
-    Sqrt,
-    /// |a|
-    Abs,
-    /// hyperbolic tangent
-    Tanh,
-    /// logistic 1 / (1 + e^-a)
-    Sigmoid,
-    /// softplus(z, β) = ln(1 + e^{βz}) / β
-    Softplus,
-    /// max(a, b)
-    Max,
-    /// min(a, b)
-    Min,
-}
+use super::scalar::CmpOp;
 
-/// One row of the table.
+/// One row of the function table.
+#[derive(Debug)]
 pub struct Builtin {
     /// The function.
     pub fun: Fun,
@@ -42,105 +28,245 @@ pub struct Builtin {
     pub name: &'static str,
     /// Number of arguments.
     pub arity: usize,
-    /// The derivative rule in words (for `talus check --builtins` and the docs).
-    pub rule: &'static str,
+    /// What it computes, in one line.
+    pub doc: &'static str,
 }
 
-/// Every built-in, in the order the docs list them.
-pub const BUILTINS: &[Builtin] = &[
-    Builtin {
-        fun: Fun::Sin,
-        name: "sin",
-        arity: 1,
-        rule: "d sin(a) = cos(a) da",
+/// Defines [`Fun`], [`BUILTINS`] and the `each_fun!` dispatch from one list. `$d` is a `$`
+/// token, so the generated macro can have metavariables of its own.
+macro_rules! builtins {
+    ($d:tt $( $v:ident $name:literal $arity:literal $doc:literal ),* $(,)?) => {
+        /// A built-in function of the spec language.
+        #[derive(Copy, Clone, PartialEq, Eq, Hash, Debug, PartialOrd, Ord)]
+        pub enum Fun {
+            $( #[doc = $doc] $v, )*
+        }
+
+        /// Every built-in function, in the order the docs list them.
+        pub const BUILTINS: &[Builtin] = &[
+            $( Builtin { fun: Fun::$v, name: $name, arity: $arity, doc: $doc }, )*
+        ];
+
+        /// `$body` with `$g` bound to the built-in `$f` as a constant: one match arm per
+        /// built-in, so a loop inside `$body` is compiled once per function (no dispatch per
+        /// element).
+        macro_rules! each_fun {
+            ($d f:expr, $d g:ident => $d body:expr) => {
+                match $d f {
+                    $( $d crate::expr::Fun::$v => {
+                        let $d g = $d crate::expr::Fun::$v;
+                        $d body
+                    } )*
+                }
+            };
+        }
+        pub(crate) use each_fun;
+    };
+}
+
+builtins! { $
+    Sin "sin" 1 "sine of a (radians)",
+    Cos "cos" 1 "cosine of a (radians)",
+    Tan "tan" 1 "tangent of a (radians)",
+    Exp "exp" 1 "e to the power a",
+    Log "log" 1 "natural logarithm of a",
+    Sqrt "sqrt" 1 "square root of a",
+    Abs "abs" 1 "absolute value of a",
+    Tanh "tanh" 1 "hyperbolic tangent of a",
+    Sigmoid "sigmoid" 1 "logistic function 1 / (1 + e^-a), without overflow",
+    Softplus "softplus" 2 "softplus(a, b) = ln(1 + e^(b a)) / b, a smooth max(a, 0) of sharpness b",
+    Max "max" 2 "the larger of a and b",
+    Min "min" 2 "the smaller of a and b",
+}
+
+/// A language form that is not a function of numbers: derivatives, integrals, constants.
+/// The checker gives each its meaning; the table names them so that no spec can redefine
+/// them and the reference can list them.
+#[derive(Debug)]
+pub struct Form {
+    /// The name a spec may not redefine (`d<coordinate>` stands for one per coordinate).
+    pub name: &'static str,
+    /// How it is written.
+    pub usage: &'static str,
+    /// What it means.
+    pub doc: &'static str,
+}
+
+/// The language's built-in forms.
+pub const FORMS: &[Form] = &[
+    Form {
+        name: "d",
+        usage: "d(f, x) or d(f, x, n)",
+        doc: "n-th partial derivative of f along coordinate x (n = 1 by default)",
     },
-    Builtin {
-        fun: Fun::Cos,
-        name: "cos",
-        arity: 1,
-        rule: "d cos(a) = -sin(a) da",
+    Form {
+        name: "d<coordinate>",
+        usage: "dx(f), dt(f), ...",
+        doc: "first derivative along a coordinate: dx(f) = d(f, x)",
     },
-    Builtin {
-        fun: Fun::Tan,
-        name: "tan",
-        arity: 1,
-        rule: "d tan(a) = (1 + tan(a)^2) da",
+    Form {
+        name: "integral",
+        usage: "integral(f, x)",
+        doc: "trapezoid integral of f over the grid of a `times(n) x grid(m)` term",
     },
-    Builtin {
-        fun: Fun::Exp,
-        name: "exp",
-        arity: 1,
-        rule: "d exp(a) = exp(a) da",
+    Form {
+        name: "window",
+        usage: "window",
+        doc: "the curriculum's current time window (in loss bodies, weights and conditions)",
     },
-    Builtin {
-        fun: Fun::Log,
-        name: "log",
-        arity: 1,
-        rule: "d log(a) = da / a",
-    },
-    Builtin {
-        fun: Fun::Sqrt,
-        name: "sqrt",
-        arity: 1,
-        rule: "d sqrt(a) = da / (2 sqrt(a))",
-    },
-    Builtin {
-        fun: Fun::Abs,
-        name: "abs",
-        arity: 1,
-        rule: "d abs(a) = ([a > 0] - [a < 0]) da",
-    },
-    Builtin {
-        fun: Fun::Tanh,
-        name: "tanh",
-        arity: 1,
-        rule: "d tanh(a) = (1 - tanh(a)^2) da",
-    },
-    Builtin {
-        fun: Fun::Sigmoid,
-        name: "sigmoid",
-        arity: 1,
-        rule: "d sigmoid(a) = sigmoid(a) (1 - sigmoid(a)) da",
-    },
-    Builtin {
-        fun: Fun::Softplus,
-        name: "softplus",
-        arity: 2,
-        rule: "d softplus(z, b) = sigmoid(b z) dz + (z sigmoid(b z) - softplus(z, b)) / b db",
-    },
-    Builtin {
-        fun: Fun::Max,
-        name: "max",
-        arity: 2,
-        rule: "d max(a, b) = [a >= b] da + [a < b] db",
-    },
-    Builtin {
-        fun: Fun::Min,
-        name: "min",
-        arity: 2,
-        rule: "d min(a, b) = [a <= b] da + [a > b] db",
+    Form {
+        name: "pi",
+        usage: "pi",
+        doc: "3.14159...",
     },
 ];
 
-/// Logistic function, computed without overflow for large |a|.
-pub fn sigmoid(a: f64) -> f64 {
-    if a >= 0.0 {
-        1.0 / (1.0 + (-a).exp())
-    } else {
-        let e = a.exp();
-        e / (1.0 + e)
+/// The elementary functions of one float type, the building blocks of the value kernels.
+/// Arithmetic and comparison come from the type itself.
+pub trait Real {
+    /// The float type.
+    type F: Copy
+        + PartialOrd
+        + Add<Output = Self::F>
+        + Sub<Output = Self::F>
+        + Mul<Output = Self::F>
+        + Div<Output = Self::F>
+        + Neg<Output = Self::F>;
+    /// A constant.
+    fn num(c: f64) -> Self::F;
+    /// sin x
+    fn sin(x: Self::F) -> Self::F;
+    /// cos x
+    fn cos(x: Self::F) -> Self::F;
+    /// tan x
+    fn tan(x: Self::F) -> Self::F;
+    /// e^x
+    fn exp(x: Self::F) -> Self::F;
+    /// ln x
+    fn ln(x: Self::F) -> Self::F;
+    /// √x
+    fn sqrt(x: Self::F) -> Self::F;
+    /// |x|
+    fn abs(x: Self::F) -> Self::F;
+    /// tanh x
+    fn tanh(x: Self::F) -> Self::F;
+    /// ln(1 + e^x), without overflow.
+    fn ln_1p_exp(x: Self::F) -> Self::F;
+    /// max(x, y)
+    fn max(x: Self::F, y: Self::F) -> Self::F;
+    /// min(x, y)
+    fn min(x: Self::F, y: Self::F) -> Self::F;
+}
+
+/// f64 with the standard library's functions: constant folding and the pointwise evaluator
+/// (initial states, bed angles, weights), where exactness matters more than speed.
+pub struct Exact;
+
+impl Real for Exact {
+    type F = f64;
+    fn num(c: f64) -> f64 {
+        c
+    }
+    fn sin(x: f64) -> f64 {
+        x.sin()
+    }
+    fn cos(x: f64) -> f64 {
+        x.cos()
+    }
+    fn tan(x: f64) -> f64 {
+        x.tan()
+    }
+    fn exp(x: f64) -> f64 {
+        x.exp()
+    }
+    fn ln(x: f64) -> f64 {
+        x.ln()
+    }
+    fn sqrt(x: f64) -> f64 {
+        x.sqrt()
+    }
+    fn abs(x: f64) -> f64 {
+        x.abs()
+    }
+    fn tanh(x: f64) -> f64 {
+        x.tanh()
+    }
+    fn ln_1p_exp(x: f64) -> f64 {
+        x.max(0.0) + (-x.abs()).exp().ln_1p()
+    }
+    fn max(x: f64, y: f64) -> f64 {
+        x.max(y)
+    }
+    fn min(x: f64, y: f64) -> f64 {
+        x.min(y)
     }
 }
 
-/// softplus_β(z) = ln(1 + e^{βz}) / β, computed without overflow.
-pub fn softplus(z: f64, beta: f64) -> f64 {
-    let bz = beta * z;
-    let lse = if bz > 0.0 {
-        bz + (-bz).exp().ln_1p()
-    } else {
-        bz.exp().ln_1p()
-    };
-    lse / beta
+/// What a partial-derivative kernel computes with: numbers, or nodes of a graph.
+pub trait Algebra {
+    /// A value: a number, or a node id.
+    type V: Copy;
+    /// A constant.
+    fn num(&mut self, c: f64) -> Self::V;
+    /// a + b
+    fn add(&mut self, a: Self::V, b: Self::V) -> Self::V;
+    /// a - b
+    fn sub(&mut self, a: Self::V, b: Self::V) -> Self::V;
+    /// a · b
+    fn mul(&mut self, a: Self::V, b: Self::V) -> Self::V;
+    /// a / b
+    fn div(&mut self, a: Self::V, b: Self::V) -> Self::V;
+    /// -a
+    fn neg(&mut self, a: Self::V) -> Self::V;
+    /// The indicator [a op b]: 1 where it holds, else 0.
+    fn ind(&mut self, op: CmpOp, a: Self::V, b: Self::V) -> Self::V;
+    /// A built-in at these arguments (`b` is ignored by one-argument functions).
+    fn call(&mut self, f: Fun, a: Self::V, b: Self::V) -> Self::V;
+}
+
+/// The numbers of a [`Real`] as an [`Algebra`].
+pub struct Numbers<R>(PhantomData<R>);
+
+impl<R> Default for Numbers<R> {
+    fn default() -> Self {
+        Numbers(PhantomData)
+    }
+}
+
+impl<R: Real> Algebra for Numbers<R> {
+    type V = R::F;
+    #[inline(always)]
+    fn num(&mut self, c: f64) -> R::F {
+        R::num(c)
+    }
+    #[inline(always)]
+    fn add(&mut self, a: R::F, b: R::F) -> R::F {
+        a + b
+    }
+    #[inline(always)]
+    fn sub(&mut self, a: R::F, b: R::F) -> R::F {
+        a - b
+    }
+    #[inline(always)]
+    fn mul(&mut self, a: R::F, b: R::F) -> R::F {
+        a * b
+    }
+    #[inline(always)]
+    fn div(&mut self, a: R::F, b: R::F) -> R::F {
+        a / b
+    }
+    #[inline(always)]
+    fn neg(&mut self, a: R::F) -> R::F {
+        -a
+    }
+    #[inline(always)]
+    fn ind(&mut self, op: CmpOp, a: R::F, b: R::F) -> R::F {
+        R::num(if op.apply(a, b) { 1.0 } else { 0.0 })
+    }
+    #[inline(always)]
+    fn call(&mut self, f: Fun, a: R::F, b: R::F) -> R::F {
+        f.value::<R>(a, b)
+    }
 }
 
 impl Fun {
@@ -151,10 +277,8 @@ impl Fun {
 
     /// This function's table row.
     pub fn info(self) -> &'static Builtin {
-        BUILTINS
-            .iter()
-            .find(|b| b.fun == self)
-            .expect("every Fun has a table row")
+        // The table is generated with the enum, in the same order.
+        &BUILTINS[self as usize]
     }
 
     /// Spec name.
@@ -167,96 +291,146 @@ impl Fun {
         self.info().arity
     }
 
-    /// Value at the given arguments.
-    pub fn eval(self, a: &[f64]) -> f64 {
+    /// The value kernel: `self(a, b)` (`b` is ignored by one-argument functions).
+    #[inline(always)]
+    pub fn value<R: Real>(self, a: R::F, b: R::F) -> R::F {
+        let one = R::num(1.0);
         match self {
-            Fun::Sin => a[0].sin(),
-            Fun::Cos => a[0].cos(),
-            Fun::Tan => a[0].tan(),
-            Fun::Exp => a[0].exp(),
-            Fun::Log => a[0].ln(),
-            Fun::Sqrt => a[0].sqrt(),
-            Fun::Abs => a[0].abs(),
-            Fun::Tanh => a[0].tanh(),
-            Fun::Sigmoid => sigmoid(a[0]),
-            Fun::Softplus => softplus(a[0], a[1]),
-            Fun::Max => a[0].max(a[1]),
-            Fun::Min => a[0].min(a[1]),
+            Fun::Sin => R::sin(a),
+            Fun::Cos => R::cos(a),
+            Fun::Tan => R::tan(a),
+            Fun::Exp => R::exp(a),
+            Fun::Log => R::ln(a),
+            Fun::Sqrt => R::sqrt(a),
+            Fun::Abs => R::abs(a),
+            Fun::Tanh => R::tanh(a),
+            Fun::Sigmoid => {
+                // e^-|a| never overflows: σ(a) = 1/(1+e) for a >= 0, e/(1+e) below.
+                let e = R::exp(-R::abs(a));
+                let top = if a >= R::num(0.0) { one } else { e };
+                top / (one + e)
+            }
+            Fun::Softplus => R::ln_1p_exp(b * a) / b,
+            Fun::Max => R::max(a, b),
+            Fun::Min => R::min(a, b),
         }
     }
 
-    /// The derivative of `self(args)` given the derivatives `dargs` of its arguments, built
-    /// as graph nodes (chain rule). `this` is the node of the call itself, reused where the
-    /// rule mentions the function's own value (exp, tanh, sigmoid, tan).
-    pub fn derivative(self, g: &mut Graph, this: Id, args: &[Id], dargs: &[Id]) -> Id {
-        let one = g.constant(1.0);
-        match self {
-            Fun::Sin => {
-                let c = g.call(Fun::Cos, &[args[0]]);
-                g.mul(c, dargs[0])
+    /// The partial-derivative kernel: ∂ self(a, b) / ∂(argument `arg`), given the
+    /// arguments and the call's own value `out` (reused where the derivative mentions it).
+    /// Built from numbers it is the derivative's value; built from graph nodes, the
+    /// symbolic derivative.
+    #[inline(always)]
+    pub fn partial<A: Algebra>(self, m: &mut A, arg: usize, a: A::V, b: A::V, out: A::V) -> A::V {
+        match (self, arg) {
+            (Fun::Sin, _) => m.call(Fun::Cos, a, a),
+            (Fun::Cos, _) => {
+                let s = m.call(Fun::Sin, a, a);
+                m.neg(s)
             }
-            Fun::Cos => {
-                let s = g.call(Fun::Sin, &[args[0]]);
-                let p = g.mul(s, dargs[0]);
-                g.neg(p)
+            (Fun::Tan, _) => {
+                // 1 + tan², from the call's own value.
+                let (one, sq) = (m.num(1.0), m.mul(out, out));
+                m.add(one, sq)
             }
-            Fun::Tan => {
-                let two = g.constant(2.0);
-                let t2 = g.pow(this, two);
-                let f = g.add(one, t2);
-                g.mul(f, dargs[0])
+            (Fun::Exp, _) => out,
+            (Fun::Log, _) => {
+                let one = m.num(1.0);
+                m.div(one, a)
             }
-            Fun::Exp => g.mul(this, dargs[0]),
-            Fun::Log => g.div(dargs[0], args[0]),
-            Fun::Sqrt => {
-                let two = g.constant(2.0);
-                let den = g.mul(two, this);
-                g.div(dargs[0], den)
+            (Fun::Sqrt, _) => {
+                let (one, two) = (m.num(1.0), m.num(2.0));
+                let den = m.mul(two, out);
+                m.div(one, den)
             }
-            Fun::Abs => {
-                let zero = g.constant(0.0);
-                let pos = g.cmp(CmpOp::Gt, args[0], zero);
-                let neg = g.cmp(CmpOp::Lt, args[0], zero);
-                let sign = g.sub(pos, neg);
-                g.mul(sign, dargs[0])
+            (Fun::Abs, _) => {
+                let zero = m.num(0.0);
+                let pos = m.ind(CmpOp::Gt, a, zero);
+                let neg = m.ind(CmpOp::Lt, a, zero);
+                m.sub(pos, neg)
             }
-            Fun::Tanh => {
-                let two = g.constant(2.0);
-                let t2 = g.pow(this, two);
-                let f = g.sub(one, t2);
-                g.mul(f, dargs[0])
+            (Fun::Tanh, _) => {
+                let (one, sq) = (m.num(1.0), m.mul(out, out));
+                m.sub(one, sq)
             }
-            Fun::Sigmoid => {
-                let c = g.sub(one, this);
-                let f = g.mul(this, c);
-                g.mul(f, dargs[0])
+            (Fun::Sigmoid, _) => {
+                let one = m.num(1.0);
+                let c = m.sub(one, out);
+                m.mul(out, c)
             }
-            Fun::Softplus => {
-                let (z, b) = (args[0], args[1]);
-                let bz = g.mul(b, z);
-                let s = g.call(Fun::Sigmoid, &[bz]);
-                let dz = g.mul(s, dargs[0]);
-                if g.as_const(dargs[1]) == Some(0.0) {
-                    return dz;
+            (Fun::Softplus, k) => {
+                let bz = m.mul(b, a);
+                let s = m.call(Fun::Sigmoid, bz, bz);
+                if k == 0 {
+                    return s;
                 }
-                let zs = g.mul(z, s);
-                let num = g.sub(zs, this);
-                let q = g.div(num, b);
-                let db = g.mul(q, dargs[1]);
-                g.add(dz, db)
+                // ∂/∂b = (a σ(b a) - softplus(a, b)) / b
+                let zs = m.mul(a, s);
+                let num = m.sub(zs, out);
+                m.div(num, b)
             }
-            Fun::Max | Fun::Min => {
-                let (op_a, op_b) = if self == Fun::Max {
-                    (CmpOp::Ge, CmpOp::Lt)
+            (Fun::Max, 0) => m.ind(CmpOp::Ge, a, b),
+            (Fun::Max, _) => m.ind(CmpOp::Lt, a, b),
+            (Fun::Min, 0) => m.ind(CmpOp::Le, a, b),
+            (Fun::Min, _) => m.ind(CmpOp::Gt, a, b),
+        }
+    }
+
+    /// Value at the given arguments, in f64 with the standard library's functions.
+    pub fn eval(self, args: &[f64]) -> f64 {
+        let a = args[0];
+        self.value::<Exact>(a, args.get(1).copied().unwrap_or(a))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_follows_the_enum() {
+        for (k, b) in BUILTINS.iter().enumerate() {
+            assert_eq!(b.fun as usize, k, "{}", b.name);
+            assert_eq!(Fun::by_name(b.name).map(|r| r.fun), Some(b.fun));
+        }
+    }
+
+    /// Every partial kernel against a central difference of the value kernel.
+    #[test]
+    fn partials_match_finite_differences_of_values() {
+        let points: &[(f64, f64)] = &[(0.3, 2.0), (-0.7, 3.0), (1.9, 0.5), (0.45, -1.2)];
+        for b in BUILTINS {
+            for &(x, y) in points {
+                let (x, y) = if matches!(b.fun, Fun::Log | Fun::Sqrt) {
+                    (x.abs() + 0.1, y)
                 } else {
-                    (CmpOp::Le, CmpOp::Gt)
+                    (x, y)
                 };
-                let ia = g.cmp(op_a, args[0], args[1]);
-                let ib = g.cmp(op_b, args[0], args[1]);
-                let ta = g.mul(ia, dargs[0]);
-                let tb = g.mul(ib, dargs[1]);
-                g.add(ta, tb)
+                let out = b.fun.eval(&[x, y]);
+                for arg in 0..b.arity {
+                    let h = 1e-6;
+                    let at = |d: f64| {
+                        let (p, q) = if arg == 0 { (x + d, y) } else { (x, y + d) };
+                        b.fun.eval(&[p, q])
+                    };
+                    let fd = (at(h) - at(-h)) / (2.0 * h);
+                    let mut m = Numbers::<Exact>::default();
+                    let p = b.fun.partial(&mut m, arg, x, y, out);
+                    assert!(
+                        (p - fd).abs() <= 1e-6 * (1.0 + fd.abs()),
+                        "d{}/d arg {arg} at ({x}, {y}): kernel {p}, difference {fd}",
+                        b.name
+                    );
+                }
             }
         }
+    }
+
+    #[test]
+    fn sigmoid_and_softplus_do_not_overflow() {
+        assert_eq!(Fun::Sigmoid.eval(&[-1000.0]), 0.0);
+        assert_eq!(Fun::Sigmoid.eval(&[1000.0]), 1.0);
+        assert_eq!(Fun::Softplus.eval(&[1000.0, 1.0]), 1000.0);
+        assert!(Fun::Softplus.eval(&[-1000.0, 1.0]) >= 0.0);
     }
 }

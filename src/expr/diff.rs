@@ -9,6 +9,7 @@
 use std::collections::HashMap;
 use std::fmt;
 
+use super::builtins::Fun;
 use super::graph::{Graph, Id, Node};
 
 /// Why an expression cannot be differentiated along a coordinate.
@@ -71,8 +72,8 @@ pub fn derivative(g: &mut Graph, root: Id, c: usize) -> Result<Id, DiffError> {
                 g.sub(l, r)
             }
             Node::Pow(a, b) => pow_derivative(g, id, a, b, dd(a), dd(b)),
-            Node::Call1(f, a) => f.derivative(g, id, &[a], &[dd(a)]),
-            Node::Call2(f, a, b) => f.derivative(g, id, &[a, b], &[dd(a), dd(b)]),
+            Node::Call1(f, a) => chain(g, f, id, [a, a], &[dd(a)]),
+            Node::Call2(f, a, b) => chain(g, f, id, [a, b], &[dd(a), dd(b)]),
             Node::Integral(body, k) => {
                 if k as usize == c {
                     // The integral over coordinate c no longer depends on c.
@@ -85,6 +86,25 @@ pub fn derivative(g: &mut Graph, root: Id, c: usize) -> Result<Id, DiffError> {
         d.insert(id, r);
     }
     Ok(d[&root])
+}
+
+/// The chain rule for a built-in call `this = f(args)`: Σ_k ∂f/∂arg_k · darg_k, with each
+/// partial from the built-in's own kernel, and only for arguments that vary.
+fn chain(g: &mut Graph, f: Fun, this: Id, args: [Id; 2], dargs: &[Id]) -> Id {
+    let mut sum = g.constant(0.0);
+    for (k, &da) in dargs.iter().enumerate() {
+        if g.as_const(da) == Some(0.0) {
+            continue;
+        }
+        let p = f.partial(g, k, args[0], args[1], this);
+        // (1 / y) · da is written da / y.
+        let term = match g.node(p) {
+            Node::Div(one, y) if g.as_const(one) == Some(1.0) => g.div(da, y),
+            _ => g.mul(p, da),
+        };
+        sum = g.add(sum, term);
+    }
+    sum
 }
 
 fn pow_derivative(g: &mut Graph, this: Id, a: Id, b: Id, da: Id, db: Id) -> Id {
@@ -101,7 +121,7 @@ fn pow_derivative(g: &mut Graph, this: Id, a: Id, b: Id, da: Id, db: Id) -> Id {
         return g.mul(f, da);
     }
     // (a^b)' = a^b (b' ln a + b a' / a)
-    let ln_a = g.call(super::Fun::Log, &[a]);
+    let ln_a = g.call(Fun::Log, &[a]);
     let t1 = g.mul(db, ln_a);
     let bda = g.mul(b, da);
     let t2 = g.div(bda, a);

@@ -3,6 +3,7 @@
 //! evaluation is then one pass over a flat list with a reused scratch buffer.
 
 use super::graph::{Graph, Id, Node};
+use super::scalar::pow;
 
 /// What an evaluated point provides.
 #[derive(Clone, Copy, Debug, Default)]
@@ -93,15 +94,6 @@ impl PointEval {
             };
             s[k] = v;
         }
-    }
-}
-
-/// a^b with integer exponents computed exactly (so (-2)^2 = 4, not NaN).
-pub fn pow(a: f64, b: f64) -> f64 {
-    if b.fract() == 0.0 && b.abs() <= 64.0 {
-        a.powi(b as i32)
-    } else {
-        a.powf(b)
     }
 }
 

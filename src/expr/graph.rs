@@ -8,7 +8,9 @@
 
 use std::collections::HashMap;
 
-use super::builtins::Fun;
+use super::builtins::{Algebra, Fun};
+pub use super::scalar::CmpOp;
+use super::scalar::pow;
 
 /// Handle of a node in a [`Graph`].
 #[derive(Copy, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
@@ -71,49 +73,6 @@ pub struct Leaf {
     pub deriv: Deriv,
     /// Evaluation site.
     pub site: u8,
-}
-
-/// Comparison operators; a comparison node is a 0/1 indicator that passes no gradient.
-#[derive(Copy, Clone, PartialEq, Eq, Hash, Debug)]
-pub enum CmpOp {
-    /// `<`
-    Lt,
-    /// `<=`
-    Le,
-    /// `>`
-    Gt,
-    /// `>=`
-    Ge,
-    /// `==`
-    Eq,
-    /// `!=`
-    Ne,
-}
-
-impl CmpOp {
-    /// Applies the comparison.
-    pub fn apply(self, a: f64, b: f64) -> bool {
-        match self {
-            CmpOp::Lt => a < b,
-            CmpOp::Le => a <= b,
-            CmpOp::Gt => a > b,
-            CmpOp::Ge => a >= b,
-            CmpOp::Eq => a == b,
-            CmpOp::Ne => a != b,
-        }
-    }
-
-    /// The operator as written in a spec.
-    pub fn symbol(self) -> &'static str {
-        match self {
-            CmpOp::Lt => "<",
-            CmpOp::Le => "<=",
-            CmpOp::Gt => ">",
-            CmpOp::Ge => ">=",
-            CmpOp::Eq => "==",
-            CmpOp::Ne => "!=",
-        }
-    }
 }
 
 /// One node of the DAG. Children are `Id`s of earlier nodes.
@@ -435,7 +394,7 @@ impl Graph {
     /// `a ^ b`
     pub fn pow(&mut self, a: Id, b: Id) -> Id {
         match (self.as_const(a), self.as_const(b)) {
-            (Some(x), Some(y)) => return self.constant(super::eval::pow(x, y)),
+            (Some(x), Some(y)) => return self.constant(pow(x, y)),
             (_, Some(y)) if y == 0.0 => return self.constant(1.0),
             (_, Some(y)) if y == 1.0 => return a,
             _ => {}
@@ -452,8 +411,15 @@ impl Graph {
         self.intern(Node::Pow(a, b))
     }
 
-    /// A built-in call; `args` must match the built-in's arity.
+    /// A built-in call; `args` must match the built-in's arity (the checker sees to it).
     pub fn call(&mut self, f: Fun, args: &[Id]) -> Id {
+        assert_eq!(
+            args.len(),
+            f.arity(),
+            "built-in {} called with {} arguments",
+            f.name(),
+            args.len()
+        );
         let consts: Option<Vec<f64>> = args.iter().map(|&a| self.as_const(a)).collect();
         if let Some(vals) = consts {
             return self.constant(f.eval(&vals));
@@ -461,7 +427,7 @@ impl Graph {
         match args {
             [a] => self.intern(Node::Call1(f, *a)),
             [a, b] => self.intern(Node::Call2(f, *a, *b)),
-            _ => panic!("built-in {} called with {} arguments", f.name(), args.len()),
+            _ => unreachable!("every built-in takes one or two arguments"),
         }
     }
 
@@ -619,5 +585,36 @@ impl Graph {
             Node::Leaf(l) if l.site == 0 => Some(g.leaf(l.output as usize, l.deriv, site)),
             _ => None,
         })
+    }
+}
+
+/// Graph nodes as an [`Algebra`]: the built-ins' partial-derivative kernels build the
+/// symbolic derivative through the same smart constructors as everything else.
+impl Algebra for Graph {
+    type V = Id;
+    fn num(&mut self, c: f64) -> Id {
+        self.constant(c)
+    }
+    fn add(&mut self, a: Id, b: Id) -> Id {
+        Graph::add(self, a, b)
+    }
+    fn sub(&mut self, a: Id, b: Id) -> Id {
+        Graph::sub(self, a, b)
+    }
+    fn mul(&mut self, a: Id, b: Id) -> Id {
+        Graph::mul(self, a, b)
+    }
+    fn div(&mut self, a: Id, b: Id) -> Id {
+        Graph::div(self, a, b)
+    }
+    fn neg(&mut self, a: Id) -> Id {
+        Graph::neg(self, a)
+    }
+    fn ind(&mut self, op: CmpOp, a: Id, b: Id) -> Id {
+        self.cmp(op, a, b)
+    }
+    fn call(&mut self, f: Fun, a: Id, b: Id) -> Id {
+        let args = [a, b];
+        Graph::call(self, f, &args[..f.arity()])
     }
 }

@@ -3,7 +3,8 @@
 //! keep derivatives small, and hash-consing makes every common sub-expression shared for free.
 //!
 //! - [`graph`]: the arena, nodes and smart constructors;
-//! - [`builtins`]: the ONE table of functions the spec language knows (arity, value, derivative);
+//! - [`builtins`]: the ONE table of built-ins (name, arity, doc, value and partial kernels);
+//! - [`scalar`]: comparisons and the exact integer power, shared by every evaluator;
 //! - [`diff`]: ∂/∂coordinate by the chain rule, down to network-output jets;
 //! - [`print`]: plain-math and LaTeX printing;
 //! - [`eval`]: a fast pointwise evaluator for expressions without network leaves.
@@ -13,6 +14,8 @@ pub mod diff;
 pub mod eval;
 pub mod graph;
 pub mod print;
+pub mod scalar;
 
 pub use builtins::Fun;
-pub use graph::{CmpOp, Deriv, Graph, Id, Leaf, MAX_COORDS, Node, Site};
+pub use graph::{Deriv, Graph, Id, Leaf, MAX_COORDS, Node, Site};
+pub use scalar::CmpOp;
