@@ -49,6 +49,8 @@ enum Command {
     },
     /// Run a study's variants over its seeds (train + eval each), then tabulate them.
     Sweep(SweepArgs),
+    /// List the language's built-in functions (with their derivatives) and forms.
+    Builtins,
 }
 
 #[derive(clap::Args)]
@@ -216,6 +218,10 @@ pub fn main() -> i32 {
         Command::Simulate(a) => simulate(a),
         Command::Eval { run } => eval(&run),
         Command::Sweep(a) => sweep(a),
+        Command::Builtins => {
+            print!("{}", crate::expr::reference::builtins_reference());
+            0
+        }
     }
 }
 

@@ -46,6 +46,22 @@ fn check_bad_spec_fails_with_location() {
     assert!(stderr.contains("undefined name `v`"), "{stderr}");
 }
 
+/// The language reference of the built-ins, as a user reads it.
+#[test]
+fn builtins_lists_every_function_with_its_derivatives() {
+    let (code, out, err) = talus(&["builtins"]);
+    assert_eq!(code, 0, "{err}");
+    for b in talus::expr::builtins::BUILTINS {
+        assert!(
+            out.contains(&format!("  {}(", b.name)),
+            "{} missing:\n{out}",
+            b.name
+        );
+    }
+    assert!(out.contains("d/da = cos(a)"), "{out}");
+    insta::assert_snapshot!(out);
+}
+
 #[test]
 fn missing_file_is_an_error_not_a_panic() {
     let (code, _, stderr) = talus(&["check", "specs/does_not_exist.pinn"]);

@@ -4,6 +4,7 @@
 //!
 //! - [`graph`]: the arena, nodes and smart constructors;
 //! - [`builtins`]: the ONE table of built-ins (name, arity, doc, value and partial kernels);
+//! - [`reference`]: the built-ins' reference text (`talus builtins`);
 //! - [`scalar`]: comparisons and the exact integer power, shared by every evaluator;
 //! - [`diff`]: ∂/∂coordinate by the chain rule, down to network-output jets;
 //! - [`print`]: plain-math and LaTeX printing;
@@ -14,6 +15,7 @@ pub mod diff;
 pub mod eval;
 pub mod graph;
 pub mod print;
+pub mod reference;
 pub mod scalar;
 
 pub use builtins::Fun;

@@ -19,6 +19,7 @@ use super::ast::{self, BinOp, Expr, ExprKind, Item, Name, Object, Points, SValue
 use super::data::Table;
 use super::diag::{Diagnostic, Source, suggest};
 use super::model::*;
+use crate::expr::builtins::{BUILTINS, FORMS};
 use crate::expr::diff::derivative;
 use crate::expr::{CmpOp, Deriv, Fun, Graph, Id, MAX_COORDS, Node};
 
@@ -225,8 +226,6 @@ const MAX_DERIVATIVE_ORDER: u64 = 8;
 /// huge one would only exhaust memory.
 const MAX_REPEAT: u64 = 10_000;
 
-const RESERVED: &[&str] = &["window", "d", "integral", "pi"];
-
 impl<'a> Checker<'a> {
     fn new(file: &'a SpecFile, base_dir: &Path) -> Self {
         Checker {
@@ -280,11 +279,25 @@ impl<'a> Checker<'a> {
             );
             return;
         }
-        if RESERVED.contains(&name.text.as_str()) {
+        if let Some(form) = FORMS.iter().find(|f| f.name == name.text) {
             self.err(
                 Diagnostic::error(name.span, format!("`{}` is reserved", name.text))
                     .label("reserved name")
-                    .help("`window` is the curriculum window, `d` and `integral` are operators, `pi` is π"),
+                    .help(format!("`{}` is built in: {}", form.usage, form.doc)),
+            );
+            return;
+        }
+        // `dx`, `dt`, ...: the derivative shorthand of each coordinate.
+        if let Some(c) =
+            (name.text.strip_prefix('d')).and_then(|c| self.coords.iter().find(|k| k.name == c))
+        {
+            self.err(
+                Diagnostic::error(name.span, format!("`{}` is reserved", name.text))
+                    .label("reserved name")
+                    .help(format!(
+                        "`{}(f)` is the derivative d(f, {}) along the coordinate `{}`",
+                        name.text, c.name, c.name
+                    )),
             );
             return;
         }
@@ -1072,11 +1085,7 @@ impl<'a> Checker<'a> {
         if let Some(d) = cx.columns {
             c.extend(self.datasets[d].columns.iter().cloned());
         }
-        c.extend(
-            crate::expr::builtins::BUILTINS
-                .iter()
-                .map(|b| b.name.to_string()),
-        );
+        c.extend(BUILTINS.iter().map(|b| b.name.to_string()));
         c.push("window".into());
         c
     }
@@ -1337,8 +1346,7 @@ impl<'a> Checker<'a> {
         // Derivatives: d(e, x), d(e, x, n), and the shorthand dx(e) for each coordinate.
         let shorthand = name
             .strip_prefix('d')
-            .and_then(|c| self.coords.iter().position(|k| k.name == c))
-            .filter(|_| !self.symbols.contains_key(name));
+            .and_then(|c| self.coords.iter().position(|k| k.name == c));
         if name == "d" || shorthand.is_some() {
             let (coord, order) = if let Some(c) = shorthand {
                 if args.len() != 1 {
