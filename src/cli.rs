@@ -356,11 +356,10 @@ fn train(a: TrainArgs) -> i32 {
                     seed: a.seed,
                     threads: a.threads,
                     precision: if a.precision == Precision::F64 {
-                        "f64"
+                        crate::train::run::Precision::F64
                     } else {
-                        "f32"
-                    }
-                    .into(),
+                        crate::train::run::Precision::F32
+                    },
                     budget: a.budget,
                     points: a.points,
                     checkpoint_every: a.checkpoint_every,
@@ -381,7 +380,7 @@ fn train(a: TrainArgs) -> i32 {
         let model =
             load_spec(&spec_path, &settings.spec_dir, &overrides).ok_or_else(String::new)?;
         let original = std::fs::read_to_string(&spec_path).map_err(|e| e.to_string())?;
-        let summary = if settings.precision == "f64" {
+        let summary = if settings.precision == crate::train::run::Precision::F64 {
             crate::train::run::train::<f64>(&model, &settings, &original, &out, resume)
         } else {
             crate::train::run::train::<f32>(&model, &settings, &original, &out, resume)

@@ -142,6 +142,16 @@ fn train_then_eval_the_reference_spec_at_a_tiny_budget() {
     }
     let png = std::fs::read(out.join("edges.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+
+    // A precision the engine does not have is an error, not a silent f32 evaluation.
+    let settings = std::fs::read_to_string(out.join("settings.json")).unwrap();
+    assert!(settings.contains("\"precision\": \"f32\""), "{settings}");
+    let edited = settings.replace("\"precision\": \"f32\"", "\"precision\": \"f16\"");
+    std::fs::write(out.join("settings.json"), edited).unwrap();
+    let (code, _, stderr) = talus(&["eval", &o]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("settings.json is not valid"), "{stderr}");
+    assert!(stderr.contains("unknown variant `f16`"), "{stderr}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -42,6 +42,25 @@ use crate::spec::Model;
 use crate::spec::model::{Guard, LrSchedule, Optimizer, Watched};
 use crate::spec::overrides::Override;
 
+/// The float type a run trains in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// float32 (the default).
+    F32,
+    /// float64.
+    F64,
+}
+
+impl std::fmt::Display for Precision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        })
+    }
+}
+
 /// The identity of a run: everything needed to reproduce or resume it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Settings {
@@ -55,8 +74,9 @@ pub struct Settings {
     pub seed: u64,
     /// Threads.
     pub threads: usize,
-    /// "f32" or "f64".
-    pub precision: String,
+    /// The float type of the run; `settings.json` names it `"f32"` or `"f64"`, and any other
+    /// name is an error when the directory is read, never a silent f32.
+    pub precision: Precision,
     /// Step/iteration scale (1 = the spec as written).
     pub budget: f64,
     /// Point-count scale.

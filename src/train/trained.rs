@@ -7,7 +7,7 @@ use std::path::Path;
 use faer::Par;
 
 use super::checkpoint;
-use super::run::Settings;
+use super::run::{Precision, Settings};
 use crate::exec::loss::{TermBatch, TermEngine, net_config};
 use crate::exec::{Float, Net};
 use crate::expr::Id;
@@ -44,7 +44,7 @@ impl TrainedRun {
         let (model, _, _) = load_with_base(&dir.join("spec.pinn"), &settings.spec_dir, &overrides)
             .map_err(|e| e.render())?;
         let ck = dir.join("checkpoint.json");
-        let net = if settings.precision == "f64" {
+        let net = if settings.precision == Precision::F64 {
             read_params::<f64>(&ck, &model)?
         } else {
             read_params::<f32>(&ck, &model)?

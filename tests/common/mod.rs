@@ -50,7 +50,7 @@ pub fn tiny_settings(spec: &str, seed: u64, sets: &[(&str, &str)]) -> talus::tra
             .collect(),
         seed,
         threads: 1,
-        precision: "f64".into(),
+        precision: talus::train::run::Precision::F64,
         budget: 1.0,
         points: 1.0,
         checkpoint_every: 25,
