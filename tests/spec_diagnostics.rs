@@ -343,3 +343,65 @@ fn the_minimal_spec_they_break_is_valid() {
     assert!(model.is_some(), "{}", render_all(&diags, &src));
     assert!(diags.is_empty(), "{}", render_all(&diags, &src));
 }
+
+/// A spec past the engine's fixed-width handles is refused with a diagnostic at the first
+/// thing too many: a network output or an evaluation site past 256 once wrapped silently to
+/// another (300 outputs compiled `o299^2` as `o43^2`).
+#[test]
+fn outputs_and_sites_past_their_limits_are_refused_where_they_start() {
+    let check = |text: String| {
+        let src = Source::new("limits.pinn", text);
+        let (model, diags) = check_source(&src, std::path::Path::new("."));
+        (model.is_some(), render_all(&diags, &src))
+    };
+    let head = "domain x in [0, 1], time t in [0, 1]\n";
+    let tail = "equation e: dt(o0) = 0\nloss pde on interior(100): e^2\n";
+
+    let outputs: Vec<String> = (0..300).map(|j| format!("o{j}")).collect();
+    let at_limit = outputs[..256].join(", ");
+    let (ok, text) = check(format!(
+        "{head}network (x, t) -> ({at_limit}): mlp(hidden = [8; 2])\n{tail}"
+    ));
+    assert!(ok, "{text}");
+    let net = format!(
+        "network (x, t) -> ({}): mlp(hidden = [8; 2])\n",
+        outputs.join(", ")
+    );
+    let col = net.find("o256").unwrap() + 1;
+    let (ok, text) = check(format!("{head}{net}{tail}"));
+    assert!(!ok);
+    assert!(
+        text.contains("at most 256 network outputs are supported"),
+        "{text}"
+    );
+    assert!(text.contains(&format!("limits.pinn:2:{col}")), "{text}");
+
+    // Sites: the term's own points plus one per explicit evaluation point.
+    // (Thirty to a term: one expression may nest at most 256 levels.)
+    let sites = |n: usize| {
+        let mut text = format!(
+            "{head}network (x, t) -> (u): mlp(hidden = [8; 2])\nequation e: dt(u) = 0\n\
+             loss pde on interior(100): e^2\n"
+        );
+        let points: Vec<String> = (1..=n)
+            .map(|k| format!("u({}, t)^2", k as f64 / 1000.0))
+            .collect();
+        for (i, chunk) in points.chunks(30).enumerate() {
+            text.push_str(&format!("loss s{i} on t = 0 (10): {}\n", chunk.join(" + ")));
+        }
+        text
+    };
+    let (ok, text) = check(sites(255));
+    assert!(ok, "{text}");
+    let (ok, text) = check(sites(300));
+    assert!(!ok);
+    assert!(
+        text.contains("at most 256 evaluation sites are supported"),
+        "{text}"
+    );
+    assert_eq!(
+        text.matches("error: at most 256 evaluation sites").count(),
+        1,
+        "{text}"
+    );
+}

@@ -32,9 +32,9 @@ pub enum Op {
     /// Coordinate column (at the slot's level: points, or the groups' times).
     Coord(u8),
     /// Data column.
-    Input(u16),
+    Input(u32),
     /// Network leaf column: index into [`Tape::leaves`].
-    Leaf(u16),
+    Leaf(u32),
     /// `-a`
     Neg(u32),
     /// `a + b`
@@ -139,7 +139,8 @@ impl Lowerer<'_> {
                         self.leaves.len() - 1
                     }
                 };
-                self.push(Op::Leaf(k as u16), ctx, true)
+                let k = u32::try_from(k).expect("fewer than 2^32 leaves");
+                self.push(Op::Leaf(k), ctx, true)
             }
             Node::Neg(a) => {
                 let a = self.lower(a, ctx);

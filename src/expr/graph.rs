@@ -26,6 +26,13 @@ impl Id {
 /// Most coordinates a problem may have (x, t and two more).
 pub const MAX_COORDS: usize = 4;
 
+/// Most network outputs a problem may have: a [`Leaf`] holds the output's index in a byte.
+pub const MAX_OUTPUTS: usize = u8::MAX as usize + 1;
+
+/// Most evaluation sites a problem may have (its own points count as one): a [`Leaf`] holds
+/// the site's index in a byte.
+pub const MAX_SITES: usize = u8::MAX as usize + 1;
+
 /// A derivative multi-index: how many times to differentiate along each coordinate.
 /// Ordered by total order first, then by coordinate order (value, dx, dt, dxx, dxt, dtt).
 #[derive(Copy, Clone, PartialEq, Eq, Hash, Debug, Default)]
@@ -85,7 +92,7 @@ pub enum Node {
     /// The training variable `window` (the current curriculum window).
     Window,
     /// A per-point input that is not a coordinate: data column `k` of a rows term.
-    Input(u16),
+    Input(u32),
     /// A network output jet.
     Leaf(Leaf),
     /// `-a`
@@ -210,7 +217,10 @@ impl Graph {
 
     /// Coordinate `c` at the term's own points.
     pub fn coord(&mut self, c: usize) -> Id {
-        self.intern(Node::Coord(c as u8))
+        let c = u8::try_from(c).ok().filter(|&c| (c as usize) < MAX_COORDS);
+        self.intern(Node::Coord(c.expect(
+            "at most MAX_COORDS coordinates (the checker refuses more)",
+        )))
     }
 
     /// The curriculum window.
@@ -227,15 +237,21 @@ impl Graph {
                 self.input_names.len() - 1
             }
         };
-        self.intern(Node::Input(k as u16))
+        self.intern(Node::Input(
+            u32::try_from(k).expect("fewer than 2^32 inputs"),
+        ))
     }
 
     /// A network output jet.
     pub fn leaf(&mut self, output: usize, deriv: Deriv, site: usize) -> Id {
+        // The checker refuses specs past these limits, with a diagnostic; a wrapped index
+        // would silently read another output or site.
+        let output = u8::try_from(output).expect("at most MAX_OUTPUTS network outputs");
+        let site = u8::try_from(site).expect("at most MAX_SITES evaluation sites");
         self.intern(Node::Leaf(Leaf {
-            output: output as u8,
+            output,
             deriv,
-            site: site as u8,
+            site,
         }))
     }
 
@@ -477,7 +493,8 @@ impl Graph {
 
     /// Trapezoid integral of `body` over coordinate `coord`.
     pub fn integral(&mut self, body: Id, coord: usize) -> Id {
-        self.intern(Node::Integral(body, coord as u8))
+        let coord = u8::try_from(coord).expect("at most MAX_COORDS coordinates");
+        self.intern(Node::Integral(body, coord))
     }
 
     /// Children of a node, in order.

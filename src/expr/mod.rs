@@ -19,5 +19,5 @@ pub mod reference;
 pub mod scalar;
 
 pub use builtins::Fun;
-pub use graph::{Deriv, Graph, Id, Leaf, MAX_COORDS, Node, Site};
+pub use graph::{Deriv, Graph, Id, Leaf, MAX_COORDS, MAX_OUTPUTS, MAX_SITES, Node, Site};
 pub use scalar::CmpOp;

@@ -20,7 +20,7 @@ pub fn reference(m: &Model) -> Result<&Reference, String> {
     })
 }
 
-fn profile(m: &Model, id: Id, arg: u16) -> Profile {
+fn profile(m: &Model, id: Id, arg: u32) -> Profile {
     let eval =
         PointEval::new(&m.graph, &[id]).expect("reference roles are coordinate-free functions");
     let n_inputs = m.graph.input_names.len();

@@ -21,7 +21,7 @@ use super::diag::{Diagnostic, Source, suggest};
 use super::model::*;
 use crate::expr::builtins::{BUILTINS, FORMS};
 use crate::expr::diff::derivative;
-use crate::expr::{CmpOp, Deriv, Fun, Graph, Id, MAX_COORDS, Node};
+use crate::expr::{CmpOp, Deriv, Fun, Graph, Id, MAX_COORDS, MAX_OUTPUTS, MAX_SITES, Node};
 
 mod guard;
 mod options;
@@ -211,6 +211,8 @@ struct Checker<'a> {
     too_deep: bool,
     /// Placeholders handed out so far, see [`Checker::poison`].
     poisons: usize,
+    /// Whether the limit of evaluation sites was reported (once is enough).
+    sites_exhausted: bool,
 }
 
 /// Most nested expression levels, counted through expanded definitions. Each level costs a
@@ -249,6 +251,7 @@ impl<'a> Checker<'a> {
             depth: 0,
             too_deep: false,
             poisons: 0,
+            sites_exhausted: false,
         }
     }
 
@@ -647,6 +650,18 @@ impl<'a> Checker<'a> {
                 .label(format!("expected ({})", coord_names.join(", ")))
                 .note(span, "in this network"),
             );
+        }
+        if outputs.len() > MAX_OUTPUTS {
+            let extra = &outputs[MAX_OUTPUTS..];
+            self.err(
+                Diagnostic::error(
+                    extra[0].span.to(extra[extra.len() - 1].span),
+                    format!("at most {MAX_OUTPUTS} network outputs are supported"),
+                )
+                .label(format!("{} more", extra.len()))
+                .note(span, "in this network"),
+            );
+            return;
         }
         let mut seen = vec![];
         for (j, o) in outputs.iter().enumerate() {
@@ -1248,12 +1263,33 @@ impl<'a> Checker<'a> {
                         .iter()
                         .map(|c| self.g.input(&c.name))
                         .collect();
-                    let site = self.g.site(coords);
+                    let Some(site) = self.site(coords, n.span) else {
+                        return self.poison();
+                    };
                     return self.g.at_site(id, site);
                 }
                 id
             }
         }
+    }
+
+    /// The index of the evaluation site at `coords`, or a diagnostic at `span` past the
+    /// engine's limit of sites.
+    fn site(&mut self, coords: Vec<Id>, span: Span) -> Option<usize> {
+        let site = self.g.site(coords);
+        if site < MAX_SITES {
+            return Some(site);
+        }
+        self.g.sites.pop();
+        if std::mem::replace(&mut self.sites_exhausted, true) {
+            return None;
+        }
+        self.err(
+            Diagnostic::error(span, format!("at most {MAX_SITES} evaluation sites are supported"))
+                .label("one site too many")
+                .help("each distinct set of coordinates a field is evaluated at is a site (the term's own points are one)"),
+        );
+        None
     }
 
     fn network_not_allowed(&mut self, n: &Name, sym: Symbol, cx: &Cx) {
@@ -1597,7 +1633,9 @@ impl<'a> Checker<'a> {
                 let Some(id) = self.network_symbol(f, sym) else {
                     return self.poison();
                 };
-                let site = self.g.site(coords);
+                let Some(site) = self.site(coords, span) else {
+                    return self.poison();
+                };
                 self.g.at_site(id, site)
             }
             Symbol::Coord(_) | Symbol::Const(_) => {
@@ -2818,7 +2856,7 @@ impl<'a> Checker<'a> {
             .input_names
             .iter()
             .position(|n| n == arg_name)
-            .expect("just added") as u16;
+            .expect("just added") as u32;
         let (mut bed, mut h0, mut u0, mut k) = (None, None, None, None);
         let (mut delta, mut eps, mut friction, mut cells, mut cfl) =
             (None, None, ReferenceFriction::Coulomb, 2200usize, None);

@@ -360,7 +360,7 @@ pub struct Reference {
     /// k(u_x), the earth-pressure closure.
     pub earth_pressure: Id,
     /// Graph input index of the placeholder argument.
-    pub argument: u16,
+    pub argument: u32,
     /// δ in radians.
     pub friction_angle: f64,
     /// ε.
