@@ -223,6 +223,7 @@ cases! {
     unit_after_expr => [(4, 23, "a unit must follow a number literal")],
     coord_in_const => [(3, 15, "coordinate `x` cannot appear in a constant")],
     builtin_redefined => [(3, 1, "`sin` is a built-in function")],
+    edge_field_order3 => [(7, 19, "needs the derivative u_xxx of order 3")],
     shorthand_redefined => [(3, 1, "`dx` is reserved"), (4, 1, "`integral` is reserved")],
     window_in_equation => [(3, 37, "`window` cannot appear in an equation")],
     comparison_as_number => [(4, 38, "a comparison is a truth value, not a number")],

@@ -3003,6 +3003,8 @@ impl<'a> Checker<'a> {
                             ) => {
                                 let cx = Cx::new(What::Body);
                                 let id = self.name(n, &cx);
+                                // The evaluation samples the field with the engine, too.
+                                self.check_jet_order(id, n.span);
                                 ev.edge_field = Some(id);
                                 ev.edge_field_name = n.text.clone();
                             }
