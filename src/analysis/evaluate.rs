@@ -66,8 +66,9 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
     let field = ev
         .edge_field
         .ok_or("the spec's evaluate block names no edge field: edges(h, ...)")?;
-    let time = m.time.ok_or("evaluation needs a time coordinate")?;
-    let space = 1 - time;
+    let (space, time) = m
+        .space_time()
+        .map_err(|e| format!("cannot evaluate: {e}"))?;
     let (x_lo, x_hi) = (m.coords[space].lo, m.coords[space].hi);
     if ev.grid < 2 {
         return Err(

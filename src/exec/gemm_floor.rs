@@ -187,17 +187,6 @@ pub fn gemm_floor<F: Float>(
     Ok(GemmFloor::<F>::new(config, n, jets, par, chunk_rows)?.median_seconds(reps))
 }
 
-/// Median seconds of the whole-layer GEMMs of one forward + backward ([`WholeLayerFloor`]).
-pub fn gemm_floor_whole_layer<F: Float>(
-    config: &NetConfig,
-    n: usize,
-    jets: &JetSet,
-    par: Par,
-    reps: usize,
-) -> Result<f64, NetError> {
-    Ok(WholeLayerFloor::<F>::new(config, n, jets, par)?.median_seconds(reps))
-}
-
 /// Median seconds of `f` over `reps` runs (at least one), after one warm-up run.
 fn median(reps: usize, mut f: impl FnMut()) -> f64 {
     f();

@@ -40,16 +40,9 @@ fn profile(m: &Model, id: Id, arg: u32) -> Profile {
 /// The problem and a solver configuration (cells, CFL, final time = end of the time domain).
 pub fn problem(m: &Model) -> Result<(Problem, SolverConfig), String> {
     let r = reference(m)?;
-    let time = m
-        .time
-        .ok_or("the reference solver needs a time coordinate")?;
-    if m.coords.len() != 2 {
-        return Err(
-            "the reference solver is one-dimensional: the spec needs one space coordinate and time"
-                .into(),
-        );
-    }
-    let space = 1 - time;
+    let (space, time) = m
+        .space_time()
+        .map_err(|e| format!("the reference solver is one-dimensional: {e}"))?;
     let u0 = match r.initial_velocity {
         Some(id) => profile(m, id, r.argument),
         None => Box::new(|_| 0.0),

@@ -518,6 +518,20 @@ pub struct Model {
 }
 
 impl Model {
+    /// The indices (space, time) of a problem in one space coordinate plus time, or what it
+    /// has instead: the evaluation, grid sampling and the reference solver need exactly that.
+    pub fn space_time(&self) -> Result<(usize, usize), String> {
+        let time = self.time.ok_or("the spec has no time coordinate")?;
+        match self.coords.len() {
+            2 => Ok((1 - time, time)),
+            n => Err(format!(
+                "this needs one space coordinate and time; the spec has {} space coordinate{}",
+                n - 1,
+                if n == 2 { "" } else { "s" }
+            )),
+        }
+    }
+
     /// Looks up a field by name.
     pub fn field(&self, name: &str) -> Option<Id> {
         self.fields

@@ -58,19 +58,6 @@ pub fn parse(text: &str) -> Result<SpecFile, Diagnostic> {
     Ok(SpecFile { items })
 }
 
-/// Parses a single expression (for `--set name=value` overrides and tests).
-pub fn parse_expr(text: &str) -> Result<Expr, Diagnostic> {
-    pest::set_error_detail(true);
-    // Parse "expr EOI" by wrapping: the grammar's `svalue` would also do, but an expression
-    // is what overrides of numbers and weights need.
-    check_nesting(text)?;
-    let mut pairs = PinnParser::parse(Rule::expr_only, text).map_err(|e| syntax_error(text, e))?;
-    let top = pairs.next().expect("expr_only yields one pair");
-    check_depth(&top)?;
-    let e = top.into_inner().next().expect("expr_only holds an expr");
-    Ok(expr(e))
-}
-
 /// Parses a settings value (for `--set` overrides of lists and objects).
 pub fn parse_svalue(text: &str) -> Result<SValue, Diagnostic> {
     pest::set_error_detail(true);
@@ -659,8 +646,7 @@ impl Wants {
             | Rule::paren
             | Rule::indicator
             | Rule::call
-            | Rule::expr
-            | Rule::expr_only => self.expression = true,
+            | Rule::expr => self.expression = true,
             Rule::kw_domain
             | Rule::kw_const
             | Rule::kw_network

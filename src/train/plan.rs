@@ -67,18 +67,6 @@ impl PlannedPhase {
         }
         ((left + 1) as f64 / self.warmup as f64).min(1.0)
     }
-
-    /// Index of the stage containing `step`.
-    pub fn stage_at(&self, step: u64) -> usize {
-        let mut left = step;
-        for (i, s) in self.stages.iter().enumerate() {
-            if left < s.steps {
-                return i;
-            }
-            left -= s.steps;
-        }
-        self.stages.len().saturating_sub(1)
-    }
 }
 
 /// Scales a count by the budget; never below 1 so every stage still runs.

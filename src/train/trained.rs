@@ -78,13 +78,9 @@ impl TrainedRun {
 
     /// A field on the points `xs` of the space coordinate at time `t`.
     pub fn field_on_grid(&self, field: Id, xs: &[f64], t: f64) -> Result<Vec<f64>, String> {
-        let time = self.model.time.ok_or("the model has no time coordinate")?;
-        let nc = self.model.coords.len();
-        if nc != 2 {
-            return Err("grid evaluation needs one space coordinate and time".into());
-        }
-        let mut coords = vec![vec![]; nc];
-        coords[1 - time] = xs.to_vec();
+        let (space, time) = self.model.space_time()?;
+        let mut coords = vec![vec![]; 2];
+        coords[space] = xs.to_vec();
         coords[time] = vec![t; xs.len()];
         Ok(self.field_at(field, coords))
     }
