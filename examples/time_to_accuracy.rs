@@ -75,7 +75,7 @@ fn run(dir: &Path, bound: f64, all: bool, from: u64) -> Result<(), String> {
             .and_then(|s| s.parse::<f64>().ok())
             .unwrap_or(f64::NAN);
         // A dry or failed network is a result here, not an error: its track_err is missing.
-        let eval = match talus::analysis::evaluate::evaluate(&scratch) {
+        let eval = match talus::evaluate::evaluate(&scratch) {
             Ok(_) => read(&scratch.join("eval.json")).ok(),
             Err(e) => {
                 eprintln!("step {step}: {e}");

@@ -520,7 +520,7 @@ fn simulate(a: SimulateArgs) -> i32 {
 }
 
 fn eval(run: &Path) -> i32 {
-    match crate::analysis::evaluate::evaluate(run) {
+    match crate::evaluate::evaluate(run) {
         Ok(e) => {
             print!("{}", e.report.render_table());
             for f in &e.files {

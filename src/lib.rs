@@ -9,13 +9,15 @@
 //!          train: sample ─▶ exec::Net jets ─▶ exec tape forward ─▶ losses ─▶ reverse ─▶ optimiser
 //! ```
 //!
-//! `fv` (a finite-volume reference solver) and `analysis` (edges, errors, figures) sit beside
-//! the pipeline and read the same spec.
+//! `fv` (a finite-volume reference solver) and `analysis` (edges, errors, figures, from plain
+//! samples) sit beside the pipeline; `evaluate` (`talus eval`) brings a trained run, the
+//! solver and the analysis together, and `study` runs and tabulates many runs.
 #![warn(missing_docs)]
 
 pub mod analysis;
 pub mod cli;
 pub mod compile;
+pub mod evaluate;
 pub mod exec;
 pub mod expr;
 pub mod fv;

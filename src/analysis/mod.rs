@@ -9,7 +9,6 @@
 pub mod compare;
 pub mod edges;
 pub mod error;
-pub mod evaluate;
 pub mod format;
 pub mod mass;
 pub mod metrics;

@@ -14,11 +14,11 @@
 
 use std::path::Path;
 
-use super::plot::{
+use crate::analysis::plot::{
     DepthProfiles, EdgeTrajectories, Figure, LossHistory, plot_depth_profiles,
     plot_edge_trajectories, plot_losses,
 };
-use super::{
+use crate::analysis::{
     Edges, FieldSnapshot, Observation, Report, Snapshot, compare_fields, edge_metrics,
     edges_from_samples, mass_metrics, trapezoid, uniform_grid,
 };
