@@ -4,7 +4,7 @@
 //! The pipeline reads in one direction, and so do the modules:
 //!
 //! ```text
-//! .pinn text ─parse─▶ spec::Spec ─check─▶ spec::Model ─lower─▶ expr::Graph ─compile─▶ compile::Program
+//! .pinn text ─parse─▶ spec::Spec ─check─▶ spec::Model ─lower─▶ expr::Graph ─compile─▶ compile::Tape per term
 //!                                                                              │
 //!          train: sample ─▶ exec::Net jets ─▶ exec tape forward ─▶ losses ─▶ reverse ─▶ optimiser
 //! ```
