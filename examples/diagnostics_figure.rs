@@ -11,6 +11,7 @@
 use std::path::{Path, PathBuf};
 
 use talus::analysis::plot::{Figure, LossHistory, plot_losses};
+use talus::analysis::sig4;
 
 /// A CSV written by talus train: header and rows of fields.
 fn read(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), String> {
@@ -44,14 +45,20 @@ fn series(
         .iter()
         .filter(|r| (from..=to).contains(&num(&r[0])))
         .collect();
+    // Marks: a change of phase, and the start of each change of window (a jump, or the first
+    // step of a window ramp; the ramp's later steps are not marked).
     let mut phases = vec![];
-    let mut last = (String::new(), String::new());
+    let (mut phase, mut window, mut held) = (String::new(), f64::NAN, true);
     for r in &rows {
-        let now = (r[1].clone(), r[2].clone());
-        if now != last {
-            phases.push((num(&r[0]), format!("{} w={}", r[1], r[2])));
-            last = now;
+        let w = num(&r[2]);
+        if r[1] != phase {
+            phases.push((num(&r[0]), format!("{} w={}", r[1], sig4(w))));
+        } else if w != window && held {
+            phases.push((num(&r[0]), format!("w {} -> {}", sig4(window), sig4(w))));
         }
+        held = w == window;
+        phase = r[1].clone();
+        window = w;
     }
     let terms = header
         .iter()
