@@ -228,6 +228,14 @@ impl<F: Float> crate::expr::builtins::Real for Vectorised<F> {
         Float::ln_1p_exp(x)
     }
     #[inline(always)]
+    fn sigmoid(x: F) -> F {
+        // e^-|x| never overflows; σ(x) = 1/(1+e) for x >= 0, e/(1+e) below.
+        let one = <F as Float>::one();
+        let e = (-Float::abs(x)).exp_fast();
+        let s = one / (one + e);
+        if x >= <F as Float>::zero() { s } else { e * s }
+    }
+    #[inline(always)]
     fn max(x: F, y: F) -> F {
         Float::max(x, y)
     }

@@ -152,6 +152,9 @@ pub trait Real {
     fn tanh(x: Self::F) -> Self::F;
     /// ln(1 + e^x), without overflow.
     fn ln_1p_exp(x: Self::F) -> Self::F;
+    /// The logistic function 1 / (1 + e^-x), without overflow. Elementary here rather than
+    /// composed in the kernel, so each float type keeps the rounding it has always had.
+    fn sigmoid(x: Self::F) -> Self::F;
     /// max(x, y)
     fn max(x: Self::F, y: Self::F) -> Self::F;
     /// min(x, y)
@@ -193,6 +196,15 @@ impl Real for Exact {
     }
     fn ln_1p_exp(x: f64) -> f64 {
         x.max(0.0) + (-x.abs()).exp().ln_1p()
+    }
+    fn sigmoid(x: f64) -> f64 {
+        // e^-|x| never overflows: σ(x) = 1/(1+e) for x >= 0, e/(1+e) below.
+        let e = (-x.abs()).exp();
+        if x >= 0.0 {
+            1.0 / (1.0 + e)
+        } else {
+            e / (1.0 + e)
+        }
     }
     fn max(x: f64, y: f64) -> f64 {
         x.max(y)
@@ -294,7 +306,6 @@ impl Fun {
     /// The value kernel: `self(a, b)` (`b` is ignored by one-argument functions).
     #[inline(always)]
     pub fn value<R: Real>(self, a: R::F, b: R::F) -> R::F {
-        let one = R::num(1.0);
         match self {
             Fun::Sin => R::sin(a),
             Fun::Cos => R::cos(a),
@@ -304,12 +315,7 @@ impl Fun {
             Fun::Sqrt => R::sqrt(a),
             Fun::Abs => R::abs(a),
             Fun::Tanh => R::tanh(a),
-            Fun::Sigmoid => {
-                // e^-|a| never overflows: σ(a) = 1/(1+e) for a >= 0, e/(1+e) below.
-                let e = R::exp(-R::abs(a));
-                let top = if a >= R::num(0.0) { one } else { e };
-                top / (one + e)
-            }
+            Fun::Sigmoid => R::sigmoid(a),
             Fun::Softplus => R::ln_1p_exp(b * a) / b,
             Fun::Max => R::max(a, b),
             Fun::Min => R::min(a, b),
