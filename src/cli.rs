@@ -323,6 +323,15 @@ fn train(a: TrainArgs) -> i32 {
         }
         let (settings, out, resume) = match &a.resume {
             Some(dir) => {
+                // A finished run has nothing left to train; resuming it would rewrite its
+                // summary with an empty one.
+                if dir.join("summary.json").exists() {
+                    return Err(format!(
+                        "cannot resume {}: the run is finished (it has a summary.json); evaluate it with `talus eval {}`",
+                        dir.display(),
+                        dir.display()
+                    ));
+                }
                 let text = std::fs::read_to_string(dir.join("settings.json"))
                     .map_err(|e| format!("cannot resume {}: {e}", dir.display()))?;
                 let s: Settings = serde_json::from_str(&text).map_err(|e| {

@@ -123,6 +123,12 @@ fn train_then_eval_the_reference_spec_at_a_tiny_budget() {
     assert_eq!(code, 1);
     assert!(stderr.contains("already exists"), "{stderr}");
     assert_eq!(before, std::fs::read(out.join("history.csv")).unwrap());
+    // Resuming a finished run is refused, and its summary is left as it was.
+    let summary = std::fs::read(out.join("summary.json")).unwrap();
+    let (code, _, stderr) = talus(&["train", "--resume", &o]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("the run is finished"), "{stderr}");
+    assert_eq!(summary, std::fs::read(out.join("summary.json")).unwrap());
 
     let (code, stdout, stderr) = talus(&["eval", &o]);
     assert!(code == 0 || code == 3, "{stderr}");
