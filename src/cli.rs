@@ -8,7 +8,7 @@ use crate::compile::report::{Format, compile_report};
 use crate::spec::diag::render_all;
 use crate::spec::overrides::Override;
 use crate::spec::{LoadError, load};
-use crate::train::run::Settings;
+use crate::train::run::{Precision, Settings};
 
 #[derive(Parser)]
 #[command(
@@ -192,12 +192,6 @@ struct BenchArgs {
     precision: Precision,
 }
 
-#[derive(Copy, Clone, PartialEq, Eq, clap::ValueEnum)]
-enum Precision {
-    F32,
-    F64,
-}
-
 /// Runs the CLI and returns the process exit code.
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
@@ -364,11 +358,7 @@ fn train(a: TrainArgs) -> i32 {
                         .collect(),
                     seed: a.seed,
                     threads: a.threads,
-                    precision: if a.precision == Precision::F64 {
-                        crate::train::run::Precision::F64
-                    } else {
-                        crate::train::run::Precision::F32
-                    },
+                    precision: a.precision,
                     budget: a.budget,
                     points: a.points,
                     checkpoint_every: a.checkpoint_every,
@@ -389,7 +379,7 @@ fn train(a: TrainArgs) -> i32 {
         let model =
             load_spec(&spec_path, &settings.spec_dir, &overrides).ok_or_else(String::new)?;
         let original = std::fs::read_to_string(&spec_path).map_err(|e| e.to_string())?;
-        let summary = if settings.precision == crate::train::run::Precision::F64 {
+        let summary = if settings.precision == Precision::F64 {
             crate::train::run::train::<f64>(&model, &settings, &original, &out, resume)
         } else {
             crate::train::run::train::<f32>(&model, &settings, &original, &out, resume)

@@ -42,8 +42,8 @@ use crate::spec::Model;
 use crate::spec::model::{Guard, LrSchedule, Optimizer, Watched};
 use crate::spec::overrides::Override;
 
-/// The float type a run trains in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// The float type a run trains in (also `--precision` of the command line).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
     /// float32 (the default).
