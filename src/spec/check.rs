@@ -7,7 +7,7 @@
 //! Definitions may appear in any order; they are resolved on first use, and a definition met
 //! again while it is being resolved is a cycle.
 //!
-//! Size: one file of ~3,000 lines, kept whole for now because splitting it into rooms (names,
+//! Size: one file of ~3,100 lines, kept whole for now because splitting it into rooms (names,
 //! expressions, loss terms, schedule, evaluation) is the work of the structure issue (13),
 //! which moves it behind one built-in table at the same time. The first rooms are
 //! `check/guard.rs` (monitors and the guard) and `check/options.rs` (causal weights, balance).

@@ -10,7 +10,7 @@
 //! Optional: `diagnostics.csv` (`--diagnostics N`), `balance.csv` (phases that balance their
 //! terms), `checkpoints/` (`--keep-checkpoints`).
 //!
-//! Size: ~1,040 lines, most of it `train_until`, one function that threads the run's state
+//! Size: ~1,070 lines, most of it `train_until`, one function that threads the run's state
 //! (network, optimiser, sampler, guard, balance, history) through the phases. Splitting it
 //! into a run-directory type, a trainer state and one function per phase kind is item 4 of
 //! the structure issue (13); done here piecemeal it would move twice.
