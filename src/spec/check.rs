@@ -8,8 +8,9 @@
 //! again while it is being resolved is a cycle.
 //!
 //! Size: one file of ~3,100 lines, kept whole for now because splitting it into rooms (names,
-//! expressions, loss terms, schedule, evaluation) is the work of the structure issue (13),
-//! which moves it behind one built-in table at the same time. The first rooms are
+//! expressions, loss terms, schedule, evaluation, with one decoder for keyword settings) is
+//! item 2 of the structure issue (13), still open; the built-in table it reads names from is
+//! `expr::builtins` (`BUILTINS`, `FORMS`). The first rooms are
 //! `check/guard.rs` (monitors and the guard) and `check/options.rs` (causal weights, balance).
 
 use std::collections::HashMap;
