@@ -10,8 +10,10 @@
 
 use faer::{Mat, Par};
 use std::time::Instant;
+use talus::compile::{Activation, JetSet, NetConfig};
 use talus::exec::gemm_floor::{GemmFloor, WholeLayerFloor, gemm_flops};
-use talus::exec::{Activation, Deriv, Float, JetSet, Net, NetConfig, Workspace};
+use talus::exec::{Float, Net, Workspace};
+use talus::expr::Deriv;
 
 struct Case {
     name: &'static str,
@@ -53,7 +55,7 @@ fn run<F: Float>(threads: usize, reps: usize, chunk_rows: usize) {
         Par::Seq
     };
     // `--second`: the PDE batch also needs ∂x∂x (a diffusion-type residual).
-    let mut comps = vec![Deriv::Value, Deriv::D1(0), Deriv::D1(1)];
+    let mut comps = vec![Deriv::VALUE, Deriv::d1(0), Deriv::d1(1)];
     if std::env::args().any(|a| a == "--second") {
         comps.push(Deriv::d2(0, 0));
     }

@@ -12,8 +12,8 @@
 
 use std::path::Path;
 use std::time::Instant;
+use talus::compile::Program;
 use talus::exec::Net;
-use talus::exec::loss::net_config;
 use talus::spec::overrides::{Override, load_with_base};
 use talus::train::step::LossRunner;
 
@@ -54,8 +54,9 @@ fn main() {
     } else {
         faer::Par::Seq
     };
-    let net: Net<f32> = Net::new(net_config(&m), 0).expect("network");
-    let mut runner = LossRunner::<f32>::new(&m, par);
+    let program = Program::from_model(&m).expect("the spec compiles");
+    let net: Net<f32> = Net::new(program.net.clone(), 0).expect("network");
+    let mut runner = LossRunner::<f32>::new(&m, &program, par);
     let mut grad = vec![0.0f32; net.n_params()];
     let window = m.time.map_or(0.0, |t| m.coords[t].hi);
     let mut uniform = talus::train::bench::bench_uniform();

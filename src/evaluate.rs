@@ -76,7 +76,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
         );
     }
     let xs = uniform_grid(x_lo, x_hi, ev.grid);
-    let h_at = |t: f64| run.field_on_grid(field, &xs, t);
+    let h_at = |t: f64| run.field_on_grid("the edge field", field, &xs, t);
     let edges_at = |t: f64| -> Result<Edges, String> {
         edges_from_samples(&xs, &h_at(t)?, ev.threshold).map_err(err)
     };
@@ -179,7 +179,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
             };
             let h = h_at(t)?;
             let u = match u_field {
-                Some(id) if (id.index()) < m.graph.len() => run.field_on_grid(id, &xs, t)?,
+                Some(id) if (id.index()) < m.graph.len() => run.field_on_grid("u", id, &xs, t)?,
                 _ => vec![0.0; xs.len()],
             };
             model_snaps.push(FieldSnapshot { t, h, u });

@@ -4,8 +4,8 @@
 //! The pipeline reads in one direction, and so do the modules:
 //!
 //! ```text
-//! .pinn text ─parse─▶ spec::Spec ─check─▶ spec::Model ─lower─▶ expr::Graph ─compile─▶ compile::Tape per term
-//!                                                                              │
+//! .pinn text ─parse─▶ spec::Spec ─check─▶ spec::Model ─lower─▶ expr::Graph ─compile─▶ compile::Program
+//!                                                      (per term: tape, sites, jets; the network) │
 //!          train: sample ─▶ exec::Net jets ─▶ exec tape forward ─▶ losses ─▶ reverse ─▶ optimiser
 //! ```
 //!

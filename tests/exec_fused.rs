@@ -8,7 +8,8 @@
 mod common;
 
 use faer::Par;
-use talus::exec::loss::{FusedTerms, TermBatch, TermEngine, net_config};
+use talus::compile::{TermProgram, net_config};
+use talus::exec::loss::{FusedTerms, TermBatch, TermEngine};
 use talus::exec::{Float, Net};
 use talus::spec::Model;
 use talus::train::sample::sample_term;
@@ -63,7 +64,14 @@ fn batched(
 ) -> (Vec<f64>, Vec<f64>) {
     let mut g = vec![0.0; net.n_params()];
     let v = (terms.iter())
-        .map(|&k| TermEngine::<f64>::new(m, k, Par::Seq).evaluate(net, &b[k], w, Some(&mut g)))
+        .map(|&k| {
+            TermEngine::<f64>::new(&TermProgram::for_term(m, k).unwrap(), Par::Seq).evaluate(
+                net,
+                &b[k],
+                w,
+                Some(&mut g),
+            )
+        })
         .collect();
     (v, g)
 }
@@ -88,7 +96,7 @@ fn check_model(m: &Model, window: f64, points: f64) -> usize {
     let net = Net::<f64>::new(net_config(m), 7).unwrap();
     let b = batches(m, window, points, 11);
     let engines: Vec<TermEngine<f64>> = (0..m.losses.len())
-        .map(|k| TermEngine::new(m, k, Par::Seq))
+        .map(|k| TermEngine::new(&TermProgram::for_term(m, k).unwrap(), Par::Seq))
         .collect();
     let fused: Vec<usize> = (0..m.losses.len())
         .filter(|&k| engines[k].fusable(&b[k]))
@@ -123,7 +131,9 @@ fn paper_loss_fused_matches_batched() {
     let names: Vec<&str> = m.losses.iter().map(|t| t.name.as_str()).collect();
     let b = batches(&m, 6.0, 0.01, 3);
     let fusable: Vec<&str> = (0..m.losses.len())
-        .filter(|&k| TermEngine::<f64>::new(&m, k, Par::Seq).fusable(&b[k]))
+        .filter(|&k| {
+            TermEngine::<f64>::new(&TermProgram::for_term(&m, k).unwrap(), Par::Seq).fusable(&b[k])
+        })
         .map(|k| names[k])
         .collect();
     assert_eq!(fusable, ["pde", "ic", "wall", "dry"]);
@@ -143,7 +153,7 @@ fn a_gate_that_passes_nothing_gives_zero() {
     let mut b = batches(&m, 1.0, 1.0, 5);
     // Every PDE point before the gate's t >= 0.3.
     b[0].coords[1].iter_mut().for_each(|t| *t *= 0.25);
-    let e = TermEngine::<f64>::new(&m, 0, Par::Seq);
+    let e = TermEngine::<f64>::new(&TermProgram::for_term(&m, 0).unwrap(), Par::Seq);
     let mut ft = FusedTerms::<f64>::new(Par::rayon(2)).with_chunk_rows(5);
     let (mut v, mut g) = (vec![1.0], vec![0.0; net.n_params()]);
     ft.evaluate(&net, &[(&e, &b[0])], 1.0, Some(&mut g), &mut v);
@@ -175,11 +185,11 @@ fn f32_fused_agrees_with_f64() {
     let idx = [0usize, 1, 2];
     let e64: Vec<_> = idx
         .iter()
-        .map(|&k| TermEngine::<f64>::new(&m, k, Par::Seq))
+        .map(|&k| TermEngine::<f64>::new(&TermProgram::for_term(&m, k).unwrap(), Par::Seq))
         .collect();
     let e32: Vec<_> = idx
         .iter()
-        .map(|&k| TermEngine::<f32>::new(&m, k, Par::Seq))
+        .map(|&k| TermEngine::<f32>::new(&TermProgram::for_term(&m, k).unwrap(), Par::Seq))
         .collect();
     let b32: Vec<_> = idx.iter().map(|&k| cast(&b64[k])).collect();
     let t64: Vec<_> = idx.iter().map(|&k| (&e64[k], &b64[k])).collect();

@@ -5,7 +5,8 @@
 use std::path::Path;
 
 use faer::Par;
-use talus::exec::loss::{TermBatch, TermEngine, net_config};
+use talus::compile::{TermProgram, net_config};
+use talus::exec::loss::{TermBatch, TermEngine};
 use talus::exec::{Float, Net};
 use talus::spec::{Model, Source, check_source};
 
@@ -204,7 +205,11 @@ fn term_values_match_a_scalar_implementation() {
     let b = batches(&m, &net, window);
     let (p, dims) = (net.params(), net.config().dims());
     let eng = |name: &str, batch: &TermBatch<f64>| {
-        TermEngine::<f64>::new(&m, term(&m, name), Par::Seq).evaluate(&net, batch, window, None)
+        TermEngine::<f64>::new(
+            &TermProgram::for_term(&m, term(&m, name)).unwrap(),
+            Par::Seq,
+        )
+        .evaluate(&net, batch, window, None)
     };
     let close = |a: f64, b: f64, what: &str| {
         assert!(
@@ -279,12 +284,11 @@ fn term_values_match_a_scalar_implementation() {
     close(eng("data", &b.data), want, "data");
     // A window before every row: the term is exactly zero, with zero gradient.
     let mut g = vec![0.0; net.n_params()];
-    let v = TermEngine::<f64>::new(&m, term(&m, "data"), Par::Seq).evaluate(
-        &net,
-        &b.data,
-        0.5,
-        Some(&mut g),
-    );
+    let v = TermEngine::<f64>::new(
+        &TermProgram::for_term(&m, term(&m, "data")).unwrap(),
+        Par::Seq,
+    )
+    .evaluate(&net, &b.data, 0.5, Some(&mut g));
     assert_eq!(v, 0.0);
     assert!(g.iter().all(|&x| x == 0.0));
 }
@@ -295,7 +299,8 @@ fn total(m: &Model, net: &Net<f64>, b: &Batches, window: f64, grad: Option<&mut 
     let mut g = grad;
     let mut sum = 0.0;
     for (n, batch) in names.iter().zip(batches) {
-        let mut e = TermEngine::<f64>::new(m, term(m, n), Par::Seq);
+        let mut e =
+            TermEngine::<f64>::new(&TermProgram::for_term(m, term(m, n)).unwrap(), Par::Seq);
         sum += e.evaluate(net, batch, window, g.as_deref_mut());
     }
     sum
@@ -375,14 +380,10 @@ fn f32_and_f64_agree_to_f32_precision() {
         let k = term(&m, name);
         let mut g64 = vec![0.0f64; net64.n_params()];
         let mut g32 = vec![0.0f32; net32.n_params()];
-        let v64 =
-            TermEngine::<f64>::new(&m, k, Par::Seq).evaluate(&net64, batch, window, Some(&mut g64));
-        let v32 = TermEngine::<f32>::new(&m, k, Par::Seq).evaluate(
-            &net32,
-            &to32(batch),
-            window as f32,
-            Some(&mut g32),
-        );
+        let v64 = TermEngine::<f64>::new(&TermProgram::for_term(&m, k).unwrap(), Par::Seq)
+            .evaluate(&net64, batch, window, Some(&mut g64));
+        let v32 = TermEngine::<f32>::new(&TermProgram::for_term(&m, k).unwrap(), Par::Seq)
+            .evaluate(&net32, &to32(batch), window as f32, Some(&mut g32));
         assert!(
             ((v32 as f64) - v64).abs() <= 1e-4 * v64.abs().max(1e-6),
             "{name}: f32 {v32} vs f64 {v64}"
@@ -416,12 +417,11 @@ fn scalar_operands_broadcast_in_integral_terms() {
     let b = batches(&m, &net, window);
     let run = |m: &Model| {
         let mut g = vec![0.0; net.n_params()];
-        let v = TermEngine::<f64>::new(m, term(m, "mass"), Par::Seq).evaluate(
-            &net,
-            &b.mass,
-            window,
-            Some(&mut g),
-        );
+        let v = TermEngine::<f64>::new(
+            &TermProgram::for_term(m, term(m, "mass")).unwrap(),
+            Par::Seq,
+        )
+        .evaluate(&net, &b.mass, window, Some(&mut g));
         (v, g)
     };
     let ((v1, g1), (v2, g2)) = (run(&m), run(&m2));

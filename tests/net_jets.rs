@@ -5,9 +5,9 @@
 use faer::{Mat, MatRef, Par};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use talus::exec::{
-    Activation, Deriv, Float, JetSet, JetSetError, Net, NetConfig, NetError, Workspace,
-};
+use talus::compile::{Activation, JetSet, JetSetError, NetConfig};
+use talus::exec::{Float, Net, NetError, Workspace};
+use talus::expr::Deriv;
 
 const ACTS: [Activation; 3] = [Activation::Tanh, Activation::Sin, Activation::Softplus];
 
@@ -55,9 +55,9 @@ fn eval(net: &Net<f64>, x: &[f64], t: &[f64], jets: &JetSet) -> Mat<f64> {
 
 fn all_jets() -> JetSet {
     JetSet::new([
-        Deriv::Value,
-        Deriv::D1(0),
-        Deriv::D1(1),
+        Deriv::VALUE,
+        Deriv::d1(0),
+        Deriv::d1(1),
         Deriv::d2(0, 0),
         Deriv::d2(0, 1),
         Deriv::d2(1, 1),
@@ -110,7 +110,7 @@ fn jets_match_finite_differences_of_the_value() {
                 let fd: Vec<f64> = (0..n)
                     .map(|p| (vp[(p, j)] - vm[(p, j)]) / (2.0 * h))
                     .collect();
-                let k = jets.index_of(Deriv::D1(i)).unwrap();
+                let k = jets.index_of(Deriv::d1(i)).unwrap();
                 assert_close(
                     &comp(&out, n, j, k),
                     &fd,
@@ -141,7 +141,7 @@ fn second_order_without_its_first_order_components() {
     let n = 23;
     let (x, t) = points(n);
     let net = net(Activation::Tanh, 5);
-    let sparse = JetSet::new([Deriv::Value, Deriv::d2(1, 0), Deriv::d2(0, 0)]).unwrap();
+    let sparse = JetSet::new([Deriv::VALUE, Deriv::d2(1, 0), Deriv::d2(0, 0)]).unwrap();
     let full = all_jets();
     let a = eval(&net, &x, &t, &sparse);
     let b = eval(&net, &x, &t, &full);
@@ -179,7 +179,7 @@ fn parameter_gradient_matches_finite_differences() {
     let sets = [
         all_jets(),
         JetSet::first_order(2),
-        JetSet::new([Deriv::Value, Deriv::D1(1)]).unwrap(),
+        JetSet::new([Deriv::VALUE, Deriv::d1(1)]).unwrap(),
         JetSet::value(),
     ];
     for (act, jets) in ACTS
@@ -484,13 +484,18 @@ fn workspace_is_reused_across_sizes_and_jet_sets() {
 #[test]
 fn caller_errors_are_values() {
     assert_eq!(
-        JetSet::new([Deriv::D1(0), Deriv::Value]),
+        JetSet::new([Deriv::d1(0), Deriv::VALUE]),
         Err(JetSetError::ValueNotFirst)
     );
     assert_eq!(JetSet::new([]), Err(JetSetError::ValueNotFirst));
     assert_eq!(
-        JetSet::new([Deriv::Value, Deriv::D2(1, 0), Deriv::D2(0, 1)]),
-        Err(JetSetError::Duplicate(Deriv::D2(0, 1)))
+        JetSet::new([Deriv::VALUE, Deriv::d2(1, 0), Deriv::d2(0, 1)]),
+        Err(JetSetError::Duplicate(Deriv::d2(0, 1)))
+    );
+    let d3 = Deriv::d2(0, 1).bump(1);
+    assert_eq!(
+        JetSet::new([Deriv::VALUE, Deriv::d1(0), d3]),
+        Err(JetSetError::OrderTooHigh(d3))
     );
     let mut bad = config(Activation::Tanh);
     bad.input_hi[1] = 0.5;
@@ -525,7 +530,7 @@ fn caller_errors_are_values() {
         net.forward(&mut w, &[&x, &t[..4]], &JetSet::value()),
         Err(NetError::InputLen { index: 1, .. })
     ));
-    let j3 = JetSet::new([Deriv::Value, Deriv::D1(2)]).unwrap();
+    let j3 = JetSet::new([Deriv::VALUE, Deriv::d1(2)]).unwrap();
     assert!(matches!(
         net.forward(&mut w, &[&x, &t], &j3),
         Err(NetError::JetInput { input: 2, .. })

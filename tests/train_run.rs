@@ -211,9 +211,11 @@ fn a_finished_run_loads_back_and_evaluates_its_fields() {
     let mut m2 = tr.model.clone();
     m2.graph = g;
     let tr2 = talus::train::trained::TrainedRun { model: m2, ..tr };
-    let vals = tr2.field_at(u_id, vec![xs.clone(), ts.clone()]);
+    let vals = tr2
+        .field_at("u", u_id, vec![xs.clone(), ts.clone()])
+        .unwrap();
     let mut ws = talus::exec::Workspace::new(faer::Par::Seq);
-    let jets = talus::exec::JetSet::value();
+    let jets = talus::compile::JetSet::value();
     tr2.net.forward(&mut ws, &[&xs, &ts], &jets).unwrap();
     assert_eq!(vals, ws.output_jet(0, 0).to_vec());
 }
@@ -310,13 +312,17 @@ fn diagnostics_record_gradient_norms_and_change_nothing_of_the_run() {
 
 #[test]
 fn term_gradient_norms_match_finite_differences_of_each_term() {
+    use talus::compile::net_config;
     use talus::exec::Net;
-    use talus::exec::loss::net_config;
     use talus::train::rng::TrainRng;
     use talus::train::step::LossRunner;
     let m = load(&settings(0, &[]));
     let net: Net<f64> = Net::new(net_config(&m), 4).unwrap();
-    let mut runner = LossRunner::<f64>::new(&m, faer::Par::Seq);
+    let mut runner = LossRunner::<f64>::new(
+        &m,
+        &talus::compile::Program::from_model(&m).unwrap(),
+        faer::Par::Seq,
+    );
     let active: Vec<usize> = (0..m.losses.len()).collect();
     let mut rng = TrainRng::from_seed(9);
     let window = 0.7;

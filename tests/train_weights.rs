@@ -4,8 +4,9 @@
 mod common;
 
 use faer::Par;
+use talus::compile::{TermProgram, net_config};
 use talus::exec::Net;
-use talus::exec::loss::{TermBatch, TermEngine, net_config};
+use talus::exec::loss::{TermBatch, TermEngine};
 use talus::train::rng::TrainRng;
 use talus::train::sample::sample_term;
 use talus::train::step::LossRunner;
@@ -27,7 +28,7 @@ fn by_hand(
     slabs: usize,
 ) -> (Vec<(f64, f64)>, Vec<Vec<f64>>) {
     let m = common::model(&spec(""));
-    let mut eng = TermEngine::<f64>::new(&m, 0, Par::Seq);
+    let mut eng = TermEngine::<f64>::new(&TermProgram::for_term(&m, 0).unwrap(), Par::Seq);
     eng.evaluate(net, batch, window, None);
     let body = eng.body_values().to_vec();
     let mut sums = vec![(0.0, 0.0); slabs];
@@ -64,7 +65,11 @@ fn by_hand(
 fn run_causal(option: &str, window: f64) -> (Net<f64>, TermBatch<f64>, f64, Vec<f64>, Vec<f64>) {
     let m = common::model(&spec(option));
     let net: Net<f64> = Net::new(net_config(&m), 3).unwrap();
-    let mut runner = LossRunner::<f64>::new(&m, Par::Seq);
+    let mut runner = LossRunner::<f64>::new(
+        &m,
+        &talus::compile::Program::from_model(&m).unwrap(),
+        Par::Seq,
+    );
     let mut rng = TrainRng::from_seed(5);
     runner
         .sample(&m, &[0], window, 1.0, &mut || rng.uniform())
@@ -141,7 +146,11 @@ fn balanced_total_and_gradient_are_the_weighted_sums_of_the_terms() {
     // tiny.pinn: pde and wall run in the fused pass, data (explicit coordinates) alone.
     let (m, _, _) = talus::spec::load(Path::new("tests/specs/tiny.pinn")).unwrap();
     let net: Net<f64> = Net::new(net_config(&m), 2).unwrap();
-    let mut runner = LossRunner::<f64>::new(&m, Par::Seq);
+    let mut runner = LossRunner::<f64>::new(
+        &m,
+        &talus::compile::Program::from_model(&m).unwrap(),
+        Par::Seq,
+    );
     let active = [0, 1, 2];
     let mut rng = TrainRng::from_seed(1);
     runner
@@ -294,7 +303,11 @@ fn a_grid_at_data_rows_equals_the_same_points_written_as_explicit_coordinates() 
     ));
     let net: Net<f64> = Net::new(net_config(&grid), 8).unwrap();
     let eval = |m: &talus::spec::Model| {
-        let mut runner = LossRunner::<f64>::new(m, Par::Seq);
+        let mut runner = LossRunner::<f64>::new(
+            m,
+            &talus::compile::Program::from_model(m).unwrap(),
+            Par::Seq,
+        );
         runner.sample(m, &[0], 1.0, 1.0, &mut || 0.5).unwrap();
         let mut g = vec![0.0; net.n_params()];
         let v = runner.evaluate(&net, &[0], 1.0, Some(&mut g));

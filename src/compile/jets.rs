@@ -1,39 +1,137 @@
-//! The jet set: which derivative components of which network outputs a set of expressions
-//! reads. The network computes exactly these and nothing more.
+//! The jet set: which derivative components of the network a compiled term reads. The
+//! network computes exactly these and nothing more.
+//!
+//! A [`JetSet`] fixes the order of the components in the network's output matrix (component
+//! k is block k of every output column). The engine propagates derivatives up to order
+//! [`MAX_JET_ORDER`]; a set asking for more is refused here, at compile time.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 
 use crate::expr::{Deriv, Graph, Id};
 
-/// Derivative components needed per network output (all sites together).
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+/// Highest derivative order the network's forward and backward passes carry.
+pub const MAX_JET_ORDER: u32 = 2;
+
+/// Why a list of components is not a valid jet set.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum JetSetError {
+    /// The list is empty or does not start with [`Deriv::VALUE`].
+    #[error("a jet set must start with the value component")]
+    ValueNotFirst,
+    /// A component appears twice.
+    #[error("jet component {0} appears twice")]
+    Duplicate(Deriv),
+    /// A component of higher order than the engine computes.
+    #[error(
+        "jet component {0} has derivative order {order}; the network computes order {MAX_JET_ORDER} at most",
+        order = .0.order()
+    )]
+    OrderTooHigh(Deriv),
+}
+
+/// An ordered list of jet components, value first, no duplicates, order ≤
+/// [`MAX_JET_ORDER`].
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct JetSet {
-    /// output index → derivative multi-indices, the value always included.
-    pub per_output: BTreeMap<usize, BTreeSet<Deriv>>,
+    comps: Vec<Deriv>,
 }
 
 impl JetSet {
-    /// The union of components over outputs (what one stacked network pass must carry).
-    pub fn union(&self) -> BTreeSet<Deriv> {
-        self.per_output.values().flatten().copied().collect()
+    /// Checks and builds a set.
+    pub fn new(comps: impl IntoIterator<Item = Deriv>) -> Result<JetSet, JetSetError> {
+        let comps: Vec<Deriv> = comps.into_iter().collect();
+        if comps.first() != Some(&Deriv::VALUE) {
+            return Err(JetSetError::ValueNotFirst);
+        }
+        for (k, d) in comps.iter().enumerate() {
+            if comps[..k].contains(d) {
+                return Err(JetSetError::Duplicate(*d));
+            }
+            if d.order() > MAX_JET_ORDER {
+                return Err(JetSetError::OrderTooHigh(*d));
+            }
+        }
+        Ok(JetSet { comps })
     }
 
-    /// Highest derivative order.
+    /// Value only.
+    pub fn value() -> JetSet {
+        JetSet {
+            comps: vec![Deriv::VALUE],
+        }
+    }
+
+    /// Value and every first derivative, inputs in order: [value, ∂0, ∂1, …].
+    pub fn first_order(n_in: usize) -> JetSet {
+        JetSet {
+            comps: std::iter::once(Deriv::VALUE)
+                .chain((0..n_in).map(Deriv::d1))
+                .collect(),
+        }
+    }
+
+    /// The components in output order.
+    pub fn comps(&self) -> &[Deriv] {
+        &self.comps
+    }
+
+    /// Number of components (K: the output matrix has K·N rows).
+    pub fn len(&self) -> usize {
+        self.comps.len()
+    }
+
+    /// Never true (value is always present); here for API symmetry with `len`.
+    pub fn is_empty(&self) -> bool {
+        self.comps.is_empty()
+    }
+
+    /// Position of a component in the output, if requested.
+    pub fn index_of(&self, d: Deriv) -> Option<usize> {
+        self.comps.iter().position(|&c| c == d)
+    }
+
+    /// The largest input index any component refers to.
+    pub fn max_input(&self) -> Option<usize> {
+        self.comps.iter().filter_map(|d| d.max_index()).max()
+    }
+
+    /// Highest derivative order of the set.
     pub fn max_order(&self) -> u32 {
-        self.union().iter().map(|d| d.order()).max().unwrap_or(0)
+        self.comps.iter().map(|d| d.order()).max().unwrap_or(0)
     }
+}
 
-    /// Human-readable form: `zh: value, dx, dt; u: value, dx`.
-    pub fn describe(&self, g: &Graph) -> String {
-        self.per_output
-            .iter()
-            .map(|(&o, ds)| {
-                let comps: Vec<String> = ds.iter().map(|&d| component_name(g, d)).collect();
-                format!("{}: {}", g.output_names[o], comps.join(", "))
-            })
-            .collect::<Vec<_>>()
-            .join("; ")
+/// The jets read by `roots`, per network output, each in derivative order (value, dx, dt,
+/// dxx, …). Every output that appears gets its value too: the network always computes values,
+/// and derivative jets are built on them.
+pub fn jets_read(g: &Graph, roots: &[Id]) -> Result<BTreeMap<usize, JetSet>, JetSetError> {
+    let mut comps: BTreeMap<usize, Vec<Deriv>> = BTreeMap::new();
+    for l in g.leaves(roots) {
+        comps.entry(l.output as usize).or_default().push(l.deriv);
     }
+    comps
+        .into_iter()
+        .map(|(o, ds)| Ok((o, sorted_set(ds)?)))
+        .collect()
+}
+
+/// The set of `comps` plus the value, sorted and deduplicated.
+pub(crate) fn sorted_set(mut comps: Vec<Deriv>) -> Result<JetSet, JetSetError> {
+    comps.push(Deriv::VALUE);
+    comps.sort();
+    comps.dedup();
+    JetSet::new(comps)
+}
+
+/// Human-readable form of per-output jets: `zh: value, dx, dt; u: value, dx`.
+pub fn describe(g: &Graph, jets: &BTreeMap<usize, JetSet>) -> String {
+    jets.iter()
+        .map(|(&o, js)| {
+            let comps: Vec<String> = js.comps().iter().map(|&d| component_name(g, d)).collect();
+            format!("{}: {}", g.output_names[o], comps.join(", "))
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// `value`, `dx`, `dt`, `dxx`, `dxt`, ... (coordinate names in order).
@@ -42,22 +140,17 @@ pub fn component_name(g: &Graph, d: Deriv) -> String {
         return "value".into();
     }
     let mut s = String::from("d");
-    for (c, &k) in d.0.iter().enumerate() {
-        for _ in 0..k {
-            s.push_str(&g.coord_names[c]);
-        }
+    for c in d.indices() {
+        s.push_str(&g.coord_names[c]);
     }
     s
 }
 
-/// The jets read by `roots`. Every output that appears gets its value too: the network
-/// always computes values, and derivative jets are built on them.
-pub fn jet_set(g: &Graph, roots: &[Id]) -> JetSet {
-    let mut js = JetSet::default();
-    for l in g.leaves(roots) {
-        let e = js.per_output.entry(l.output as usize).or_default();
-        e.insert(Deriv::VALUE);
-        e.insert(l.deriv);
+/// [`describe`] of the jets `roots` read, or why they cannot be computed (reports print
+/// rather than fail).
+pub fn describe_read(g: &Graph, roots: &[Id]) -> String {
+    match jets_read(g, roots) {
+        Ok(jets) => describe(g, &jets),
+        Err(e) => format!("not computable: {e}"),
     }
-    js
 }

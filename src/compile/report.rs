@@ -4,7 +4,7 @@
 
 use std::fmt::Write;
 
-use super::jets::jet_set;
+use super::jets::{component_name, describe_read, jets_read};
 use crate::expr::print::{latex, plain};
 use crate::expr::{Graph, Id, Node};
 use crate::spec::Model;
@@ -44,7 +44,7 @@ pub fn compile_report(m: &Model, f: Format) -> String {
     for e in &m.equations {
         let _ = writeln!(out, "  {}:", e.name);
         let _ = writeln!(out, "    residual = {}", show(g, e.residual, f));
-        let _ = writeln!(out, "    jets: {}", jet_set(g, &[e.residual]).describe(g));
+        let _ = writeln!(out, "    jets: {}", describe_read(g, &[e.residual]));
     }
     let _ = writeln!(
         out,
@@ -80,19 +80,23 @@ pub fn compile_report(m: &Model, f: Format) -> String {
                 "    integrals: {integrals} (trapezoid over the grid at each sampled time)"
             );
         }
-        let _ = writeln!(out, "    jets: {}", jet_set(g, &roots).describe(g));
+        let _ = writeln!(out, "    jets: {}", describe_read(g, &roots));
     }
     let all: Vec<Id> = m.losses.iter().map(|t| t.body).collect();
-    let js = jet_set(g, &all);
     let _ = writeln!(out, "\njet set (what the network must compute)");
-    for (o, ds) in &js.per_output {
-        let comps: Vec<String> = ds
-            .iter()
-            .map(|&d| super::jets::component_name(g, d))
-            .collect();
-        let _ = writeln!(out, "  {}: {}", g.output_names[*o], comps.join(", "));
+    match jets_read(g, &all) {
+        Ok(jets) => {
+            for (o, js) in &jets {
+                let comps: Vec<String> = js.comps().iter().map(|&d| component_name(g, d)).collect();
+                let _ = writeln!(out, "  {}: {}", g.output_names[*o], comps.join(", "));
+            }
+            let order = jets.values().map(|js| js.max_order()).max().unwrap_or(0);
+            let _ = writeln!(out, "  highest derivative order: {order}");
+        }
+        Err(e) => {
+            let _ = writeln!(out, "  not computable: {e}");
+        }
     }
-    let _ = writeln!(out, "  highest derivative order: {}", js.max_order());
     let _ = writeln!(out, "  graph: {} nodes", g.len());
     out
 }

@@ -16,20 +16,8 @@ use super::Float;
 use super::flush::{FlushNegligible, negligible};
 use super::jets::JetPlan;
 use super::simd::{Kernel, run_best};
-use serde::{Deserialize, Serialize};
+use crate::compile::Activation;
 use std::marker::PhantomData;
-
-/// The hidden-layer nonlinearity.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Activation {
-    /// tanh(z) (σ' = 1 - a², σ'' = -2aσ').
-    Tanh,
-    /// sin(z).
-    Sin,
-    /// ln(1 + e^z).
-    Softplus,
-}
 
 impl Activation {
     /// Whether the adjoint needs the pre-activation jets z (else it works from the activation

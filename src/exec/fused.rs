@@ -20,10 +20,11 @@
 //! for what a rayon region cost per pass.
 
 use super::Float;
-use super::jets::{JetPlan, JetSet};
+use super::jets::JetPlan;
 use super::net::{AdjointBuffers, ChunkBuffers, Mode, Net};
 use super::team::Team;
 use super::workspace::chunks;
+use crate::compile::JetSet;
 use faer::Par;
 
 /// Default number of stacked rows (points × jet components) per chunk of a fused pass: all

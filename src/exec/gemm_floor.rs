@@ -13,9 +13,11 @@
 //! 2·R·fan_in·fan_out. The first layer (n_in inputs) is elementwise, not a GEMM, and is not
 //! counted (the peer scripts' model counts it; it is 0.3 % of the paper's step).
 
-use super::jets::{JetPlan, JetSet};
-use super::net::{Mode, Net, NetConfig, NetError};
+use super::jets::JetPlan;
+use super::net::{Mode, Net, NetError};
 use super::{Float, Workspace};
+use crate::compile::JetSet;
+use crate::compile::NetConfig;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
 use std::time::Instant;

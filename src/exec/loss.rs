@@ -12,15 +12,11 @@
 
 use faer::{Mat, Par};
 
-use crate::compile::tape::{Level, Tape, lower_term};
+use crate::compile::tape::{Level, Tape};
+use crate::compile::{JetSet, LeafSlot, TermProgram};
 use crate::exec::fused::{Chunk, FusedBatch, FusedPass};
-use crate::exec::{
-    Deriv as NetDeriv, Float, JetSet, Net, NetConfig, TapeInputs, TapeRun, Workspace,
-};
-use crate::expr::Deriv;
+use crate::exec::{Float, Net, TapeInputs, TapeRun, Workspace};
 use crate::expr::eval::{Point, PointEval};
-use crate::spec::Model;
-use crate::spec::model::{Activation as SpecActivation, PointSet};
 
 /// The points of one loss term for one evaluation. Columns are in the float type of the run.
 #[derive(Clone, Debug, Default)]
@@ -38,38 +34,6 @@ pub struct TermBatch<F> {
     pub grid_weights: Vec<F>,
 }
 
-/// The network configuration a model asks for.
-pub fn net_config(m: &Model) -> NetConfig {
-    NetConfig {
-        n_in: m.network.inputs.len(),
-        n_out: m.network.outputs.len(),
-        hidden: m.network.hidden.clone(),
-        activation: match m.network.activation {
-            SpecActivation::Tanh => crate::exec::Activation::Tanh,
-            SpecActivation::Sin => crate::exec::Activation::Sin,
-            SpecActivation::Softplus => crate::exec::Activation::Softplus,
-        },
-        input_lo: m.network.inputs.iter().map(|&c| m.coords[c].lo).collect(),
-        input_hi: m.network.inputs.iter().map(|&c| m.coords[c].hi).collect(),
-    }
-}
-
-/// A graph derivative multi-index as the network's jet component.
-pub fn net_deriv(d: Deriv) -> NetDeriv {
-    let mut idx = vec![];
-    for (c, &k) in d.0.iter().enumerate() {
-        for _ in 0..k {
-            idx.push(c);
-        }
-    }
-    match idx.as_slice() {
-        [] => NetDeriv::Value,
-        [i] => NetDeriv::D1(*i),
-        [i, j] => NetDeriv::d2(*i, *j),
-        _ => panic!("order > 2 is rejected by the checker"),
-    }
-}
-
 struct SiteRun<F: Float> {
     site: usize,
     jets: JetSet,
@@ -79,101 +43,44 @@ struct SiteRun<F: Float> {
     adjoint: Mat<F>,
 }
 
-/// One loss term, compiled and ready to run with a network.
+/// One compiled loss term, ready to run with a network.
 pub struct TermEngine<F: Float> {
     /// The term's tape.
     pub tape: Tape,
     run: TapeRun<F>,
     sites: Vec<SiteRun<F>>,
-    /// For each tape leaf: (index into `sites`, output, jet component index).
-    leaf_map: Vec<(usize, usize, usize)>,
+    /// For each tape leaf: where its column is.
+    leaf_map: Vec<LeafSlot>,
     leaf_adj: Vec<Vec<F>>,
     n_coords: usize,
 }
 
 impl<F: Float> TermEngine<F> {
-    /// Compiles term `k` of the model; the network runs with `par`.
-    pub fn new(m: &Model, k: usize, par: Par) -> TermEngine<F> {
-        let t = &m.losses[k];
-        let integral = matches!(t.points, PointSet::Slices { .. });
-        TermEngine::compile(m, t.body, t.weight, t.gate, integral, par)
-    }
-
-    /// An engine for any expression of the model's graph at the term's own points (a field
-    /// such as `h`, for evaluation): its values are [`TermEngine::body_values`].
-    pub fn for_field(m: &Model, field: crate::expr::Id, par: Par) -> TermEngine<F> {
-        let mut g = m.graph.clone();
-        let one = g.constant(1.0);
-        let tape = lower_term(&g, field, one, None, false);
-        TermEngine::from_tape(m, tape, par)
-    }
-
-    fn compile(
-        m: &Model,
-        body: crate::expr::Id,
-        weight: crate::expr::Id,
-        gate: Option<crate::expr::Id>,
-        integral: bool,
-        par: Par,
-    ) -> TermEngine<F> {
-        let tape = lower_term(&m.graph, body, weight, gate, integral);
-        TermEngine::from_tape(m, tape, par)
-    }
-
-    fn from_tape(m: &Model, tape: Tape, par: Par) -> TermEngine<F> {
-        let mut site_ids: Vec<usize> = tape.leaves.iter().map(|l| l.site as usize).collect();
-        site_ids.sort();
-        site_ids.dedup();
-        let mut sites = vec![];
-        for &s in &site_ids {
-            let mut comps: Vec<Deriv> = tape
-                .leaves
-                .iter()
-                .filter(|l| l.site as usize == s)
-                .map(|l| l.deriv)
-                .collect();
-            comps.push(Deriv::VALUE);
-            comps.sort();
-            comps.dedup();
-            let jets =
-                JetSet::new(comps.into_iter().map(net_deriv)).expect("value first, order <= 2");
-            let coord_eval = (s != 0).then(|| {
-                PointEval::new(&m.graph, &m.graph.sites[s].coords)
-                    .expect("site coordinates are network-free")
-            });
-            sites.push(SiteRun {
-                site: s,
-                jets,
+    /// The engine of one compiled term; the network runs with `par`.
+    pub fn new(p: &TermProgram, par: Par) -> TermEngine<F> {
+        let sites = (p.sites.iter())
+            .map(|s| SiteRun {
+                site: s.site,
+                jets: s.jets.clone(),
                 ws: Workspace::new(par),
-                coord_eval,
+                coord_eval: s.coords.clone(),
                 coords: vec![],
                 adjoint: Mat::zeros(0, 0),
-            });
-        }
-        let leaf_map = tape
-            .leaves
-            .iter()
-            .map(|l| {
-                let si = sites
-                    .iter()
-                    .position(|s| s.site == l.site as usize)
-                    .expect("site");
-                let k = sites[si]
-                    .jets
-                    .index_of(net_deriv(l.deriv))
-                    .expect("component");
-                (si, l.output as usize, k)
             })
             .collect();
-        let n_leaves = tape.leaves.len();
         TermEngine {
-            tape,
+            tape: p.tape.clone(),
             run: TapeRun::default(),
             sites,
-            leaf_map,
-            leaf_adj: vec![vec![]; n_leaves],
-            n_coords: m.coords.len(),
+            leaf_map: p.leaves.clone(),
+            leaf_adj: vec![vec![]; p.leaves.len()],
+            n_coords: p.n_coords,
         }
+    }
+
+    /// The jets the network computes at each of the term's sites (one network pass each).
+    pub fn site_jets(&self) -> impl Iterator<Item = &JetSet> {
+        self.sites.iter().map(|s| &s.jets)
     }
 
     /// The body's value at every point of the last evaluation.
@@ -241,7 +148,7 @@ impl<F: Float> TermEngine<F> {
         let leaves: Vec<&[F]> = self
             .leaf_map
             .iter()
-            .map(|&(si, j, k)| self.sites[si].ws.output_jet(j, k))
+            .map(|l| self.sites[l.site].ws.output_jet(l.output, l.comp))
             .collect();
         let coords: Vec<&[F]> = batch.coords.iter().map(Vec::as_slice).collect();
         let inputs: Vec<&[F]> = batch.inputs.iter().map(Vec::as_slice).collect();
@@ -277,10 +184,11 @@ impl<F: Float> TermEngine<F> {
             } else {
                 s.adjoint.fill(<F as Float>::zero());
             }
-            for (l, &(lsi, j, k)) in self.leaf_map.iter().enumerate() {
-                if lsi != si {
+            for (l, slot) in self.leaf_map.iter().enumerate() {
+                if slot.site != si {
                     continue;
                 }
+                let (j, k) = (slot.output, slot.comp);
                 let col = s
                     .adjoint
                     .col_mut(j)
@@ -361,7 +269,7 @@ impl<F: Float> TermEngine<F> {
         let out = chunk.out;
         {
             let leaves: Vec<&[F]> = (self.leaf_map.iter())
-                .map(|&(_, j, k)| &out[j * rows + k * len..][..len])
+                .map(|l| &out[l.output * rows + l.comp * len..][..len])
                 .collect();
             let inp = TapeInputs {
                 n_points: len,
@@ -387,8 +295,11 @@ impl<F: Float> TermEngine<F> {
                 .reverse_scaled(&self.tape, &inp, &mut adj, <F as Float>::one());
         }
         out.fill(<F as Float>::zero());
-        for (&(_, j, k), a) in self.leaf_map.iter().zip(&st.leaf_adj) {
-            for (d, &v) in out[j * rows + k * len..][..len].iter_mut().zip(a) {
+        for (l, a) in self.leaf_map.iter().zip(&st.leaf_adj) {
+            for (d, &v) in out[l.output * rows + l.comp * len..][..len]
+                .iter_mut()
+                .zip(a)
+            {
                 *d += v;
             }
         }

@@ -22,32 +22,15 @@
 //! across files; the activation kernels already live in `activation.rs`.
 
 use super::Float;
-use super::activation::{self, Activation};
+use super::activation;
 use super::flush::FlushNegligible;
-use super::jets::{Deriv, JetPlan, JetSet};
+use super::jets::JetPlan;
 use super::simd::{Kernel, run_best};
 use super::workspace::{Sizes, ThreadState, Workspace, chunks};
+use crate::compile::{JetSet, NetConfig};
+use crate::expr::Deriv;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
-use serde::{Deserialize, Serialize};
-
-/// Shape and input box of an MLP `n_in → hidden… → n_out`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct NetConfig {
-    /// Number of inputs (coordinates).
-    pub n_in: usize,
-    /// Number of outputs.
-    pub n_out: usize,
-    /// Widths of the hidden layers, in order (at least one).
-    pub hidden: Vec<usize>,
-    /// Nonlinearity of every hidden layer (the output layer is affine).
-    pub activation: Activation,
-    /// Lower bound of each input; input i is mapped linearly from [lo_i, hi_i] to [-1, 1]
-    /// inside the network, and jets are derivatives w.r.t. the unmapped (physical) inputs.
-    pub input_lo: Vec<f64>,
-    /// Upper bound of each input.
-    pub input_hi: Vec<f64>,
-}
 
 /// Where one affine layer's parameters sit in the flat parameter vector.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -162,37 +145,24 @@ pub(crate) enum Mode {
     GemmOnly,
 }
 
-impl NetConfig {
-    fn check(&self) -> Result<(), NetError> {
-        if self.n_in == 0 || self.n_out == 0 || self.hidden.is_empty() || self.hidden.contains(&0) {
-            return Err(NetError::BadShape(format!(
-                "{} → {:?} → {}",
-                self.n_in, self.hidden, self.n_out
-            )));
+/// Why `config` cannot be built: a shape without layers or an input box that is not a box.
+fn check_config(config: &NetConfig) -> Result<(), NetError> {
+    let c = config;
+    if c.n_in == 0 || c.n_out == 0 || c.hidden.is_empty() || c.hidden.contains(&0) {
+        return Err(NetError::BadShape(format!(
+            "{} → {:?} → {}",
+            c.n_in, c.hidden, c.n_out
+        )));
+    }
+    for i in 0..c.n_in.max(c.input_lo.len()).max(c.input_hi.len()) {
+        let lo = c.input_lo.get(i).copied().unwrap_or(f64::NAN);
+        let hi = c.input_hi.get(i).copied().unwrap_or(f64::NAN);
+        let ok = i < c.n_in && lo.is_finite() && hi.is_finite() && lo < hi;
+        if !ok {
+            return Err(NetError::BadBounds { index: i, lo, hi });
         }
-        for i in 0..self.n_in.max(self.input_lo.len()).max(self.input_hi.len()) {
-            let lo = self.input_lo.get(i).copied().unwrap_or(f64::NAN);
-            let hi = self.input_hi.get(i).copied().unwrap_or(f64::NAN);
-            let ok = i < self.n_in && lo.is_finite() && hi.is_finite() && lo < hi;
-            if !ok {
-                return Err(NetError::BadBounds { index: i, lo, hi });
-            }
-        }
-        Ok(())
     }
-
-    /// Layer sizes: n_in, hidden…, n_out.
-    pub fn dims(&self) -> Vec<usize> {
-        let mut d = vec![self.n_in];
-        d.extend(&self.hidden);
-        d.push(self.n_out);
-        d
-    }
-
-    /// Total number of parameters.
-    pub fn n_params(&self) -> usize {
-        self.dims().windows(2).map(|w| (w[0] + 1) * w[1]).sum()
-    }
+    Ok(())
 }
 
 /// SplitMix64 (Steele, Lea, Flood 2014): the whole generator is these few lines, so the
@@ -220,7 +190,7 @@ impl<F: Float> Net<F> {
     /// with `seed` (53-bit doubles, then rounded to `F`); so nets of either float type built
     /// from one seed hold the same weights up to rounding.
     pub fn new(config: NetConfig, seed: u64) -> Result<Self, NetError> {
-        config.check()?;
+        check_config(&config)?;
         let dims = config.dims();
         let mut layers = Vec::with_capacity(dims.len() - 1);
         let mut off = 0;
@@ -370,7 +340,7 @@ impl<F: Float> Net<F> {
             });
         }
         for &comp in jets.comps() {
-            if let Some(input) = comp.max_input().filter(|&i| i >= n_in) {
+            if let Some(input) = comp.max_index().filter(|&i| i >= n_in) {
                 return Err(NetError::JetInput { comp, input, n_in });
             }
         }

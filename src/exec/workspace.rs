@@ -10,7 +10,8 @@
 //! column-major (K·len) × w matrix at offset K·s·w (K = propagated jet components).
 
 use super::Float;
-use super::jets::{JetPlan, JetSet};
+use super::jets::JetPlan;
+use crate::compile::JetSet;
 use faer::{MatRef, Par};
 
 /// Default number of stacked rows (points × jet components) per chunk; see

@@ -9,6 +9,7 @@
 use std::collections::HashMap;
 
 use super::builtins::{Algebra, Fun};
+pub use super::deriv::{Deriv, MAX_COORDS};
 pub use super::scalar::CmpOp;
 use super::scalar::pow;
 
@@ -23,51 +24,12 @@ impl Id {
     }
 }
 
-/// Most coordinates a problem may have (x, t and two more).
-pub const MAX_COORDS: usize = 4;
-
 /// Most network outputs a problem may have: a [`Leaf`] holds the output's index in a byte.
 pub const MAX_OUTPUTS: usize = u8::MAX as usize + 1;
 
 /// Most evaluation sites a problem may have (its own points count as one): a [`Leaf`] holds
 /// the site's index in a byte.
 pub const MAX_SITES: usize = u8::MAX as usize + 1;
-
-/// A derivative multi-index: how many times to differentiate along each coordinate.
-/// Ordered by total order first, then by coordinate order (value, dx, dt, dxx, dxt, dtt).
-#[derive(Copy, Clone, PartialEq, Eq, Hash, Debug, Default)]
-pub struct Deriv(pub [u8; MAX_COORDS]);
-
-impl Ord for Deriv {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.order()
-            .cmp(&other.order())
-            .then_with(|| other.0.cmp(&self.0))
-    }
-}
-
-impl PartialOrd for Deriv {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Deriv {
-    /// The value itself (no derivative).
-    pub const VALUE: Deriv = Deriv([0; MAX_COORDS]);
-
-    /// Total order |α|.
-    pub fn order(self) -> u32 {
-        self.0.iter().map(|&k| k as u32).sum()
-    }
-
-    /// This multi-index differentiated once more along coordinate `c`.
-    pub fn bump(self, c: usize) -> Deriv {
-        let mut d = self;
-        d.0[c] += 1;
-        d
-    }
-}
 
 /// A network output jet: output `output`, differentiated by `deriv`, evaluated at site
 /// `site` (site 0 is the loss term's own points; other sites are explicit evaluations such as

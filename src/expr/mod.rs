@@ -3,6 +3,7 @@
 //! keep derivatives small, and hash-consing makes every common sub-expression shared for free.
 //!
 //! - [`graph`]: the arena, nodes and smart constructors;
+//! - [`deriv`]: the derivative multi-index every stage of the pipeline names jets by;
 //! - [`builtins`]: the ONE table of built-ins (name, arity, doc, value and partial kernels);
 //! - [`reference`]: the built-ins' reference text (`talus builtins`);
 //! - [`scalar`]: comparisons and the exact integer power, shared by every evaluator;
@@ -11,6 +12,7 @@
 //! - [`eval`]: a fast pointwise evaluator for expressions without network leaves.
 
 pub mod builtins;
+pub mod deriv;
 pub mod diff;
 pub mod eval;
 pub mod graph;
@@ -19,5 +21,6 @@ pub mod reference;
 pub mod scalar;
 
 pub use builtins::Fun;
-pub use graph::{Deriv, Graph, Id, Leaf, MAX_COORDS, MAX_OUTPUTS, MAX_SITES, Node, Site};
+pub use deriv::{Deriv, MAX_COORDS};
+pub use graph::{Graph, Id, Leaf, MAX_OUTPUTS, MAX_SITES, Node, Site};
 pub use scalar::CmpOp;

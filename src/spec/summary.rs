@@ -3,7 +3,7 @@
 use std::fmt::Write;
 
 use super::model::{LrSchedule, Model, Optimizer, Windows};
-use crate::compile::jet_set;
+use crate::compile::jets::describe_read;
 use crate::expr::print::fmt_num;
 
 /// A short overview: domain, network, fields, equations, losses, data, schedule and jets.
@@ -74,7 +74,7 @@ pub fn summary(m: &Model) -> String {
             "{head}{:<6} on {}{gate}{causal}; jets {}",
             t.name,
             t.points.describe(m),
-            jet_set(g, &[t.body]).describe(g)
+            describe_read(g, &[t.body])
         );
     }
     for d in &m.datasets {
@@ -198,6 +198,6 @@ pub fn summary(m: &Model) -> String {
         );
     }
     let all: Vec<_> = m.losses.iter().map(|t| t.body).collect();
-    let _ = writeln!(out, "  jets       {}", jet_set(g, &all).describe(g));
+    let _ = writeln!(out, "  jets       {}", describe_read(g, &all));
     out
 }

@@ -12,10 +12,10 @@ use faer::Par;
 use super::adam::{Adam, AdamConfig};
 use super::sample::SampleError;
 use super::step::LossRunner;
+use crate::compile::{JetSet, Program};
 use crate::exec::gemm_floor::{GemmFloor, WholeLayerFloor, gemm_flops};
-use crate::exec::loss::{net_config, net_deriv};
 use crate::exec::workspace::DEFAULT_CHUNK_ROWS;
-use crate::exec::{Float, JetSet, Net};
+use crate::exec::{Float, Net};
 use crate::spec::Model;
 
 /// What to measure.
@@ -89,22 +89,11 @@ pub fn peak_rss() -> u64 {
 fn passes<F: Float>(m: &Model, runner: &LossRunner<F>, terms: &[usize]) -> Vec<Pass> {
     let mut out = vec![];
     for &k in terms {
-        let tape = &runner.engine(k).tape;
-        let mut sites: Vec<u8> = tape.leaves.iter().map(|l| l.site).collect();
-        sites.sort();
-        sites.dedup();
-        for s in sites {
-            let mut comps: Vec<_> = (tape.leaves.iter())
-                .filter(|l| l.site == s)
-                .map(|l| l.deriv)
-                .collect();
-            comps.push(crate::expr::Deriv::VALUE);
-            comps.sort();
-            comps.dedup();
+        for jets in runner.engine(k).site_jets() {
             out.push(Pass {
                 term: m.losses[k].name.clone(),
                 n: runner.batch_len(k),
-                jets: JetSet::new(comps.into_iter().map(net_deriv)).expect("valid jets"),
+                jets: jets.clone(),
                 fused: runner.is_fused(k),
             });
         }
@@ -138,8 +127,9 @@ pub fn bench_uniform() -> impl FnMut() -> f64 {
 /// speed drifts by tens of percent between minutes, this is what stays comparable.
 pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, SampleError> {
     let err = |e: crate::exec::NetError| SampleError(e.to_string());
-    let mut net: Net<F> = Net::new(net_config(m), 0).map_err(err)?;
-    let mut runner = LossRunner::<F>::new(m, cfg.par);
+    let program = Program::from_model(m).map_err(|e| SampleError(e.to_string()))?;
+    let mut net: Net<F> = Net::new(program.net.clone(), 0).map_err(err)?;
+    let mut runner = LossRunner::<F>::new(m, &program, cfg.par);
     let mut adam =
         Adam::new(net.n_params(), AdamConfig::default()).map_err(|e| SampleError(e.to_string()))?;
     let mut grad = vec![<F as Float>::zero(); net.n_params()];
@@ -163,7 +153,7 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
     // The step's working set is reached in warm-up; measured before the floors' buffers
     // (the whole-layer floor holds every layer of every pass) exist.
     let rss = peak_rss();
-    let config = net_config(m);
+    let config = program.net.clone();
     let passes = passes(m, &runner, &cfg.terms);
     let mut whole = vec![];
     let mut alone = vec![];

@@ -4,6 +4,7 @@
 
 use faer::Par;
 
+use crate::compile::{CompileError, TermProgram};
 use crate::exec::loss::{TermBatch, TermEngine};
 use crate::exec::{Float, Net};
 use crate::spec::Model;
@@ -17,13 +18,17 @@ pub struct Monitors<F: Float> {
 
 impl<F: Float> Monitors<F> {
     /// Compiles every monitor of `m`; networks run with `par`.
-    pub fn new(m: &Model, par: Par) -> Monitors<F> {
-        Monitors {
-            engines: (m.monitors.iter())
-                .map(|mon| TermEngine::for_field(m, mon.field, par))
-                .collect(),
+    pub fn new(m: &Model, par: Par) -> Result<Monitors<F>, CompileError> {
+        let engines = (m.monitors.iter())
+            .map(|mon| {
+                let p = TermProgram::for_field(m, &mon.name, mon.field)?;
+                Ok(TermEngine::new(&p, par))
+            })
+            .collect::<Result<_, CompileError>>()?;
+        Ok(Monitors {
+            engines,
             batch: TermBatch::default(),
-        }
+        })
     }
 
     /// Every monitor's value at `window`, in the order of [`Model::monitors`].

@@ -36,7 +36,7 @@ use super::plan::{PlannedPhase, plan};
 use super::rng::TrainRng;
 use super::schedule::Schedule;
 use super::step::LossRunner;
-use crate::exec::loss::net_config;
+use crate::compile::{Program, net_config};
 use crate::exec::{Float, Net};
 use crate::spec::Model;
 use crate::spec::model::{Guard, LrSchedule, Optimizer, Watched};
@@ -466,7 +466,8 @@ pub fn train_until<F: Float>(
     } else {
         Par::Seq
     };
-    let mut net: Net<F> = setup(Net::new(net_config(m), settings.seed))?;
+    let program = setup(Program::from_model(m))?;
+    let mut net: Net<F> = setup(Net::new(program.net.clone(), settings.seed))?;
     let mut rng = TrainRng::from_seed(settings.seed);
     let mut start = Position { phase: 0, step: 0 };
     let mut adam_state = None;
@@ -571,14 +572,14 @@ pub fn train_until<F: Float>(
 
     let total_steps: u64 = phases.iter().map(PlannedPhase::steps).sum();
     let mut progress = Progress::new(total_steps, global(start));
-    let mut runner = LossRunner::<F>::new(m, par);
+    let mut runner = LossRunner::<F>::new(m, &program, par);
     let mut grad = vec![<F as Float>::zero(); net.n_params()];
     let mut values_f64 = vec![0.0; m.losses.len()];
     let mut adam_steps = 0u64;
     let mut lbfgs_iterations = 0u64;
     let mut lbfgs_stops = vec![];
     let mut last_values = vec![0.0; m.losses.len()];
-    let mut monitors = Monitors::<F>::new(m, par);
+    let mut monitors = setup(Monitors::<F>::new(m, par))?;
     let mut guard_run = GuardRun::<F>::resume(guard_counters);
     runner.set_term_scales(&balancer.weights);
 

@@ -8,6 +8,7 @@ use faer::Par;
 
 use super::causal;
 use super::sample::{SampleError, sample_term};
+use crate::compile::Program;
 use crate::exec::loss::{FusedTerms, TermBatch, TermEngine};
 use crate::exec::{Float, Net};
 use crate::spec::Model;
@@ -38,8 +39,8 @@ pub struct LossRunner<F: Float> {
 }
 
 impl<F: Float> LossRunner<F> {
-    /// Compiles every term of `m`; networks run with `par`.
-    pub fn new(m: &Model, par: Par) -> LossRunner<F> {
+    /// Engines for every term of `program`, the compiled `m`; networks run with `par`.
+    pub fn new(m: &Model, program: &Program, par: Par) -> LossRunner<F> {
         let n = m.losses.len();
         let slabs = (m.losses.iter())
             .map(|t| {
@@ -52,7 +53,9 @@ impl<F: Float> LossRunner<F> {
             })
             .collect();
         LossRunner {
-            engines: (0..n).map(|k| TermEngine::new(m, k, par)).collect(),
+            engines: (0..n)
+                .map(|k| TermEngine::new(&program.terms[k], par))
+                .collect(),
             batches: (0..n).map(|_| TermBatch::default()).collect(),
             fused: FusedTerms::new(par),
             slabs,

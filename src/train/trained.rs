@@ -8,7 +8,8 @@ use faer::Par;
 
 use super::checkpoint;
 use super::run::{Precision, Settings};
-use crate::exec::loss::{TermBatch, TermEngine, net_config};
+use crate::compile::{CompileError, TermProgram, net_config};
+use crate::exec::loss::{TermBatch, TermEngine};
 use crate::exec::{Float, Net};
 use crate::expr::Id;
 use crate::spec::Model;
@@ -58,10 +59,16 @@ impl TrainedRun {
     }
 
     /// Values of a field (an expression of the model's graph at its own points) at the
-    /// points `(coords[0][i], coords[1][i], ...)`.
-    pub fn field_at(&self, field: Id, coords: Vec<Vec<f64>>) -> Vec<f64> {
+    /// points `(coords[0][i], coords[1][i], ...)`; `name` names it in a compile error.
+    pub fn field_at(
+        &self,
+        name: &str,
+        field: Id,
+        coords: Vec<Vec<f64>>,
+    ) -> Result<Vec<f64>, CompileError> {
         let n = coords.first().map_or(0, Vec::len);
-        let mut eng = TermEngine::<f64>::for_field(&self.model, field, Par::Seq);
+        let program = TermProgram::for_field(&self.model, name, field)?;
+        let mut eng = TermEngine::<f64>::new(&program, Par::Seq);
         let batch = TermBatch {
             n,
             coords,
@@ -69,19 +76,26 @@ impl TrainedRun {
         };
         eng.evaluate(&self.net, &batch, 0.0, None);
         let v = eng.body_values();
-        if v.len() == 1 {
+        Ok(if v.len() == 1 {
             vec![v[0]; n]
         } else {
             v.to_vec()
-        }
+        })
     }
 
     /// A field on the points `xs` of the space coordinate at time `t`.
-    pub fn field_on_grid(&self, field: Id, xs: &[f64], t: f64) -> Result<Vec<f64>, String> {
+    pub fn field_on_grid(
+        &self,
+        name: &str,
+        field: Id,
+        xs: &[f64],
+        t: f64,
+    ) -> Result<Vec<f64>, String> {
         let (space, time) = self.model.space_time()?;
         let mut coords = vec![vec![]; 2];
         coords[space] = xs.to_vec();
         coords[time] = vec![t; xs.len()];
-        Ok(self.field_at(field, coords))
+        self.field_at(name, field, coords)
+            .map_err(|e| format!("cannot evaluate: {e}"))
     }
 }

@@ -1,0 +1,70 @@
+//! The network a model asks for: its shape, input box and nonlinearity. The compiler fixes
+//! it ([`net_config`]); the engine builds and runs it (`exec::Net`; the activation's jet
+//! kernels live in `exec/activation.rs`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::spec::Model;
+use crate::spec::model::Activation as SpecActivation;
+
+/// The hidden-layer nonlinearity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// tanh(z) (σ' = 1 - a², σ'' = -2aσ').
+    Tanh,
+    /// sin(z).
+    Sin,
+    /// ln(1 + e^z).
+    Softplus,
+}
+
+/// Shape and input box of an MLP `n_in → hidden… → n_out`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetConfig {
+    /// Number of inputs (coordinates).
+    pub n_in: usize,
+    /// Number of outputs.
+    pub n_out: usize,
+    /// Widths of the hidden layers, in order (at least one).
+    pub hidden: Vec<usize>,
+    /// Nonlinearity of every hidden layer (the output layer is affine).
+    pub activation: Activation,
+    /// Lower bound of each input; input i is mapped linearly from [lo_i, hi_i] to [-1, 1]
+    /// inside the network, and jets are derivatives w.r.t. the unmapped (physical) inputs.
+    pub input_lo: Vec<f64>,
+    /// Upper bound of each input.
+    pub input_hi: Vec<f64>,
+}
+
+impl NetConfig {
+    /// Layer sizes: n_in, hidden…, n_out.
+    pub fn dims(&self) -> Vec<usize> {
+        let mut d = vec![self.n_in];
+        d.extend(&self.hidden);
+        d.push(self.n_out);
+        d
+    }
+
+    /// Total number of parameters.
+    pub fn n_params(&self) -> usize {
+        self.dims().windows(2).map(|w| (w[0] + 1) * w[1]).sum()
+    }
+}
+
+/// The network configuration a model asks for. The checker has made the network's inputs
+/// the domain's coordinates in order, so input i is coordinate i.
+pub fn net_config(m: &Model) -> NetConfig {
+    NetConfig {
+        n_in: m.network.inputs.len(),
+        n_out: m.network.outputs.len(),
+        hidden: m.network.hidden.clone(),
+        activation: match m.network.activation {
+            SpecActivation::Tanh => Activation::Tanh,
+            SpecActivation::Sin => Activation::Sin,
+            SpecActivation::Softplus => Activation::Softplus,
+        },
+        input_lo: m.network.inputs.iter().map(|&c| m.coords[c].lo).collect(),
+        input_hi: m.network.inputs.iter().map(|&c| m.coords[c].hi).collect(),
+    }
+}
