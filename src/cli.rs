@@ -379,10 +379,14 @@ fn train(a: TrainArgs) -> i32 {
         let model =
             load_spec(&spec_path, &settings.spec_dir, &overrides).ok_or_else(String::new)?;
         let original = std::fs::read_to_string(&spec_path).map_err(|e| e.to_string())?;
+        let options = crate::train::run::TrainOptions {
+            resume,
+            stop_after: None,
+        };
         let summary = if settings.precision == Precision::F64 {
-            crate::train::run::train::<f64>(&model, &settings, &original, &out, resume)
+            crate::train::run::train::<f64>(&model, &settings, &original, &out, options)
         } else {
-            crate::train::run::train::<f32>(&model, &settings, &original, &out, resume)
+            crate::train::run::train::<f32>(&model, &settings, &original, &out, options)
         }
         .map_err(|e| e.to_string())?;
         println!("trained: {}", out.display());

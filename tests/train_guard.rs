@@ -7,7 +7,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use talus::train::run::{Settings, Summary, TrainError, train};
+use talus::train::run::{Settings, Summary, TrainError, TrainOptions, train};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("talus-guard-{}-{name}", std::process::id()));
@@ -22,9 +22,9 @@ fn settings(spec: &str, sets: &[(&str, &str)]) -> Settings {
 fn run(s: &Settings, out: &Path) -> Result<Summary, TrainError> {
     let (m, _, _) =
         talus::spec::overrides::load_with_base(Path::new(&s.spec), &s.spec_dir, &s.overrides())
-            .map_err(|e| TrainError::Setup(e.render()))?;
+            .unwrap_or_else(|e| panic!("{}", e.render()));
     let text = std::fs::read_to_string(&s.spec).unwrap();
-    train::<f64>(&m, s, &text, out, false)
+    train::<f64>(&m, s, &text, out, opts(false))
 }
 
 /// history.csv rows as (step, phase, lr) and the whole text.
@@ -151,4 +151,12 @@ fn monitors_end_the_diagnostics_rows() {
         top.windows(2).any(|w| w[0] != w[1]),
         "the monitor follows the network"
     );
+}
+
+/// The options of a run that goes to its end (`resume`: from the directory's checkpoint).
+fn opts(resume: bool) -> TrainOptions {
+    TrainOptions {
+        resume,
+        stop_after: None,
+    }
 }

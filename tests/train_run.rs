@@ -7,7 +7,7 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use talus::spec::overrides::{Override, load_with};
-use talus::train::run::{Settings, TrainError, train};
+use talus::train::run::{Settings, TrainError, TrainOptions, train};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("talus-train-{}-{name}", std::process::id()));
@@ -27,9 +27,9 @@ fn run(s: &Settings, out: &Path, resume: bool) -> Result<talus::train::run::Summ
         PathBuf::from(&s.spec)
     };
     let (m, _, _) = talus::spec::overrides::load_with_base(&spec, &s.spec_dir, &o)
-        .map_err(|e| TrainError::Setup(e.render()))?;
+        .unwrap_or_else(|e| panic!("{}", e.render()));
     let text = std::fs::read_to_string(&spec).unwrap();
-    train::<f64>(&m, s, &text, out, resume)
+    train::<f64>(&m, s, &text, out, opts(resume))
 }
 
 /// (step, phase, window, term values by name, total) per history row.
@@ -82,14 +82,11 @@ fn resumed_run_is_bit_identical() {
     run(&s, &full, false).unwrap();
     // The same run, interrupted mid-curriculum (global step 55, between checkpoints), then
     // resumed from what it left on disk.
-    let r = talus::train::run::train_until::<f64>(
-        &load(&s),
-        &s,
-        &spec_text(),
-        &stopped,
-        false,
-        Some(55),
-    );
+    let stop = TrainOptions {
+        resume: false,
+        stop_after: Some(55),
+    };
+    let r = train::<f64>(&load(&s), &s, &spec_text(), &stopped, stop);
     assert!(matches!(r, Err(TrainError::Stopped(_))), "{r:?}");
     assert!(
         !stopped.join("summary.json").exists(),
@@ -152,9 +149,11 @@ fn bad_input_leaves_no_output_directory() {
     let o: Vec<Override> = vec![];
     let (m, _, _) =
         talus::spec::overrides::load_with_base(Path::new(&s.spec), &s.spec_dir, &o).unwrap();
-    let r = train::<f64>(&m, &s, &spec_text(), &out, false);
+    let r = train::<f64>(&m, &s, &spec_text(), &out, opts(false));
     match r {
-        Err(TrainError::Setup(msg)) => assert!(msg.contains("does not exist"), "{msg}"),
+        Err(e @ TrainError::Sample(_)) => {
+            assert!(e.to_string().contains("does not exist"), "{e}")
+        }
         other => panic!("{other:?}"),
     }
     assert!(!out.exists());
@@ -178,7 +177,8 @@ fn non_finite_loss_names_the_term_and_keeps_the_checkpoint() {
         ..settings(1, &[("stages.losses", "[pde, blow]")])
     };
     match run(&s, &out, false) {
-        Err(TrainError::NonFinite(msg)) => {
+        Err(e @ TrainError::NonFinite { .. }) => {
+            let msg = e.to_string();
             assert!(
                 msg.contains("loss term `blow` became non-finite at step 0 of phase `stages`"),
                 "{msg}"
@@ -451,4 +451,12 @@ fn kept_checkpoints_are_the_checkpoints_as_they_were_written() {
         std::fs::read(out.join("checkpoints/130.json")).unwrap(),
         std::fs::read(out.join("checkpoint.json")).unwrap()
     );
+}
+
+/// The options of a run that goes to its end (`resume`: from the directory's checkpoint).
+fn opts(resume: bool) -> TrainOptions {
+    TrainOptions {
+        resume,
+        stop_after: None,
+    }
 }

@@ -139,7 +139,7 @@ fn causal_weights_with_eps_zero_are_the_plain_term() {
 // ---- adaptive term weights (a phase's `balance = grad_norm(...)`) ----------------------------
 
 use std::path::{Path, PathBuf};
-use talus::train::run::{Settings, TrainError, train, train_until};
+use talus::train::run::{Settings, TrainError, TrainOptions, train};
 
 #[test]
 fn balanced_total_and_gradient_are_the_weighted_sums_of_the_terms() {
@@ -216,7 +216,7 @@ fn a_balanced_phase_records_its_weights_weights_the_total_and_resumes_exactly() 
     let spec = PathBuf::from(&s.spec);
     let text = std::fs::read_to_string(&spec).unwrap();
     let full = tmp("full");
-    train::<f64>(&load(&s, &spec), &s, &text, &full, false).unwrap();
+    train::<f64>(&load(&s, &spec), &s, &text, &full, opts(false)).unwrap();
     let bal = csv(&full.join("balance.csv"));
     assert_eq!(
         bal[0],
@@ -263,10 +263,14 @@ fn a_balanced_phase_records_its_weights_weights_the_total_and_resumes_exactly() 
     }
     // Interrupted mid-phase between updates and checkpoints, then resumed: the same run.
     let stopped = tmp("stopped");
-    let r = train_until::<f64>(&load(&s, &spec), &s, &text, &stopped, false, Some(57));
+    let stop = TrainOptions {
+        resume: false,
+        stop_after: Some(57),
+    };
+    let r = train::<f64>(&load(&s, &spec), &s, &text, &stopped, stop);
     assert!(matches!(r, Err(TrainError::Stopped(_))), "{r:?}");
     let resumed_spec = stopped.join("spec.pinn");
-    train::<f64>(&load(&s, &resumed_spec), &s, &text, &stopped, true).unwrap();
+    train::<f64>(&load(&s, &resumed_spec), &s, &text, &stopped, opts(true)).unwrap();
     for f in ["history.csv", "balance.csv", "weights.safetensors"] {
         let same = std::fs::read(full.join(f)).unwrap() == std::fs::read(stopped.join(f)).unwrap();
         assert!(
@@ -321,5 +325,13 @@ fn a_grid_at_data_rows_equals_the_same_points_written_as_explicit_coordinates() 
     let scale = ge.iter().map(|g| g.abs()).fold(0.0, f64::max);
     for (a, b) in gg.iter().zip(&ge) {
         assert!((a - b).abs() <= 1e-12 * scale, "{a} vs {b}");
+    }
+}
+
+/// The options of a run that goes to its end (`resume`: from the directory's checkpoint).
+fn opts(resume: bool) -> TrainOptions {
+    TrainOptions {
+        resume,
+        stop_after: None,
     }
 }

@@ -14,7 +14,7 @@ use super::adam::AdamState;
 use super::plan::PlannedPhase;
 use super::rng::RngState;
 use crate::exec::Float;
-use crate::spec::model::Guard;
+use crate::spec::model::{Guard, Watched};
 
 /// Most good states kept; older ones are dropped.
 const DEPTH: usize = 8;
@@ -334,5 +334,52 @@ mod tests {
         assert_ne!(a, b);
         assert_ne!(a, same.next_u64());
         assert_eq!(a, fresh_stream(&s, 0).next_u64());
+    }
+}
+
+/// The guard's conditions that fail, each with the value found (empty: all hold).
+/// `watched` holds the monitors' values, then the terms'; `good` the same at the last check
+/// that passed (empty when there was none, and then no growth is measured). Conditions on
+/// loss terms not active in the phase are not checked.
+pub(super) fn failed_conditions(
+    g: &Guard,
+    watched: &[f64],
+    good: &[f64],
+    n_monitors: usize,
+    active: &[usize],
+) -> String {
+    let mut out = vec![];
+    for c in &g.conditions {
+        let i = match c.watched {
+            Watched::Monitor(i) => i,
+            Watched::Term(k) if active.contains(&k) => n_monitors + k,
+            Watched::Term(_) => continue,
+        };
+        let value = match (c.growth, good.get(i)) {
+            (false, _) => watched[i],
+            (true, Some(&base)) if base > 0.0 => watched[i] / base,
+            (true, _) => continue,
+        };
+        if !c.holds(value) {
+            out.push(format!("{}: {value:.4e}", c.text));
+        }
+    }
+    out.join(", ")
+}
+
+/// A failed check in words, for the log.
+pub(super) fn describe_event(e: &GuardEvent) -> String {
+    let head = format!(
+        "guard failed after global step {} (phase `{}`, window {}): {}",
+        e.at_step, e.phase, e.window, e.failed
+    );
+    match e.to_step {
+        Some(to) => format!(
+            "{head}; back to step {to}, learning rate x {} for the cool-down, fresh samples",
+            e.lr_factor
+        ),
+        None => format!(
+            "{head}; no rollback (this phase's retries are used up, or none of its states passed a check), going on"
+        ),
     }
 }

@@ -2,7 +2,9 @@
 //! about any particular PDE.
 //!
 //! - [`sample`]: points of each term per step; [`step`]: loss + gradient over active terms;
-//! - [`plan`]: the schedule flattened and scaled by the budget; [`run`]: the whole run;
+//! - [`plan`]: the schedule flattened and scaled by the budget; [`run`]: the whole run, a
+//!   `Trainer` (its state) through `phase_adam` and `phase_lbfgs` in a [`run_dir`], stopping
+//!   with an [`error`] if it must;
 //! - [`adam`], [`lbfgs`], [`schedule`]: optimisers and learning rates;
 //! - [`causal`], [`balance`]: causal weights over time slabs of a term, and adaptive term
 //!   weights from gradient norms;
@@ -17,15 +19,22 @@ pub mod balance;
 pub mod bench;
 pub mod causal;
 pub mod checkpoint;
+pub mod error;
 pub mod exact;
 pub mod export;
 pub mod guard;
+mod history;
 pub mod lbfgs;
 pub mod monitor;
+mod phase_adam;
+mod phase_lbfgs;
 pub mod plan;
+mod progress;
 pub mod rng;
 pub mod run;
+pub mod run_dir;
 pub mod sample;
 pub mod schedule;
 pub mod step;
 pub mod trained;
+mod trainer;

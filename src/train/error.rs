@@ -1,0 +1,118 @@
+//! Why a run stopped before its summary. Typed, so callers (the command line, sweeps,
+//! tests) tell bad input from a diverged run from a requested stop without reading words.
+
+use std::path::PathBuf;
+
+use super::adam::AdamConfigError;
+use super::atomic::WriteError;
+use super::checkpoint::CheckpointError;
+use super::export::ExportError;
+use super::lbfgs::LbfgsConfigError;
+use super::rng::InvalidRngState;
+use super::sample::SampleError;
+use super::schedule::ScheduleError;
+use crate::compile::CompileError;
+use crate::exec::NetError;
+
+/// Why a run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The spec has no phases to run.
+    #[error("the spec has no train block: nothing to run")]
+    NoTrainBlock,
+    /// A fresh run was pointed at a directory that holds something.
+    #[error(
+        "output directory {} already exists and is not empty: choose another --out, or continue it with --resume",
+        .0.display()
+    )]
+    OutputNotEmpty(PathBuf),
+    /// The model does not compile to a program the engine runs.
+    #[error(transparent)]
+    Compile(#[from] CompileError),
+    /// The network cannot be built, or saved parameters do not fit it.
+    #[error(transparent)]
+    Net(#[from] NetError),
+    /// A term's points cannot be drawn (e.g. its data rows are missing).
+    #[error(transparent)]
+    Sample(#[from] SampleError),
+    /// A phase's learning-rate schedule is outside its domain.
+    #[error(transparent)]
+    Schedule(#[from] ScheduleError),
+    /// An Adam setting is outside its domain.
+    #[error(transparent)]
+    Adam(#[from] AdamConfigError),
+    /// An L-BFGS setting is outside its domain.
+    #[error(transparent)]
+    Lbfgs(#[from] LbfgsConfigError),
+    /// The checkpoint cannot be read or written.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// The checkpoint holds a random-generator state no generator reaches.
+    #[error("checkpoint has an invalid RNG state: {0}")]
+    Rng(#[from] InvalidRngState),
+    /// The checkpoint holds a guard or balance state that does not fit the run.
+    #[error("checkpoint has an invalid {what} state{detail}")]
+    SavedState {
+        /// `guard` or `balance`.
+        what: &'static str,
+        /// Why, with a leading `: `, or empty.
+        detail: String,
+    },
+    /// The weights could not be exported.
+    #[error(transparent)]
+    Export(#[from] ExportError),
+    /// An output file could not be written (nothing is left half-written).
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    /// A file or directory of the run could not be read or made.
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        /// What was being done (`read`, `create`, `keep the checkpoint as`).
+        action: &'static str,
+        /// The path.
+        path: PathBuf,
+        /// The system's reason.
+        source: std::io::Error,
+    },
+    /// A loss term or the gradient became non-finite; the last good checkpoint is kept.
+    #[error(
+        "{what} became non-finite at step {step} of phase `{phase}` (global step {global}, window {window}); the last good checkpoint is {}",
+        checkpoint.display()
+    )]
+    NonFinite {
+        /// `loss term `name`` or `the gradient`.
+        what: String,
+        /// The phase.
+        phase: String,
+        /// Step within the phase.
+        step: u64,
+        /// Global step.
+        global: u64,
+        /// The curriculum window there.
+        window: f64,
+        /// The checkpoint kept.
+        checkpoint: PathBuf,
+    },
+    /// An L-BFGS phase stopped on a non-finite value.
+    #[error("L-BFGS phase `{phase}` stopped: {reason}")]
+    LbfgsStopped {
+        /// The phase.
+        phase: String,
+        /// The optimiser's reason, in words.
+        reason: String,
+    },
+    /// The run stopped where it was asked to (a checkpoint was written there).
+    #[error("stopped after global step {0}")]
+    Stopped(u64),
+}
+
+impl TrainError {
+    /// Whether the run diverged (rather than being refused, failing on I/O, or stopping
+    /// where asked): then `failed.json` names the cause.
+    pub fn diverged(&self) -> bool {
+        matches!(
+            self,
+            TrainError::NonFinite { .. } | TrainError::LbfgsStopped { .. }
+        )
+    }
+}

@@ -1,0 +1,343 @@
+//! An Adam phase: per step, fresh points, the loss and its gradient, the update; around the
+//! steps, the guard's checks (and rollbacks) and the checkpoints.
+
+use std::fmt::Write as _;
+
+use super::adam::{Adam, AdamConfig};
+use super::balance::Balancer;
+use super::checkpoint::{OptimiserState, Position};
+use super::error::TrainError;
+use super::guard::{GuardEvent, Snapshot, fresh_stream, is_check};
+use super::guard::{describe_event, failed_conditions};
+use super::schedule::Schedule;
+use super::step::LossRunner;
+use super::trainer::Trainer;
+use crate::exec::{Float, Net};
+use crate::spec::Model;
+use crate::spec::model::{Guard, LrSchedule, Optimizer};
+
+/// Each term's sum over the steps since the guard's last check.
+struct Interval {
+    sums: Vec<f64>,
+    steps: usize,
+}
+
+impl Interval {
+    /// The means since the last check, and a fresh start.
+    fn take_means(&mut self) -> Vec<f64> {
+        let n = self.steps.max(1) as f64;
+        let means = self.sums.iter().map(|v| v / n).collect();
+        self.sums.iter_mut().for_each(|v| *v = 0.0);
+        self.steps = 0;
+        means
+    }
+}
+
+impl<F: Float> Trainer<'_, F> {
+    /// Runs Adam phase `pi` from its step `first_step`; with `stop_after`, stops with
+    /// [`TrainError::Stopped`] after that global step (a checkpoint is written there).
+    pub(super) fn adam_phase(
+        &mut self,
+        pi: usize,
+        first_step: u64,
+        stop_after: Option<u64>,
+    ) -> Result<(), TrainError> {
+        let (m, pp) = (self.m, self.phases[pi].clone());
+        let phase = &m.phases[pp.phase];
+        let n = pp.steps();
+        let Optimizer::Adam { lr, clip, .. } = &phase.optimizer else {
+            unreachable!("planned as Adam")
+        };
+        let schedule = match lr {
+            LrSchedule::Constant(v) => Schedule::constant(*v)?,
+            LrSchedule::Cosine { from, to } => Schedule::cosine(*from, *to, n)?,
+        };
+        // One Adam carries its moments from phase to phase, as a single optimiser object
+        // with a learning-rate schedule does: fresh moments at a phase start make the
+        // first steps full-size in every direction and spike the loss.
+        let mut adam = match self.adam_state.take() {
+            Some(s) => Adam::resume(AdamConfig::default(), s)?,
+            _ => Adam::new(self.net.n_params(), AdamConfig::default())?,
+        };
+        let guard = m.guard.as_ref().filter(|g| g.phases.contains(&pp.phase));
+        if first_step == 0 {
+            self.guard_run.start_phase();
+        }
+        if let Some(gd) = guard {
+            self.guard_phase_start(gd, pi, first_step, &adam);
+        }
+        let mut interval = Interval {
+            sums: vec![0.0; m.losses.len()],
+            steps: 0,
+        };
+        let mut last_checkpoint = first_step;
+        let mut step = first_step;
+        while step < n {
+            let window = pp.window_at(step);
+            let rate = schedule.lr(step)
+                * pp.lr_factor(step)
+                * guard.map_or(1.0, |gd| self.guard_run.lr_factor(gd));
+            self.adam_step(pi, step, window, rate, *clip, &mut adam)?;
+            (interval.sums.iter_mut().zip(&self.values)).for_each(|(a, v)| *a += v);
+            interval.steps += 1;
+            let g = self.global(Position { phase: pi, step });
+            let done = step + 1;
+            step = done;
+            // A guarded phase checkpoints only states that passed a check, so a resumed
+            // run never starts from a state the guard would have rolled back.
+            let mut checkpoint_due = done < n && done % self.settings.checkpoint_every == 0;
+            if let Some(gd) = guard {
+                checkpoint_due = false;
+                if is_check(gd, &pp, done) {
+                    let watched = interval.take_means();
+                    match self.guard_check(gd, pi, done, window, watched, &mut adam)? {
+                        Some(back_to) => step = back_to,
+                        None => {
+                            let since = done - last_checkpoint;
+                            checkpoint_due = done < n && since >= self.settings.checkpoint_every;
+                        }
+                    }
+                }
+            }
+            let stop = stop_after == Some(g + 1);
+            if stop || checkpoint_due {
+                last_checkpoint = step;
+                let opt = OptimiserState::Adam(adam.state().clone());
+                self.save(Position { phase: pi, step }, opt)?;
+            }
+            if stop {
+                return Err(TrainError::Stopped(g + 1));
+            }
+        }
+        self.adam_state = Some(adam.state().clone());
+        Ok(())
+    }
+
+    /// One Adam step of phase `pi` at `step`: fresh points, balance weights if due, loss
+    /// and gradient, diagnostics if due, clipping, the update, the history row.
+    fn adam_step(
+        &mut self,
+        pi: usize,
+        step: u64,
+        window: f64,
+        rate: f64,
+        clip: Option<f64>,
+        adam: &mut Adam<F>,
+    ) -> Result<(), TrainError> {
+        let m = self.m;
+        let phase = &m.phases[self.phases[pi].phase];
+        let active = &phase.losses;
+        let g = self.global(Position { phase: pi, step });
+        let rng = &mut self.rng;
+        let mut uniform = || rng.uniform();
+        (self.runner).sample(m, active, window, self.settings.points, &mut uniform)?;
+        if let Some(b) = phase.balance
+            && Balancer::due(b.every, step)
+        {
+            let norms =
+                (self.runner).term_gradient_norms(&self.net, active, window, &mut self.grad);
+            self.balancer.update(active, &norms, b.alpha);
+            self.runner.set_term_scales(&self.balancer.weights);
+            (self.balance_rows).push_row(g, &phase.name, window, &self.balancer.weights);
+        }
+        let total = (self.runner).evaluate(&self.net, active, window, Some(&mut self.grad));
+        for (v, r) in self.values.iter_mut().zip(&self.runner.values) {
+            *v = r.to_f64();
+        }
+        if !total.is_finite() || self.grad.iter().any(|x| !x.is_finite()) {
+            let what = (active.iter())
+                .find(|&&k| !self.values[k].is_finite())
+                .map_or("the gradient".to_string(), |&k| {
+                    format!("loss term `{}`", m.losses[k].name)
+                });
+            return Err(self.fail(TrainError::NonFinite {
+                what,
+                phase: phase.name.clone(),
+                step,
+                global: g,
+                window,
+                checkpoint: self.dir.checkpoint(),
+            }));
+        }
+        let diagnose = (self.settings.diagnostics_every).is_some_and(|every| g % every == 0);
+        // Gradient norms at the step's parameters, before any clipping; the parameters
+        // themselves, for the size of the update.
+        let before = diagnose.then(|| {
+            let mut row = vec![rate];
+            let (runner, net) = (&mut self.runner, &self.net);
+            row.extend(gradient_norms(m, runner, net, active, window, &self.grad));
+            (row, self.net.params().to_vec())
+        });
+        if let Some(c) = clip {
+            clip_norm(&mut self.grad, c);
+        }
+        adam.step(self.net.params_mut(), &self.grad, rate);
+        if let Some((mut row, params)) = before {
+            row.extend(step_norms(&params, self.net.params()));
+            row.extend(self.monitors.values(m, &self.net, window));
+            self.diagnostics.push_row(g, &phase.name, window, &row);
+        }
+        self.tally.adam_steps += 1;
+        self.guard_run.tick();
+        (self.history).push(g, &phase.name, window, &self.values, total.to_f64(), rate);
+        self.last_values.clone_from(&self.values);
+        let rollbacks = self.guard_run.counters.events.len();
+        let values = &self.values;
+        self.progress.update(
+            g + 1,
+            || {
+                let mut msg = format!(
+                    "{} w={window} {}",
+                    phase.name,
+                    term_message(m, values, active)
+                );
+                if rollbacks > 0 {
+                    let _ = write!(msg, "  guard: {rollbacks} failed checks");
+                }
+                msg
+            },
+            false,
+        );
+        Ok(())
+    }
+
+    /// The guarded phase's start (or resume point) is its first good state if the monitors
+    /// hold there (term conditions need steps to average over and wait for the first check).
+    fn guard_phase_start(&mut self, gd: &Guard, pi: usize, first_step: u64, adam: &Adam<F>) {
+        let m = self.m;
+        let window = self.phases[pi].window_at(first_step);
+        let watched = self.monitors.values(m, &self.net, window);
+        if failed_conditions(gd, &watched, &[], m.monitors.len(), &[]).is_empty() {
+            let snap = self.snapshot(first_step, adam, vec![]);
+            self.guard_run.passed(snap);
+        }
+    }
+
+    /// The state after `step` steps of the phase, as the guard keeps it.
+    fn snapshot(&self, step: u64, adam: &Adam<F>, watched: Vec<f64>) -> Snapshot<F> {
+        Snapshot::new(
+            step,
+            self.net.params().to_vec(),
+            adam.state().clone(),
+            self.rng.state(),
+            watched,
+            self.history.rows.len(),
+            self.diagnostics.rows.len(),
+        )
+        .with_balance(&self.balancer.weights)
+    }
+
+    /// A guard check after `done` steps of phase `pi`, with each term's mean since the last
+    /// check. Passed: the state is the new good one, and `None`. Failed: back to the last
+    /// good state if the guard has retries left, and the step it resumes at.
+    fn guard_check(
+        &mut self,
+        gd: &Guard,
+        pi: usize,
+        done: u64,
+        window: f64,
+        term_means: Vec<f64>,
+        adam: &mut Adam<F>,
+    ) -> Result<Option<u64>, TrainError> {
+        let m = self.m;
+        let phase = &m.phases[self.phases[pi].phase];
+        // Watched values: the monitors, then each term's mean since the last check.
+        let mut watched = self.monitors.values(m, &self.net, window);
+        watched.extend(term_means);
+        let good = self.guard_run.good_values();
+        let failed = failed_conditions(gd, &watched, good, m.monitors.len(), &phase.losses);
+        if failed.is_empty() {
+            let snap = self.snapshot(done, adam, watched);
+            self.guard_run.passed(snap);
+            return Ok(None);
+        }
+        let event = GuardEvent {
+            phase: phase.name.clone(),
+            at_step: self.global(Position {
+                phase: pi,
+                step: done,
+            }),
+            window,
+            failed,
+            to_step: None,
+            lr_factor: 1.0,
+        };
+        let base = self.global(Position { phase: pi, step: 0 });
+        let n_events = self.guard_run.counters.events.len();
+        let mut back_to = None;
+        if let Some(snap) = self.guard_run.failed(gd, event, base).cloned() {
+            self.net.params_mut().copy_from_slice(&snap.params);
+            *adam = Adam::resume(AdamConfig::default(), snap.adam)?;
+            self.rng = fresh_stream(&snap.rng, n_events);
+            self.history.rows.truncate(snap.history_len);
+            self.diagnostics.rows.truncate(snap.diagnostics_len);
+            if self.balanced {
+                self.balancer.weights.clone_from(&snap.balance);
+                self.runner.set_term_scales(&self.balancer.weights);
+                self.balance_rows.truncate_to_step(base + snap.step);
+            }
+            back_to = Some(snap.step);
+        }
+        if let Some(e) = self.guard_run.counters.events.get(n_events) {
+            eprintln!("{}", describe_event(e));
+        }
+        Ok(back_to)
+    }
+}
+
+pub(super) fn term_message(m: &Model, values: &[f64], active: &[usize]) -> String {
+    active
+        .iter()
+        .map(|&k| format!("{} {:.3e}", m.losses[k].name, values[k]))
+        .collect::<Vec<_>>()
+        .join("  ")
+}
+
+/// The Euclidean norm, summed in f64.
+fn norm<F: Float>(v: &[F]) -> f64 {
+    v.iter()
+        .map(|x| x.to_f64() * x.to_f64())
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Scales `g` down to Euclidean norm `max` if it is longer (global gradient-norm clipping).
+pub(super) fn clip_norm<F: Float>(g: &mut [F], max: f64) {
+    let n = norm(g);
+    if n > max {
+        let k = F::from_f64(max / n);
+        g.iter_mut().for_each(|x| *x *= k);
+    }
+}
+
+/// grad_total and the gradient norm of each term (0 where inactive), at the network's
+/// parameters on the current batch: `grad` is the total's gradient, before any clipping.
+pub(super) fn gradient_norms<F: Float>(
+    m: &Model,
+    runner: &mut LossRunner<F>,
+    net: &Net<F>,
+    active: &[usize],
+    window: f64,
+    grad: &[F],
+) -> Vec<f64> {
+    let mut scratch = vec![<F as Float>::zero(); grad.len()];
+    let per_term = runner.term_gradient_norms(net, active, window, &mut scratch);
+    let mut row = vec![norm(grad)];
+    row.extend((0..m.losses.len()).map(|k| {
+        active
+            .iter()
+            .position(|&a| a == k)
+            .map_or(0.0, |i| per_term[i])
+    }));
+    row
+}
+
+/// The norm of an Adam update (`after` − `before`) and of the parameters after it.
+pub(super) fn step_norms<F: Float>(before: &[F], after: &[F]) -> [f64; 2] {
+    let step: Vec<f64> = after
+        .iter()
+        .zip(before)
+        .map(|(a, b)| a.to_f64() - b.to_f64())
+        .collect();
+    [norm(&step), norm(after)]
+}

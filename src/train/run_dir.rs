@@ -1,0 +1,127 @@
+//! A run's directory and the files in it: where each lives, how a fresh run claims the
+//! directory, and the markers of a run that stopped (`failed.json`) or kept its checkpoints.
+//! What the files hold is written by their owners (history, checkpoint, export, the run).
+
+use std::path::{Path, PathBuf};
+
+use super::atomic::write_atomic;
+use super::error::TrainError;
+
+/// The directory of one run.
+#[derive(Clone, Debug)]
+pub struct RunDir {
+    root: PathBuf,
+}
+
+impl RunDir {
+    /// A directory that already holds a run (to resume or to read).
+    pub fn existing(root: &Path) -> RunDir {
+        RunDir {
+            root: root.to_path_buf(),
+        }
+    }
+
+    /// Claims `root` for a fresh run: refused if it holds anything, then created with the
+    /// run's identity (`spec.pinn`, `settings.json`) and its resolved plan (`plan.json`).
+    pub fn create(
+        root: &Path,
+        spec_text: &str,
+        settings_json: &str,
+        plan_json: &str,
+    ) -> Result<RunDir, TrainError> {
+        let non_empty = std::fs::read_dir(root).is_ok_and(|mut d| d.next().is_some());
+        if non_empty {
+            return Err(TrainError::OutputNotEmpty(root.to_path_buf()));
+        }
+        std::fs::create_dir_all(root).map_err(|source| TrainError::Io {
+            action: "create",
+            path: root.to_path_buf(),
+            source,
+        })?;
+        let dir = RunDir::existing(root);
+        write_atomic(&dir.spec(), spec_text.as_bytes())?;
+        write_atomic(&dir.settings(), settings_json.as_bytes())?;
+        write_atomic(&dir.plan(), plan_json.as_bytes())?;
+        Ok(dir)
+    }
+
+    /// The directory itself.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// `spec.pinn`: the spec text as run.
+    pub fn spec(&self) -> PathBuf {
+        self.root.join("spec.pinn")
+    }
+
+    /// `settings.json`: the run's identity.
+    pub fn settings(&self) -> PathBuf {
+        self.root.join("settings.json")
+    }
+
+    /// `plan.json`: phases, stages and point counts as they run.
+    pub fn plan(&self) -> PathBuf {
+        self.root.join("plan.json")
+    }
+
+    /// `checkpoint.json`: the latest checkpoint.
+    pub fn checkpoint(&self) -> PathBuf {
+        self.root.join("checkpoint.json")
+    }
+
+    /// `history.csv`.
+    pub fn history(&self) -> PathBuf {
+        self.root.join("history.csv")
+    }
+
+    /// `diagnostics.csv` (`--diagnostics N`).
+    pub fn diagnostics(&self) -> PathBuf {
+        self.root.join("diagnostics.csv")
+    }
+
+    /// `balance.csv` (phases that balance their terms).
+    pub fn balance(&self) -> PathBuf {
+        self.root.join("balance.csv")
+    }
+
+    /// `weights.safetensors`.
+    pub fn weights(&self) -> PathBuf {
+        self.root.join("weights.safetensors")
+    }
+
+    /// `summary.json`: present only once the run finished.
+    pub fn summary(&self) -> PathBuf {
+        self.root.join("summary.json")
+    }
+
+    /// `failed.json`: present only after the run diverged.
+    pub fn failed(&self) -> PathBuf {
+        self.root.join("failed.json")
+    }
+
+    /// Copies the latest checkpoint to `checkpoints/<global>.json` (`--keep-checkpoints`).
+    pub fn keep_checkpoint(&self, global: u64) -> Result<(), TrainError> {
+        let dir = self.root.join("checkpoints");
+        let kept = dir.join(format!("{global}.json"));
+        std::fs::create_dir_all(&dir)
+            .and_then(|_| std::fs::copy(self.checkpoint(), &kept))
+            .map_err(|source| TrainError::Io {
+                action: "keep the checkpoint as",
+                path: kept,
+                source,
+            })?;
+        Ok(())
+    }
+
+    /// Records why the run diverged; best effort, since the run is already failing.
+    pub fn mark_failed(&self, message: &str) {
+        let json = serde_json::json!({ "error": message });
+        let _ = write_atomic(&self.failed(), json.to_string().as_bytes());
+    }
+
+    /// Removes the mark of an earlier divergence (a resumed run starts clean).
+    pub fn clear_failed(&self) {
+        let _ = std::fs::remove_file(self.failed());
+    }
+}

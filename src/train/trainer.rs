@@ -1,0 +1,301 @@
+//! The state a run threads through its phases — network, sampler, loss runner, monitors,
+//! guard, balance weights, tables, progress — and what is done with all of it at once:
+//! starting fresh or from a checkpoint, saving a checkpoint, failing, and the summary.
+//! The phases themselves are [`super::phase_adam`] and [`super::phase_lbfgs`].
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+use faer::Par;
+
+use super::adam::AdamState;
+use super::balance::Balancer;
+use super::checkpoint::{self, Checkpoint, OptimiserState, Position};
+use super::error::TrainError;
+use super::guard::{GuardCounters, GuardRun};
+use super::history::History;
+use super::monitor::Monitors;
+use super::phase_adam::term_message;
+use super::plan::PlannedPhase;
+use super::progress::Progress;
+use super::rng::TrainRng;
+use super::run::export_weights;
+use super::run::{Settings, Summary};
+use super::run_dir::RunDir;
+use super::step::LossRunner;
+use crate::compile::Program;
+use crate::exec::{Float, Net};
+use crate::spec::Model;
+
+/// The checkpoint label carrying the wall time spent on the run so far.
+const WALL_LABEL: &str = "wall_seconds";
+/// The checkpoint label carrying the guard's counters and events (JSON).
+const GUARD_LABEL: &str = "guard";
+/// Checkpoint label of the terms' balance weights (runs with a balanced phase).
+const BALANCE_LABEL: &str = "balance";
+
+fn phases_total(phases: &[PlannedPhase]) -> u64 {
+    phases.iter().map(PlannedPhase::steps).sum()
+}
+
+/// How a run begins: in a fresh directory with its identity and plan, or from the
+/// checkpoint of the directory's run.
+pub(super) enum RunStart<'s> {
+    Fresh {
+        spec_text: &'s str,
+        settings_json: String,
+        plan_json: String,
+    },
+    Resume,
+}
+
+/// Counts for the summary.
+#[derive(Default)]
+pub(super) struct Tally {
+    pub adam_steps: u64,
+    pub lbfgs_iterations: u64,
+    pub lbfgs_stops: Vec<String>,
+}
+
+/// Everything a run carries from step to step and phase to phase.
+pub(super) struct Trainer<'a, F: Float> {
+    pub m: &'a Model,
+    pub settings: &'a Settings,
+    pub dir: RunDir,
+    pub phases: Vec<PlannedPhase>,
+    /// Where the run starts (a fresh run: phase 0, step 0).
+    pub start: Position,
+    pub net: Net<F>,
+    pub rng: TrainRng,
+    pub runner: LossRunner<F>,
+    pub monitors: Monitors<F>,
+    /// The gradient buffer of every step.
+    pub grad: Vec<F>,
+    /// The terms' values at the last evaluation, and at the last step of a phase.
+    pub values: Vec<f64>,
+    pub last_values: Vec<f64>,
+    pub history: History,
+    pub diagnostics: History,
+    pub balance_rows: History,
+    pub balancer: Balancer,
+    /// Whether any phase balances its terms (then the weights are checkpointed).
+    pub balanced: bool,
+    pub guard_run: GuardRun<F>,
+    pub progress: Progress,
+    /// Adam's moments, carried from one Adam phase to the next.
+    pub adam_state: Option<AdamState<F>>,
+    pub tally: Tally,
+    started: Instant,
+    /// Wall time spent on this run by the processes before this one (resumed runs).
+    earlier_seconds: f64,
+}
+
+impl<'a, F: Float> Trainer<'a, F> {
+    /// A fresh run of `program` in `out`, or the run in `out` continued from its
+    /// checkpoint. The network and monitors are built before a fresh directory is claimed,
+    /// so bad input leaves nothing behind.
+    pub fn new(
+        m: &'a Model,
+        settings: &'a Settings,
+        out: &Path,
+        phases: Vec<PlannedPhase>,
+        program: &Program,
+        start: RunStart<'_>,
+    ) -> Result<Trainer<'a, F>, TrainError> {
+        let par = if settings.threads > 1 {
+            Par::rayon(settings.threads)
+        } else {
+            Par::Seq
+        };
+        let net: Net<F> = Net::new(program.net.clone(), settings.seed)?;
+        let monitors = Monitors::new(m, par)?;
+        let resume = matches!(start, RunStart::Resume);
+        let dir = match start {
+            RunStart::Resume => RunDir::existing(out),
+            RunStart::Fresh {
+                spec_text,
+                settings_json,
+                plan_json,
+            } => RunDir::create(out, spec_text, &settings_json, &plan_json)?,
+        };
+        let n_params = net.n_params();
+        let total = phases_total(&phases);
+        let mut t = Trainer {
+            m,
+            settings,
+            dir,
+            phases,
+            start: Position { phase: 0, step: 0 },
+            net,
+            rng: TrainRng::from_seed(settings.seed),
+            runner: LossRunner::new(m, program, par),
+            monitors,
+            grad: vec![<F as Float>::zero(); n_params],
+            values: vec![0.0; m.losses.len()],
+            last_values: vec![0.0; m.losses.len()],
+            history: History::new(m),
+            diagnostics: History::diagnostics(m),
+            balance_rows: History::balance(m),
+            balancer: Balancer::new(m.losses.len()),
+            balanced: m.phases.iter().any(|p| p.balance.is_some()),
+            guard_run: GuardRun::resume(GuardCounters::default()),
+            progress: Progress::new(total, 0),
+            adam_state: None,
+            tally: Tally::default(),
+            started: Instant::now(),
+            earlier_seconds: 0.0,
+        };
+        if resume {
+            t.restore()?;
+        }
+        t.runner.set_term_scales(&t.balancer.weights);
+        t.progress.resume_at(t.global(t.start));
+        Ok(t)
+    }
+
+    /// Global step of a position: the steps of the phases before it, plus its own.
+    pub fn global(&self, pos: Position) -> u64 {
+        let before: u64 = self.phases[..pos.phase].iter().map(|p| p.steps()).sum();
+        before + pos.step
+    }
+
+    /// Restores the network, sampler, optimiser, guard, balance and tables from the
+    /// checkpoint.
+    fn restore(&mut self) -> Result<(), TrainError> {
+        let m = self.m;
+        let c: Checkpoint<F> = checkpoint::load(&self.dir.checkpoint(), self.net.n_params())?;
+        self.net.set_params(&c.params)?;
+        self.rng = TrainRng::from_state(&c.rng)?;
+        self.start = c.position;
+        if let OptimiserState::Adam(s) = c.optimiser {
+            self.adam_state = Some(s);
+        }
+        if let Some(text) = c.labels.get(GUARD_LABEL) {
+            let counters = serde_json::from_str(text).map_err(|e| TrainError::SavedState {
+                what: "guard",
+                detail: format!(": {e}"),
+            })?;
+            self.guard_run = GuardRun::resume(counters);
+        }
+        if let Some(text) = c.labels.get(BALANCE_LABEL) {
+            self.balancer = (serde_json::from_str::<Balancer>(text).ok())
+                .filter(|b| b.weights.len() == m.losses.len())
+                .ok_or(TrainError::SavedState {
+                    what: "balance",
+                    detail: String::new(),
+                })?;
+        }
+        self.earlier_seconds = (c.labels.get(WALL_LABEL))
+            .and_then(|v| v.parse::<f64>().ok())
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .unwrap_or(0.0);
+        let upto = self.global(self.start);
+        self.history = History::read(History::new(m), &self.dir.history(), upto)?;
+        if self.balanced && self.dir.balance().exists() {
+            self.balance_rows = History::read(History::balance(m), &self.dir.balance(), upto)?;
+        }
+        if self.settings.diagnostics_every.is_some() && self.dir.diagnostics().exists() {
+            let diag = History::diagnostics(m);
+            self.diagnostics = History::read(diag, &self.dir.diagnostics(), upto)?;
+        }
+        Ok(())
+    }
+
+    /// Writes a checkpoint at `pos` with the optimiser state `opt`, then the tables that
+    /// go with it.
+    pub fn save(&self, pos: Position, opt: OptimiserState<F>) -> Result<(), TrainError> {
+        let wall = self.earlier_seconds + self.started.elapsed().as_secs_f64();
+        let mut labels = BTreeMap::from([(WALL_LABEL.to_string(), wall.to_string())]);
+        if self.m.guard.is_some() {
+            let json = serde_json::to_string(&self.guard_run.counters).expect("plain data");
+            labels.insert(GUARD_LABEL.to_string(), json);
+        }
+        if self.balanced {
+            let json = serde_json::to_string(&self.balancer).expect("plain data");
+            labels.insert(BALANCE_LABEL.to_string(), json);
+        }
+        let c = Checkpoint {
+            position: pos,
+            params: self.net.params().to_vec(),
+            optimiser: opt,
+            rng: self.rng.state(),
+            labels,
+        };
+        checkpoint::save(&self.dir.checkpoint(), &c)?;
+        if self.settings.keep_checkpoints {
+            self.dir.keep_checkpoint(self.global(pos))?;
+        }
+        if self.settings.diagnostics_every.is_some() {
+            self.diagnostics.write(&self.dir.diagnostics())?;
+        }
+        if self.balanced {
+            self.balance_rows.write(&self.dir.balance())?;
+        }
+        self.history.write(&self.dir.history())
+    }
+
+    /// The end of phase `pi`: its last values shown, and a checkpoint at the next phase's
+    /// start carrying Adam's moments (none after L-BFGS).
+    pub fn phase_done(&mut self, pi: usize) -> Result<(), TrainError> {
+        let m = self.m;
+        let phase = &m.phases[self.phases[pi].phase];
+        let end = self.global(Position {
+            phase: pi,
+            step: self.phases[pi].steps(),
+        });
+        let values = &self.last_values;
+        let msg = || {
+            format!(
+                "{} done: {}",
+                phase.name,
+                term_message(m, values, &phase.losses)
+            )
+        };
+        self.progress.update(end, msg, true);
+        let carried = match &self.adam_state {
+            Some(s) => OptimiserState::Adam(s.clone()),
+            None => OptimiserState::Fresh,
+        };
+        self.save(
+            Position {
+                phase: pi + 1,
+                step: 0,
+            },
+            carried,
+        )
+    }
+
+    /// The run diverged: the history so far and `failed.json` are written (best effort;
+    /// the last good checkpoint stays as it is), and `err` is returned.
+    pub fn fail(&self, err: TrainError) -> TrainError {
+        let _ = self.history.write(&self.dir.history());
+        self.dir.mark_failed(&err.to_string());
+        err
+    }
+
+    /// The end of the run: weights exported, `summary.json` written.
+    pub fn finish(self) -> Result<Summary, TrainError> {
+        self.progress.finish();
+        export_weights(self.m, &self.net, self.settings, &self.dir.weights())?;
+        let final_terms = (self.m.losses.iter())
+            .zip(&self.last_values)
+            .map(|(t, &v)| (t.name.clone(), v))
+            .collect();
+        let wall = self.started.elapsed().as_secs_f64();
+        let summary = Summary {
+            final_total: self.last_values.iter().sum(),
+            final_terms,
+            adam_steps: self.tally.adam_steps,
+            lbfgs_iterations: self.tally.lbfgs_iterations,
+            lbfgs_stops: self.tally.lbfgs_stops,
+            wall_seconds: wall,
+            total_wall_seconds: self.earlier_seconds + wall,
+            guard_events: self.guard_run.counters.events.clone(),
+            settings: self.settings.clone(),
+        };
+        let json = serde_json::to_string_pretty(&summary).expect("plain data");
+        super::atomic::write_atomic(&self.dir.summary(), json.as_bytes())?;
+        Ok(summary)
+    }
+}
