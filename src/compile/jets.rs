@@ -122,35 +122,3 @@ pub(crate) fn sorted_set(mut comps: Vec<Deriv>) -> Result<JetSet, JetSetError> {
     comps.dedup();
     JetSet::new(comps)
 }
-
-/// Human-readable form of per-output jets: `zh: value, dx, dt; u: value, dx`.
-pub fn describe(g: &Graph, jets: &BTreeMap<usize, JetSet>) -> String {
-    jets.iter()
-        .map(|(&o, js)| {
-            let comps: Vec<String> = js.comps().iter().map(|&d| component_name(g, d)).collect();
-            format!("{}: {}", g.output_names[o], comps.join(", "))
-        })
-        .collect::<Vec<_>>()
-        .join("; ")
-}
-
-/// `value`, `dx`, `dt`, `dxx`, `dxt`, ... (coordinate names in order).
-pub fn component_name(g: &Graph, d: Deriv) -> String {
-    if d.order() == 0 {
-        return "value".into();
-    }
-    let mut s = String::from("d");
-    for c in d.indices() {
-        s.push_str(&g.coord_names[c]);
-    }
-    s
-}
-
-/// [`describe`] of the jets `roots` read, or why they cannot be computed (reports print
-/// rather than fail).
-pub fn describe_read(g: &Graph, roots: &[Id]) -> String {
-    match jets_read(g, roots) {
-        Ok(jets) => describe(g, &jets),
-        Err(e) => format!("not computable: {e}"),
-    }
-}

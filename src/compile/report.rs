@@ -4,8 +4,8 @@
 
 use std::fmt::Write;
 
-use super::jets::{component_name, describe_read, jets_read};
-use crate::expr::print::{latex, plain};
+use super::jets::jets_read;
+use crate::expr::print::{component_name, jets_text, latex, plain};
 use crate::expr::{Graph, Id, Node};
 use crate::spec::Model;
 
@@ -44,7 +44,7 @@ pub fn compile_report(m: &Model, f: Format) -> String {
     for e in &m.equations {
         let _ = writeln!(out, "  {}:", e.name);
         let _ = writeln!(out, "    residual = {}", show(g, e.residual, f));
-        let _ = writeln!(out, "    jets: {}", describe_read(g, &[e.residual]));
+        let _ = writeln!(out, "    jets: {}", jets_text(g, &[e.residual]));
     }
     let _ = writeln!(
         out,
@@ -80,7 +80,7 @@ pub fn compile_report(m: &Model, f: Format) -> String {
                 "    integrals: {integrals} (trapezoid over the grid at each sampled time)"
             );
         }
-        let _ = writeln!(out, "    jets: {}", describe_read(g, &roots));
+        let _ = writeln!(out, "    jets: {}", jets_text(g, &roots));
     }
     let all: Vec<Id> = m.losses.iter().map(|t| t.body).collect();
     let _ = writeln!(out, "\njet set (what the network must compute)");

@@ -67,7 +67,7 @@ impl Deriv {
 
 impl fmt::Display for Deriv {
     /// `value`, or `d0`, `d0d1`, … by coordinate index (names need the graph: see
-    /// [`crate::compile::jets::component_name`]).
+    /// [`crate::expr::print::component_name`]).
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.order() == 0 {
             return write!(f, "value");

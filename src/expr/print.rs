@@ -4,6 +4,7 @@
 //! parentheses appear only where precedence needs them.
 
 use super::Fun;
+use super::deriv::Deriv;
 use super::graph::{Graph, Id, Leaf, Node};
 
 /// Formats a number with six significant digits, trailing zeros removed (`%g`-like).
@@ -314,4 +315,37 @@ impl Printer<'_> {
             }
         }
     }
+}
+
+/// `value`, `dx`, `dt`, `dxx`, `dxt`, ... (coordinate names in order).
+pub fn component_name(g: &Graph, d: Deriv) -> String {
+    if d.order() == 0 {
+        return "value".into();
+    }
+    let mut s = String::from("d");
+    for c in d.indices() {
+        s.push_str(&g.coord_names[c]);
+    }
+    s
+}
+
+/// The jets `roots` read, per network output in derivative order, the value always
+/// included (the network computes values first): `zh: value, dx, dt; u: value, dx`.
+pub fn jets_text(g: &Graph, roots: &[Id]) -> String {
+    let mut per_output: std::collections::BTreeMap<u8, Vec<Deriv>> = Default::default();
+    for l in g.leaves(roots) {
+        per_output
+            .entry(l.output)
+            .or_insert_with(|| vec![Deriv::VALUE])
+            .push(l.deriv);
+    }
+    (per_output.into_iter())
+        .map(|(o, mut ds)| {
+            ds.sort();
+            ds.dedup();
+            let comps: Vec<String> = ds.iter().map(|&d| component_name(g, d)).collect();
+            format!("{}: {}", g.output_names[o as usize], comps.join(", "))
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }

@@ -3,8 +3,8 @@
 use std::fmt::Write;
 
 use super::model::{LrSchedule, Model, Optimizer, Windows};
-use crate::compile::jets::describe_read;
 use crate::expr::print::fmt_num;
+use crate::expr::print::jets_text;
 
 /// A short overview: domain, network, fields, equations, losses, data, schedule and jets.
 pub fn summary(m: &Model) -> String {
@@ -74,7 +74,7 @@ pub fn summary(m: &Model) -> String {
             "{head}{:<6} on {}{gate}{causal}; jets {}",
             t.name,
             t.points.describe(m),
-            describe_read(g, &[t.body])
+            jets_text(g, &[t.body])
         );
     }
     for d in &m.datasets {
@@ -198,6 +198,6 @@ pub fn summary(m: &Model) -> String {
         );
     }
     let all: Vec<_> = m.losses.iter().map(|t| t.body).collect();
-    let _ = writeln!(out, "  jets       {}", describe_read(g, &all));
+    let _ = writeln!(out, "  jets       {}", jets_text(g, &all));
     out
 }

@@ -9,6 +9,7 @@ use super::checkpoint::{OptimiserState, Position};
 use super::error::TrainError;
 use super::guard::{GuardEvent, Snapshot, fresh_stream, is_check};
 use super::guard::{describe_event, failed_conditions};
+use super::progress::term_message;
 use super::schedule::Schedule;
 use super::step::LossRunner;
 use super::trainer::Trainer;
@@ -283,14 +284,6 @@ impl<F: Float> Trainer<'_, F> {
         }
         Ok(back_to)
     }
-}
-
-pub(super) fn term_message(m: &Model, values: &[f64], active: &[usize]) -> String {
-    active
-        .iter()
-        .map(|&k| format!("{} {:.3e}", m.losses[k].name, values[k]))
-        .collect::<Vec<_>>()
-        .join("  ")
 }
 
 /// The Euclidean norm, summed in f64.

@@ -4,6 +4,8 @@
 use std::io::IsTerminal;
 use std::time::Instant;
 
+use crate::spec::Model;
+
 /// Progress display: a bar on a terminal, plain log lines otherwise.
 pub(super) struct Progress {
     bar: Option<indicatif::ProgressBar>,
@@ -67,4 +69,13 @@ impl Progress {
             b.finish();
         }
     }
+}
+
+/// The active terms' values, for a progress line: `pde 1.234e-3  ic 5.678e-4`.
+pub(super) fn term_message(m: &Model, values: &[f64], active: &[usize]) -> String {
+    active
+        .iter()
+        .map(|&k| format!("{} {:.3e}", m.losses[k].name, values[k]))
+        .collect::<Vec<_>>()
+        .join("  ")
 }

@@ -1,0 +1,71 @@
+//! A run's settings: its identity (spec, overrides, seed, threads, precision, budget,
+//! points) and how it records itself, as `settings.json` holds them.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::spec::overrides::Override;
+
+/// The float type a run trains in (also `--precision` of the command line).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// float32 (the default).
+    F32,
+    /// float64.
+    F64,
+}
+
+impl std::fmt::Display for Precision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        })
+    }
+}
+
+/// The identity of a run: everything needed to reproduce or resume it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    /// The spec file as given.
+    pub spec: String,
+    /// Directory that relative data paths start from (absolute).
+    pub spec_dir: PathBuf,
+    /// `--set` overrides, in order.
+    pub overrides: Vec<(String, String)>,
+    /// Sampling and initialisation seed.
+    pub seed: u64,
+    /// Threads.
+    pub threads: usize,
+    /// The float type of the run; `settings.json` names it `"f32"` or `"f64"`, and any other
+    /// name is an error when the directory is read, never a silent f32.
+    pub precision: Precision,
+    /// Step/iteration scale (1 = the spec as written).
+    pub budget: f64,
+    /// Point-count scale.
+    pub points: f64,
+    /// Adam steps between checkpoints.
+    pub checkpoint_every: u64,
+    /// Adam steps between rows of `diagnostics.csv` (none when absent). Diagnostics cost one
+    /// evaluation per term on the rows' steps and change nothing of the run.
+    #[serde(default)]
+    pub diagnostics_every: Option<u64>,
+    /// Keep every checkpoint as `checkpoints/<global step>.json` besides the latest.
+    #[serde(default)]
+    pub keep_checkpoints: bool,
+}
+
+impl Settings {
+    /// The `--set` overrides as the spec loader takes them.
+    pub fn overrides(&self) -> Vec<Override> {
+        self.overrides
+            .iter()
+            .map(|(k, v)| Override {
+                key: k.clone(),
+                value: v.clone(),
+            })
+            .collect()
+    }
+}

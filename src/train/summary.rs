@@ -1,0 +1,34 @@
+//! `summary.json`, written once a run finished.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::guard::GuardEvent;
+use super::settings::Settings;
+
+/// The outcome written to `summary.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Summary {
+    /// Final value of each loss term (evaluated on the last batch), by name.
+    pub final_terms: BTreeMap<String, f64>,
+    /// Sum of the final terms.
+    pub final_total: f64,
+    /// Adam steps taken.
+    pub adam_steps: u64,
+    /// L-BFGS iterations taken.
+    pub lbfgs_iterations: u64,
+    /// Why each L-BFGS phase stopped, in words.
+    pub lbfgs_stops: Vec<String>,
+    /// Wall time of this process's part of the run (seconds).
+    pub wall_seconds: f64,
+    /// Wall time of the whole run, over every process that worked on it (seconds); the
+    /// earlier processes' part is carried in the checkpoint.
+    #[serde(default)]
+    pub total_wall_seconds: f64,
+    /// Every failed guard check: where, why, and where the run went back to.
+    #[serde(default)]
+    pub guard_events: Vec<GuardEvent>,
+    /// The run's settings.
+    pub settings: Settings,
+}
