@@ -1,0 +1,231 @@
+//! Data sets (`data obs = csv("obs.csv", columns = [...])`) and row selections
+//! (`rows(obs, t = [0, 0.5])`): the file is read when the spec is checked, so a missing
+//! column or a selection that matches no row is reported at the spec's line.
+
+use super::Checker;
+use crate::spec::ast::{Expr, ExprKind, Name, Object, SValue, Span};
+use crate::spec::data::Table;
+use crate::spec::diag::{Diagnostic, suggest};
+use crate::spec::model::{Dataset, RowSelect};
+
+impl<'a> Checker<'a> {
+    pub(super) fn dataset(&mut self, name: &Name, source: &Object) {
+        if source.name.text != "csv" {
+            self.err(
+                Diagnostic::error(
+                    source.name.span,
+                    format!("unknown data source `{}`", source.name.text),
+                )
+                .label("expected `csv(\"path\")`"),
+            );
+            return;
+        }
+        let mut path: Option<(String, Span)> = None;
+        let mut declared: Option<Vec<Name>> = None;
+        for a in &source.args {
+            match (&a.key, &a.value) {
+                (None, SValue::Str(s, sp)) if path.is_none() => path = Some((s.clone(), *sp)),
+                (Some(k), v) if k.text == "columns" => declared = self.name_list(v, "a column"),
+                (Some(k), _) => self.unknown_key(k, "csv", &["columns"]),
+                (None, v) => {
+                    self.err(
+                        Diagnostic::error(v.span(), "expected the file path as a quoted string")
+                            .label("csv(\"path\", columns = [...])"),
+                    );
+                }
+            }
+        }
+        let Some((path_text, path_span)) = path else {
+            self.err(
+                Diagnostic::error(source.span, "csv(...) needs a file path")
+                    .label("e.g. csv(\"../data/obs.csv\")"),
+            );
+            return;
+        };
+        let resolved = self.base_dir.join(&path_text);
+        let mut columns: Vec<String> = declared.iter().flatten().map(|n| n.text.clone()).collect();
+        let mut table = None;
+        // Messages name the file as written in the spec: the resolved path depends on where
+        // the spec was loaded from, and diagnostics must read the same on every machine.
+        match std::fs::read_to_string(&resolved) {
+            Ok(text) => match Table::parse(&path_text, &text) {
+                Ok(t) => {
+                    for n in declared.iter().flatten() {
+                        if t.column(&n.text).is_none() {
+                            let mut d = Diagnostic::error(
+                                n.span,
+                                format!("data column `{}` is not in {path_text}", n.text),
+                            )
+                            .label("declared here")
+                            .help(format!("the file's columns are: {}", t.columns.join(", ")));
+                            if let Some(s) = suggest(&n.text, t.columns.iter().map(String::as_str))
+                            {
+                                d = d.help(format!("did you mean `{s}`?"));
+                            }
+                            self.err(d);
+                        }
+                    }
+                    if declared.is_none() {
+                        columns = t.columns.clone();
+                    }
+                    table = Some(t);
+                }
+                Err(e) => {
+                    self.err(
+                        Diagnostic::error(path_span, format!("cannot read data: {e}"))
+                            .label("this file"),
+                    );
+                }
+            },
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                self.err(
+                    Diagnostic::warning(path_span, format!("data file {path_text} does not exist"))
+                        .label("referenced here")
+                        .help("the path is relative to the spec file's directory")
+                        .help("`talus simulate` generates the synthetic twin record; commands that need the data refuse until it exists"),
+                );
+            }
+            Err(e) => {
+                self.err(
+                    Diagnostic::error(path_span, format!("cannot read data file {path_text}: {e}"))
+                        .label("this file"),
+                );
+            }
+        }
+        self.datasets.push(Dataset {
+            name: name.text.clone(),
+            path_text,
+            path: resolved,
+            columns,
+            table,
+            span: name.span,
+        });
+    }
+
+    pub(super) fn rows(&mut self, o: &Object) -> Option<RowSelect> {
+        let mut args = o.args.iter();
+        let Some(first) = args.next() else {
+            self.err(
+                Diagnostic::error(o.span, "rows(...) needs a data set").label("e.g. rows(obs)"),
+            );
+            return None;
+        };
+        let ds_name = match (&first.key, &first.value) {
+            (
+                None,
+                SValue::Expr(Expr {
+                    kind: ExprKind::Name(n),
+                    ..
+                }),
+            ) => n.clone(),
+            _ => {
+                self.err(
+                    Diagnostic::error(first.value.span(), "expected the name of a data set")
+                        .label("e.g. rows(obs)"),
+                );
+                return None;
+            }
+        };
+        let Some(ds) = self.datasets.iter().position(|d| d.name == ds_name.text) else {
+            let cands: Vec<String> = self.datasets.iter().map(|d| d.name.clone()).collect();
+            let mut d = Diagnostic::error(
+                ds_name.span,
+                format!("undefined data set `{}`", ds_name.text),
+            )
+            .label("not declared with `data`");
+            if let Some(s) = suggest(&ds_name.text, cands.iter().map(String::as_str)) {
+                d = d.help(format!("did you mean `{s}`?"));
+            }
+            self.err(d);
+            return None;
+        };
+        let mut by = None;
+        for a in args {
+            let Some(k) = &a.key else {
+                self.err(
+                    Diagnostic::error(a.value.span(), "expected `column = [values]`")
+                        .label("selects rows by a column's values"),
+                );
+                return None;
+            };
+            if by.is_some() {
+                self.err(
+                    Diagnostic::error(k.span, "rows(...) selects by one column")
+                        .label("second selection"),
+                );
+                return None;
+            }
+            if !self.datasets[ds].columns.contains(&k.text) {
+                let cols = self.datasets[ds].columns.join(", ");
+                self.err(
+                    Diagnostic::error(
+                        k.span,
+                        format!("`{}` is not a column of `{}`", k.text, ds_name.text),
+                    )
+                    .label("not in the data")
+                    .help(format!("its columns are: {cols}")),
+                );
+                return None;
+            }
+            let vals = self.number_list(&a.value, "row selection values")?;
+            let mut missing = vec![];
+            if let Some(t) = &self.datasets[ds].table
+                && let Some(col) = t.column(&k.text)
+            {
+                let items: Vec<Span> = match &a.value {
+                    SValue::List(items, _) => items.iter().map(SValue::span).collect(),
+                    v => vec![v.span(); vals.len()],
+                };
+                for (v, sp) in vals.iter().zip(items) {
+                    if t.rows_where(col, *v).is_empty() {
+                        let d = Diagnostic::error(
+                            sp,
+                            format!("no row of `{}` has {} = {v}", ds_name.text, k.text),
+                        )
+                        .label("selects nothing")
+                        .help(column_values(
+                            t,
+                            col,
+                            &k.text,
+                            &self.datasets[ds].path_text,
+                        ));
+                        missing.push(d);
+                    }
+                }
+            }
+            for d in missing {
+                self.err(d);
+            }
+            by = Some((k.text.clone(), vals));
+        }
+        Some(RowSelect {
+            dataset: ds,
+            by,
+            span: o.span,
+        })
+    }
+}
+
+/// "the values of t in obs.csv are: 0, 0.5, 1", for a row selection that matched nothing.
+fn column_values(t: &Table, col: usize, name: &str, path: &str) -> String {
+    const SHOWN: usize = 12;
+    let mut distinct: Vec<f64> = vec![];
+    for r in &t.rows {
+        if !distinct.contains(&r[col]) {
+            distinct.push(r[col]);
+        }
+    }
+    if distinct.is_empty() {
+        return format!("{path} has no rows");
+    }
+    let shown: Vec<String> = distinct.iter().take(SHOWN).map(f64::to_string).collect();
+    let more = if distinct.len() > SHOWN {
+        format!(", ... ({} values in all)", distinct.len())
+    } else {
+        String::new()
+    };
+    format!(
+        "the values of {name} in {path} are: {}{more}",
+        shown.join(", ")
+    )
+}
