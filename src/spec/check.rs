@@ -17,10 +17,11 @@
 //! - `calls.rs`: derivatives, `integral`, built-ins, user functions, fields at coordinates;
 //! - `domain.rs`: coordinates, their bounds, and the network;
 //! - `values.rs`: values of settings (numbers, counts, lists, words, names);
+//! - `settings.rs`: the one decoder of keyword settings (`key = value` blocks);
 //! - `datasets.rs`: CSV data sets and row selections;
 //! - `points.rs` and `losses.rs`: the point sets and the loss terms;
 //! - `options.rs`: term options (causal weights) and a phase's balance;
-//! - `schedule.rs`: the train block's phases and optimisers;
+//! - `schedule.rs` and `optimisers.rs`: the train block's phases and their optimisers;
 //! - `guard.rs`: monitors and the train block's guard;
 //! - `evaluate.rs`: the evaluate block.
 //!
@@ -42,10 +43,12 @@ mod elaborate;
 mod evaluate;
 mod guard;
 mod losses;
+mod optimisers;
 mod options;
 mod points;
 mod schedule;
 mod scope;
+mod settings;
 mod values;
 
 /// Parses and checks a spec text. `base_dir` is where relative data paths start (the spec

@@ -2,11 +2,21 @@
 //! (`rows(obs, t = [0, 0.5])`): the file is read when the spec is checked, so a missing
 //! column or a selection that matches no row is reported at the spec's line.
 
+use std::ops::ControlFlow;
+
 use super::Checker;
+use super::settings::{Block, Entry, Key, Kind, Positional};
 use crate::spec::ast::{Expr, ExprKind, Name, Object, SValue, Span};
 use crate::spec::data::Table;
 use crate::spec::diag::{Diagnostic, suggest};
 use crate::spec::model::{Dataset, RowSelect};
+
+/// `csv("path", columns = [...])`: the path is the one value without a key.
+const CSV: Block = Block::new(
+    "csv",
+    &[Key::new("columns", Kind::Names("a column"))],
+    Positional::Custom,
+);
 
 impl<'a> Checker<'a> {
     pub(super) fn dataset(&mut self, name: &Name, source: &Object) {
@@ -21,20 +31,22 @@ impl<'a> Checker<'a> {
             return;
         }
         let mut path: Option<(String, Span)> = None;
-        let mut declared: Option<Vec<Name>> = None;
-        for a in &source.args {
-            match (&a.key, &a.value) {
-                (None, SValue::Str(s, sp)) if path.is_none() => path = Some((s.clone(), *sp)),
-                (Some(k), v) if k.text == "columns" => declared = self.name_list(v, "a column"),
-                (Some(k), _) => self.unknown_key(k, "csv", &["columns"]),
-                (None, v) => {
-                    self.err(
+        let s = self.settings_with(&CSV, &source.args, |this, entry| {
+            match entry {
+                Entry::Positional(SValue::Str(s, sp)) if path.is_none() => {
+                    path = Some((s.clone(), *sp))
+                }
+                Entry::Positional(v) => {
+                    this.err(
                         Diagnostic::error(v.span(), "expected the file path as a quoted string")
                             .label("csv(\"path\", columns = [...])"),
                     );
                 }
+                Entry::Key(..) => unreachable!("csv has no custom keys"),
             }
-        }
+            ControlFlow::Continue(())
+        });
+        let declared = s.names("columns");
         let Some((path_text, path_span)) = path else {
             self.err(
                 Diagnostic::error(source.span, "csv(...) needs a file path")
@@ -102,6 +114,8 @@ impl<'a> Checker<'a> {
         });
     }
 
+    /// `rows(obs)` or `rows(obs, column = [values])`. Its key is a column of the data, not one
+    /// of a fixed set, so it is read here rather than by a `settings::Block`.
     pub(super) fn rows(&mut self, o: &Object) -> Option<RowSelect> {
         let mut args = o.args.iter();
         let Some(first) = args.next() else {

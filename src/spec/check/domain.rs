@@ -1,11 +1,26 @@
 //! The domain and the network: the coordinates (with the time coordinate), their bounds, and
 //! the network that maps them to its outputs.
 
+use super::settings::{Block, Key, Kind, Positional};
 use super::{Checker, Symbol};
 use crate::expr::{MAX_COORDS, MAX_OUTPUTS};
 use crate::spec::ast::{self, Name, Object, Span};
 use crate::spec::diag::Diagnostic;
 use crate::spec::model::{Activation, Coord, Init, NetworkSpec};
+
+/// `mlp(hidden = [128; 6], activation = tanh, init = xavier)`.
+const MLP: Block = Block::new(
+    "mlp",
+    &[
+        Key::new("hidden", Kind::Counts("a layer width")),
+        Key::new("activation", Kind::Word(&["tanh", "sin", "softplus"])).keep(),
+        Key::new("init", Kind::Word(&["xavier"])).keep(),
+    ],
+    Positional::Error(
+        "expected `name = value`",
+        "mlp settings are named: hidden, activation, init",
+    ),
+);
 
 impl<'a> Checker<'a> {
     pub(super) fn domain(&mut self, decls: &'a [ast::CoordDecl], span: Span) {
@@ -128,40 +143,15 @@ impl<'a> Checker<'a> {
             );
             return None;
         }
-        let mut hidden = None;
-        // A `hidden` that is given but wrong has been reported already.
-        let mut hidden_given = false;
-        let mut activation = Activation::Tanh;
-        let mut init = Init::Xavier;
-        for a in &arch.args {
-            let Some(key) = &a.key else {
-                self.err(
-                    Diagnostic::error(a.value.span(), "expected `name = value`")
-                        .label("mlp settings are named: hidden, activation, init"),
-                );
-                continue;
-            };
-            match key.text.as_str() {
-                "hidden" => {
-                    hidden_given = true;
-                    hidden = self.count_list(&a.value, "a layer width");
-                }
-                "activation" => match self.word(&a.value, &["tanh", "sin", "softplus"]) {
-                    Some("sin") => activation = Activation::Sin,
-                    Some("softplus") => activation = Activation::Softplus,
-                    Some(_) => activation = Activation::Tanh,
-                    None => {}
-                },
-                "init" => {
-                    if self.word(&a.value, &["xavier"]).is_some() {
-                        init = Init::Xavier;
-                    }
-                }
-                _ => self.unknown_key(key, "mlp", &["hidden", "activation", "init"]),
-            }
-        }
-        let Some(hidden) = hidden else {
-            if hidden_given {
+        let s = self.settings(&MLP, &arch.args);
+        let activation = match s.word("activation") {
+            Some("sin") => Activation::Sin,
+            Some("softplus") => Activation::Softplus,
+            _ => Activation::Tanh,
+        };
+        let Some(hidden) = s.counts("hidden") else {
+            // A `hidden` that is given but wrong has been reported already.
+            if s.given("hidden") {
                 return None;
             }
             self.err(
@@ -175,7 +165,7 @@ impl<'a> Checker<'a> {
             outputs: self.outputs.clone(),
             hidden,
             activation,
-            init,
+            init: Init::Xavier,
         })
     }
 }

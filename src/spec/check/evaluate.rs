@@ -1,12 +1,142 @@
 //! The evaluate block: the field whose edges are tracked, held-out rows, snapshot times, and
 //! the finite-volume reference solver's roles.
 
+use std::ops::ControlFlow;
+
+use super::settings::{Block, Entry, Key, Kind, Positional};
 use super::{Checker, Cx, Symbol, What};
+use crate::expr::Id;
 use crate::spec::ast::{self, Expr, ExprKind, Name, Object, SValue};
 use crate::spec::diag::Diagnostic;
 use crate::spec::model::{Evaluation, Reference, ReferenceFriction};
 
-impl<'a> Checker<'a> {
+/// The evaluate block; its settings always have a key (the grammar says so).
+const EVALUATE: Block = Block::new(
+    "evaluate",
+    &[
+        Key::new("edges", Kind::Custom),
+        Key::new("holdout", Kind::Custom),
+        Key::new("snapshots", Kind::Numbers("snapshot times")),
+        Key::new("reference", Kind::Custom),
+    ],
+    Positional::Ignored,
+);
+
+/// `edges(field, threshold = ..., grid = ...)`: the field is the one value without a key.
+const EDGES: Block = Block::new(
+    "edges",
+    &[
+        Key::new("threshold", Kind::Number("the edge threshold")),
+        Key::new("grid", Kind::Count("the edge grid")),
+    ],
+    Positional::Custom,
+);
+
+/// `savage_hutter(...)`; the four function roles are custom (a name to look up and lower).
+const SAVAGE_HUTTER: Block = Block::new(
+    "savage_hutter",
+    &[
+        Key::new("bed_angle", Kind::Custom),
+        Key::new("initial_height", Kind::Custom),
+        Key::new("initial_velocity", Kind::Custom),
+        Key::new("earth_pressure", Kind::Custom),
+        Key::new("friction_angle", Kind::Number("the friction angle")),
+        Key::new("aspect_ratio", Kind::Number("the aspect ratio")),
+        Key::new("friction", Kind::Word(&["coulomb", "as_printed"])).keep(),
+        Key::new("cells", Kind::Count("the number of cells")),
+        Key::new("cfl", Kind::Number("the CFL number")),
+    ],
+    Positional::Error("expected `role = name`", "reference settings are named"),
+);
+
+/// The name of the placeholder argument the reference's function roles are lowered with.
+const REFERENCE_ARGUMENT: &str = "#reference-argument";
+
+impl Checker<'_> {
+    pub(super) fn evaluation(&mut self, settings: &[ast::Arg]) -> Evaluation {
+        let mut ev = Evaluation {
+            edge_field: None,
+            edge_field_name: String::new(),
+            threshold: 0.0,
+            grid: 0,
+            holdout: None,
+            snapshots: vec![],
+            reference: None,
+        };
+        let s = self.settings_with(&EVALUATE, settings, |this, entry| {
+            let Entry::Key(k, v) = entry else {
+                unreachable!("evaluate's keyless values are ignored by the decoder")
+            };
+            match (k.text.as_str(), v) {
+                ("edges", SValue::Object(o)) if o.name.text == "edges" => this.edges(o, &mut ev),
+                ("edges", v) => {
+                    this.err(
+                        Diagnostic::error(
+                            v.span(),
+                            "expected edges(field, threshold = ..., grid = ...)",
+                        )
+                        .label("not an edges setting"),
+                    );
+                }
+                ("holdout", SValue::Object(o)) if o.name.text == "rows" => {
+                    ev.holdout = this.rows(o)
+                }
+                ("holdout", v) => {
+                    this.err(
+                        Diagnostic::error(v.span(), "expected rows(data, column = [...])")
+                            .label("not a row selection"),
+                    );
+                }
+                ("reference", SValue::Object(o)) => ev.reference = this.reference(o),
+                (_, v) => {
+                    this.err(
+                        Diagnostic::error(v.span(), "expected savage_hutter(bed_angle = ..., ...)")
+                            .label("not a reference solver"),
+                    );
+                }
+            }
+            ControlFlow::Continue(())
+        });
+        if s.given("snapshots") {
+            ev.snapshots = s.numbers("snapshots").unwrap_or_default();
+        }
+        ev
+    }
+
+    /// `edges(h, threshold = 0.025, grid = 1200)` into `ev`: the settings it names replace
+    /// those of an earlier `edges`.
+    fn edges(&mut self, o: &Object, ev: &mut Evaluation) {
+        let s = self.settings_with(&EDGES, &o.args, |this, entry| {
+            match entry {
+                Entry::Positional(SValue::Expr(Expr {
+                    kind: ExprKind::Name(n),
+                    ..
+                })) => {
+                    let cx = Cx::new(What::Body);
+                    let id = this.name(n, &cx);
+                    // The evaluation samples the field with the engine, too.
+                    this.check_jet_order(id, n.span);
+                    ev.edge_field = Some(id);
+                    ev.edge_field_name = n.text.clone();
+                }
+                Entry::Positional(v) => {
+                    this.err(
+                        Diagnostic::error(v.span(), "expected the name of a field")
+                            .label("e.g. edges(h, threshold = 0.025, grid = 1200)"),
+                    );
+                }
+                Entry::Key(..) => unreachable!("edges has no custom keys"),
+            }
+            ControlFlow::Continue(())
+        });
+        if s.given("threshold") {
+            ev.threshold = s.number("threshold").unwrap_or(0.0);
+        }
+        if s.given("grid") {
+            ev.grid = s.count("grid").unwrap_or(0) as usize;
+        }
+    }
+
     /// `reference = savage_hutter(bed_angle = zeta, initial_height = h0, earth_pressure = k_of,
     /// friction_angle = delta, aspect_ratio = eps, friction = coulomb, cells = 2200)`: which
     /// names of the spec play which role in the finite-volume reference solver. Function roles
@@ -22,110 +152,29 @@ impl<'a> Checker<'a> {
             );
             return None;
         }
-        const KEYS: &[&str] = &[
-            "bed_angle",
-            "initial_height",
-            "initial_velocity",
-            "earth_pressure",
-            "friction_angle",
-            "aspect_ratio",
-            "friction",
-            "cells",
-            "cfl",
-        ];
-        let arg_name = "#reference-argument";
-        let arg = self.g.input(arg_name);
+        let arg = self.g.input(REFERENCE_ARGUMENT);
         let arg_index = self
             .g
             .input_names
             .iter()
-            .position(|n| n == arg_name)
+            .position(|n| n == REFERENCE_ARGUMENT)
             .expect("just added") as u32;
         let (mut bed, mut h0, mut u0, mut k) = (None, None, None, None);
-        let (mut delta, mut eps, mut friction, mut cells, mut cfl) =
-            (None, None, ReferenceFriction::Coulomb, 2200usize, None);
-        for a in &o.args {
-            let Some(key) = &a.key else {
-                self.err(
-                    Diagnostic::error(a.value.span(), "expected `role = name`")
-                        .label("reference settings are named"),
-                );
-                continue;
+        let s = self.settings_with(&SAVAGE_HUTTER, &o.args, |this, entry| {
+            let Entry::Key(key, v) = entry else {
+                unreachable!("savage_hutter's keyless values are reported by the decoder")
             };
-            match key.text.as_str() {
-                "bed_angle" | "initial_height" | "initial_velocity" | "earth_pressure" => {
-                    let SValue::Expr(Expr {
-                        kind: ExprKind::Name(f),
-                        ..
-                    }) = &a.value
-                    else {
-                        self.err(
-                            Diagnostic::error(
-                                a.value.span(),
-                                "expected the name of a one-argument function",
-                            )
-                            .label("e.g. zeta"),
-                        );
-                        continue;
-                    };
-                    match self.symbols.get(&f.text).copied() {
-                        Some((Symbol::Function(ps, _), _)) if ps.len() == 1 => {}
-                        _ => {
-                            self.err(
-                                Diagnostic::error(
-                                    f.span,
-                                    format!("`{}` is not a function of one argument", f.text),
-                                )
-                                .label(format!("{} needs f(x)", key.text))
-                                .help("define it as e.g. `zeta(x) = ...` and name it here"),
-                            );
-                            continue;
-                        }
-                    }
-                    let placeholder = Expr {
-                        kind: ExprKind::Name(Name {
-                            text: arg_name.into(),
-                            span: f.span,
-                        }),
-                        span: f.span,
-                    };
-                    let locals = [(arg_name.to_string(), arg)];
-                    let cx = Cx {
-                        what: What::Function,
-                        locals: &locals,
-                        columns: None,
-                        own_points: false,
-                        truth: false,
-                        integral: None,
-                    };
-                    let id = self.call(f, std::slice::from_ref(&placeholder), f.span, &cx);
-                    match key.text.as_str() {
-                        "bed_angle" => bed = Some(id),
-                        "initial_height" => h0 = Some(id),
-                        "initial_velocity" => u0 = Some(id),
-                        _ => k = Some(id),
-                    }
+            if let Some(id) = this.reference_function(key, v, arg) {
+                match key.text.as_str() {
+                    "bed_angle" => bed = Some(id),
+                    "initial_height" => h0 = Some(id),
+                    "initial_velocity" => u0 = Some(id),
+                    _ => k = Some(id),
                 }
-                "friction_angle" => delta = self.svalue_number(&a.value, "the friction angle"),
-                "aspect_ratio" => eps = self.svalue_number(&a.value, "the aspect ratio"),
-                "friction" => {
-                    if let Some(w) = self.word(&a.value, &["coulomb", "as_printed"]) {
-                        friction = if w == "coulomb" {
-                            ReferenceFriction::Coulomb
-                        } else {
-                            ReferenceFriction::AsPrinted
-                        };
-                    }
-                }
-                "cells" => {
-                    cells = self
-                        .svalue_count(&a.value, "the number of cells")
-                        .unwrap_or(2200) as usize
-                }
-                "cfl" => cfl = self.svalue_number(&a.value, "the CFL number"),
-                _ => self.unknown_key(key, "savage_hutter", KEYS),
             }
-        }
+            ControlFlow::Continue(())
+        });
+        let (delta, eps) = (s.number("friction_angle"), s.number("aspect_ratio"));
         let missing: Vec<&str> = [
             ("bed_angle", bed.is_some()),
             ("initial_height", h0.is_some()),
@@ -155,96 +204,60 @@ impl<'a> Checker<'a> {
             argument: arg_index,
             friction_angle: delta?,
             aspect_ratio: eps?,
-            friction,
-            cells,
-            cfl,
+            friction: match s.word("friction") {
+                Some("as_printed") => ReferenceFriction::AsPrinted,
+                _ => ReferenceFriction::Coulomb,
+            },
+            cells: s.count("cells").map_or(2200, |c| c as usize),
+            cfl: s.number("cfl"),
             span: o.span,
         })
     }
 
-    pub(super) fn evaluation(&mut self, settings: &[ast::Arg]) -> Evaluation {
-        let mut ev = Evaluation {
-            edge_field: None,
-            edge_field_name: String::new(),
-            threshold: 0.0,
-            grid: 0,
-            holdout: None,
-            snapshots: vec![],
-            reference: None,
+    /// A function role of the reference (`bed_angle = zeta`): the named one-argument function,
+    /// lowered at the placeholder argument `arg`.
+    fn reference_function(&mut self, role: &Name, v: &SValue, arg: Id) -> Option<Id> {
+        let SValue::Expr(Expr {
+            kind: ExprKind::Name(f),
+            ..
+        }) = v
+        else {
+            self.err(
+                Diagnostic::error(v.span(), "expected the name of a one-argument function")
+                    .label("e.g. zeta"),
+            );
+            return None;
         };
-        for a in settings {
-            let Some(k) = &a.key else { continue };
-            match (k.text.as_str(), &a.value) {
-                ("edges", SValue::Object(o)) if o.name.text == "edges" => {
-                    for arg in &o.args {
-                        match (&arg.key, &arg.value) {
-                            (
-                                None,
-                                SValue::Expr(Expr {
-                                    kind: ExprKind::Name(n),
-                                    ..
-                                }),
-                            ) => {
-                                let cx = Cx::new(What::Body);
-                                let id = self.name(n, &cx);
-                                // The evaluation samples the field with the engine, too.
-                                self.check_jet_order(id, n.span);
-                                ev.edge_field = Some(id);
-                                ev.edge_field_name = n.text.clone();
-                            }
-                            (Some(k), v) if k.text == "threshold" => {
-                                ev.threshold =
-                                    self.svalue_number(v, "the edge threshold").unwrap_or(0.0)
-                            }
-                            (Some(k), v) if k.text == "grid" => {
-                                ev.grid =
-                                    self.svalue_count(v, "the edge grid").unwrap_or(0) as usize
-                            }
-                            (Some(k), _) => self.unknown_key(k, "edges", &["threshold", "grid"]),
-                            (None, v) => {
-                                self.err(
-                                    Diagnostic::error(v.span(), "expected the name of a field")
-                                        .label("e.g. edges(h, threshold = 0.025, grid = 1200)"),
-                                );
-                            }
-                        }
-                    }
-                }
-                ("edges", v) => {
-                    self.err(
-                        Diagnostic::error(
-                            v.span(),
-                            "expected edges(field, threshold = ..., grid = ...)",
-                        )
-                        .label("not an edges setting"),
-                    );
-                }
-                ("holdout", SValue::Object(o)) if o.name.text == "rows" => {
-                    ev.holdout = self.rows(o)
-                }
-                ("holdout", v) => {
-                    self.err(
-                        Diagnostic::error(v.span(), "expected rows(data, column = [...])")
-                            .label("not a row selection"),
-                    );
-                }
-                ("snapshots", v) => {
-                    ev.snapshots = self.number_list(v, "snapshot times").unwrap_or_default()
-                }
-                ("reference", SValue::Object(o)) => ev.reference = self.reference(o),
-                ("reference", v) => {
-                    self.err(
-                        Diagnostic::error(v.span(), "expected savage_hutter(bed_angle = ..., ...)")
-                            .label("not a reference solver"),
-                    );
-                }
-                _ => self.unknown_key(
-                    k,
-                    "evaluate",
-                    &["edges", "holdout", "snapshots", "reference"],
-                ),
+        match self.symbols.get(&f.text).copied() {
+            Some((Symbol::Function(ps, _), _)) if ps.len() == 1 => {}
+            _ => {
+                self.err(
+                    Diagnostic::error(
+                        f.span,
+                        format!("`{}` is not a function of one argument", f.text),
+                    )
+                    .label(format!("{} needs f(x)", role.text))
+                    .help("define it as e.g. `zeta(x) = ...` and name it here"),
+                );
+                return None;
             }
         }
-        ev
+        let placeholder = Expr {
+            kind: ExprKind::Name(Name {
+                text: REFERENCE_ARGUMENT.into(),
+                span: f.span,
+            }),
+            span: f.span,
+        };
+        let locals = [(REFERENCE_ARGUMENT.to_string(), arg)];
+        let cx = Cx {
+            what: What::Function,
+            locals: &locals,
+            columns: None,
+            own_points: false,
+            truth: false,
+            integral: None,
+        };
+        Some(self.call(f, std::slice::from_ref(&placeholder), f.span, &cx))
     }
 }

@@ -1,15 +1,29 @@
 //! Monitors (`monitor wet = max(h) on times(8) x grid(256)`) and the train block's guard
 //! (`guard wet >= 0.05, every = 25, retries = 4`): the first room split out of the checker.
 
+use std::ops::ControlFlow;
+
+use super::settings::{Block, Entry, Key, Kind, Positional};
 use super::{Checker, Cx, What};
 use crate::expr::CmpOp;
-use crate::spec::ast::{self, BinOp, Expr, ExprKind, Item, Name, Points, SValue, Span};
+use crate::spec::ast::{self, Arg, BinOp, Expr, ExprKind, Item, Name, Points, SValue, Span};
 use crate::spec::diag::{Diagnostic, suggest};
 use crate::spec::model::{
     Guard, GuardCondition, Monitor, Optimizer, Phase, PointSet, Reduce, Watched,
 };
 
-const GUARD_KEYS: &[&str] = &["every", "retries", "backoff", "cooldown", "phases"];
+/// The guard's settings; a wrong value leaves the default (or an earlier value) in place.
+const GUARD: Block = Block::new(
+    "a guard",
+    &[
+        Key::new("every", Kind::Count("the steps between checks")).keep(),
+        Key::new("retries", Kind::CountOrZero("the retries")).keep(),
+        Key::new("backoff", Kind::Custom),
+        Key::new("cooldown", Kind::CountOrZero("the cool-down")).keep(),
+        Key::new("phases", Kind::Custom),
+    ],
+    Positional::Error("expected `name = value`", "not a guard setting"),
+);
 
 impl Checker<'_> {
     /// Every `monitor` item of the file, in source order.
@@ -142,83 +156,73 @@ impl Checker<'_> {
                 .collect(),
             span: first.span,
         };
-        for a in &first.settings {
-            let Some(key) = &a.key else {
-                self.err(
-                    Diagnostic::error(a.value.span(), "expected `name = value`")
-                        .label("not a guard setting"),
-                );
-                continue;
-            };
-            self.guard_setting(&mut guard, key, &a.value, phases);
-        }
+        self.guard_settings(&mut guard, &first.settings, phases);
         (self.diags.len() == n0).then_some(guard)
     }
 
-    fn guard_setting(&mut self, guard: &mut Guard, key: &Name, v: &SValue, phases: &[Phase]) {
-        match key.text.as_str() {
-            "every" => {
-                if let Some(n) = self.svalue_count(v, "the steps between checks") {
-                    guard.every = n;
+    /// `every = 25, retries = 3, backoff = 0.5, cooldown = 500, phases = [...]` (each keeps the
+    /// guard's default when not given).
+    fn guard_settings(&mut self, guard: &mut Guard, args: &[Arg], phases: &[Phase]) {
+        let s = self.settings_with(&GUARD, args, |this, entry| {
+            let Entry::Key(k, v) = entry else {
+                unreachable!("the guard's keyless values are reported by the decoder")
+            };
+            if k.text == "backoff" {
+                if let Some(b) = this.backoff(v) {
+                    guard.backoff = b;
                 }
+            } else if let Some(ps) = this.guarded_phases(v, phases) {
+                guard.phases = ps;
             }
-            "retries" => {
-                if let Some(e) = self.svalue_expr(v, "the retries")
-                    && let Some(n) = self.setting_count(e, "the retries", true)
-                {
-                    guard.retries = n.min(u64::from(u32::MAX)) as u32;
-                }
-            }
-            "cooldown" => {
-                if let Some(e) = self.svalue_expr(v, "the cool-down")
-                    && let Some(n) = self.setting_count(e, "the cool-down", true)
-                {
-                    guard.cooldown = n;
-                }
-            }
-            "backoff" => {
-                if let Some(b) = self.svalue_number(v, "the back-off") {
-                    if b > 0.0 && b <= 1.0 {
-                        guard.backoff = b;
-                    } else {
-                        self.err(
-                            Diagnostic::error(v.span(), "the back-off is a factor in (0, 1]")
-                                .label(format!("{b} would not shrink the learning rate")),
-                        );
-                    }
-                }
-            }
-            "phases" => {
-                let Some(names) = self.name_list(v, "a phase") else {
-                    return;
-                };
-                guard.phases.clear();
-                for n in names {
-                    match phases.iter().position(|p| p.name == n.text) {
-                        Some(i) if matches!(phases[i].optimizer, Optimizer::Adam { .. }) => {
-                            guard.phases.push(i)
-                        }
-                        Some(_) => self.err(
-                            Diagnostic::error(n.span, "a guard watches Adam phases")
-                                .label("an L-BFGS phase")
-                                .help("L-BFGS has its own line search; leave it out"),
-                        ),
-                        None => {
-                            let mut d =
-                                Diagnostic::error(n.span, format!("no phase named `{}`", n.text))
-                                    .label("not a phase");
-                            if let Some(s) =
-                                suggest(&n.text, phases.iter().map(|p| p.name.as_str()))
-                            {
-                                d = d.help(format!("did you mean `{s}`?"));
-                            }
-                            self.err(d);
-                        }
-                    }
-                }
-            }
-            _ => self.unknown_key(key, "a guard", GUARD_KEYS),
+            ControlFlow::Continue(())
+        });
+        if let Some(n) = s.count("every") {
+            guard.every = n;
         }
+        if let Some(n) = s.count("retries") {
+            guard.retries = n.min(u64::from(u32::MAX)) as u32;
+        }
+        if let Some(n) = s.count("cooldown") {
+            guard.cooldown = n;
+        }
+    }
+
+    /// The factor a rollback scales the learning rate by, in (0, 1].
+    fn backoff(&mut self, v: &SValue) -> Option<f64> {
+        let b = self.svalue_number(v, "the back-off")?;
+        if b > 0.0 && b <= 1.0 {
+            return Some(b);
+        }
+        self.err(
+            Diagnostic::error(v.span(), "the back-off is a factor in (0, 1]")
+                .label(format!("{b} would not shrink the learning rate")),
+        );
+        None
+    }
+
+    /// The Adam phases a guard watches (`phases = [a, b]`); the ones found, when some are not.
+    fn guarded_phases(&mut self, v: &SValue, phases: &[Phase]) -> Option<Vec<usize>> {
+        let names = self.name_list(v, "a phase")?;
+        let mut out = vec![];
+        for n in names {
+            match phases.iter().position(|p| p.name == n.text) {
+                Some(i) if matches!(phases[i].optimizer, Optimizer::Adam { .. }) => out.push(i),
+                Some(_) => self.err(
+                    Diagnostic::error(n.span, "a guard watches Adam phases")
+                        .label("an L-BFGS phase")
+                        .help("L-BFGS has its own line search; leave it out"),
+                ),
+                None => {
+                    let mut d = Diagnostic::error(n.span, format!("no phase named `{}`", n.text))
+                        .label("not a phase");
+                    if let Some(s) = suggest(&n.text, phases.iter().map(|p| p.name.as_str())) {
+                        d = d.help(format!("did you mean `{s}`?"));
+                    }
+                    self.err(d);
+                }
+            }
+        }
+        Some(out)
     }
 
     /// `a op bound and ...`: each comparison of a monitor or loss term with a number.

@@ -3,13 +3,34 @@
 //! (`balance = grad_norm(every = 100, alpha = 0.9)`).
 
 use super::Checker;
-use crate::spec::ast::{Expr, Name, Object, SValue, Span};
+use super::settings::{Block, Key, Kind, Positional};
+use crate::spec::ast::{Object, SValue, Span};
 use crate::spec::diag::Diagnostic;
 use crate::spec::model::{Balance, Causal, LossTerm, PointSet};
 
-const BALANCE_KEYS: &[&str] = &["every", "alpha"];
+/// `grad_norm(every = 100, alpha = 0.9)`, all numbers (checked first, see `named_numbers`):
+/// the first mistake ends it.
+const GRAD_NORM: Block = Block::new(
+    "grad_norm(...)",
+    &[
+        Key::new("every", Kind::Count("the steps between updates")).stop(),
+        Key::new("alpha", Kind::Number("`alpha`")).stop(),
+    ],
+    // `named_numbers` has reported a keyless value before the decoder runs.
+    Positional::Ignored,
+)
+.unknown_stops();
 
-const CAUSAL_KEYS: &[&str] = &["slabs", "eps"];
+/// `causal(slabs = 16, eps = 1)`, read like [`GRAD_NORM`].
+const CAUSAL: Block = Block::new(
+    "causal(...)",
+    &[
+        Key::new("slabs", Kind::Count("a number of slabs")).stop(),
+        Key::new("eps", Kind::Number("`eps`")).stop(),
+    ],
+    Positional::Ignored,
+)
+.unknown_stops();
 
 /// More slabs than this would leave most slabs empty at any batch size worth training.
 const MAX_SLABS: u64 = 4096;
@@ -34,19 +55,13 @@ impl Checker<'_> {
     }
 
     fn causal(&mut self, term: &LossTerm, o: &Object) -> Option<Causal> {
-        let (mut slabs, mut eps) = (None, None);
-        for (k, e) in self.named_numbers(o, "causal(slabs = 16, eps = 1)")? {
-            match k.text.as_str() {
-                "slabs" => {
-                    slabs = Some((self.setting_count(e, "a number of slabs", false)?, e.span))
-                }
-                "eps" => eps = Some((self.setting_number(e, "`eps`")?, e.span)),
-                _ => {
-                    self.unknown_key(k, "causal(...)", CAUSAL_KEYS);
-                    return None;
-                }
-            }
+        self.named_numbers(o, "causal(slabs = 16, eps = 1)")?;
+        let s = self.settings(&CAUSAL, &o.args);
+        if s.stopped() {
+            return None;
         }
+        let slabs = s.count("slabs").zip(s.span("slabs"));
+        let eps = s.number("eps").zip(s.span("eps"));
         let (Some((slabs, slabs_span)), Some((eps, eps_span))) = (slabs, eps) else {
             self.err(
                 Diagnostic::error(o.span, "causal(...) needs `slabs` and `eps`")
@@ -110,23 +125,18 @@ impl Checker<'_> {
 }
 
 impl Checker<'_> {
-    /// The `key = number` arguments of `o`; a positional or non-number argument is reported
-    /// (`example` shows the right form).
-    fn named_numbers<'o>(
-        &mut self,
-        o: &'o Object,
-        example: &str,
-    ) -> Option<Vec<(&'o Name, &'o Expr)>> {
-        let mut out = vec![];
+    /// Whether every argument of `o` is `key = number`: the first keyless or non-number
+    /// argument is reported (`example` shows the right form), before any key is looked at.
+    fn named_numbers(&mut self, o: &Object, example: &str) -> Option<()> {
         for a in &o.args {
             let Some(k) = &a.key else {
                 let msg = format!("{}(...) takes named settings", o.name.text);
                 self.err(Diagnostic::error(a.value.span(), msg).label(format!("e.g. {example}")));
                 return None;
             };
-            out.push((k, self.svalue_expr(&a.value, &format!("`{}`", k.text))?));
+            self.svalue_expr(&a.value, &format!("`{}`", k.text))?;
         }
-        Some(out)
+        Some(())
     }
 
     /// A phase's `balance = grad_norm(every = n, alpha = a)`.
@@ -142,20 +152,13 @@ impl Checker<'_> {
                 return None;
             }
         };
-        let (mut every, mut alpha) = (None, None);
-        for (k, e) in self.named_numbers(o, "grad_norm(every = 100, alpha = 0.9)")? {
-            match k.text.as_str() {
-                "every" => {
-                    every = Some(self.setting_count(e, "the steps between updates", false)?)
-                }
-                "alpha" => alpha = Some((self.setting_number(e, "`alpha`")?, e.span)),
-                _ => {
-                    self.unknown_key(k, "grad_norm(...)", BALANCE_KEYS);
-                    return None;
-                }
-            }
+        self.named_numbers(o, "grad_norm(every = 100, alpha = 0.9)")?;
+        let s = self.settings(&GRAD_NORM, &o.args);
+        if s.stopped() {
+            return None;
         }
-        let (Some(every), Some((alpha, alpha_span))) = (every, alpha) else {
+        let alpha = s.number("alpha").zip(s.span("alpha"));
+        let (Some(every), Some((alpha, alpha_span))) = (s.count("every"), alpha) else {
             self.err(
                 Diagnostic::error(o.span, "grad_norm(...) needs `every` and `alpha`")
                     .label("e.g. grad_norm(every = 100, alpha = 0.9)"),

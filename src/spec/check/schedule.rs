@@ -2,11 +2,30 @@
 //! window or curriculum of windows, the loss terms it trains, and its batch, warm-up, ramp
 //! and balance settings; and the combinations an optimiser cannot run.
 
+use std::ops::ControlFlow;
+
 use super::Checker;
+use super::settings::{Block, Entry, Key, Kind, Positional};
 use super::values::item_spans;
-use crate::spec::ast::{self, Expr, ExprKind, Object, SValue, Span};
+use crate::spec::ast::{self, SValue, Span};
 use crate::spec::diag::{Diagnostic, suggest};
-use crate::spec::model::{Balance, LrSchedule, Optimizer, Phase, Windows};
+use crate::spec::model::{Balance, Optimizer, Phase, Windows};
+
+/// A phase's entries: its optimiser is the one value without a key.
+const PHASE: Block = Block::new(
+    "a phase",
+    &[
+        Key::new("window", Kind::Number("the window")).keep(),
+        Key::new("windows", Kind::Numbers("curriculum windows")).keep(),
+        Key::new("split", Kind::Counts("steps per stage")).keep(),
+        Key::new("losses", Kind::Custom),
+        Key::new("batch", Kind::Word(&["resample", "fixed"])).keep(),
+        Key::new("warmup", Kind::Steps("the warm-up")),
+        Key::new("ramp", Kind::Steps("the window ramp")),
+        Key::new("balance", Kind::Custom),
+    ],
+    Positional::Custom,
+);
 
 impl<'a> Checker<'a> {
     pub(super) fn phases(&mut self, ps: &[ast::Phase], span: Span) -> Vec<Phase> {
@@ -27,93 +46,48 @@ impl<'a> Checker<'a> {
             let mut optimizer = None;
             // An optimiser that was given but is wrong has been reported already.
             let mut optimizer_given = false;
-            let mut window: Option<(f64, Span)> = None;
-            // The windows, the list's span and each window's span.
-            let mut windows: Option<(Vec<f64>, Span, Vec<Span>)> = None;
-            let mut split: Option<(Vec<u64>, Span)> = None;
             let mut losses: Option<Vec<usize>> = None;
-            let mut resample = true;
-            let mut warmup: Option<(u64, Span)> = None;
-            let mut ramp: Option<(u64, Span)> = None;
             let mut balance: Option<(Balance, Span)> = None;
-            for e in &p.entries {
-                match (&e.key, &e.value) {
-                    (None, SValue::Object(o)) => {
+            let s = self.settings_with(&PHASE, &p.entries, |this, entry| {
+                match entry {
+                    Entry::Positional(SValue::Object(o)) => {
                         if optimizer.is_some() {
-                            self.err(
+                            this.err(
                                 Diagnostic::error(o.span, "a phase has one optimiser")
                                     .label("second optimiser"),
                             );
                         } else {
                             optimizer_given = true;
-                            optimizer = self.optimizer(o);
+                            optimizer = this.optimizer(o);
                         }
                     }
-                    (None, v) => {
-                        self.err(Diagnostic::error(v.span(), "expected an optimiser (`adam(...)`, `lbfgs(...)`) or `name = value`").label("not a phase entry"));
+                    Entry::Positional(v) => {
+                        this.err(Diagnostic::error(v.span(), "expected an optimiser (`adam(...)`, `lbfgs(...)`) or `name = value`").label("not a phase entry"));
                     }
-                    (Some(k), v) => match k.text.as_str() {
-                        "window" => {
-                            if let Some(w) = self.svalue_number(v, "the window") {
-                                window = Some((w, v.span()));
-                            }
+                    Entry::Key(k, v) if k.text == "losses" => {
+                        if let Some(idx) = this.loss_indices(v) {
+                            losses = Some(idx);
                         }
-                        "windows" => {
-                            if let Some(ws) = self.number_list(v, "curriculum windows") {
-                                let at = item_spans(v, ws.len());
-                                windows = Some((ws, v.span(), at));
-                            }
-                        }
-                        "split" => {
-                            if let Some(ws) = self.count_list(v, "steps per stage") {
-                                split =
-                                    Some((ws.into_iter().map(|s| s as u64).collect(), v.span()));
-                            }
-                        }
-                        "losses" => {
-                            if let Some(ns) = self.name_list(v, "a loss term") {
-                                let mut idx = vec![];
-                                for n in ns {
-                                    match self.losses_names.iter().position(|l| *l == n.text) {
-                                        Some(i) => idx.push(i),
-                                        None => {
-                                            let mut d = Diagnostic::error(
-                                                n.span,
-                                                format!("no loss term named `{}`", n.text),
-                                            )
-                                            .label("not a loss term");
-                                            if let Some(s) = suggest(
-                                                &n.text,
-                                                self.losses_names.iter().map(String::as_str),
-                                            ) {
-                                                d = d.help(format!("did you mean `{s}`?"));
-                                            }
-                                            self.err(d);
-                                        }
-                                    }
-                                }
-                                losses = Some(idx);
-                            }
-                        }
-                        "batch" => {
-                            if let Some(w) = self.word(v, &["resample", "fixed"]) {
-                                resample = w == "resample";
-                            }
-                        }
-                        "warmup" => warmup = self.step_count(v, "the warm-up"),
-                        "ramp" => ramp = self.step_count(v, "the window ramp"),
-                        "balance" => balance = self.balance(v),
-                        _ => self.unknown_key(
-                            k,
-                            "a phase",
-                            &[
-                                "window", "windows", "split", "losses", "batch", "warmup", "ramp",
-                                "balance",
-                            ],
-                        ),
-                    },
+                    }
+                    // `balance`, the other custom key.
+                    Entry::Key(_, v) => balance = this.balance(v),
                 }
-            }
+                ControlFlow::Continue(())
+            });
+            let window: Option<(f64, Span)> = s.number("window").zip(s.span("window"));
+            // The windows, the list's span and each window's span.
+            let windows: Option<(Vec<f64>, Span, Vec<Span>)> =
+                s.numbers("windows").zip(s.value("windows")).map(|(ws, v)| {
+                    let at = item_spans(v, ws.len());
+                    (ws, v.span(), at)
+                });
+            let split: Option<(Vec<u64>, Span)> = s
+                .counts("split")
+                .map(|ws| ws.into_iter().map(|s| s as u64).collect())
+                .zip(s.span("split"));
+            let resample = s.word("batch").is_none_or(|w| w == "resample");
+            let warmup: Option<(u64, Span)> = s.count("warmup").zip(s.span("warmup"));
+            let ramp: Option<(u64, Span)> = s.count("ramp").zip(s.span("ramp"));
             let Some(optimizer) = optimizer else {
                 if optimizer_given {
                     continue;
@@ -212,12 +186,7 @@ impl<'a> Checker<'a> {
                     Windows::Stages(ws.into_iter().zip(per).collect())
                 }
             };
-            if matches!(optimizer, Optimizer::Lbfgs { .. })
-                && resample
-                && p.entries
-                    .iter()
-                    .any(|e| e.key.as_ref().is_some_and(|k| k.text == "batch"))
-            {
+            if matches!(optimizer, Optimizer::Lbfgs { .. }) && resample && s.given("batch") {
                 self.err(
                     Diagnostic::error(p.name.span, "L-BFGS needs one fixed batch")
                         .label("batch = resample is not possible here"),
@@ -268,173 +237,25 @@ impl<'a> Checker<'a> {
         out
     }
 
-    fn optimizer(&mut self, o: &Object) -> Option<Optimizer> {
-        // The known settings given, and the ones a misspelt key was taken for: a missing
-        // `steps` is not reported again when `setps` was already suggested to be it.
-        let mut suggested: Vec<String> = vec![];
-        let mut get = |this: &mut Self, keys: &[&str]| -> Vec<(String, SValue)> {
-            let mut out = vec![];
-            for a in &o.args {
-                match &a.key {
-                    Some(k) if keys.contains(&k.text.as_str()) => {
-                        out.push((k.text.clone(), a.value.clone()))
-                    }
-                    Some(k) => suggested.extend(this.unknown_key_suggesting(k, &o.name.text, keys)),
-                    None => {
-                        this.err(
-                            Diagnostic::error(a.value.span(), "expected `name = value`")
-                                .label(format!("{} settings are named", o.name.text)),
-                        );
-                    }
-                }
-            }
-            out
-        };
-        match o.name.text.as_str() {
-            "adam" => {
-                let args = get(self, &["steps", "lr", "clip"]);
-                let mut steps = None;
-                let mut lr = LrSchedule::Constant(1e-3);
-                let mut clip = None;
-                for (k, v) in &args {
-                    match k.as_str() {
-                        "steps" => steps = self.svalue_count(v, "Adam steps"),
-                        "clip" => {
-                            let c = self.svalue_number(v, "the clipping norm")?;
-                            if !(c > 0.0 && c.is_finite()) {
-                                self.err(
-                                    Diagnostic::error(
-                                        v.span(),
-                                        "the clipping norm must be a positive number",
-                                    )
-                                    .label("not a positive norm"),
-                                );
-                                return None;
-                            }
-                            clip = Some(c);
-                        }
-                        _ => lr = self.lr(v)?,
-                    }
-                }
-                let Some(steps) = steps else {
-                    if !args.iter().any(|(k, _)| k == "steps")
-                        && !suggested.iter().any(|k| k == "steps")
+    /// The loss terms a phase's `losses = [...]` names (the names found, when some are not).
+    fn loss_indices(&mut self, v: &SValue) -> Option<Vec<usize>> {
+        let ns = self.name_list(v, "a loss term")?;
+        let mut idx = vec![];
+        for n in ns {
+            match self.losses_names.iter().position(|l| *l == n.text) {
+                Some(i) => idx.push(i),
+                None => {
+                    let mut d =
+                        Diagnostic::error(n.span, format!("no loss term named `{}`", n.text))
+                            .label("not a loss term");
+                    if let Some(s) = suggest(&n.text, self.losses_names.iter().map(String::as_str))
                     {
-                        self.err(
-                            Diagnostic::error(o.span, "adam(...) needs `steps`")
-                                .label("how many steps?"),
-                        );
+                        d = d.help(format!("did you mean `{s}`?"));
                     }
-                    return None;
-                };
-                Some(Optimizer::Adam { steps, lr, clip })
-            }
-            "lbfgs" => {
-                let args = get(
-                    self,
-                    &[
-                        "max_iter",
-                        "history",
-                        "line_search",
-                        "tolerance_grad",
-                        "tolerance_change",
-                        "lr",
-                    ],
-                );
-                let (mut max_iter, mut history, mut strong_wolfe) = (None, 50usize, true);
-                let (mut tolerance_grad, mut tolerance_change, mut lr) = (1e-7, 1e-9, 1.0);
-                for (k, v) in &args {
-                    match k.as_str() {
-                        "max_iter" => max_iter = self.svalue_count(v, "L-BFGS iterations"),
-                        "history" => history = self.svalue_count(v, "the L-BFGS history")? as usize,
-                        "line_search" => {
-                            strong_wolfe =
-                                self.word(v, &["strong_wolfe", "none"])? == "strong_wolfe"
-                        }
-                        "tolerance_grad" => {
-                            tolerance_grad = self.svalue_number(v, "a tolerance")?
-                        }
-                        "tolerance_change" => {
-                            tolerance_change = self.svalue_number(v, "a tolerance")?
-                        }
-                        _ => lr = self.svalue_number(v, "a step length")?,
-                    }
+                    self.err(d);
                 }
-                let Some(max_iter) = max_iter else {
-                    if !args.iter().any(|(k, _)| k == "max_iter")
-                        && !suggested.iter().any(|k| k == "max_iter")
-                    {
-                        self.err(
-                            Diagnostic::error(o.span, "lbfgs(...) needs `max_iter`")
-                                .label("how many iterations?"),
-                        );
-                    }
-                    return None;
-                };
-                Some(Optimizer::Lbfgs {
-                    max_iter,
-                    history,
-                    strong_wolfe,
-                    tolerance_grad,
-                    tolerance_change,
-                    lr,
-                })
-            }
-            other => {
-                let mut d = Diagnostic::error(o.name.span, format!("unknown optimiser `{other}`"))
-                    .label("expected adam(...) or lbfgs(...)");
-                if let Some(s) = suggest(other, ["adam", "lbfgs"]) {
-                    d = d.help(format!("did you mean `{s}`?"));
-                }
-                self.err(d);
-                None
             }
         }
-    }
-
-    fn lr(&mut self, v: &SValue) -> Option<LrSchedule> {
-        let cosine_args: Option<Vec<&Expr>> = match v {
-            SValue::Expr(Expr {
-                kind: ExprKind::Call(f, args),
-                ..
-            }) if f.text == "cosine" => Some(args.iter().collect()),
-            SValue::Object(o) if o.name.text == "cosine" => o
-                .args
-                .iter()
-                .map(|a| match (&a.key, &a.value) {
-                    (_, SValue::Expr(e)) => Some(e),
-                    _ => None,
-                })
-                .collect(),
-            _ => None,
-        };
-        match cosine_args {
-            Some(args) if args.len() == 2 => {
-                let from = self.setting_number(args[0], "the initial learning rate")?;
-                let to = self.setting_number(args[1], "the final learning rate")?;
-                Some(LrSchedule::Cosine { from, to })
-            }
-            Some(_) => {
-                self.err(
-                    Diagnostic::error(
-                        v.span(),
-                        "cosine(...) takes the initial and the final learning rate",
-                    )
-                    .label("e.g. cosine(1e-3, 0)"),
-                );
-                None
-            }
-            None => {
-                let lr = self.svalue_number(v, "the learning rate")?;
-                if lr <= 0.0 {
-                    self.err(
-                        Diagnostic::error(v.span(), "the learning rate must be positive")
-                            .label(format!("{lr}")),
-                    );
-                    return None;
-                }
-                Some(LrSchedule::Constant(lr))
-            }
-        }
+        Some(idx)
     }
 }

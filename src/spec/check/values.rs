@@ -163,28 +163,6 @@ impl<'a> Checker<'a> {
         None
     }
 
-    pub(super) fn unknown_key(&mut self, key: &Name, of: &str, known: &[&str]) {
-        self.unknown_key_suggesting(key, of, known);
-    }
-
-    /// Reports an unknown key and returns the known key it was suggested to be.
-    pub(super) fn unknown_key_suggesting(
-        &mut self,
-        key: &Name,
-        of: &str,
-        known: &[&str],
-    ) -> Option<String> {
-        let mut d = Diagnostic::error(key.span, format!("unknown setting `{}` for {of}", key.text))
-            .label("not a setting here")
-            .help(format!("expected one of: {}", known.join(", ")));
-        let s = suggest(&key.text, known.iter().copied()).map(str::to_string);
-        if let Some(s) = &s {
-            d = d.help(format!("did you mean `{s}`?"));
-        }
-        self.err(d);
-        s
-    }
-
     pub(super) fn name_list(&mut self, v: &SValue, what: &str) -> Option<Vec<Name>> {
         let items: Vec<&SValue> = match v {
             SValue::List(items, _) => items.iter().collect(),
