@@ -279,58 +279,13 @@ impl<'a> Checker<'a> {
         self.g.constant(f64::NAN)
     }
 
+    /// The passes, in order: the once-only blocks, the domain and the network's names (which
+    /// make the graph's coordinates and outputs), every declaration (so use may precede
+    /// definition), the definitions in source order, the network, the loss terms, then the
+    /// monitors, the schedule, the guard and the evaluation, which refer to the terms.
     fn run(&mut self) -> Option<Model> {
-        let file = self.file;
-        let mut domain: Option<(&'a [ast::CoordDecl], Span)> = None;
-        let mut network: Option<(&'a [Name], &'a [Name], &'a Object, Span)> = None;
-        let mut train: Option<(&'a [ast::Phase], &'a [ast::Guard], Span)> = None;
-        let mut evaluate: Option<(&'a [ast::Arg], Span)> = None;
-
-        // Pass 1: collect every declaration, so use may precede definition.
-        for item in &file.items {
-            match item {
-                Item::Domain { coords, span } => {
-                    if let Some((_, first)) = domain {
-                        self.err(once_only("domain", *span, first));
-                    } else {
-                        domain = Some((coords, *span));
-                    }
-                }
-                Item::Network {
-                    inputs,
-                    outputs,
-                    arch,
-                    span,
-                } => {
-                    if let Some((.., first)) = network {
-                        self.err(once_only("network", *span, first));
-                    } else {
-                        network = Some((inputs, outputs, arch, *span));
-                    }
-                }
-                Item::Train {
-                    phases,
-                    guards,
-                    span,
-                } => {
-                    if let Some((.., first)) = train {
-                        self.err(once_only("train", *span, first));
-                    } else {
-                        train = Some((phases, guards, *span));
-                    }
-                }
-                Item::Evaluate { settings, span } => {
-                    if let Some((_, first)) = evaluate {
-                        self.err(once_only("evaluate", *span, first));
-                    } else {
-                        evaluate = Some((settings, *span));
-                    }
-                }
-                _ => {}
-            }
-        }
-
-        let Some((coord_decls, domain_span)) = domain else {
+        let blocks = self.blocks();
+        let Some((coord_decls, domain_span)) = blocks.domain else {
             self.err(
                 Diagnostic::error(Span::default(), "the spec has no `domain`")
                     .label("no `domain` item in this file")
@@ -341,7 +296,7 @@ impl<'a> Checker<'a> {
         self.domain(coord_decls, domain_span);
 
         let n_coords = self.coords.len();
-        if let Some((inputs, outputs, _, span)) = network {
+        if let Some((inputs, outputs, _, span)) = blocks.network {
             self.network_names(inputs, outputs, span);
         } else {
             self.no_network = Some(self.diags.len());
@@ -357,153 +312,37 @@ impl<'a> Checker<'a> {
         );
         debug_assert_eq!(self.g.sites[0].coords.len(), n_coords);
 
-        for item in &file.items {
-            match item {
-                Item::Const { name, value } => self.declare(name, Symbol::Const(value)),
-                Item::Def {
-                    name,
-                    params: Some(ps),
-                    body,
-                } => {
-                    let mut seen = vec![];
-                    for p in ps {
-                        self.unique_in(&mut seen, p, "parameter");
-                    }
-                    self.declare(name, Symbol::Function(ps, body));
-                }
-                Item::Def {
-                    name,
-                    params: None,
-                    body,
-                } => self.declare(name, Symbol::Field(body)),
-                Item::Equation { name, lhs, rhs } => self.declare(name, Symbol::Equation(lhs, rhs)),
-                _ => {}
-            }
-        }
-
+        self.declarations();
         self.function_cycles();
         self.domain_bounds(coord_decls);
-
-        // Pass 2: resolve in source order.
-        let mut constants = vec![];
-        let mut functions = vec![];
-        let mut fields = vec![];
-        let mut equations = vec![];
-        let mut data_seen = vec![];
-        for item in &file.items {
-            match item {
-                Item::Const { name, .. } => {
-                    if let Some(v) = self.const_value(&name.text, name.span) {
-                        constants.push((name.text.clone(), v));
-                    }
-                }
-                Item::Def {
-                    name,
-                    params: Some(ps),
-                    body,
-                } => {
-                    functions.push((
-                        name.text.clone(),
-                        ps.iter().map(|p| p.text.clone()).collect(),
-                    ));
-                    self.check_function_body(ps, body);
-                }
-                Item::Def {
-                    name, params: None, ..
-                } => {
-                    if let Some(id) = self.field_value(&name.text, name.span) {
-                        fields.push((name.text.clone(), id));
-                    }
-                }
-                Item::Equation { name, .. } => {
-                    if let Some(id) = self.equation_value(&name.text, name.span) {
-                        self.check_jet_order(id, name.span);
-                        equations.push(Equation {
-                            name: name.text.clone(),
-                            residual: id,
-                            span: name.span,
-                        });
-                    }
-                }
-                Item::Data { name, source } => {
-                    self.unique_in(&mut data_seen, name, "data set");
-                    self.dataset(name, source);
-                }
-                _ => {}
-            }
-        }
-
-        let net = network.and_then(|(inputs, _, arch, _)| self.network_arch(inputs, arch));
-
-        let mut losses = vec![];
-        let mut loss_seen = vec![];
-        for item in &file.items {
-            if let Item::Loss {
-                name,
-                points,
-                gate,
-                weight,
-                options,
-                body,
-                span,
-            } = item
-            {
-                self.unique_in(&mut loss_seen, name, "loss term");
-                self.losses_names.push(name.text.clone());
-                if let Some(mut t) =
-                    self.loss(name, points, gate.as_ref(), weight.as_ref(), body, *span)
-                {
-                    self.term_options(&mut t, options);
-                    losses.push(t);
-                }
-            }
-        }
-        if self.losses_names.is_empty() {
-            self.err(
-                Diagnostic::error(domain_span, "the spec has no loss terms")
-                    .label("nothing to train against")
-                    .help("add e.g. `loss pde on interior(1000): eq^2` for an `equation eq: ...`"),
-            );
-        }
+        let defs = self.definitions();
+        let net = blocks
+            .network
+            .and_then(|(inputs, _, arch, _)| self.network_arch(inputs, arch));
+        let losses = self.loss_terms(domain_span);
 
         let monitors = self.monitors();
-        let phases = match train {
+        let phases = match blocks.train {
             Some((ps, _, span)) => self.phases(ps, span),
             None => vec![],
         };
-        let guard = match train {
+        let guard = match blocks.train {
             Some((_, gs, _)) => self.guard(gs, &monitors, &phases),
             None => None,
         };
-        let evaluation = self.evaluation(evaluate.map(|(s, _)| s).unwrap_or(&[]));
+        let evaluation = self.evaluation(blocks.evaluate.map(|(s, _)| s).unwrap_or(&[]));
+        self.missing_outputs_help();
 
-        if let Some(i) = self.no_network
-            && !self.unresolved.is_empty()
-        {
-            let names: Vec<String> = self.unresolved.iter().map(|n| format!("`{n}`")).collect();
-            let help = format!(
-                "{} {} used but not defined: declare {} as {}",
-                names.join(", "),
-                if names.len() == 1 { "is" } else { "are" },
-                if names.len() == 1 { "it" } else { "them" },
-                if names.len() == 1 {
-                    "a network output"
-                } else {
-                    "network outputs"
-                },
-            );
-            self.diags[i].help.push(help);
-        }
         let network = net?;
         Some(Model {
             graph: std::mem::take(&mut self.g),
             coords: self.coords.clone(),
             time: self.time,
-            constants,
-            functions,
+            constants: defs.constants,
+            functions: defs.functions,
             network,
-            fields,
-            equations,
+            fields: defs.fields,
+            equations: defs.equations,
             datasets: std::mem::take(&mut self.datasets),
             losses,
             phases,
@@ -512,6 +351,51 @@ impl<'a> Checker<'a> {
             evaluation,
         })
     }
+
+    /// The blocks a spec has at most one of; a second one is reported.
+    fn blocks(&mut self) -> Blocks<'a> {
+        let mut b = Blocks::default();
+        for item in &self.file.items {
+            match item {
+                Item::Domain { coords, span } => match b.domain {
+                    Some((_, first)) => self.err(once_only("domain", *span, first)),
+                    None => b.domain = Some((coords, *span)),
+                },
+                Item::Network {
+                    inputs,
+                    outputs,
+                    arch,
+                    span,
+                } => match b.network {
+                    Some((.., first)) => self.err(once_only("network", *span, first)),
+                    None => b.network = Some((inputs, outputs, arch, *span)),
+                },
+                Item::Train {
+                    phases,
+                    guards,
+                    span,
+                } => match b.train {
+                    Some((.., first)) => self.err(once_only("train", *span, first)),
+                    None => b.train = Some((phases, guards, *span)),
+                },
+                Item::Evaluate { settings, span } => match b.evaluate {
+                    Some((_, first)) => self.err(once_only("evaluate", *span, first)),
+                    None => b.evaluate = Some((settings, *span)),
+                },
+                _ => {}
+            }
+        }
+        b
+    }
+}
+
+/// The blocks of a spec that it has at most one of, with their spans.
+#[derive(Default)]
+struct Blocks<'a> {
+    domain: Option<(&'a [ast::CoordDecl], Span)>,
+    network: Option<(&'a [Name], &'a [Name], &'a Object, Span)>,
+    train: Option<(&'a [ast::Phase], &'a [ast::Guard], Span)>,
+    evaluate: Option<(&'a [ast::Arg], Span)>,
 }
 
 fn once_only(what: &str, span: Span, first: Span) -> Diagnostic {

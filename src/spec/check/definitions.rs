@@ -8,8 +8,73 @@ use super::{Checker, Cx, Slot, Symbol, What};
 use crate::expr::Id;
 use crate::spec::ast::{Expr, ExprKind, Item, Name, Span};
 use crate::spec::diag::Diagnostic;
+use crate::spec::model::Equation;
+
+/// What the definitions resolve to, in source order.
+pub(super) struct Definitions {
+    pub(super) constants: Vec<(String, f64)>,
+    pub(super) functions: Vec<(String, Vec<String>)>,
+    pub(super) fields: Vec<(String, Id)>,
+    pub(super) equations: Vec<Equation>,
+}
 
 impl<'a> Checker<'a> {
+    /// Resolves every definition and data set in source order (a definition used earlier
+    /// has been resolved already and is not reported twice).
+    pub(super) fn definitions(&mut self) -> Definitions {
+        let mut d = Definitions {
+            constants: vec![],
+            functions: vec![],
+            fields: vec![],
+            equations: vec![],
+        };
+        let mut data_seen = vec![];
+        let file = self.file;
+        for item in &file.items {
+            match item {
+                Item::Const { name, .. } => {
+                    if let Some(v) = self.const_value(&name.text, name.span) {
+                        d.constants.push((name.text.clone(), v));
+                    }
+                }
+                Item::Def {
+                    name,
+                    params: Some(ps),
+                    body,
+                } => {
+                    d.functions.push((
+                        name.text.clone(),
+                        ps.iter().map(|p| p.text.clone()).collect(),
+                    ));
+                    self.check_function_body(ps, body);
+                }
+                Item::Def {
+                    name, params: None, ..
+                } => {
+                    if let Some(id) = self.field_value(&name.text, name.span) {
+                        d.fields.push((name.text.clone(), id));
+                    }
+                }
+                Item::Equation { name, .. } => {
+                    if let Some(id) = self.equation_value(&name.text, name.span) {
+                        self.check_jet_order(id, name.span);
+                        d.equations.push(Equation {
+                            name: name.text.clone(),
+                            residual: id,
+                            span: name.span,
+                        });
+                    }
+                }
+                Item::Data { name, source } => {
+                    self.unique_in(&mut data_seen, name, "data set");
+                    self.dataset(name, source);
+                }
+                _ => {}
+            }
+        }
+        d
+    }
+
     /// Reports recursion among functions (`f` calling itself, or `f` -> `g` -> `f`), once per
     /// cycle, at the call that closes it. Function calls are inlined, so recursion has no
     /// meaning; calls met again while inlining are then silently poisoned.

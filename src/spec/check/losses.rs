@@ -4,11 +4,48 @@
 
 use super::{Checker, Cx, What};
 use crate::expr::{Id, Node};
-use crate::spec::ast::{Expr, Name, Points, Span};
+use crate::spec::ast::{Expr, Item, Name, Points, Span};
 use crate::spec::diag::Diagnostic;
 use crate::spec::model::{LossTerm, PointSet};
 
 impl<'a> Checker<'a> {
+    /// Every `loss` item of the file, in source order; a spec without one is reported at its
+    /// domain.
+    pub(super) fn loss_terms(&mut self, domain_span: Span) -> Vec<LossTerm> {
+        let mut losses = vec![];
+        let mut loss_seen = vec![];
+        let file = self.file;
+        for item in &file.items {
+            if let Item::Loss {
+                name,
+                points,
+                gate,
+                weight,
+                options,
+                body,
+                span,
+            } = item
+            {
+                self.unique_in(&mut loss_seen, name, "loss term");
+                self.losses_names.push(name.text.clone());
+                if let Some(mut t) =
+                    self.loss(name, points, gate.as_ref(), weight.as_ref(), body, *span)
+                {
+                    self.term_options(&mut t, options);
+                    losses.push(t);
+                }
+            }
+        }
+        if self.losses_names.is_empty() {
+            self.err(
+                Diagnostic::error(domain_span, "the spec has no loss terms")
+                    .label("nothing to train against")
+                    .help("add e.g. `loss pde on interior(1000): eq^2` for an `equation eq: ...`"),
+            );
+        }
+        losses
+    }
+
     pub(super) fn loss(
         &mut self,
         name: &Name,

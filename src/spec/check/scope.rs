@@ -5,10 +5,39 @@
 use super::{Checker, Cx, Symbol, What};
 use crate::expr::builtins::{BUILTINS, FORMS};
 use crate::expr::{Deriv, Fun, Id, MAX_SITES};
-use crate::spec::ast::{Name, Span};
+use crate::spec::ast::{Item, Name, Span};
 use crate::spec::diag::{Diagnostic, suggest};
 
 impl<'a> Checker<'a> {
+    /// Declares every constant, function, field and equation of the file, so a use may
+    /// precede its definition.
+    pub(super) fn declarations(&mut self) {
+        let file = self.file;
+        for item in &file.items {
+            match item {
+                Item::Const { name, value } => self.declare(name, Symbol::Const(value)),
+                Item::Def {
+                    name,
+                    params: Some(ps),
+                    body,
+                } => {
+                    let mut seen = vec![];
+                    for p in ps {
+                        self.unique_in(&mut seen, p, "parameter");
+                    }
+                    self.declare(name, Symbol::Function(ps, body));
+                }
+                Item::Def {
+                    name,
+                    params: None,
+                    body,
+                } => self.declare(name, Symbol::Field(body)),
+                Item::Equation { name, lhs, rhs } => self.declare(name, Symbol::Equation(lhs, rhs)),
+                _ => {}
+            }
+        }
+    }
+
     pub(super) fn declare(&mut self, name: &'a Name, sym: Symbol<'a>) {
         if let Some(b) = Fun::by_name(&name.text) {
             self.err(
@@ -298,6 +327,29 @@ impl<'a> Checker<'a> {
             Symbol::Equation(..) => self.equation_value(&n.text, n.span),
             _ => None,
         }
+    }
+
+    /// Without a network, the names used but not defined are most likely its outputs: one
+    /// help line on the "no `network`" error lists them (see `no_network`).
+    pub(super) fn missing_outputs_help(&mut self) {
+        let Some(i) = self.no_network else { return };
+        if self.unresolved.is_empty() {
+            return;
+        }
+        let names: Vec<String> = self.unresolved.iter().map(|n| format!("`{n}`")).collect();
+        let one = names.len() == 1;
+        let help = format!(
+            "{} {} used but not defined: declare {} as {}",
+            names.join(", "),
+            if one { "is" } else { "are" },
+            if one { "it" } else { "them" },
+            if one {
+                "a network output"
+            } else {
+                "network outputs"
+            },
+        );
+        self.diags[i].help.push(help);
     }
 }
 
