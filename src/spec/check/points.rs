@@ -90,59 +90,69 @@ impl<'a> Checker<'a> {
                 draw,
                 grid,
                 span,
-            } => {
-                let stratified = match draw {
-                    None => false,
-                    Some(d) if d.text == "stratified" => true,
-                    Some(d) => {
-                        self.err(
-                            Diagnostic::error(d.span, format!("unknown way to draw times `{}`", d.text))
-                                .label("expected `stratified`")
-                                .help("`times(n)` draws n uniform times; `times(n, stratified)` one in each n-th of the window"),
-                        );
-                        return None;
-                    }
-                };
-                let t = self.setting_count(times, "a number of times", true);
-                let m = self.setting_count(grid, "a grid size", true);
-                let (t, m) = (t?, m?);
-                let Some(time) = self.time else {
-                    self.err(
-                        Diagnostic::error(*span, "`times(n) x grid(m)` needs a time coordinate")
-                            .label("the domain has none"),
-                    );
-                    return None;
-                };
-                if self.coords.len() != 2 {
-                    self.err(
-                        Diagnostic::error(
-                            *span,
-                            "`times(n) x grid(m)` needs exactly one space coordinate besides time",
-                        )
-                        .label("ambiguous grid"),
-                    );
-                    return None;
-                }
-                if t == 0 || m == 0 {
-                    self.no_points(*span, name);
-                    return None;
-                }
-                if m < 2 {
-                    self.err(
-                        Diagnostic::error(grid.span, "a trapezoid grid needs at least 2 points")
-                            .label("too few"),
-                    );
-                    return None;
-                }
-                Some(PointSet::Slices {
-                    times: t as usize,
-                    stratified,
-                    grid: m as usize,
-                    space: 1 - time,
-                    time,
-                })
-            }
+            } => self.time_slices(name, times, draw.as_ref(), grid, *span),
         }
+    }
+
+    /// `times(n) x grid(m)` or `times(n, stratified) x grid(m)`.
+    fn time_slices(
+        &mut self,
+        name: &Name,
+        times: &Expr,
+        draw: Option<&Name>,
+        grid: &Expr,
+        span: Span,
+    ) -> Option<PointSet> {
+        let stratified = match draw {
+            None => false,
+            Some(d) if d.text == "stratified" => true,
+            Some(d) => {
+                self.err(
+                    Diagnostic::error(d.span, format!("unknown way to draw times `{}`", d.text))
+                        .label("expected `stratified`")
+                        .help("`times(n)` draws n uniform times; `times(n, stratified)` one in each n-th of the window"),
+                );
+                return None;
+            }
+        };
+        let t = self.setting_count(times, "a number of times", true);
+        let m = self.setting_count(grid, "a grid size", true);
+        let (t, m) = (t?, m?);
+        let Some(time) = self.time else {
+            self.err(
+                Diagnostic::error(span, "`times(n) x grid(m)` needs a time coordinate")
+                    .label("the domain has none"),
+            );
+            return None;
+        };
+        if self.coords.len() != 2 {
+            self.err(
+                Diagnostic::error(
+                    span,
+                    "`times(n) x grid(m)` needs exactly one space coordinate besides time",
+                )
+                .label("ambiguous grid"),
+            );
+            return None;
+        }
+        if t == 0 || m == 0 {
+            self.no_points(span, name);
+            return None;
+        }
+        if m < 2 {
+            self.err(
+                Diagnostic::error(grid.span, "a trapezoid grid needs at least 2 points")
+                    .label("too few"),
+            );
+            return None;
+        }
+        Some(PointSet::Slices {
+            times: t as usize,
+            stratified,
+            grid: m as usize,
+            space: 1 - time,
+            time,
+        })
     }
 
     /// `rows(obs, ...) x grid(m)`.

@@ -232,48 +232,52 @@ impl<'a> Checker<'a> {
                 let Some(id) = self.network_symbol(n, sym) else {
                     return self.poison();
                 };
-                if let Some(d) = cx.columns
-                    && !cx.own_points
-                {
-                    // In a rows term a bare field means "at the row's coordinates", which
-                    // needs a column for every coordinate.
-                    let cols = &self.datasets[d].columns;
-                    let missing: Vec<&str> = self
-                        .coords
-                        .iter()
-                        .map(|c| c.name.as_str())
-                        .filter(|c| !cols.iter().any(|k| k == c))
-                        .collect();
-                    if !missing.is_empty() {
-                        let eg: Vec<&str> = self.coords.iter().map(|c| c.name.as_str()).collect();
-                        self.err(
-                            Diagnostic::error(
-                                n.span,
-                                format!("`{}` needs coordinates in a rows term", n.text),
-                            )
-                            .label(format!("the data has no column {}", missing.join(", ")))
-                            .help(format!(
-                                "evaluate it at data columns, e.g. `{}({})`",
-                                n.text,
-                                eg.join(", ")
-                            )),
-                        );
-                        return self.poison();
-                    }
-                    let coords: Vec<Id> = self
-                        .coords
-                        .clone()
-                        .iter()
-                        .map(|c| self.g.input(&c.name))
-                        .collect();
-                    let Some(site) = self.site(coords, n.span) else {
-                        return self.poison();
-                    };
-                    return self.g.at_site(id, site);
+                match cx.columns {
+                    Some(d) if !cx.own_points => self.at_row(n, id, d),
+                    _ => id,
                 }
-                id
             }
         }
+    }
+
+    /// A bare field in a rows term (no points of its own): the field at the row's
+    /// coordinates, which needs a column of data set `d` for every coordinate.
+    fn at_row(&mut self, n: &Name, id: Id, d: usize) -> Id {
+        // In a rows term a bare field means "at the row's coordinates", which
+        // needs a column for every coordinate.
+        let cols = &self.datasets[d].columns;
+        let missing: Vec<&str> = self
+            .coords
+            .iter()
+            .map(|c| c.name.as_str())
+            .filter(|c| !cols.iter().any(|k| k == c))
+            .collect();
+        if !missing.is_empty() {
+            let eg: Vec<&str> = self.coords.iter().map(|c| c.name.as_str()).collect();
+            self.err(
+                Diagnostic::error(
+                    n.span,
+                    format!("`{}` needs coordinates in a rows term", n.text),
+                )
+                .label(format!("the data has no column {}", missing.join(", ")))
+                .help(format!(
+                    "evaluate it at data columns, e.g. `{}({})`",
+                    n.text,
+                    eg.join(", ")
+                )),
+            );
+            return self.poison();
+        }
+        let coords: Vec<Id> = self
+            .coords
+            .clone()
+            .iter()
+            .map(|c| self.g.input(&c.name))
+            .collect();
+        let Some(site) = self.site(coords, n.span) else {
+            return self.poison();
+        };
+        self.g.at_site(id, site)
     }
 
     /// The index of the evaluation site at `coords`, or a diagnostic at `span` past the
