@@ -202,7 +202,7 @@ impl<'a> Checker<'a> {
                 }
             }
         }
-        return id;
+        id
     }
 
     /// Reports `dy(e)` for a `y` that is not a coordinate, or `dxx(e)` for a second
@@ -288,7 +288,7 @@ impl<'a> Checker<'a> {
             ..ncx.clone()
         };
         let body = self.expr(&args[0], &icx);
-        return self.g.integral(body, c);
+        self.g.integral(body, c)
     }
 
     /// A user function, inlined at the call with its arguments as locals.

@@ -1,5 +1,11 @@
 //! The evaluate block: the field whose edges are tracked, held-out rows, snapshot times, and
 //! the finite-volume reference solver's roles.
+//!
+//! The `savage_hutter(...)` roles are the one place where `spec` names a PDE. They are decoded
+//! here, not in `fv`, because every path that loads a spec (`spec::load`, `overrides`, a
+//! resumed run, a study's identity) must reject a bad reference block with a located
+//! diagnostic, and `spec` cannot call into `fv`; moving them means a generic block here and
+//! `fv::from_spec` decoding it on each of those paths.
 
 use std::ops::ControlFlow;
 
