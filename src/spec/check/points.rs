@@ -118,23 +118,7 @@ impl<'a> Checker<'a> {
         let t = self.setting_count(times, "a number of times", true);
         let m = self.setting_count(grid, "a grid size", true);
         let (t, m) = (t?, m?);
-        let Some(time) = self.time else {
-            self.err(
-                Diagnostic::error(span, "`times(n) x grid(m)` needs a time coordinate")
-                    .label("the domain has none"),
-            );
-            return None;
-        };
-        if self.coords.len() != 2 {
-            self.err(
-                Diagnostic::error(
-                    span,
-                    "`times(n) x grid(m)` needs exactly one space coordinate besides time",
-                )
-                .label("ambiguous grid"),
-            );
-            return None;
-        }
+        let time = self.grid_time(span, "times(n) x grid(m)")?;
         if t == 0 || m == 0 {
             self.no_points(span, name);
             return None;
@@ -174,23 +158,7 @@ impl<'a> Checker<'a> {
         let sel = self.rows(rows);
         let m = self.setting_count(grid, "a grid size", true);
         let (sel, m) = (sel?, m?);
-        let Some(time) = self.time else {
-            self.err(
-                Diagnostic::error(span, "`rows(...) x grid(m)` needs a time coordinate")
-                    .label("the domain has none"),
-            );
-            return None;
-        };
-        if self.coords.len() != 2 {
-            self.err(
-                Diagnostic::error(
-                    span,
-                    "`rows(...) x grid(m)` needs exactly one space coordinate besides time",
-                )
-                .label("ambiguous grid"),
-            );
-            return None;
-        }
+        let time = self.grid_time(span, "rows(...) x grid(m)")?;
         let ds = &self.datasets[sel.dataset];
         let t_name = self.coords[time].name.clone();
         if !ds.columns.contains(&t_name) {
@@ -219,5 +187,28 @@ impl<'a> Checker<'a> {
             space: 1 - time,
             time,
         })
+    }
+
+    /// The time coordinate of a `… x grid(m)` point set, which needs a domain of time and
+    /// exactly one space coordinate (the grid's); `None` with a diagnostic otherwise.
+    fn grid_time(&mut self, span: Span, form: &str) -> Option<usize> {
+        let Some(time) = self.time else {
+            self.err(
+                Diagnostic::error(span, format!("`{form}` needs a time coordinate"))
+                    .label("the domain has none"),
+            );
+            return None;
+        };
+        if self.coords.len() != 2 {
+            self.err(
+                Diagnostic::error(
+                    span,
+                    format!("`{form}` needs exactly one space coordinate besides time"),
+                )
+                .label("ambiguous grid"),
+            );
+            return None;
+        }
+        Some(time)
     }
 }
