@@ -249,6 +249,13 @@ cases! {
         (6, 44, "unknown setting `epsilon` for causal(...)"),
         (7, 23, "unknown way to draw times `evenly`"),
     ],
+    grid_axes => [
+        (6, 11, "`times(n) x grid(m)` needs a time coordinate"),
+        (7, 11, "`rows(...) x grid(m)` needs a time coordinate"),
+    ],
+    grid_two_spaces => [
+        (5, 11, "`times(n) x grid(m)` needs exactly one space coordinate besides time"),
+    ],
     rows_grid_misused => [
         (7, 11, "`interior x grid(m)` is not a point set"),
         (8, 11, "`edges` has no column `t` for the rows' times"),
