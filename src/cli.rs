@@ -471,7 +471,8 @@ fn simulate(a: SimulateArgs) -> i32 {
             let command: Vec<String> = std::env::args().collect();
             let command = format!("talus {}", command[1..].join(" "));
             let (text, warnings) =
-                crate::fv::twin::twin_record(&model, &a.times, a.cells, &command)?;
+                crate::fv::twin::twin_record(&model, &a.times, a.cells, &command)
+                    .map_err(|e| e.to_string())?;
             for w in warnings {
                 eprintln!("warning: {w}");
             }
@@ -483,7 +484,8 @@ fn simulate(a: SimulateArgs) -> i32 {
             );
             return Ok(());
         }
-        let (problem, mut config) = crate::fv::from_spec::problem(&model)?;
+        let (problem, mut config) =
+            crate::fv::from_spec::problem(&model).map_err(|e| e.to_string())?;
         if let Some(c) = a.cells {
             config.cells = c;
         }

@@ -60,7 +60,7 @@ fn err<E: std::fmt::Display>(e: E) -> String {
 
 /// Evaluates the run in `dir`, writing `eval.json` and the figures into `dir`.
 pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
-    let run = TrainedRun::load(dir)?;
+    let run = TrainedRun::load(dir).map_err(err)?;
     let m = &run.model;
     let ev = &m.evaluation;
     let field = ev
@@ -142,7 +142,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
     // Reference solver, if the spec names it.
     let reference = match &ev.reference {
         Some(_) => {
-            let (problem, config) = crate::fv::from_spec::problem(m)?;
+            let (problem, config) = crate::fv::from_spec::problem(m).map_err(err)?;
             let config = config.with_output_times(&times);
             Some(crate::fv::simulate(&problem, &config).map_err(err)?)
         }
@@ -210,7 +210,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
     let ref_traj = reference
         .as_ref()
         .map(|_| -> Result<(String, Vec<(f64, Edges)>), String> {
-            let (problem, config) = crate::fv::from_spec::problem(m)?;
+            let (problem, config) = crate::fv::from_spec::problem(m).map_err(err)?;
             let sol =
                 crate::fv::simulate(&problem, &config.with_output_times(&dense)).map_err(err)?;
             let traj = dense

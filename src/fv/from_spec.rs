@@ -13,11 +13,25 @@ use crate::expr::eval::{Point, PointEval};
 use crate::spec::Model;
 use crate::spec::model::{Reference, ReferenceFriction};
 
-/// The spec's reference roles, or a message saying what is missing.
-pub fn reference(m: &Model) -> Result<&Reference, String> {
-    m.evaluation.reference.as_ref().ok_or_else(|| {
-        "the spec names no reference solver: add `reference = savage_hutter(...)` to its evaluate block".to_string()
-    })
+/// Why a spec gives no reference problem.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpecProblemError {
+    /// The evaluate block has no `reference = ...`.
+    #[error(
+        "the spec names no reference solver: add `reference = savage_hutter(...)` to its evaluate block"
+    )]
+    NoReference,
+    /// The domain is not one space coordinate and time.
+    #[error("the reference solver is one-dimensional: {0}")]
+    NotOneDimensional(String),
+}
+
+/// The spec's reference roles.
+pub fn reference(m: &Model) -> Result<&Reference, SpecProblemError> {
+    m.evaluation
+        .reference
+        .as_ref()
+        .ok_or(SpecProblemError::NoReference)
 }
 
 fn profile(m: &Model, id: Id, arg: u32) -> Profile {
@@ -38,11 +52,11 @@ fn profile(m: &Model, id: Id, arg: u32) -> Profile {
 }
 
 /// The problem and a solver configuration (cells, CFL, final time = end of the time domain).
-pub fn problem(m: &Model) -> Result<(Problem, SolverConfig), String> {
+pub fn problem(m: &Model) -> Result<(Problem, SolverConfig), SpecProblemError> {
     let r = reference(m)?;
     let (space, time) = m
         .space_time()
-        .map_err(|e| format!("the reference solver is one-dimensional: {e}"))?;
+        .map_err(|e| SpecProblemError::NotOneDimensional(e.to_string()))?;
     let u0 = match r.initial_velocity {
         Some(id) => profile(m, id, r.argument),
         None => Box::new(|_| 0.0),

@@ -5,8 +5,29 @@
 use std::fmt::Write as _;
 
 use super::edges::{EdgeSampling, Edges, edge_trajectory};
-use super::from_spec::problem;
+use super::error::FvError;
+use super::from_spec::{SpecProblemError, problem};
 use crate::spec::Model;
+
+/// Why no twin record could be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TwinError {
+    /// The spec gives no reference problem.
+    #[error(transparent)]
+    Problem(#[from] SpecProblemError),
+    /// The evaluate block reads no edges.
+    #[error("the evaluate block needs edges(field, threshold = ..., grid = ...) to read edges")]
+    NoEdges,
+    /// The solver refused the problem or failed.
+    #[error(transparent)]
+    Solver(#[from] FvError),
+    /// The solution is not finite at an observation time.
+    #[error("the reference solution is not finite at t = {0}")]
+    NotFinite(f64),
+    /// The solution is dry at an observation time: nothing to record.
+    #[error("the reference solution is dry at t = {0}: no edges to record")]
+    Dry(f64),
+}
 
 /// The record as CSV text, with header comments saying how it was made. `command` is the
 /// command line that produced it; `cells` overrides the spec's cell count when given.
@@ -15,24 +36,20 @@ pub fn twin_record(
     times: &[f64],
     cells: Option<usize>,
     command: &str,
-) -> Result<(String, Vec<String>), String> {
+) -> Result<(String, Vec<String>), TwinError> {
     let (problem, mut config) = problem(m)?;
     if let Some(c) = cells {
         config.cells = c;
     }
     let ev = &m.evaluation;
     if ev.grid < 2 {
-        return Err(
-            "the evaluate block needs edges(field, threshold = ..., grid = ...) to read edges"
-                .into(),
-        );
+        return Err(TwinError::NoEdges);
     }
     let sampling = EdgeSampling {
         n_points: ev.grid,
         threshold: ev.threshold,
     };
-    let (rows, solution) =
-        edge_trajectory(&problem, &config, times, &sampling).map_err(|e| e.to_string())?;
+    let (rows, solution) = edge_trajectory(&problem, &config, times, &sampling)?;
     let r = m.evaluation.reference.as_ref().expect("problem() checked");
     let mut warnings = vec![];
     let mut out = String::new();
@@ -63,18 +80,8 @@ pub fn twin_record(
     let _ = writeln!(out, "t,x_front,x_rear");
     for row in &rows {
         match &row.edges {
-            Edges::NonFinite { .. } => {
-                return Err(format!(
-                    "the reference solution is not finite at t = {}",
-                    row.t
-                ));
-            }
-            Edges::Dry => {
-                return Err(format!(
-                    "the reference solution is dry at t = {}: no edges to record",
-                    row.t
-                ));
-            }
+            Edges::NonFinite { .. } => return Err(TwinError::NotFinite(row.t)),
+            Edges::Dry => return Err(TwinError::Dry(row.t)),
             Edges::Single { rear, front } => {
                 let _ = writeln!(out, "{},{front:.4},{rear:.4}", row.t);
             }

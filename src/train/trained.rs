@@ -2,18 +2,48 @@
 //! its settings, and the network with its last checkpointed parameters — what evaluation
 //! needs. Evaluation runs in f64 whatever the training precision.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use faer::Par;
 
-use super::checkpoint;
+use super::checkpoint::{self, CheckpointError};
 use super::run::{Precision, Settings};
 use crate::compile::{CompileError, TermProgram, net_config};
 use crate::exec::loss::{TermBatch, TermEngine};
-use crate::exec::{Float, Net};
+use crate::exec::{Float, Net, NetError};
 use crate::expr::Id;
 use crate::spec::Model;
 use crate::spec::overrides::load_with_base;
+
+/// Why a run directory cannot be read back.
+#[derive(Debug, thiserror::Error)]
+pub enum RunLoadError {
+    /// No readable `settings.json`: not a run directory.
+    #[error("{} is not a run directory: {source}", dir.display())]
+    NotARun {
+        /// The directory.
+        dir: PathBuf,
+        /// Why settings.json could not be read.
+        source: std::io::Error,
+    },
+    /// `settings.json` is not the settings of a run.
+    #[error("{}/settings.json is not valid: {source}", dir.display())]
+    BadSettings {
+        /// The directory.
+        dir: PathBuf,
+        /// The parse error.
+        source: serde_json::Error,
+    },
+    /// The run's own spec no longer checks (its diagnostics, rendered).
+    #[error("{0}")]
+    Spec(String),
+    /// The checkpoint cannot be read.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// The checkpoint does not fit the spec's network.
+    #[error(transparent)]
+    Net(#[from] NetError),
+}
 
 /// A run directory, loaded.
 pub struct TrainedRun {
@@ -27,23 +57,30 @@ pub struct TrainedRun {
     pub finished: bool,
 }
 
-fn read_params<F: Float>(path: &Path, m: &Model) -> Result<Net<f64>, String> {
-    let mut net: Net<F> = Net::new(net_config(m), 0).map_err(|e| e.to_string())?;
-    let c = checkpoint::load::<F>(path, net.n_params()).map_err(|e| e.to_string())?;
-    net.set_params(&c.params).map_err(|e| e.to_string())?;
+fn read_params<F: Float>(path: &Path, m: &Model) -> Result<Net<f64>, RunLoadError> {
+    let mut net: Net<F> = Net::new(net_config(m), 0)?;
+    let c = checkpoint::load::<F>(path, net.n_params())?;
+    net.set_params(&c.params)?;
     Ok(net.cast())
 }
 
 impl TrainedRun {
     /// Loads `dir` (written by `talus train`).
-    pub fn load(dir: &Path) -> Result<TrainedRun, String> {
-        let text = std::fs::read_to_string(dir.join("settings.json"))
-            .map_err(|e| format!("{} is not a run directory: {e}", dir.display()))?;
-        let settings: Settings = serde_json::from_str(&text)
-            .map_err(|e| format!("{}/settings.json is not valid: {e}", dir.display()))?;
+    pub fn load(dir: &Path) -> Result<TrainedRun, RunLoadError> {
+        let text = std::fs::read_to_string(dir.join("settings.json")).map_err(|source| {
+            RunLoadError::NotARun {
+                dir: dir.to_path_buf(),
+                source,
+            }
+        })?;
+        let settings: Settings =
+            serde_json::from_str(&text).map_err(|source| RunLoadError::BadSettings {
+                dir: dir.to_path_buf(),
+                source,
+            })?;
         let overrides = settings.overrides();
         let (model, _, _) = load_with_base(&dir.join("spec.pinn"), &settings.spec_dir, &overrides)
-            .map_err(|e| e.render())?;
+            .map_err(|e| RunLoadError::Spec(e.render()))?;
         let ck = dir.join("checkpoint.json");
         let net = if settings.precision == Precision::F64 {
             read_params::<f64>(&ck, &model)?
