@@ -79,7 +79,7 @@ fn loss_falls_and_same_seed_gives_the_same_history() {
 fn resumed_run_is_bit_identical() {
     let (full, stopped) = (tmp("full"), tmp("stopped"));
     let s = settings(5, &[]);
-    run(&s, &full, false).unwrap();
+    let whole = run(&s, &full, false).unwrap();
     // The same run, interrupted mid-curriculum (global step 55, between checkpoints), then
     // resumed from what it left on disk.
     let stop = TrainOptions {
@@ -92,7 +92,22 @@ fn resumed_run_is_bit_identical() {
         !stopped.join("summary.json").exists(),
         "an interrupted run must not look complete"
     );
-    run(&s, &stopped, true).unwrap();
+    // A plan that no longer has the checkpoint's step (the stages phase cut to 12 steps
+    // by a smaller budget): refused with what to look at, not a panic on an index.
+    let shorter = Settings {
+        budget: 0.2,
+        ..s.clone()
+    };
+    match run(&shorter, &stopped, true) {
+        Err(e @ TrainError::PastThePlan { .. }) => {
+            assert!(
+                e.to_string().contains("was the spec or --budget changed?"),
+                "{e}"
+            )
+        }
+        other => panic!("expected the checkpoint refused, got {other:?}"),
+    }
+    let resumed = run(&s, &stopped, true).unwrap();
     for f in ["history.csv", "weights.safetensors"] {
         assert_eq!(
             std::fs::read(full.join(f)).unwrap(),
@@ -100,6 +115,11 @@ fn resumed_run_is_bit_identical() {
             "{f} differs after resume"
         );
     }
+    // The summary counts the whole run, not only the part after the resume.
+    assert_eq!(resumed.adam_steps, whole.adam_steps);
+    assert_eq!(resumed.lbfgs_iterations, whole.lbfgs_iterations);
+    assert_eq!(resumed.lbfgs_stops, whole.lbfgs_stops);
+    assert_eq!(resumed.final_terms, whole.final_terms);
 }
 
 fn load(s: &Settings) -> talus::spec::Model {

@@ -61,6 +61,18 @@ pub enum TrainError {
     /// The weights could not be exported.
     #[error(transparent)]
     Export(#[from] ExportError),
+    /// The checkpoint's position is not in this run's plan (another spec or budget).
+    #[error(
+        "the checkpoint is at step {step} of phase {phase}, which this run's plan ({phases} phases) does not have: was the spec or --budget changed?"
+    )]
+    PastThePlan {
+        /// The checkpoint's phase index.
+        phase: usize,
+        /// Its step within that phase.
+        step: u64,
+        /// Phases in the plan.
+        phases: usize,
+    },
     /// An output file could not be written (nothing is left half-written).
     #[error(transparent)]
     Write(#[from] WriteError),

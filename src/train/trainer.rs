@@ -34,6 +34,9 @@ const WALL_LABEL: &str = "wall_seconds";
 const GUARD_LABEL: &str = "guard";
 /// Checkpoint label of the terms' balance weights (runs with a balanced phase).
 const BALANCE_LABEL: &str = "balance";
+/// Checkpoint label of the counts so far (Adam steps, L-BFGS iterations and stops), so a
+/// resumed run's summary counts the whole run.
+const TALLY_LABEL: &str = "tally";
 
 fn phases_total(phases: &[PlannedPhase]) -> u64 {
     phases.iter().map(PlannedPhase::steps).sum()
@@ -51,7 +54,7 @@ pub(super) enum RunStart<'s> {
 }
 
 /// Counts for the summary.
-#[derive(Default)]
+#[derive(Default, serde::Serialize, serde::Deserialize)]
 pub(super) struct Tally {
     pub adam_steps: u64,
     pub lbfgs_iterations: u64,
@@ -167,7 +170,7 @@ impl<'a, F: Float> Trainer<'a, F> {
         let c: Checkpoint<F> = checkpoint::load(&self.dir.checkpoint(), self.net.n_params())?;
         self.net.set_params(&c.params)?;
         self.rng = TrainRng::from_state(&c.rng)?;
-        self.start = c.position;
+        self.start = self.checked_position(c.position)?;
         if let OptimiserState::Adam(s) = c.optimiser {
             self.adam_state = Some(s);
         }
@@ -186,6 +189,12 @@ impl<'a, F: Float> Trainer<'a, F> {
                     detail: String::new(),
                 })?;
         }
+        if let Some(text) = c.labels.get(TALLY_LABEL) {
+            self.tally = serde_json::from_str(text).map_err(|e| TrainError::SavedState {
+                what: "tally",
+                detail: format!(": {e}"),
+            })?;
+        }
         self.earlier_seconds = (c.labels.get(WALL_LABEL))
             .and_then(|v| v.parse::<f64>().ok())
             .filter(|v| v.is_finite() && *v >= 0.0)
@@ -202,6 +211,25 @@ impl<'a, F: Float> Trainer<'a, F> {
         Ok(())
     }
 
+    /// A checkpoint's position, if it lies in this run's plan: within a phase, or at the
+    /// start of the phase after the last (a finished plan).
+    fn checked_position(&self, pos: Position) -> Result<Position, TrainError> {
+        let n = self.phases.len();
+        let fits = match self.phases.get(pos.phase) {
+            Some(p) => pos.step <= p.steps(),
+            None => pos.phase == n && pos.step == 0,
+        };
+        if fits {
+            Ok(pos)
+        } else {
+            Err(TrainError::PastThePlan {
+                phase: pos.phase,
+                step: pos.step,
+                phases: n,
+            })
+        }
+    }
+
     /// Writes a checkpoint at `pos` with the optimiser state `opt`, then the tables that
     /// go with it.
     pub fn save(&self, pos: Position, opt: OptimiserState<F>) -> Result<(), TrainError> {
@@ -215,6 +243,8 @@ impl<'a, F: Float> Trainer<'a, F> {
             let json = serde_json::to_string(&self.balancer).expect("plain data");
             labels.insert(BALANCE_LABEL.to_string(), json);
         }
+        let tally = serde_json::to_string(&self.tally).expect("plain data");
+        labels.insert(TALLY_LABEL.to_string(), tally);
         let c = Checkpoint {
             position: pos,
             params: self.net.params().to_vec(),
