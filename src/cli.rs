@@ -122,6 +122,10 @@ struct SimulateArgs {
     /// Instead, write the synthetic twin edge record (t,x_front,x_rear) at --times to FILE.
     #[arg(long, value_name = "FILE")]
     twin: Option<PathBuf>,
+    /// Replace an existing --twin FILE (without it an existing record is never overwritten:
+    /// it may be a real one).
+    #[arg(long)]
+    force: bool,
     /// Override a named setting (repeatable).
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
@@ -467,6 +471,12 @@ fn simulate(a: SimulateArgs) -> i32 {
         if let Some(path) = &a.twin {
             if a.times.is_empty() {
                 return Err("--twin needs the observation --times".into());
+            }
+            if path.exists() && !a.force {
+                return Err(format!(
+                    "{} exists: --twin does not overwrite an observation record (it may be a real one); pass --force to replace it",
+                    path.display()
+                ));
             }
             let command: Vec<String> = std::env::args().collect();
             let command = format!("talus {}", command[1..].join(" "));

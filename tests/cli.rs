@@ -176,3 +176,35 @@ fn output_into_a_closed_pipe_is_not_a_panic() {
         .unwrap();
     assert_eq!(status.signal(), Some(libc::SIGPIPE), "{status:?}");
 }
+
+/// `simulate --twin FILE` never replaces an existing record unless asked: the file the
+/// README's command writes is where a real record would go.
+#[test]
+fn twin_does_not_overwrite_a_record_without_force() {
+    let dir = std::env::temp_dir().join(format!("talus-twin-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let record = dir.join("record.csv");
+    std::fs::write(&record, "t,x_front,x_rear\n1.7,3.4,0.5\n").unwrap();
+    let path = record.to_str().unwrap();
+    let args = [
+        "simulate",
+        "specs/savage_hutter_curved.pinn",
+        "--cells",
+        "200",
+        "--times",
+        "1.7",
+        "--twin",
+        path,
+    ];
+    let (code, _, err) = talus(&args);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("pass --force to replace it"), "{err}");
+    let kept = std::fs::read_to_string(&record).unwrap();
+    assert_eq!(kept, "t,x_front,x_rear\n1.7,3.4,0.5\n");
+    let (code, out, err) = talus(&[&args[..], &["--force"]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("SYNTHETIC"), "{out}");
+    let made = std::fs::read_to_string(&record).unwrap();
+    assert!(made.starts_with("# SYNTHETIC"), "{made}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
