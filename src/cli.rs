@@ -408,6 +408,12 @@ fn train(a: TrainArgs) -> i32 {
 
 fn bench(a: BenchArgs) -> i32 {
     exit_code((|| -> Result<(), String> {
+        if !(a.points > 0.0 && a.points.is_finite()) {
+            return Err(format!(
+                "--points must be a positive number, got {}",
+                a.points
+            ));
+        }
         init_threads(a.threads)?;
         let overrides = parse_sets(&a.sets)?;
         let model = load_spec(&a.spec, &spec_dir(&a.spec)?, &overrides).ok_or_else(String::new)?;

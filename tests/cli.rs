@@ -208,3 +208,22 @@ fn twin_does_not_overwrite_a_record_without_force() {
     assert!(made.starts_with("# SYNTHETIC"), "{made}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `bench --points 0` (or negative, or not finite) would time a step over no points: it is
+/// refused, as `train` refuses it.
+#[test]
+fn bench_refuses_a_point_scale_that_is_not_positive() {
+    for p in ["0", "-1", "inf", "NaN"] {
+        let points = format!("--points={p}");
+        let args = [
+            "bench",
+            "specs/savage_hutter_curved.pinn",
+            &points,
+            "--steps",
+            "1",
+        ];
+        let (code, _, err) = talus(&args);
+        assert_eq!(code, 1, "--points {p}: {err}");
+        assert!(err.contains("--points must be a positive number"), "{err}");
+    }
+}
