@@ -256,6 +256,7 @@ cases! {
     grid_two_spaces => [
         (5, 11, "`times(n) x grid(m)` needs exactly one space coordinate besides time"),
     ],
+    phase_no_losses => [(6, 54, "a phase needs at least one loss term")],
     rows_grid_misused => [
         (7, 11, "`interior x grid(m)` is not a point set"),
         (8, 11, "`edges` has no column `t` for the rows' times"),

@@ -271,6 +271,15 @@ impl<'a> Checker<'a> {
     /// The loss terms a phase's `losses = [...]` names (the names found, when some are not).
     fn loss_indices(&mut self, v: &SValue) -> Option<Vec<usize>> {
         let ns = self.name_list(v, "a loss term")?;
+        if ns.is_empty() {
+            // A phase of no terms has no loss to descend: it would train nothing and report
+            // success.
+            self.err(
+                Diagnostic::error(v.span(), "a phase needs at least one loss term")
+                    .label("no terms: this phase would train nothing"),
+            );
+            return None;
+        }
         let mut idx = vec![];
         for n in ns {
             match self.losses_names.iter().position(|l| *l == n.text) {
