@@ -158,6 +158,22 @@ fn train_then_eval_the_reference_spec_at_a_tiny_budget() {
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("settings.json is not valid"), "{stderr}");
     assert!(stderr.contains("unknown variant `f16`"), "{stderr}");
+    std::fs::write(out.join("settings.json"), &settings).unwrap();
+
+    // A run whose own spec no longer checks: its diagnostics, under one headline, not
+    // "error: error: ...".
+    let spec = std::fs::read_to_string(out.join("spec.pinn")).unwrap();
+    let broken = spec.replace("(h - h0(x))", "(h - h9(x))");
+    assert_ne!(broken, spec);
+    std::fs::write(out.join("spec.pinn"), broken).unwrap();
+    let (code, _, stderr) = talus(&["eval", &o]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("the run's own spec does not check"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("undefined name `h9`"), "{stderr}");
+    assert!(!stderr.contains("error: error:"), "{stderr}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -35,7 +35,7 @@ pub enum RunLoadError {
         source: serde_json::Error,
     },
     /// The run's own spec no longer checks (its diagnostics, rendered).
-    #[error("{0}")]
+    #[error("the run's own spec does not check:\n{0}")]
     Spec(String),
     /// The checkpoint cannot be read.
     #[error(transparent)]
