@@ -183,6 +183,15 @@ impl Cx<'_> {
         }
     }
 
+    /// The body of a user function (or a role function of the evaluate block): its
+    /// parameters are the only names beside the globals.
+    fn function(locals: &[(String, Id)]) -> Cx<'_> {
+        Cx {
+            locals,
+            ..Cx::new(What::Function)
+        }
+    }
+
     fn coords_ok(&self) -> bool {
         matches!(
             self.what,

@@ -2,7 +2,7 @@
 //! functions, user functions (inlined at the call) and fields or network outputs evaluated at
 //! explicit coordinates (`u(0, t)`).
 
-use super::{Checker, Cx, Symbol, What};
+use super::{Checker, Cx, Symbol};
 use crate::expr::diff::derivative;
 use crate::expr::{Fun, Id, Node};
 use crate::spec::ast::{Expr, ExprKind, Name, Span};
@@ -332,14 +332,7 @@ impl<'a> Checker<'a> {
         // The body was checked on its own; errors found again while inlining are
         // duplicates, so they are dropped.
         let n_before = self.diags.len();
-        let fcx = Cx {
-            what: What::Function,
-            locals: &vals,
-            columns: None,
-            own_points: false,
-            truth: false,
-            integral: None,
-        };
+        let fcx = Cx::function(&vals);
         let id = self.expr(body, &fcx);
         self.diags.truncate(n_before);
         self.stack.pop();

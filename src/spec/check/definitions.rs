@@ -255,14 +255,7 @@ impl<'a> Checker<'a> {
                 )
             })
             .collect();
-        let cx = Cx {
-            what: What::Function,
-            locals: &locals,
-            columns: None,
-            own_points: false,
-            truth: false,
-            integral: None,
-        };
+        let cx = Cx::function(&locals);
         let n_before = self.diags.len();
         self.expr(body, &cx);
         // Keep only the first report of each problem: calls re-check the same body.

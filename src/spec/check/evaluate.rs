@@ -256,14 +256,7 @@ impl Checker<'_> {
             span: f.span,
         };
         let locals = [(REFERENCE_ARGUMENT.to_string(), arg)];
-        let cx = Cx {
-            what: What::Function,
-            locals: &locals,
-            columns: None,
-            own_points: false,
-            truth: false,
-            integral: None,
-        };
+        let cx = Cx::function(&locals);
         Some(self.call(f, std::slice::from_ref(&placeholder), f.span, &cx))
     }
 }
