@@ -5,9 +5,10 @@ use std::path::{Path, PathBuf};
 use clap::{Parser, Subcommand};
 
 use crate::compile::report::{Format, compile_report};
+use crate::load::load;
+use crate::spec::LoadError;
 use crate::spec::diag::render_all;
 use crate::spec::overrides::Override;
-use crate::spec::{LoadError, load};
 use crate::train::run::{Precision, Settings};
 
 #[derive(Parser)]
@@ -272,7 +273,7 @@ fn init_threads(threads: usize) -> Result<(), String> {
 
 /// Loads a spec with overrides; relative data paths start at `base`.
 fn load_spec(spec: &Path, base: &Path, overrides: &[Override]) -> Option<crate::spec::Model> {
-    match crate::spec::overrides::load_with_base(spec, base, overrides) {
+    match crate::load::load_with_base(spec, base, overrides) {
         Ok((model, src, warnings)) => {
             if !warnings.is_empty() {
                 eprint!("{}", render_all(&warnings, &src));

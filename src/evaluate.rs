@@ -239,7 +239,8 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, String> {
     let f = plot_edge_trajectories(&dir.join("edges"), &fig, &data).map_err(err)?;
     files.extend([f.png, f.svg]);
 
-    if let Some(r) = &ev.reference {
+    if ev.reference.is_some() {
+        let r = crate::fv::from_spec::reference(m).map_err(err)?;
         let mut g = crate::expr::eval::PointEval::new(&m.graph, &[r.bed_angle])
             .map_err(|_| "bed angle is not pointwise")?;
         let mut inputs = vec![0.0; m.graph.input_names.len()];

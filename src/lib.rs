@@ -11,7 +11,9 @@
 //!
 //! `fv` (a finite-volume reference solver) and `analysis` (edges, errors, figures, from plain
 //! samples) sit beside the pipeline; `evaluate` (`talus eval`) brings a trained run, the
-//! solver and the analysis together, and `study` runs and tabulates many runs.
+//! solver and the analysis together, and `study` runs and tabulates many runs. `load` is how
+//! the commands load a spec: `spec`'s checks, then those of the blocks it hands on (the
+//! reference solver's roles, which `fv` decodes).
 #![warn(missing_docs)]
 
 pub mod analysis;
@@ -21,6 +23,7 @@ pub mod evaluate;
 pub mod exec;
 pub mod expr;
 pub mod fv;
+pub mod load;
 pub mod spec;
 pub mod study;
 pub mod train;

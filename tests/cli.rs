@@ -243,3 +243,43 @@ fn bench_refuses_a_point_scale_that_is_not_positive() {
         assert!(err.contains("--points must be a positive number"), "{err}");
     }
 }
+
+/// The reference solver's roles are `fv`'s to decode, yet a bad one fails `train` before
+/// any training, located, with no run directory left behind (and `check` says the same).
+#[test]
+fn a_bad_reference_role_fails_before_training() {
+    let dir = std::env::temp_dir().join(format!("talus-role-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let data = std::fs::canonicalize("data/exp73_twin.csv").unwrap();
+    let text = std::fs::read_to_string("specs/savage_hutter_curved.pinn")
+        .unwrap()
+        .replace("../data/exp73_twin.csv", data.to_str().unwrap())
+        .replace("friction = coulomb", "friction = colomb");
+    let line = text.lines().position(|l| l.contains("colomb")).unwrap() + 1;
+    let spec = dir.join("typo.pinn");
+    std::fs::write(&spec, &text).unwrap();
+    let spec = spec.to_str().unwrap();
+    let run = dir.join("run");
+    for args in [
+        vec!["check", spec],
+        vec![
+            "train",
+            spec,
+            "--budget",
+            "0.001",
+            "--out",
+            run.to_str().unwrap(),
+        ],
+    ] {
+        let (code, _, err) = talus(&args);
+        assert_eq!(code, 1, "{err}");
+        assert!(
+            err.contains("expected one of: coulomb, as_printed"),
+            "{err}"
+        );
+        assert!(err.contains("did you mean `coulomb`?"), "{err}");
+        assert!(err.contains(&format!("{spec}:{line}:")), "{err}");
+    }
+    assert!(!run.exists(), "a run directory was left behind");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -7,8 +7,9 @@
 
 use std::path::PathBuf;
 
+use talus::load::check_source;
+use talus::spec::Source;
 use talus::spec::diag::render_all;
-use talus::spec::{Source, check_source};
 
 const DIR: &str = "tests/bad_specs";
 

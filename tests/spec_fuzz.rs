@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
+use talus::load::check_source;
+use talus::spec::Source;
 use talus::spec::diag::render_all;
-use talus::spec::{Source, check_source};
 
 fn specs_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("specs")

@@ -1,6 +1,7 @@
 //! Diagnostics of keyword settings (`key = value` in `mlp(...)`, `csv(...)`, phases,
 //! optimisers, the guard, term options, `balance`, the evaluate block and its `edges(...)`
-//! and `reference = savage_hutter(...)`), as a user reads them.
+//! and `reference = savage_hutter(...)`, whose roles `fv` decodes once the spec's own checks
+//! pass), as a user reads them.
 //!
 //! Every block is exercised with the mistakes its settings can have: unknown keys (with and
 //! without a suggestion), values of the wrong kind, positional values, keys given twice with
@@ -12,8 +13,9 @@
 
 use std::path::PathBuf;
 
+use talus::load::check_source;
+use talus::spec::Source;
 use talus::spec::diag::render_all;
-use talus::spec::{Source, check_source};
 
 const HEAD: &str = "domain x in [0, 1], time t in [0, 1]\n";
 const NET: &str = "network (x, t) -> (u): mlp(hidden = [4])\n";
@@ -356,10 +358,20 @@ fn evaluate_settings() {
             "reference_unknown",
             with_evaluate(&format!("reference = savage_hutter({sh}, cell = 200)")),
         ),
+        // What the spec itself rejects in a solver call: a coordinate, a list, a value
+        // without a role. The solver's own checks (below) run once these pass.
+        (
+            "reference_values",
+            with_evaluate(
+                "reference = savage_hutter(bed_angle = zeta, friction_angle = x, aspect_ratio = [1], 5)",
+            ),
+        ),
+        // What the solver rejects: roles of the wrong kind, a bad word, zero cells, a
+        // required role written with a wrong value is not also reported missing.
         (
             "reference_roles",
             with_evaluate(
-                "reference = savage_hutter(bed_angle = delta, initial_height = 3, earth_pressure = nope, friction_angle = x, aspect_ratio = [1], friction = dry, cells = 0, 5)",
+                "reference = savage_hutter(bed_angle = delta, initial_height = 3, earth_pressure = nope, friction_angle = zeta, aspect_ratio = 0.1, friction = dry, cells = 0, cells = 2.5)",
             ),
         ),
         (

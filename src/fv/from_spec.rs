@@ -1,8 +1,13 @@
-//! Building the reference solver's problem from a checked spec: the spec's `evaluate`
-//! block names which function is the bed angle, the initial height, the earth-pressure
-//! closure, and which constants are δ and ε; everything else (domain, output times) comes
-//! from the spec too. The closures evaluate the spec's own expressions with the compiler's
-//! pointwise evaluator, so the solver and the PINN solve literally the same model.
+//! Building the reference solver's problem from a checked spec. The spec's `evaluate` block
+//! names a solver and its roles (`reference = savage_hutter(bed_angle = zeta, ...)`); `spec`
+//! decodes them only as far as its own names go (a [`SolverCall`]: numbers, words, functions
+//! of one argument), and [`decode`] here says which roles this solver has, which it needs and
+//! what kind each is, with located diagnostics. `crate::load` runs [`check`] on every spec
+//! the commands load, so a bad role fails before any training, not at the evaluation.
+//!
+//! Everything else (domain, output times) comes from the spec too. The closures evaluate the
+//! spec's own expressions with the compiler's pointwise evaluator, so the solver and the PINN
+//! solve literally the same model.
 
 use std::sync::Mutex;
 
@@ -11,7 +16,8 @@ use super::problem::{FrictionLaw, Problem, Profile};
 use crate::expr::Id;
 use crate::expr::eval::{Point, PointEval};
 use crate::spec::Model;
-use crate::spec::model::{Reference, ReferenceFriction};
+use crate::spec::diag::{Diagnostic, suggest};
+use crate::spec::model::{SolverArg, SolverCall, SolverValue};
 
 /// Why a spec gives no reference problem.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -21,17 +27,246 @@ pub enum SpecProblemError {
         "the spec names no reference solver: add `reference = savage_hutter(...)` to its evaluate block"
     )]
     NoReference,
+    /// The roles do not decode ([`check`] reports them located when the spec is loaded).
+    #[error("the reference solver's settings are invalid: {0}")]
+    Invalid(String),
     /// The domain is not one space coordinate and time.
     #[error("the reference solver is one-dimensional: {0}")]
     NotOneDimensional(String),
 }
 
+/// Which names of the spec play which role in the Savage–Hutter reference solver.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reference {
+    /// ζ(x), the bed angle in radians.
+    pub bed_angle: Id,
+    /// h0(x).
+    pub initial_height: Id,
+    /// u0(x) (zero when absent).
+    pub initial_velocity: Option<Id>,
+    /// k(u_x), the earth-pressure closure.
+    pub earth_pressure: Id,
+    /// Graph input index of the placeholder argument the functions are lowered at.
+    pub argument: u32,
+    /// δ in radians.
+    pub friction_angle: f64,
+    /// ε.
+    pub aspect_ratio: f64,
+    /// Friction law.
+    pub friction: FrictionLaw,
+    /// Cells of the grid.
+    pub cells: usize,
+    /// CFL number (solver default when absent).
+    pub cfl: Option<f64>,
+}
+
+/// The kind of value a role takes.
+#[derive(Clone, Copy)]
+enum RoleKind {
+    /// A function of one argument of the spec.
+    Function,
+    /// A finite number (the words are for diagnostics).
+    Number(&'static str),
+    /// A whole number, at least 1.
+    Count(&'static str),
+    /// One of these words.
+    Word(&'static [&'static str]),
+}
+
+/// One role of the solver.
+struct Role {
+    name: &'static str,
+    kind: RoleKind,
+    required: bool,
+}
+
+const fn role(name: &'static str, kind: RoleKind, required: bool) -> Role {
+    Role {
+        name,
+        kind,
+        required,
+    }
+}
+
+/// The name a spec calls this solver by.
+const SOLVER: &str = "savage_hutter";
+
+/// The Savage–Hutter solver's roles.
+const ROLES: &[Role] = &[
+    role("bed_angle", RoleKind::Function, true),
+    role("initial_height", RoleKind::Function, true),
+    role("initial_velocity", RoleKind::Function, false),
+    role("earth_pressure", RoleKind::Function, true),
+    role(
+        "friction_angle",
+        RoleKind::Number("the friction angle"),
+        true,
+    ),
+    role("aspect_ratio", RoleKind::Number("the aspect ratio"), true),
+    role(
+        "friction",
+        RoleKind::Word(&["coulomb", "as_printed"]),
+        false,
+    ),
+    role("cells", RoleKind::Count("the number of cells"), false),
+    role("cfl", RoleKind::Number("the CFL number"), false),
+];
+
+/// Cells when the spec does not say.
+const DEFAULT_CELLS: usize = 2200;
+
+/// The diagnostics of the spec's reference solver, if it names one (empty when it decodes).
+pub fn check(m: &Model) -> Vec<Diagnostic> {
+    match &m.evaluation.reference {
+        Some(call) => decode(call).err().unwrap_or_default(),
+        None => vec![],
+    }
+}
+
 /// The spec's reference roles.
-pub fn reference(m: &Model) -> Result<&Reference, SpecProblemError> {
-    m.evaluation
+pub fn reference(m: &Model) -> Result<Reference, SpecProblemError> {
+    let call = m
+        .evaluation
         .reference
         .as_ref()
-        .ok_or(SpecProblemError::NoReference)
+        .ok_or(SpecProblemError::NoReference)?;
+    decode(call).map_err(|ds| {
+        SpecProblemError::Invalid(
+            ds.iter()
+                .map(|d| d.message.clone())
+                .collect::<Vec<_>>()
+                .join("; "),
+        )
+    })
+}
+
+/// A solver call into the Savage–Hutter roles; every problem is reported, in source order,
+/// then the required roles not written at all. A role written twice: the later good value
+/// decides (a bad value is reported and leaves the earlier one).
+pub fn decode(call: &SolverCall) -> Result<Reference, Vec<Diagnostic>> {
+    if call.solver != SOLVER {
+        return Err(vec![
+            Diagnostic::error(
+                call.solver_span,
+                format!("unknown reference solver `{}`", call.solver),
+            )
+            .label(format!("expected {SOLVER}(...)")),
+        ]);
+    }
+    let mut diags = vec![];
+    let mut values: Vec<Option<&SolverValue>> = vec![None; ROLES.len()];
+    let mut written = vec![false; ROLES.len()];
+    for a in &call.args {
+        let Some(i) = ROLES.iter().position(|r| r.name == a.key) else {
+            diags.push(unknown_role(a));
+            continue;
+        };
+        written[i] = true;
+        match role_problem(&ROLES[i], a) {
+            None => values[i] = Some(&a.value),
+            Some(d) => diags.push(d),
+        }
+    }
+    let missing: Vec<&str> = ROLES
+        .iter()
+        .zip(&written)
+        .filter(|(r, w)| r.required && !**w)
+        .map(|(r, _)| r.name)
+        .collect();
+    if !missing.is_empty() {
+        diags.push(
+            Diagnostic::error(
+                call.span,
+                format!("the reference solver needs {}", missing.join(", ")),
+            )
+            .label("incomplete"),
+        );
+    }
+    if !diags.is_empty() {
+        return Err(diags);
+    }
+    let get = |name: &str| values[ROLES.iter().position(|r| r.name == name).expect("a role")];
+    let function = |name| match get(name) {
+        Some(SolverValue::Function(id)) => Some(*id),
+        _ => None,
+    };
+    let number = |name| match get(name) {
+        Some(SolverValue::Number(x)) => Some(*x),
+        _ => None,
+    };
+    let required = "checked above";
+    Ok(Reference {
+        bed_angle: function("bed_angle").expect(required),
+        initial_height: function("initial_height").expect(required),
+        initial_velocity: function("initial_velocity"),
+        earth_pressure: function("earth_pressure").expect(required),
+        argument: call.argument,
+        friction_angle: number("friction_angle").expect(required),
+        aspect_ratio: number("aspect_ratio").expect(required),
+        friction: match get("friction") {
+            Some(SolverValue::Word(w)) if w == "as_printed" => FrictionLaw::AsPrinted,
+            _ => FrictionLaw::Coulomb,
+        },
+        cells: number("cells").map_or(DEFAULT_CELLS, |c| c as usize),
+        cfl: number("cfl"),
+    })
+}
+
+fn unknown_role(a: &SolverArg) -> Diagnostic {
+    let known: Vec<&str> = ROLES.iter().map(|r| r.name).collect();
+    let mut d = Diagnostic::error(
+        a.key_span,
+        format!("unknown setting `{}` for {SOLVER}", a.key),
+    )
+    .label("not a setting here")
+    .help(format!("expected one of: {}", known.join(", ")));
+    if let Some(s) = suggest(&a.key, known.iter().copied()) {
+        d = d.help(format!("did you mean `{s}`?"));
+    }
+    d
+}
+
+/// What is wrong with the value of role `r`, if anything.
+fn role_problem(r: &Role, a: &SolverArg) -> Option<Diagnostic> {
+    let at = a.value_span;
+    match (r.kind, &a.value) {
+        (RoleKind::Function, SolverValue::Function(_)) => None,
+        (RoleKind::Function, SolverValue::Word(w)) => Some(
+            Diagnostic::error(at, format!("`{w}` is not a function of one argument"))
+                .label(format!("{} needs f(x)", r.name))
+                .help("define it as e.g. `zeta(x) = ...` and name it here"),
+        ),
+        (RoleKind::Function, SolverValue::Number(_)) => Some(
+            Diagnostic::error(at, "expected the name of a one-argument function")
+                .label("e.g. zeta"),
+        ),
+        (RoleKind::Number(_), SolverValue::Number(x)) if x.is_finite() => None,
+        (RoleKind::Count(what), SolverValue::Number(x)) => count_problem(*x, what, at),
+        (RoleKind::Number(what) | RoleKind::Count(what), _) => Some(
+            Diagnostic::error(at, format!("expected a number for {what}")).label("not a number"),
+        ),
+        (RoleKind::Word(allowed), SolverValue::Word(w)) if allowed.contains(&w.as_str()) => None,
+        (RoleKind::Word(allowed), v) => {
+            let mut d = Diagnostic::error(at, format!("expected one of: {}", allowed.join(", ")))
+                .label("not one of these");
+            if let SolverValue::Word(w) = v
+                && let Some(s) = suggest(w, allowed.iter().copied())
+            {
+                d = d.help(format!("did you mean `{s}`?"));
+            }
+            Some(d)
+        }
+    }
+}
+
+fn count_problem(x: f64, what: &str, at: crate::spec::ast::Span) -> Option<Diagnostic> {
+    if x < 0.0 || x.fract() != 0.0 || x > 1e12 {
+        return Some(
+            Diagnostic::error(at, format!("expected a whole number for {what}"))
+                .label(format!("{x} is not a count")),
+        );
+    }
+    (x == 0.0).then(|| Diagnostic::error(at, format!("{what} must be at least 1")).label("zero"))
 }
 
 fn profile(m: &Model, id: Id, arg: u32) -> Profile {
@@ -70,10 +305,7 @@ pub fn problem(m: &Model) -> Result<(Problem, SolverConfig), SpecProblemError> {
         earth_pressure: profile(m, r.earth_pressure, r.argument),
         tan_delta: r.friction_angle.tan(),
         epsilon: r.aspect_ratio,
-        friction: match r.friction {
-            ReferenceFriction::AsPrinted => FrictionLaw::AsPrinted,
-            ReferenceFriction::Coulomb => FrictionLaw::Coulomb,
-        },
+        friction: r.friction,
     };
     let mut config = SolverConfig::new(r.cells, m.coords[time].hi);
     if let Some(cfl) = r.cfl {

@@ -50,7 +50,7 @@ pub fn twin_record(
         threshold: ev.threshold,
     };
     let (rows, solution) = edge_trajectory(&problem, &config, times, &sampling)?;
-    let r = m.evaluation.reference.as_ref().expect("problem() checked");
+    let r = super::from_spec::reference(m)?;
     let mut warnings = vec![];
     let mut out = String::new();
     let _ = writeln!(out, "# SYNTHETIC twin of an edge record: NOT measurements.");

@@ -334,45 +334,50 @@ pub struct Evaluation {
     pub holdout: Option<RowSelect>,
     /// Snapshot times for figures.
     pub snapshots: Vec<f64>,
-    /// The finite-volume reference solver's roles, if the spec names them.
-    pub reference: Option<Reference>,
+    /// The reference solver the spec names (`reference = solver(role = value, ...)`), as
+    /// written: the room of that solver decodes its roles (`fv::from_spec`).
+    pub reference: Option<SolverCall>,
 }
 
-/// Friction law of the reference solver.
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
-pub enum ReferenceFriction {
-    /// The paper's equation as printed (no sign of u).
-    AsPrinted,
-    /// Coulomb friction opposing motion (material can come to rest).
-    Coulomb,
-}
-
-/// Which names of the spec play which role in the Savage–Hutter reference solver. Function
-/// roles are graph expressions in one placeholder input (graph input `argument`).
+/// A call of an external solver in a spec's settings, decoded no further than the spec's own
+/// names: which solver, and for each keyed role a number, a bare word or a function of one
+/// argument. `spec` names no solver and no PDE; the solver's room knows its roles.
 #[derive(Clone, Debug)]
-pub struct Reference {
-    /// ζ(x), bed angle in radians.
-    pub bed_angle: Id,
-    /// h0(x).
-    pub initial_height: Id,
-    /// u0(x) (zero when absent).
-    pub initial_velocity: Option<Id>,
-    /// k(u_x), the earth-pressure closure.
-    pub earth_pressure: Id,
-    /// Graph input index of the placeholder argument.
+pub struct SolverCall {
+    /// The solver's name, as written (`savage_hutter`).
+    pub solver: String,
+    /// Where its name was written.
+    pub solver_span: Span,
+    /// The roles in source order (a role written twice appears twice; the later decides).
+    pub args: Vec<SolverArg>,
+    /// Graph input index of the placeholder argument the function roles are lowered at.
     pub argument: u32,
-    /// δ in radians.
-    pub friction_angle: f64,
-    /// ε.
-    pub aspect_ratio: f64,
-    /// Friction law.
-    pub friction: ReferenceFriction,
-    /// Cells of the grid.
-    pub cells: usize,
-    /// CFL number (solver default when absent).
-    pub cfl: Option<f64>,
-    /// Where it was written.
+    /// Where the whole call was written.
     pub span: Span,
+}
+
+/// One `role = value` of a [`SolverCall`].
+#[derive(Clone, Debug)]
+pub struct SolverArg {
+    /// The role.
+    pub key: String,
+    /// Where the role was written.
+    pub key_span: Span,
+    /// Its value.
+    pub value: SolverValue,
+    /// Where the value was written.
+    pub value_span: Span,
+}
+
+/// The value of a solver role.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SolverValue {
+    /// A constant expression (`delta`, `2200`).
+    Number(f64),
+    /// A bare word that names nothing in the spec (`coulomb`).
+    Word(String),
+    /// A function of one argument of the spec, lowered at the call's placeholder input.
+    Function(Id),
 }
 
 /// How a monitor reduces its values over its points.

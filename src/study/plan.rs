@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use super::file::Study;
 use super::rundir::{RunState, state};
-use crate::spec::overrides::identity;
+use crate::load::identity;
 
 /// What became of one variant of the study.
 #[derive(Clone, Debug, PartialEq)]

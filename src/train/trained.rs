@@ -12,8 +12,8 @@ use crate::compile::{CompileError, TermProgram, net_config};
 use crate::exec::loss::{TermBatch, TermEngine};
 use crate::exec::{Float, Net, NetError};
 use crate::expr::Id;
+use crate::load::load_with_base;
 use crate::spec::Model;
-use crate::spec::overrides::load_with_base;
 
 /// Why a run directory cannot be read back.
 #[derive(Debug, thiserror::Error)]

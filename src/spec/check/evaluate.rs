@@ -1,11 +1,11 @@
 //! The evaluate block: the field whose edges are tracked, held-out rows, snapshot times, and
-//! the finite-volume reference solver's roles.
+//! the reference solver the spec names.
 //!
-//! The `savage_hutter(...)` roles are the one place where `spec` names a PDE. They are decoded
-//! here, not in `fv`, because every path that loads a spec (`spec::load`, `overrides`, a
-//! resumed run, a study's identity) must reject a bad reference block with a located
-//! diagnostic, and `spec` cannot call into `fv`; moving them means a generic block here and
-//! `fv::from_spec` decoding it on each of those paths.
+//! A reference solver is decoded only as far as the spec's own names go ([`SolverCall`]):
+//! which roles a solver has and what they mean is the solver's room's business
+//! (`fv::from_spec`), so `spec` names no PDE. The loader that the commands use (`crate::load`)
+//! runs that room's decoder after these checks, so a bad role is still a located diagnostic
+//! on every path that loads a spec.
 
 use std::ops::ControlFlow;
 
@@ -14,7 +14,7 @@ use super::{Checker, Cx, Symbol, What};
 use crate::expr::Id;
 use crate::spec::ast::{self, Expr, ExprKind, Name, Object, SValue};
 use crate::spec::diag::Diagnostic;
-use crate::spec::model::{Evaluation, Reference, ReferenceFriction};
+use crate::spec::model::{Evaluation, SolverArg, SolverCall, SolverValue};
 
 /// The evaluate block; its settings always have a key (the grammar says so).
 const EVALUATE: Block = Block::new(
@@ -36,23 +36,6 @@ const EDGES: Block = Block::new(
         Key::new("grid", Kind::Count("the edge grid")),
     ],
     Positional::Custom,
-);
-
-/// `savage_hutter(...)`; the four function roles are custom (a name to look up and lower).
-const SAVAGE_HUTTER: Block = Block::new(
-    "savage_hutter",
-    &[
-        Key::new("bed_angle", Kind::Custom),
-        Key::new("initial_height", Kind::Custom),
-        Key::new("initial_velocity", Kind::Custom),
-        Key::new("earth_pressure", Kind::Custom),
-        Key::new("friction_angle", Kind::Number("the friction angle")),
-        Key::new("aspect_ratio", Kind::Number("the aspect ratio")),
-        Key::new("friction", Kind::Word(&["coulomb", "as_printed"])).keep(),
-        Key::new("cells", Kind::Count("the number of cells")),
-        Key::new("cfl", Kind::Number("the CFL number")),
-    ],
-    Positional::Error("expected `role = name`", "reference settings are named"),
 );
 
 /// The name of the placeholder argument the reference's function roles are lowered with.
@@ -96,7 +79,7 @@ impl Checker<'_> {
                 ("reference", SValue::Object(o)) => ev.reference = this.reference(o),
                 (_, v) => {
                     this.err(
-                        Diagnostic::error(v.span(), "expected savage_hutter(bed_angle = ..., ...)")
+                        Diagnostic::error(v.span(), "expected solver(role = value, ...)")
                             .label("not a reference solver"),
                     );
                 }
@@ -143,111 +126,95 @@ impl Checker<'_> {
         }
     }
 
-    /// `reference = savage_hutter(bed_angle = zeta, initial_height = h0, earth_pressure = k_of,
-    /// friction_angle = delta, aspect_ratio = eps, friction = coulomb, cells = 2200)`: which
-    /// names of the spec play which role in the finite-volume reference solver. Function roles
-    /// name one-argument functions; they are lowered with a placeholder argument.
-    fn reference(&mut self, o: &Object) -> Option<Reference> {
-        if o.name.text != "savage_hutter" {
-            self.err(
-                Diagnostic::error(
-                    o.name.span,
-                    format!("unknown reference solver `{}`", o.name.text),
-                )
-                .label("expected savage_hutter(...)"),
-            );
-            return None;
-        }
+    /// `reference = savage_hutter(bed_angle = zeta, initial_height = h0, friction = coulomb,
+    /// cells = 2200, ...)`: a solver and its roles, decoded as far as the spec's own names go.
+    /// A role's value is a number, a bare word naming nothing, or a function of one argument
+    /// (lowered at a placeholder argument); which roles a solver has is its own room's
+    /// business (`fv::from_spec`).
+    fn reference(&mut self, o: &Object) -> Option<SolverCall> {
         let arg = self.g.input(REFERENCE_ARGUMENT);
-        let arg_index = self
+        let argument = self
             .g
             .input_names
             .iter()
             .position(|n| n == REFERENCE_ARGUMENT)
             .expect("just added") as u32;
-        let (mut bed, mut h0, mut u0, mut k) = (None, None, None, None);
-        let s = self.settings_with(&SAVAGE_HUTTER, &o.args, |this, entry| {
-            let Entry::Key(key, v) = entry else {
-                unreachable!("savage_hutter's keyless values are reported by the decoder")
+        let mut args = vec![];
+        let mut ok = true;
+        for a in &o.args {
+            let Some(key) = &a.key else {
+                self.err(
+                    Diagnostic::error(a.value.span(), "expected `role = name`")
+                        .label("reference settings are named"),
+                );
+                ok = false;
+                continue;
             };
-            if let Some(id) = this.reference_function(key, v, arg) {
-                match key.text.as_str() {
-                    "bed_angle" => bed = Some(id),
-                    "initial_height" => h0 = Some(id),
-                    "initial_velocity" => u0 = Some(id),
-                    _ => k = Some(id),
-                }
+            match self.solver_value(&a.value, arg) {
+                Some(value) => args.push(SolverArg {
+                    key: key.text.clone(),
+                    key_span: key.span,
+                    value,
+                    value_span: a.value.span(),
+                }),
+                None => ok = false,
             }
-            ControlFlow::Continue(())
-        });
-        let (delta, eps) = (s.number("friction_angle"), s.number("aspect_ratio"));
-        let missing: Vec<&str> = [
-            ("bed_angle", bed.is_some()),
-            ("initial_height", h0.is_some()),
-            ("earth_pressure", k.is_some()),
-            ("friction_angle", delta.is_some()),
-            ("aspect_ratio", eps.is_some()),
-        ]
-        .iter()
-        .filter(|(_, ok)| !ok)
-        .map(|(n, _)| *n)
-        .collect();
-        if !missing.is_empty() {
-            self.err(
-                Diagnostic::error(
-                    o.span,
-                    format!("the reference solver needs {}", missing.join(", ")),
-                )
-                .label("incomplete"),
-            );
-            return None;
         }
-        Some(Reference {
-            bed_angle: bed?,
-            initial_height: h0?,
-            initial_velocity: u0,
-            earth_pressure: k?,
-            argument: arg_index,
-            friction_angle: delta?,
-            aspect_ratio: eps?,
-            friction: match s.word("friction") {
-                Some("as_printed") => ReferenceFriction::AsPrinted,
-                _ => ReferenceFriction::Coulomb,
-            },
-            cells: s.count("cells").map_or(2200, |c| c as usize),
-            cfl: s.number("cfl"),
+        ok.then(|| SolverCall {
+            solver: o.name.text.clone(),
+            solver_span: o.name.span,
+            args,
+            argument,
             span: o.span,
         })
     }
 
-    /// A function role of the reference (`bed_angle = zeta`): the named one-argument function,
-    /// lowered at the placeholder argument `arg`.
-    fn reference_function(&mut self, role: &Name, v: &SValue, arg: Id) -> Option<Id> {
-        let SValue::Expr(Expr {
-            kind: ExprKind::Name(f),
-            ..
-        }) = v
-        else {
-            self.err(
-                Diagnostic::error(v.span(), "expected the name of a one-argument function")
-                    .label("e.g. zeta"),
-            );
-            return None;
+    /// The value of a solver role: a bare name of a one-argument function is that function
+    /// at the placeholder `arg`, a bare name the spec does not define is a word, anything
+    /// else must be a constant number.
+    fn solver_value(&mut self, v: &SValue, arg: Id) -> Option<SolverValue> {
+        let e = match v {
+            SValue::Expr(e) => e,
+            other => {
+                self.err(
+                    Diagnostic::error(
+                        other.span(),
+                        "expected a number, a word or the name of a function",
+                    )
+                    .label("not a solver setting"),
+                );
+                return None;
+            }
+        };
+        let ExprKind::Name(f) = &e.kind else {
+            return self
+                .setting_number(e, "a solver setting")
+                .map(SolverValue::Number);
         };
         match self.symbols.get(&f.text).copied() {
-            Some((Symbol::Function(ps, _), _)) if ps.len() == 1 => {}
-            _ => {
+            None if !self.is_known_name(&f.text) => Some(SolverValue::Word(f.text.clone())),
+            Some((Symbol::Function(ps, _), _)) if ps.len() == 1 => {
+                Some(SolverValue::Function(self.lower_at_placeholder(f, arg)))
+            }
+            Some((Symbol::Function(..), _)) => {
                 self.err(
                     Diagnostic::error(
                         f.span,
                         format!("`{}` is not a function of one argument", f.text),
                     )
-                    .label(format!("{} needs f(x)", role.text))
+                    .label("a solver's functions take one argument")
                     .help("define it as e.g. `zeta(x) = ...` and name it here"),
                 );
-                return None;
+                None
             }
+            _ => self
+                .setting_number(e, "a solver setting")
+                .map(SolverValue::Number),
         }
+    }
+
+    /// The one-argument function `f` applied to the placeholder input `arg`.
+    fn lower_at_placeholder(&mut self, f: &Name, arg: Id) -> Id {
         let placeholder = Expr {
             kind: ExprKind::Name(Name {
                 text: REFERENCE_ARGUMENT.into(),
@@ -257,6 +224,6 @@ impl Checker<'_> {
         };
         let locals = [(REFERENCE_ARGUMENT.to_string(), arg)];
         let cx = Cx::function(&locals);
-        Some(self.call(f, std::slice::from_ref(&placeholder), f.span, &cx))
+        self.call(f, std::slice::from_ref(&placeholder), f.span, &cx)
     }
 }

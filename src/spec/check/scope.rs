@@ -137,6 +137,15 @@ impl<'a> Checker<'a> {
         self.err(d);
     }
 
+    /// Whether `text` means something in an expression: a name the spec declares, a built-in,
+    /// a reserved form, `window` or `pi`. (A setting that takes bare words reads the others.)
+    pub(super) fn is_known_name(&self, text: &str) -> bool {
+        self.symbols.contains_key(text)
+            || Fun::by_name(text).is_some()
+            || FORMS.iter().any(|f| f.name == text)
+            || matches!(text, "window" | "pi")
+    }
+
     pub(super) fn name(&mut self, n: &Name, cx: &Cx) -> Id {
         if let Some((_, id)) = cx.locals.iter().find(|(p, _)| *p == n.text) {
             return *id;
