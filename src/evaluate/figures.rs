@@ -1,0 +1,153 @@
+//! The figures of `talus eval`: edge trajectories against the data and the reference solver,
+//! the height field over the curved bed, and the loss terms against step.
+
+use std::path::{Path, PathBuf};
+
+use super::{EvalError, EvalGrid};
+use crate::analysis::Snapshot;
+use crate::analysis::plot::{
+    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, LossHistory, plot_depth_profiles,
+    plot_edge_trajectories, plot_losses,
+};
+use crate::analysis::{Edges, Observation};
+use crate::expr::eval::{Point, PointEval};
+use crate::spec::Model;
+
+/// Times the edge trajectories are drawn at, over the time domain.
+const TRAJECTORY_TIMES: usize = 141;
+
+/// The edges figure: the network's and the reference solver's edge trajectories, the
+/// training rows and (starred) the held-out rows.
+pub(super) fn edges(
+    dir: &Path,
+    grid: &EvalGrid,
+    label: &str,
+    training: Vec<Observation>,
+    held_out: Vec<Observation>,
+) -> Result<Vec<PathBuf>, EvalError> {
+    let (lo, hi) = grid.t_range;
+    let last = (TRAJECTORY_TIMES - 1) as f64;
+    let dense: Vec<f64> = (0..TRAJECTORY_TIMES)
+        .map(|i| lo + (hi - lo) * i as f64 / last)
+        .collect();
+    let model: Vec<(f64, Edges)> = dense
+        .iter()
+        .map(|&t| Ok((t, grid.edges(t)?)))
+        .collect::<Result<_, EvalError>>()?;
+    let reference = match super::scores::reference_solution(grid.model(), &dense)? {
+        Some(sol) => {
+            let traj = dense
+                .iter()
+                .map(|&t| {
+                    let s = sol.snapshot_at(t).expect("an output time");
+                    let h: Vec<f64> = grid.xs.iter().map(|&x| s.depth_at(x)).collect();
+                    Ok((t, grid.edges_of(&h)?))
+                })
+                .collect::<Result<_, EvalError>>()?;
+            Some(("reference solver".to_string(), traj))
+        }
+        None => None,
+    };
+    let fig =
+        Figure::new("Front and rear edges").with_caption(format!("{label}; stars: held-out rows"));
+    let data = EdgeTrajectories {
+        model,
+        model_label: "PINN".into(),
+        training,
+        held_out,
+        reference,
+    };
+    Ok(files(plot_edge_trajectories(
+        &dir.join("edges"),
+        &fig,
+        &data,
+    )?))
+}
+
+/// The heights figure: h at the snapshot times drawn over the bed of the reference solver's
+/// bed angle.
+pub(super) fn heights(dir: &Path, grid: &EvalGrid, label: &str) -> Result<Vec<PathBuf>, EvalError> {
+    let m = grid.model();
+    let r = crate::fv::from_spec::reference(m)?;
+    let mut bed = PointEval::new(&m.graph, &[r.bed_angle]).map_err(|_| EvalError::BedAngle)?;
+    let mut inputs = vec![0.0; m.graph.input_names.len()];
+    let zeta: Vec<f64> = grid
+        .xs
+        .iter()
+        .map(|&x| {
+            inputs[r.argument as usize] = x;
+            bed.eval1(Point {
+                coords: &[],
+                window: 0.0,
+                inputs: &inputs,
+            })
+        })
+        .collect();
+    let snapshots: Vec<Snapshot> = m
+        .evaluation
+        .snapshots
+        .iter()
+        .map(|&t| Ok(Snapshot { t, h: grid.h(t)? }))
+        .collect::<Result<_, EvalError>>()?;
+    let fig = Figure::new("PINN height h(x, t) over the curved bed").with_caption(label);
+    let data = DepthProfiles {
+        x: grid.xs.clone(),
+        zeta,
+        snapshots,
+        wet_threshold: grid.threshold,
+        // h ≤ 1 on a bed 20 long: exaggerated three times (the legend says so) to be visible.
+        depth_scale: 3.0,
+    };
+    Ok(files(plot_depth_profiles(
+        &dir.join("heights"),
+        &fig,
+        &data,
+    )?))
+}
+
+/// The losses figure, from the run's history.csv: each loss term of the spec and the total
+/// against step, with the phase starts marked.
+pub(super) fn losses(dir: &Path, m: &Model) -> Result<Vec<PathBuf>, EvalError> {
+    let hist = std::fs::read_to_string(dir.join("history.csv")).map_err(EvalError::History)?;
+    let mut lines = hist.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let column = |c: usize| -> Vec<f64> {
+        rows.iter()
+            .map(|r| r.get(c).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN))
+            .collect()
+    };
+    let terms: Vec<(String, Vec<f64>)> = m
+        .losses
+        .iter()
+        .filter_map(|t| {
+            let c = header.iter().position(|h| *h == t.name)?;
+            Some((t.name.clone(), column(c)))
+        })
+        .collect();
+    let steps = column(0);
+    let mut phases = vec![];
+    let mut last = "";
+    for (r, &step) in rows.iter().zip(&steps) {
+        if let Some(p) = r.get(1)
+            && *p != last
+        {
+            last = p;
+            phases.push((step, last.to_string()));
+        }
+    }
+    let data = LossHistory {
+        total: header.iter().position(|h| *h == "total").map(column),
+        steps,
+        terms,
+        phases,
+        y_label: "loss".into(),
+    };
+    let fig =
+        Figure::new("Loss terms").with_caption("per step, log scale; lines mark phase starts");
+    Ok(files(plot_losses(&dir.join("losses"), &fig, &data)?))
+}
+
+fn files(f: FigureFiles) -> Vec<PathBuf> {
+    vec![f.png, f.svg]
+}

@@ -1,0 +1,210 @@
+//! `talus eval RUN_DIR`: a trained run scored the paper's way, and against the reference solver.
+//!
+//! - edges of the spec's edge field on its grid (1,200 points, h > 0.025 in the reference
+//!   spec) at the held-out rows → track_err, RMSE front/rear, max abs error;
+//! - mass error: max over evaluation times of |M(t) − M0| / M0, with M0 the trapezoid of the
+//!   reference solver's initial height on the same grid (the network's own h at t = 0 when
+//!   the spec names no reference);
+//! - with a reference solver: the same edge metrics at every evaluation time and the L1 error
+//!   of h and u at the snapshot times — what the paper could not check;
+//! - figures: edge trajectories, h(x, t) over the curved bed, loss terms against step.
+//!
+//! A run that collapsed to h ≈ 0 gets a FAILED status with the dry times named, never a
+//! number that looks like a result.
+//!
+//! [`evaluate`] reads the pipeline: load the run, score it ([`scores`]), draw it
+//! ([`figures`]), write `eval.json`.
+
+mod error;
+mod figures;
+mod scores;
+
+use std::path::Path;
+
+pub use error::EvalError;
+
+use crate::analysis::{Edges, Observation, Report, edges_from_samples, uniform_grid};
+use crate::expr::Id;
+use crate::spec::Model;
+use crate::spec::model::{PointSet, RowSelect};
+use crate::train::sample::selected_rows;
+use crate::train::trained::TrainedRun;
+
+/// Everything `talus eval` produces.
+pub struct Evaluation {
+    /// The report (table and JSON).
+    pub report: Report,
+    /// Files written.
+    pub files: Vec<std::path::PathBuf>,
+}
+
+/// Evaluates the run in `dir`, writing `eval.json` and the figures into `dir`.
+pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
+    let run = TrainedRun::load(dir)?;
+    let m = &run.model;
+    let grid = EvalGrid::new(&run)?;
+    let synthetic = synthetic_data(m);
+    let mut report = Report::new(format!("talus eval {}", dir.display()));
+    report.notes = notes(&run, synthetic);
+
+    let holdout = match &m.evaluation.holdout {
+        Some(sel) => observations(m, sel)?,
+        None => vec![],
+    };
+    let mut training = vec![];
+    for t in &m.losses {
+        if let PointSet::Rows(sel) = &t.points {
+            training.extend(observations(m, sel)?);
+        }
+    }
+    let times = evaluation_times(&training, &holdout, &m.evaluation.snapshots);
+
+    report.edges = scores::held_out(&grid, &holdout)?;
+    let reference = scores::reference_solution(m, &times)?;
+    report.mass = Some(scores::mass(&grid, &times, reference.as_ref())?);
+    if let Some(sol) = &reference {
+        report.comparison = Some(scores::comparison(&grid, sol, &times)?);
+    }
+
+    let label = if synthetic {
+        "SYNTHETIC twin data (reference solver), not measurements"
+    } else {
+        "observations"
+    };
+    let mut files = figures::edges(dir, &grid, label, training, holdout)?;
+    if m.evaluation.reference.is_some() {
+        files.extend(figures::heights(dir, &grid, label)?);
+    }
+    files.extend(figures::losses(dir, m)?);
+
+    let json = report.to_json()?;
+    crate::train::atomic::write_atomic(&dir.join("eval.json"), json.as_bytes())?;
+    files.push(dir.join("eval.json"));
+    Ok(Evaluation { report, files })
+}
+
+/// A trained run with the grid its edge field is sampled on.
+struct EvalGrid<'r> {
+    run: &'r TrainedRun,
+    /// The edge field.
+    field: Id,
+    /// The evaluation grid over the space coordinate.
+    xs: Vec<f64>,
+    /// The edge threshold.
+    threshold: f64,
+    /// The time coordinate's bounds.
+    t_range: (f64, f64),
+}
+
+impl<'r> EvalGrid<'r> {
+    fn new(run: &'r TrainedRun) -> Result<Self, EvalError> {
+        let m = &run.model;
+        let ev = &m.evaluation;
+        let field = ev.edge_field.ok_or(EvalError::NoEdgeField)?;
+        let (space, time) = m.space_time().map_err(EvalError::Domain)?;
+        if ev.grid < 2 {
+            return Err(EvalError::EdgeGrid);
+        }
+        Ok(EvalGrid {
+            run,
+            field,
+            xs: uniform_grid(m.coords[space].lo, m.coords[space].hi, ev.grid),
+            threshold: ev.threshold,
+            t_range: (m.coords[time].lo, m.coords[time].hi),
+        })
+    }
+
+    fn model(&self) -> &'r Model {
+        &self.run.model
+    }
+
+    /// The edge field on the grid at time `t`.
+    fn h(&self, t: f64) -> Result<Vec<f64>, EvalError> {
+        self.run
+            .field_on_grid("the edge field", self.field, &self.xs, t)
+            .map_err(EvalError::Field)
+    }
+
+    /// The edges of samples on the grid.
+    fn edges_of(&self, h: &[f64]) -> Result<Edges, EvalError> {
+        Ok(edges_from_samples(&self.xs, h, self.threshold)?)
+    }
+
+    /// The network's edges at time `t`.
+    fn edges(&self, t: f64) -> Result<Edges, EvalError> {
+        self.edges_of(&self.h(t)?)
+    }
+}
+
+/// The report's notes: what was evaluated, and whether its data are synthetic.
+fn notes(run: &TrainedRun, synthetic: bool) -> Vec<String> {
+    let mut notes = vec![];
+    if !run.finished {
+        notes.push("the run did not finish: this evaluates its last checkpoint".into());
+    }
+    let s = &run.settings;
+    notes.push(format!(
+        "seed {}, budget {}, points {}, {}",
+        s.seed, s.budget, s.points, s.precision
+    ));
+    if synthetic {
+        let data_path = run
+            .model
+            .datasets
+            .first()
+            .map(|d| d.path_text.clone())
+            .unwrap_or_default();
+        notes.push(format!(
+            "observations: {data_path} is SYNTHETIC (reference-solver twin, not measurements)"
+        ));
+    }
+    notes
+}
+
+/// Whether any data file of the spec says it is a synthetic twin.
+fn synthetic_data(m: &Model) -> bool {
+    m.datasets.iter().any(|d| {
+        std::fs::read_to_string(&d.path)
+            .map(|s| s.starts_with("# SYNTHETIC"))
+            .unwrap_or(false)
+    })
+}
+
+/// Every observation time and every snapshot time, sorted, each once.
+fn evaluation_times(
+    training: &[Observation],
+    holdout: &[Observation],
+    snapshots: &[f64],
+) -> Vec<f64> {
+    let mut times: Vec<f64> = training
+        .iter()
+        .chain(holdout)
+        .map(|o| o.t)
+        .chain(snapshots.iter().copied())
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    times
+}
+
+/// The selected rows of an edge record as observations.
+fn observations(m: &Model, sel: &RowSelect) -> Result<Vec<Observation>, EvalError> {
+    let rows = selected_rows(m, sel)?;
+    let ds = &m.datasets[sel.dataset];
+    let t = ds.table.as_ref().expect("selected_rows checked");
+    let col = |column: &'static str| {
+        t.column(column).ok_or_else(|| EvalError::Column {
+            file: ds.path_text.clone(),
+            column,
+        })
+    };
+    let (ct, cf, cr) = (col("t")?, col("x_front")?, col("x_rear")?);
+    Ok(rows
+        .iter()
+        .map(|&r| Observation {
+            t: t.rows[r][ct],
+            front: t.rows[r][cf],
+            rear: t.rows[r][cr],
+        })
+        .collect())
+}
