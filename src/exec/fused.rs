@@ -15,14 +15,15 @@
 //! a grid) cannot be fused and run through the batched path.
 //!
 //! Threads: thread t takes points [t·n/T, (t+1)·n/T) of every batch, so the work is balanced
-//! and the result is deterministic for a given thread count and chunk size. The threads are a
-//! [`Team`] (the caller and T − 1 spinning helpers), not rayon's pool: see [`super::team`]
-//! for what a rayon region cost per pass.
+//! and the result is deterministic for a given thread count and chunk size. The threads are
+//! the process's [`Team`](super::team::Team) (the caller and T − 1 spinning helpers, shared
+//! with the batched path), not rayon's pool: see [`super::team`] for what a rayon region cost
+//! per pass.
 
 use super::Float;
 use super::jets::JetPlan;
 use super::net::{AdjointBuffers, ChunkBuffers, Mode, Net};
-use super::team::Team;
+use super::team::with_team;
 use super::workspace::chunks;
 use crate::compile::JetSet;
 use faer::Par;
@@ -68,8 +69,6 @@ pub struct FusedPass<F: Float> {
     chunk_rows: usize,
     plans: Vec<(JetSet, JetPlan)>,
     threads: Vec<ThreadBuffers<F>>,
-    /// The threads, started by the first pass with more than one.
-    team: Option<Team>,
 }
 
 /// One thread's chunk buffers (see [`ChunkBuffers`]) and its gradient per batch.
@@ -88,7 +87,7 @@ struct ThreadBuffers<F> {
 
 impl<F: Float> FusedPass<F> {
     /// Fused passes on as many threads as `par` names (`Par::Seq`: the caller alone;
-    /// `Par::rayon(n)`: n threads of the pass's own [`Team`]), in chunks of
+    /// `Par::rayon(n)`: n threads of the process's team), in chunks of
     /// [`FUSED_CHUNK_ROWS`] stacked rows.
     pub fn new(par: Par) -> Self {
         FusedPass {
@@ -96,7 +95,6 @@ impl<F: Float> FusedPass<F> {
             chunk_rows: FUSED_CHUNK_ROWS,
             plans: vec![],
             threads: vec![],
-            team: None,
         }
     }
 
@@ -271,19 +269,14 @@ impl<F: Float> FusedPass<F> {
                 }
             }
         };
-        let team = self.team.get_or_insert_with(|| Team::new(n_threads));
-        match states {
+        let threads = &mut self.threads;
+        with_team(n_threads, |team| match states {
             Some((states, loss)) => {
                 assert!(states.len() >= n_threads, "one loss state per thread");
-                team.run_with(&mut self.threads, states, |t, tb, st| {
-                    work(t, tb, Some((st, loss)))
-                });
+                team.run_with(threads, states, |t, tb, st| work(t, tb, Some((st, loss))));
             }
-            None => {
-                let mut none = vec![(); n_threads];
-                team.run_with(&mut self.threads, &mut none, |t, tb, _| work(t, tb, None));
-            }
-        }
+            None => team.run_each(threads, |t, tb| work(t, tb, None)),
+        });
     }
 
     /// After [`FusedPass::run`], ADDS Σ_b `scales[b]` · (gradient of batch b) to `grad`.

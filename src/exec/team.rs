@@ -1,5 +1,7 @@
-//! A fixed team of threads for the fused pass: the caller runs share 0 of a job itself and
-//! helper threads run the others, waking by spinning on a counter instead of sleeping.
+//! A fixed team of threads for the network's passes, fused and batched: the caller runs
+//! share 0 of a job itself and helper threads run the others, waking by spinning on a counter
+//! instead of sleeping. The process has one team ([`with_team`]), so however many workspaces
+//! and fused passes a training run keeps, one set of helpers spins.
 //!
 //! Why not rayon here: on the smoke step (0.6 ms) a rayon region from the main thread cost
 //! about 100 µs (measured: the second worker started 20–45 µs after the region, and the main
@@ -14,6 +16,7 @@
 //! lifetime the type system cannot see; [`Team::run`] does not return, nor unwind, before
 //! every helper has finished with it, which is what makes that sound.
 
+use std::cell::Cell;
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering::SeqCst};
 use std::sync::{Arc, Condvar, Mutex};
@@ -31,6 +34,36 @@ pub const SPIN: Duration = Duration::from_millis(2);
 pub const SPIN_HARD: Duration = Duration::from_micros(200);
 
 type Job = dyn Fn(usize) + Sync;
+
+/// The process's team, as large as the largest pass so far needed.
+static SHARED: Mutex<Option<Team>> = Mutex::new(None);
+
+thread_local! {
+    /// This thread runs a share of the shared team's job (a helper, or a caller inside
+    /// [`with_team`]): a pass started here must not wait for the team.
+    static IN_TEAM: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs `f` with the process's one team, of at least `threads` (created, or re-created
+/// larger, on demand: a pass over fewer threads leaves the others idle rather than
+/// restarting the team). Passes never nest in the engine; one started from inside a share runs
+/// its shares on the calling thread, which gives the same results (the shares are the
+/// same), and so does a team of one. Callers on other threads wait their turn.
+pub fn with_team<R>(threads: usize, f: impl FnOnce(&mut Team) -> R) -> R {
+    if threads <= 1 || IN_TEAM.get() {
+        return f(&mut Team::inline(threads));
+    }
+    let mut slot = lock(&SHARED);
+    if slot.as_ref().is_none_or(|t| t.size() < threads) {
+        *slot = None; // the old helpers quit before new ones start
+        *slot = Some(Team::new(threads));
+    }
+    let team = slot.as_mut().expect("just set");
+    IN_TEAM.set(true);
+    let r = catch_unwind(AssertUnwindSafe(|| f(team)));
+    IN_TEAM.set(false);
+    r.unwrap_or_else(|p| resume_unwind(p))
+}
 
 /// Threads that run shares of one job at a time.
 pub struct Team {
@@ -56,6 +89,21 @@ struct Shared {
     quit: AtomicBool,
 }
 
+impl Shared {
+    fn new() -> Shared {
+        Shared {
+            epoch: AtomicU64::new(0),
+            job: Mutex::new(None),
+            done: AtomicUsize::new(0),
+            panicked: Mutex::new(None),
+            parked: AtomicUsize::new(0),
+            lock: Mutex::new(()),
+            wake: Condvar::new(),
+            quit: AtomicBool::new(false),
+        }
+    }
+}
+
 /// The job's fat pointer with its lifetime erased.
 #[derive(Clone, Copy)]
 struct JobPtr(*const Job);
@@ -73,16 +121,7 @@ impl Team {
     /// If the system refuses a thread, the caller runs that share itself after its own: the
     /// shares, and so the results, stay the same.
     pub fn new(threads: usize) -> Team {
-        let shared = Arc::new(Shared {
-            epoch: AtomicU64::new(0),
-            job: Mutex::new(None),
-            done: AtomicUsize::new(0),
-            panicked: Mutex::new(None),
-            parked: AtomicUsize::new(0),
-            lock: Mutex::new(()),
-            wake: Condvar::new(),
-            quit: AtomicBool::new(false),
-        });
+        let shared = Arc::new(Shared::new());
         let size = threads.max(1);
         let mut helpers = vec![];
         for index in 1..size {
@@ -99,6 +138,15 @@ impl Team {
             shared,
             helpers,
             size,
+        }
+    }
+
+    /// A team of `threads` shares without helpers: the caller runs every share in turn.
+    pub fn inline(threads: usize) -> Team {
+        Team {
+            shared: Arc::new(Shared::new()),
+            helpers: vec![],
+            size: threads.max(1),
         }
     }
 
@@ -147,24 +195,42 @@ impl Team {
 }
 
 impl Team {
-    /// Runs `f(t, &mut a[t], &mut b[t])` for every t in 0..size(), as [`Team::run`]: each
-    /// share gets its own element of each slice.
+    /// Runs `f(t, &mut a[t])` for every element of `a`, one share each, as [`Team::run`]
+    /// (the team's other shares do nothing).
     ///
-    /// Panics if a slice has fewer elements than the team has threads.
+    /// Panics if `a` has more elements than the team has threads.
+    pub fn run_each<A: Send>(&mut self, a: &mut [A], f: impl Fn(usize, &mut A) + Sync) {
+        let n = a.len();
+        assert!(n <= self.size(), "one thread per element");
+        let pa = Disjoint(a.as_mut_ptr());
+        self.run(&|t| {
+            if t < n {
+                // SAFETY: t < n = len, and share t is the only one that touches element t.
+                f(t, unsafe { &mut *pa.at(t) })
+            }
+        });
+    }
+
+    /// Runs `f(t, &mut a[t], &mut b[t])` for every element of `a`, one share each, as
+    /// [`Team::run_each`].
+    ///
+    /// Panics if `a` has more elements than the team has threads, or `b` fewer than `a`.
     pub fn run_with<A: Send, B: Send>(
         &mut self,
         a: &mut [A],
         b: &mut [B],
         f: impl Fn(usize, &mut A, &mut B) + Sync,
     ) {
-        let n = self.size();
-        assert!(a.len() >= n && b.len() >= n, "one element per thread");
+        let n = a.len();
+        assert!(n <= self.size() && b.len() >= n, "one thread per element");
         let (pa, pb) = (Disjoint(a.as_mut_ptr()), Disjoint(b.as_mut_ptr()));
         self.run(&|t| {
-            // SAFETY: t < n ≤ len, and share t is the only one that touches element t; the
-            // slices are borrowed mutably for the whole run.
-            let (ea, eb) = unsafe { (&mut *pa.at(t), &mut *pb.at(t)) };
-            f(t, ea, eb)
+            if t < n {
+                // SAFETY: t < n ≤ both lengths, and share t is the only one that touches
+                // element t; the slices are borrowed mutably for the whole run.
+                let (ea, eb) = unsafe { (&mut *pa.at(t), &mut *pb.at(t)) };
+                f(t, ea, eb)
+            }
         });
     }
 }
@@ -203,6 +269,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 /// A helper's loop: wait for a new epoch (spin, then park), run its share, report.
 fn helper(s: &Shared, index: usize) {
+    IN_TEAM.set(true);
     let mut seen = 0;
     loop {
         let start = Instant::now();
@@ -248,6 +315,30 @@ fn helper(s: &Shared, index: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The shared team grows to the largest request and runs a smaller pass on part of it;
+    /// a pass started inside a share runs inline instead of waiting for the team it is in.
+    #[test]
+    fn the_shared_team_serves_smaller_and_nested_passes() {
+        let mut outer = vec![0usize; 3];
+        with_team(3, |team| {
+            assert!(team.size() >= 3);
+            team.run_each(&mut outer, |t, v| {
+                let mut inner = vec![0usize; 2];
+                with_team(2, |nested| {
+                    nested.run_each(&mut inner, |u, w| *w = 10 * t + u)
+                });
+                *v = inner.iter().sum::<usize>() + 1;
+            });
+        });
+        assert_eq!(outer, vec![2, 22, 42]);
+        let mut small = vec![0usize; 2];
+        with_team(2, |team| {
+            assert!(team.size() >= 3, "the team was not restarted smaller");
+            team.run_each(&mut small, |t, v| *v = t + 1);
+        });
+        assert_eq!(small, vec![1, 2]);
+    }
 
     #[test]
     fn every_share_runs_once_per_job() {

@@ -87,7 +87,7 @@ pub(crate) struct ThreadState<F> {
 
 impl<F: Float> Workspace<F> {
     /// An empty workspace that runs on `par` (faer's `Par::Seq` or `Par::rayon(n)`: the batch
-    /// is split over that many threads of the current rayon pool).
+    /// is split over that many threads of the process's team, `exec::team`).
     pub fn new(par: Par) -> Self {
         Workspace {
             par,

@@ -1,12 +1,14 @@
 //! A batch through the network: checked, planned, split into one range of points per thread,
 //! each range into chunks that go through [`Net::chunk_forward`] / [`Net::chunk_backward`];
-//! the threads meet only to gather the outputs and sum their gradient accumulators.
+//! the threads meet only to gather the outputs and sum their gradient accumulators. The
+//! threads are the process's team, as for the fused pass.
 
 use super::chunk::{AdjointBuffers, ChunkBuffers};
 use super::{Mode, Net, NetError};
 use crate::compile::JetSet;
 use crate::exec::Float;
 use crate::exec::jets::JetPlan;
+use crate::exec::team::with_team;
 use crate::exec::workspace::{Sizes, ThreadState, Workspace, chunks};
 use faer::MatRef;
 
@@ -234,15 +236,11 @@ impl<F: Float> Net<F> {
     }
 }
 
-/// Runs `f` on every thread's state: inline for one, on the rayon pool for more.
+/// Runs `f` on every thread's state, each on its own thread of the process's team (the one
+/// the fused pass runs on).
 fn for_each_thread<F: Float>(
     threads: &mut [ThreadState<F>],
     f: impl Fn(&mut ThreadState<F>) + Sync + Send,
 ) {
-    if let [one] = threads {
-        f(one);
-    } else {
-        use rayon::prelude::*;
-        threads.par_iter_mut().for_each(f);
-    }
+    with_team(threads.len(), |team| team.run_each(threads, |_, ts| f(ts)));
 }
