@@ -22,9 +22,9 @@
 
 use super::Float;
 use super::jets::JetPlan;
-use super::net::{AdjointBuffers, ChunkBuffers, Mode, Net};
+use super::net::{Mode, Net};
 use super::team::with_team;
-use super::workspace::chunks;
+use super::workspace::{LayerBuffers, LayerSizes, chunks};
 use crate::compile::JetSet;
 use faer::Par;
 
@@ -71,17 +71,10 @@ pub struct FusedPass<F: Float> {
     threads: Vec<ThreadBuffers<F>>,
 }
 
-/// One thread's chunk buffers (see [`ChunkBuffers`]) and its gradient per batch.
+/// One thread's buffers, sized for one chunk, and its gradient per batch.
 #[derive(Debug, Default)]
 struct ThreadBuffers<F> {
-    xhat: Vec<F>,
-    z: Vec<Vec<F>>,
-    a: Vec<Vec<F>>,
-    zs: Vec<F>,
-    o: Vec<F>,
-    g1: Vec<F>,
-    g2: Vec<F>,
-    s: Vec<F>,
+    bufs: LayerBuffers<F>,
     grads: Vec<Vec<F>>,
 }
 
@@ -130,48 +123,29 @@ impl<F: Float> FusedPass<F> {
                 .collect();
         }
         let dims = net.config().dims();
-        let (n_in, n_out) = (dims[0], *dims.last().expect("dims"));
-        let hidden = &dims[1..dims.len() - 1];
-        let widest = hidden.iter().copied().max().unwrap_or(0);
-        let (mut rows, mut points) = (0, 0);
+        // The largest chunk of any batch, in points and in stacked rows: a thread keeps one
+        // chunk through the layers.
+        let (mut points, mut rows) = (0, 0);
         for (_, p) in &self.plans {
             let cp = self.chunk_points(p.len());
-            rows = rows.max(cp * p.len());
             points = points.max(cp);
+            rows = rows.max(cp * p.len());
         }
-        let store_z = net.config().activation.needs_z();
-        let zero = <F as Float>::zero();
-        let grow = |v: &mut Vec<F>, n: usize| {
-            if v.len() < n {
-                v.resize(n, zero);
-            }
+        let sz = LayerSizes {
+            points,
+            rows,
+            chunk_points: points,
+            chunk_rows: rows,
+            store_z: net.config().activation.needs_z(),
         };
         let threads = self.threads();
         self.threads.resize_with(threads, ThreadBuffers::default);
         for t in &mut self.threads {
-            grow(&mut t.xhat, n_in * points);
-            t.z.resize_with(hidden.len(), Vec::new);
-            t.a.resize_with(hidden.len(), Vec::new);
-            for (h, &w) in hidden.iter().enumerate() {
-                if store_z {
-                    grow(&mut t.z[h], rows * w);
-                } else {
-                    t.z[h].clear();
-                }
-                // One more column than units: see `Net::chunk_forward`.
-                grow(&mut t.a[h], rows * (w + 1));
-            }
-            grow(&mut t.zs, rows * widest);
-            grow(&mut t.o, rows * n_out);
-            // The first layer's input jets (n_in + 1 columns) go in an adjoint buffer too.
-            let adjoint_cols = widest.max(n_in + 1);
-            grow(&mut t.g1, rows * adjoint_cols);
-            grow(&mut t.g2, rows * adjoint_cols);
-            grow(&mut t.s, 3 * points);
+            t.bufs.size(sz, &dims);
             t.grads.resize_with(batches.len(), Vec::new);
             for g in &mut t.grads {
                 g.clear();
-                g.resize(net.n_params(), zero);
+                g.resize(net.n_params(), <F as Float>::zero());
             }
         }
     }
@@ -229,22 +203,11 @@ impl<F: Float> FusedPass<F> {
                 let (p0, p1) = (t * n / n_threads, (t + 1) * n / n_threads);
                 for (start, len) in chunks(p1 - p0, chunk_points[bi]) {
                     let start = p0 + start;
-                    let ThreadBuffers {
-                        xhat,
-                        z,
-                        a,
-                        zs,
-                        o,
-                        g1,
-                        g2,
-                        s,
-                        grads,
-                    } = &mut *tb;
-                    let xhat = &mut xhat[..n_in * len];
+                    let ThreadBuffers { bufs, grads } = &mut *tb;
                     if mode == Mode::Full {
-                        net.normalise(&batch.inputs, start, len, xhat);
+                        net.normalise(&batch.inputs, start, len, &mut bufs.xhat[..n_in * len]);
                     }
-                    let c = ChunkBuffers { z, a, zs, o, s };
+                    let (xhat, c) = bufs.forward_parts();
                     net.chunk_forward(plan, xhat, len, 0, len, c, mode);
                     let backprop = match state.as_mut() {
                         Some((st, loss)) => {
@@ -256,14 +219,14 @@ impl<F: Float> FusedPass<F> {
                                     start,
                                     len,
                                     comps: plan.len(),
-                                    out: &mut o[..rows],
+                                    out: &mut bufs.o[..rows],
                                 },
                             )
                         }
                         None => true,
                     };
                     if backprop {
-                        let c = AdjointBuffers { z, a, o, g1, g2, s };
+                        let (xhat, c) = bufs.adjoint_parts();
                         net.chunk_backward(plan, xhat, len, 0, len, c, &mut grads[bi], mode);
                     }
                 }

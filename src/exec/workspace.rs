@@ -65,14 +65,24 @@ pub(crate) struct ThreadState<F> {
     /// First point (global index) and number of points.
     pub p0: usize,
     pub np: usize,
-    /// Normalised inputs, input i at [i·np, (i+1)·np).
+    /// Its layers' jets for all `np` points (kept for the adjoint), and chunk scratch.
+    pub bufs: LayerBuffers<F>,
+    /// This thread's share of the output: output o, component k at [(o·K_req + k)·np, …+np).
+    pub out: Vec<F>,
+    /// Gradient accumulator (n_params).
+    pub grad: Vec<F>,
+}
+
+/// What one thread takes through the layers, in both passes: the batched path keeps a whole
+/// range of points in it (every layer's jets, for the adjoint), the fused pass one chunk.
+#[derive(Debug, Default)]
+pub(crate) struct LayerBuffers<F> {
+    /// Normalised inputs, input i at [i·points, (i+1)·points).
     pub xhat: Vec<F>,
     /// Per hidden layer: pre-activation jets (bias included; empty unless the activation's
     /// adjoint needs them) and activation jets.
     pub z: Vec<Vec<F>>,
     pub a: Vec<Vec<F>>,
-    /// This thread's share of the output: output o, component k at [(o·K_req + k)·np, …+np).
-    pub out: Vec<F>,
     /// Chunk scratch: pre-activation jets when not stored and two adjoint buffers (each
     /// K·chunk × widest layer), the output chunk (K·chunk × n_out), and activation
     /// derivatives (3·chunk).
@@ -81,8 +91,45 @@ pub(crate) struct ThreadState<F> {
     pub g2: Vec<F>,
     pub o: Vec<F>,
     pub s: Vec<F>,
-    /// Gradient accumulator (n_params).
-    pub grad: Vec<F>,
+}
+
+/// How much a [`LayerBuffers`] holds: `points` points (`rows` stacked jet rows) kept
+/// through the layers, and scratch for chunks of at most `chunk_points` (`chunk_rows`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LayerSizes {
+    pub points: usize,
+    pub rows: usize,
+    pub chunk_points: usize,
+    pub chunk_rows: usize,
+    pub store_z: bool,
+}
+
+impl<F: Float> LayerBuffers<F> {
+    /// Sizes every buffer for `sz` and layer sizes `dims` (n_in, hidden widths…, n_out),
+    /// reusing capacity.
+    pub(crate) fn size(&mut self, sz: LayerSizes, dims: &[usize]) {
+        let zero = <F as Float>::zero();
+        let (n_in, n_out) = (dims[0], *dims.last().expect("dims"));
+        let hidden = &dims[1..dims.len() - 1];
+        let widest = hidden.iter().copied().max().unwrap_or(0);
+        let (rows, chunk_rows) = (sz.rows, sz.chunk_rows);
+        self.xhat.resize(n_in * sz.points, zero);
+        self.z.resize_with(hidden.len(), Vec::new);
+        self.a.resize_with(hidden.len(), Vec::new);
+        for (h, &w) in hidden.iter().enumerate() {
+            self.z[h].resize(if sz.store_z { rows * w } else { 0 }, zero);
+            // One more column than units: see `Net::chunk_forward`.
+            self.a[h].resize(rows * (w + 1), zero);
+        }
+        self.zs
+            .resize(if sz.store_z { 0 } else { chunk_rows * widest }, zero);
+        // The first layer's input jets (n_in + 1 columns) go in an adjoint buffer too.
+        let adjoint_cols = widest.max(n_in + 1);
+        self.g1.resize(chunk_rows * adjoint_cols, zero);
+        self.g2.resize(chunk_rows * adjoint_cols, zero);
+        self.o.resize(chunk_rows * n_out, zero);
+        self.s.resize(3 * sz.chunk_points, zero);
+    }
 }
 
 impl<F: Float> Workspace<F> {
@@ -162,35 +209,21 @@ impl<F: Float> Workspace<F> {
             chunk,
             store_z,
         } = sizes;
-        let n_in = dims[0];
         let n_out = *dims.last().expect("dims");
-        let hidden = &dims[1..dims.len() - 1];
-        let widest = hidden.iter().copied().max().unwrap_or(0);
         self.threads.resize_with(threads, ThreadState::default);
         for (t, ts) in self.threads.iter_mut().enumerate() {
             ts.p0 = t * n / threads;
             ts.np = (t + 1) * n / threads - ts.p0;
-            let np = ts.np;
-            ts.xhat.resize(n_in * np, <F as Float>::zero());
-            ts.z.resize_with(hidden.len(), Vec::new);
-            ts.a.resize_with(hidden.len(), Vec::new);
-            for (h, &w) in hidden.iter().enumerate() {
-                let zlen = if store_z { comps * np * w } else { 0 };
-                ts.z[h].resize(zlen, <F as Float>::zero());
-                // One more column than units: see `Net::chunk_forward`.
-                ts.a[h].resize(comps * np * (w + 1), <F as Float>::zero());
-            }
-            ts.out.resize(requested * np * n_out, <F as Float>::zero());
-            let zs = if store_z { 0 } else { comps * chunk * widest };
-            ts.zs.resize(zs, <F as Float>::zero());
-            // The first layer's input jets (n_in + 1 columns) go in an adjoint buffer too.
-            let adjoint_cols = widest.max(n_in + 1);
-            ts.g1
-                .resize(comps * chunk * adjoint_cols, <F as Float>::zero());
-            ts.g2
-                .resize(comps * chunk * adjoint_cols, <F as Float>::zero());
-            ts.o.resize(comps * chunk * n_out, <F as Float>::zero());
-            ts.s.resize(3 * chunk, <F as Float>::zero());
+            let sz = LayerSizes {
+                points: ts.np,
+                rows: comps * ts.np,
+                chunk_points: chunk,
+                chunk_rows: comps * chunk,
+                store_z,
+            };
+            ts.bufs.size(sz, dims);
+            ts.out
+                .resize(requested * ts.np * n_out, <F as Float>::zero());
             ts.grad.resize(n_params, <F as Float>::zero());
         }
         self.out.resize(requested * n * n_out, <F as Float>::zero());

@@ -9,6 +9,7 @@ use crate::exec::activation;
 use crate::exec::flush::FlushNegligible;
 use crate::exec::jets::JetPlan;
 use crate::exec::simd::run_best;
+use crate::exec::workspace::LayerBuffers;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
@@ -274,6 +275,37 @@ pub(crate) struct AdjointBuffers<'a, F> {
     pub g1: &'a mut [F],
     pub g2: &'a mut [F],
     pub s: &'a mut [F],
+}
+
+impl<F> LayerBuffers<F> {
+    /// The normalised inputs, and what [`Net::chunk_forward`] writes.
+    pub(crate) fn forward_parts(&mut self) -> (&[F], ChunkBuffers<'_, F>) {
+        let LayerBuffers {
+            xhat,
+            z,
+            a,
+            zs,
+            o,
+            s,
+            ..
+        } = self;
+        (xhat, ChunkBuffers { z, a, zs, o, s })
+    }
+
+    /// The normalised inputs, and what [`Net::chunk_backward`] reads and uses.
+    pub(crate) fn adjoint_parts(&mut self) -> (&[F], AdjointBuffers<'_, F>) {
+        let LayerBuffers {
+            xhat,
+            z,
+            a,
+            o,
+            g1,
+            g2,
+            s,
+            ..
+        } = self;
+        (xhat, AdjointBuffers { z, a, o, g1, g2, s })
+    }
 }
 
 /// Where a chunk's block of a layer's stored jets lies: `len` points from `start`, K jet

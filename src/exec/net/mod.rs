@@ -27,8 +27,6 @@ mod chunk;
 mod kernels;
 mod pass;
 
-pub(crate) use chunk::{AdjointBuffers, ChunkBuffers};
-
 use super::Float;
 use super::workspace::Workspace;
 use crate::compile::{JetSet, NetConfig};

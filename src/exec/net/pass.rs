@@ -3,7 +3,6 @@
 //! the threads meet only to gather the outputs and sum their gradient accumulators. The
 //! threads are the process's team, as for the fused pass.
 
-use super::chunk::{AdjointBuffers, ChunkBuffers};
 use super::{Mode, Net, NetError};
 use crate::compile::JetSet;
 use crate::exec::Float;
@@ -89,35 +88,20 @@ impl<F: Float> Net<F> {
         mode: Mode,
     ) {
         let ThreadState {
-            p0,
-            np,
-            xhat,
-            z,
-            a,
-            out,
-            zs,
-            o,
-            s,
-            ..
+            p0, np, bufs, out, ..
         } = ts;
         let (p0, np) = (*p0, *np);
         if mode == Mode::Full {
-            self.normalise(inputs, p0, np, xhat);
+            self.normalise(inputs, p0, np, &mut bufs.xhat);
         }
         for (start, len) in chunks(np, chunk) {
-            let c = ChunkBuffers {
-                z: &mut z[..],
-                a: &mut a[..],
-                zs: &mut zs[..],
-                o: &mut o[..],
-                s: &mut s[..],
-            };
+            let (xhat, c) = bufs.forward_parts();
             self.chunk_forward(plan, xhat, np, start, len, c, mode);
             if mode == Mode::Full {
                 let rows = plan.len() * len;
                 let req = plan.n_requested;
                 for j in 0..self.config.n_out {
-                    let col = &o[j * rows..(j + 1) * rows];
+                    let col = &bufs.o[j * rows..(j + 1) * rows];
                     for kk in 0..req {
                         let dst = &mut out[(j * req + kk) * np + start..][..len];
                         dst.copy_from_slice(&col[kk * len..(kk + 1) * len]);
@@ -185,17 +169,7 @@ impl<F: Float> Net<F> {
         mode: Mode,
     ) {
         let ThreadState {
-            p0,
-            np,
-            xhat,
-            z,
-            a,
-            g1,
-            g2,
-            o,
-            s,
-            grad,
-            ..
+            p0, np, bufs, grad, ..
         } = ts;
         let (p0, np) = (*p0, *np);
         let k = plan.len();
@@ -207,7 +181,7 @@ impl<F: Float> Net<F> {
                 for j in 0..self.config.n_out {
                     let src = adjoint.col(j);
                     for kk in 0..k {
-                        let dst = &mut o[j * rows + kk * len..][..len];
+                        let dst = &mut bufs.o[j * rows + kk * len..][..len];
                         if kk >= req {
                             dst.fill(<F as Float>::zero());
                             continue;
@@ -223,14 +197,7 @@ impl<F: Float> Net<F> {
                     }
                 }
             }
-            let c = AdjointBuffers {
-                z: &z[..],
-                a: &a[..],
-                o: &mut o[..],
-                g1: &mut g1[..],
-                g2: &mut g2[..],
-                s: &mut s[..],
-            };
+            let (xhat, c) = bufs.adjoint_parts();
             self.chunk_backward(plan, xhat, np, start, len, c, grad, mode);
         }
     }
