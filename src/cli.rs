@@ -48,6 +48,8 @@ enum Command {
         /// The run directory written by `talus train`.
         run: PathBuf,
     },
+    /// The trained network's outputs and any field of its spec at given points, as CSV.
+    Predict(PredictArgs),
     /// Run a study's variants over its seeds (train + eval each), then tabulate them.
     Sweep(SweepArgs),
     /// List the language's built-in functions (with their derivatives) and forms.
@@ -105,6 +107,26 @@ struct SweepArgs {
 #[derive(Copy, Clone, PartialEq, Eq, clap::ValueEnum)]
 enum Emit {
     Slurm,
+}
+
+#[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("points").required(true).args(["at", "grid"])))]
+struct PredictArgs {
+    /// The run directory written by `talus train`.
+    run: PathBuf,
+    /// The points: a CSV file with one column per coordinate of the spec.
+    #[arg(long, value_name = "FILE.csv")]
+    at: Option<PathBuf>,
+    /// The points: a tensor grid, lo:hi:n for every coordinate (e.g. x=0:22:221,t=0:14:15).
+    #[arg(long, value_name = "x=lo:hi:n,...")]
+    grid: Option<String>,
+    /// What to evaluate, comma-separated, each an expression of the spec: outputs, fields,
+    /// derivatives, residuals (e.g. h,u,dx(u),mass). Default: every output and field.
+    #[arg(long, value_name = "EXPR,...")]
+    fields: Vec<String>,
+    /// Write the CSV here instead of to standard output.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -216,6 +238,7 @@ pub fn main() -> i32 {
         Command::Bench(a) => bench(a),
         Command::Simulate(a) => simulate(a),
         Command::Eval { run } => eval(&run),
+        Command::Predict(a) => predict(a),
         Command::Sweep(a) => sweep(a),
         Command::Builtins => {
             print!("{}", crate::expr::reference::builtins_reference());
@@ -557,6 +580,39 @@ fn eval(run: &Path) -> i32 {
             1
         }
     }
+}
+
+fn predict(a: PredictArgs) -> i32 {
+    use crate::predict::{Points, parse_grid, predict, split_fields};
+    exit_code((|| -> Result<(), String> {
+        let points = match (&a.at, &a.grid) {
+            (Some(file), _) => Points::Csv(file.clone()),
+            (None, Some(g)) => Points::Grid(parse_grid(g).map_err(|e| e.to_string())?),
+            (None, None) => unreachable!("clap requires one of --at, --grid"),
+        };
+        let fields: Vec<String> = a.fields.iter().flat_map(|f| split_fields(f)).collect();
+        let p = predict(&a.run, &points, &fields).map_err(|e| e.to_string())?;
+        let csv = p.to_csv();
+        match &a.out {
+            Some(path) => {
+                crate::train::atomic::write_atomic(path, csv.as_bytes())
+                    .map_err(|e| e.to_string())?;
+                eprintln!(
+                    "wrote {} ({} points, {} fields)",
+                    path.display(),
+                    p.values.first().map_or(0, Vec::len),
+                    p.columns.len() - p.n_coords
+                );
+            }
+            None => {
+                use std::io::Write;
+                let mut out = std::io::stdout().lock();
+                // A closed pipe (`| head`) ends the output; it is not an error.
+                let _ = out.write_all(csv.as_bytes());
+            }
+        }
+        Ok(())
+    })())
 }
 
 fn sweep(a: SweepArgs) -> i32 {

@@ -24,6 +24,7 @@ pub mod exec;
 pub mod expr;
 pub mod fv;
 pub mod load;
+pub mod predict;
 pub mod spec;
 pub mod study;
 pub mod train;

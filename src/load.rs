@@ -29,6 +29,18 @@ pub fn load_with_base(
     )?)
 }
 
+/// [`load_with_base`] with extra fields ([`crate::spec::overrides::load_with_fields`]).
+pub fn load_with_fields(
+    path: &Path,
+    base: &Path,
+    overrides: &[Override],
+    fields: &[String],
+) -> Result<Loaded, LoadError> {
+    handed_on(crate::spec::overrides::load_with_fields(
+        path, base, overrides, fields,
+    )?)
+}
+
 /// [`load_with_base`] from the spec's own directory.
 pub fn load_with(path: &Path, overrides: &[Override]) -> Result<Loaded, LoadError> {
     handed_on(crate::spec::overrides::load_with(path, overrides)?)

@@ -334,12 +334,85 @@ pub fn load_with_base(
     base: &std::path::Path,
     overrides: &[Override],
 ) -> Result<(super::Model, super::Source, Vec<Diagnostic>), super::LoadError> {
+    load_with_fields(path, base, overrides, &[])
+}
+
+/// [`load_with_base`], with one more field per entry of `fields`: the expression as written
+/// (`h`, `dx(u)`, `mass`, `h * u`), checked as a definition of the spec would be, and named
+/// [`extra_field_name`]`(i)` in the model. It is how `talus predict` evaluates what a user
+/// asks for with the language's own rules.
+pub fn load_with_fields(
+    path: &std::path::Path,
+    base: &std::path::Path,
+    overrides: &[Override],
+    fields: &[String],
+) -> Result<(super::Model, super::Source, Vec<Diagnostic>), super::LoadError> {
     use super::LoadError;
-    let (file, src) = parse_with(path, overrides)?;
+    let (mut file, src) = parse_with(path, overrides)?;
+    let mut text = src.text;
+    let added = add_fields(&mut file, &mut text, fields);
+    let src = super::Source::new(src.path, text);
+    if let Err(ds) = added {
+        return Err(LoadError::Invalid(src, ds));
+    }
     let (model, diags) = super::check::check_file(&file, base);
     match model {
         Some(m) => Ok((m, src, diags)),
         None => Err(LoadError::Invalid(src, diags)),
+    }
+}
+
+/// The model's name of the `i`-th extra field of [`load_with_fields`] (no spec can declare
+/// it: `#` starts a comment).
+pub fn extra_field_name(i: usize) -> String {
+    format!("#field{i}")
+}
+
+/// Appends each expression of `fields` to `text` as a comment line (so diagnostics can show
+/// it) and to `file` as a definition.
+fn add_fields(
+    file: &mut SpecFile,
+    text: &mut String,
+    fields: &[String],
+) -> Result<(), Vec<Diagnostic>> {
+    use crate::spec::ast::{Item, Name};
+    let mut errors = vec![];
+    if !fields.is_empty() {
+        text.push_str("\n# ---- fields asked for on the command line ----\n");
+    }
+    for (i, f) in fields.iter().enumerate() {
+        let head = "# --field ";
+        let line_start = text.len();
+        text.push_str(head);
+        text.push_str(f);
+        text.push('\n');
+        let offset = line_start + head.len();
+        let span = Span {
+            start: offset,
+            end: offset + f.len(),
+        };
+        match super::parse::parse_expr(f) {
+            Ok(mut body) => {
+                super::spans::expr(&mut body, &mut |s| shift_span(s, offset));
+                file.items.push(Item::Def {
+                    name: Name {
+                        text: extra_field_name(i),
+                        span,
+                    },
+                    params: None,
+                    body,
+                });
+            }
+            Err(mut d) => {
+                shift_span(&mut d.span, offset);
+                errors.push(d);
+            }
+        }
+    }
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        Err(errors)
     }
 }
 

@@ -73,6 +73,19 @@ pub fn parse_svalue(text: &str) -> Result<SValue, Diagnostic> {
     Ok(svalue(v))
 }
 
+/// Parses one expression (a field asked for on the command line, `dx(u)`), with the same
+/// nesting limits as a file.
+pub fn parse_expr(text: &str) -> Result<Expr, Diagnostic> {
+    pest::set_error_detail(true);
+    check_nesting(text)?;
+    let mut pairs = PinnParser::parse(Rule::expr_only, text).map_err(|e| syntax_error(text, e))?;
+    let top = pairs.next().expect("expr_only yields one pair");
+    check_depth(&top)?;
+    Ok(expr(
+        top.into_inner().next().expect("expr_only holds an expr"),
+    ))
+}
+
 // ---------------------------------------------------------------- nesting limits ------------
 //
 // The parser, the syntax tree and the checker are recursive, so a pathological input (ten
@@ -750,6 +763,7 @@ fn describe(r: Rule) -> Option<&'static str> {
     Some(match r {
         Rule::string => "a quoted string",
         Rule::svalue | Rule::svalue_only => "a value",
+        Rule::expr_only => "an expression",
         Rule::setting => "a setting `name = value`",
         Rule::sobject => "an object like `name(...)`",
         Rule::slist | Rule::srepeat => "a list `[...]`",

@@ -12,7 +12,7 @@ use crate::compile::{CompileError, TermProgram, net_config};
 use crate::exec::loss::{TermBatch, TermEngine};
 use crate::exec::{Float, Net, NetError};
 use crate::expr::Id;
-use crate::load::load_with_base;
+use crate::load::load_with_fields;
 use crate::spec::Model;
 
 /// Why a run directory cannot be read back.
@@ -37,6 +37,9 @@ pub enum RunLoadError {
     /// The run's own spec no longer checks (its diagnostics, rendered).
     #[error("the run's own spec does not check:\n{0}")]
     Spec(String),
+    /// A field asked for does not check against the run's spec (the diagnostics, rendered).
+    #[error("a field asked for is not an expression of the run's spec:\n{0}")]
+    Fields(String),
     /// The checkpoint cannot be read.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
@@ -67,6 +70,12 @@ fn read_params<F: Float>(path: &Path, m: &Model) -> Result<Net<f64>, RunLoadErro
 impl TrainedRun {
     /// Loads `dir` (written by `talus train`).
     pub fn load(dir: &Path) -> Result<TrainedRun, RunLoadError> {
+        Self::load_with_fields(dir, &[])
+    }
+
+    /// [`TrainedRun::load`], with the model given one more field per expression of `fields`
+    /// (named by `spec::overrides::extra_field_name`).
+    pub fn load_with_fields(dir: &Path, fields: &[String]) -> Result<TrainedRun, RunLoadError> {
         let text = std::fs::read_to_string(dir.join("settings.json")).map_err(|source| {
             RunLoadError::NotARun {
                 dir: dir.to_path_buf(),
@@ -79,8 +88,16 @@ impl TrainedRun {
                 source,
             })?;
         let overrides = settings.overrides();
-        let (model, _, _) = load_with_base(&dir.join("spec.pinn"), &settings.spec_dir, &overrides)
-            .map_err(|e| RunLoadError::Spec(e.render()))?;
+        let (model, _, _) = load_with_fields(
+            &dir.join("spec.pinn"),
+            &settings.spec_dir,
+            &overrides,
+            fields,
+        )
+        .map_err(|e| match fields {
+            [] => RunLoadError::Spec(e.render()),
+            _ => RunLoadError::Fields(e.render()),
+        })?;
         let ck = dir.join("checkpoint.json");
         let net = if settings.precision == Precision::F64 {
             read_params::<f64>(&ck, &model)?
