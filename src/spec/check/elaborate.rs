@@ -45,7 +45,7 @@ impl<'a> Checker<'a> {
                     self.err(
                         Diagnostic::error(*uspan, "a unit is not allowed here")
                             .label("counts and settings are plain numbers")
-                            .help("units (`deg`, `rad`) belong to angles in constants, functions and equations"),
+                            .help("a unit (`deg`, `rad`) scales a number of the model — in constants, functions, fields, equations, loss bodies, weights, conditions and monitors — never a setting"),
                     );
                     return self.poison();
                 }
