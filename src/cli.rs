@@ -33,9 +33,15 @@ enum Command {
     Compile {
         /// The .pinn file.
         spec: PathBuf,
-        /// Print LaTeX instead of plain math.
+        /// Print LaTeX instead of plain math (the same as --format latex).
         #[arg(long)]
         latex: bool,
+        /// plain (six significant digits), latex, exact (every constant in full) or json.
+        #[arg(long, value_parser = ["plain", "latex", "exact", "json"], default_value = "plain")]
+        format: String,
+        /// Override a named setting (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
     },
     /// Run the spec's whole training schedule.
     Train(TrainArgs),
@@ -231,8 +237,19 @@ pub fn main() -> i32 {
     };
     match cli.command {
         Command::Check { spec } => check(&spec),
-        Command::Compile { spec, latex } => {
-            compile(&spec, if latex { Format::Latex } else { Format::Plain })
+        Command::Compile {
+            spec,
+            latex,
+            format,
+            sets,
+        } => {
+            let format = match (latex, format.as_str()) {
+                (true, _) | (_, "latex") => Format::Latex,
+                (_, "exact") => Format::Exact,
+                (_, "json") => Format::Json,
+                _ => Format::Plain,
+            };
+            compile(&spec, format, &sets)
         }
         Command::Train(a) => train(a),
         Command::Bench(a) => bench(a),
@@ -271,12 +288,24 @@ fn check(spec: &PathBuf) -> i32 {
     0
 }
 
-fn compile(spec: &PathBuf, format: Format) -> i32 {
-    let Some(model) = load_or_report(spec) else {
+fn compile(spec: &Path, format: Format, sets: &[String]) -> i32 {
+    let overrides = match parse_sets(sets) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    let Some(model) = load_spec(spec, &spec_dir_or_dot(spec), &overrides) else {
         return 1;
     };
     print!("{}", compile_report(&model, format));
     0
+}
+
+/// The directory relative data paths of a spec start at (as `spec::load` takes it).
+fn spec_dir_or_dot(spec: &Path) -> PathBuf {
+    spec.parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
 fn parse_sets(sets: &[String]) -> Result<Vec<Override>, String> {

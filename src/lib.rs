@@ -25,6 +25,7 @@ pub mod expr;
 pub mod fv;
 pub mod load;
 pub mod predict;
+pub mod snapshot;
 pub mod spec;
 pub mod study;
 pub mod train;

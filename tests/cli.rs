@@ -283,3 +283,24 @@ fn a_bad_reference_role_fails_before_training() {
     assert!(!run.exists(), "a run directory was left behind");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `talus compile --format F --set ...` prints what the library's snapshot call returns, so
+/// a user's snapshot can be reproduced from the command line.
+#[test]
+fn compile_prints_what_the_snapshot_call_returns() {
+    use talus::compile::report::Format;
+    let spec = "specs/examples/planar_chute.pinn";
+    for (flag, format) in [
+        ("exact", Format::Exact),
+        ("json", Format::Json),
+        ("plain", Format::Plain),
+    ] {
+        let (code, out, err) = talus(&["compile", spec, "--format", flag, "--set", "eps=0.2"]);
+        assert_eq!(code, 0, "{err}");
+        let lib = talus::snapshot::compiled(std::path::Path::new(spec), &["eps=0.2"], format);
+        assert_eq!(out, lib.unwrap(), "--format {flag}");
+    }
+    let (code, _, err) = talus(&["compile", spec, "--set", "nosuch=1"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("unknown setting"), "{err}");
+}

@@ -33,7 +33,10 @@ fn every_example_parses() {
     assert!(blocks.len() >= 18, "only {} examples found", blocks.len());
     for (line, text) in &blocks {
         if let Err(d) = talus::spec::parse::parse(text) {
-            let src = Source::new(format!("docs/language.md block at line {line}"), text.clone());
+            let src = Source::new(
+                format!("docs/language.md block at line {line}"),
+                text.clone(),
+            );
             panic!("{}", talus::spec::diag::render_all(&[d], &src));
         }
     }
@@ -43,9 +46,16 @@ fn every_example_parses() {
 fn the_complete_specs_check_and_compile() {
     let complete: Vec<_> = pinn_blocks()
         .into_iter()
-        .filter(|(_, t)| t.lines().next().is_some_and(|l| l.contains("complete spec")))
+        .filter(|(_, t)| {
+            t.lines()
+                .next()
+                .is_some_and(|l| l.contains("complete spec"))
+        })
         .collect();
-    assert!(!complete.is_empty(), "the tutorial's spec is marked `complete spec`");
+    assert!(
+        !complete.is_empty(),
+        "the tutorial's spec is marked `complete spec`"
+    );
     for (line, text) in complete {
         let src = Source::new(format!("docs/language.md:{line}"), text);
         let (model, diags) = talus::load::check_source(&src, Path::new("specs"));
@@ -71,5 +81,22 @@ fn the_builtin_list_is_the_tables() {
         body,
         talus::expr::reference::builtins_reference(),
         "docs/language.md's built-ins differ from `talus builtins`: paste its output"
+    );
+}
+
+/// The tutorial's spec is the example file the tests use, and the snapshot recipe shows the
+/// test file CI runs, both verbatim.
+#[test]
+fn the_guides_copies_are_current() {
+    let spec = std::fs::read_to_string("specs/examples/planar_chute.pinn").unwrap();
+    assert!(
+        GUIDE.contains(&format!("```pinn\n{spec}```")),
+        "docs/language.md's tutorial differs from specs/examples/planar_chute.pinn"
+    );
+    let recipe = std::fs::read_to_string("tests/snapshot_recipe.rs").unwrap();
+    let doc = std::fs::read_to_string("docs/snapshots.md").unwrap();
+    assert!(
+        doc.contains(&format!("```rust\n{recipe}```")),
+        "docs/snapshots.md's recipe differs from tests/snapshot_recipe.rs"
     );
 }

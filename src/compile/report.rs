@@ -1,11 +1,13 @@
 //! The text of `talus compile`: every field, residual and loss term fully expanded in network
 //! outputs and their derivatives, with the jets each needs. Snapshot-tested, so the format
-//! is deliberate: plain math or LaTeX, six significant digits, one item per block.
+//! is deliberate: plain math or LaTeX with six significant digits, one item per block; or,
+//! for a user's own snapshot tests that must see any change of a number, plain math with
+//! every constant in full ([`Format::Exact`]) or the same as JSON ([`Format::Json`]).
 
 use std::fmt::Write;
 
 use super::jets::jets_read;
-use crate::expr::print::{component_name, jets_text, latex, plain};
+use crate::expr::print::{component_name, jets_text, latex, plain, plain_exact};
 use crate::expr::{Graph, Id, Node};
 use crate::spec::Model;
 
@@ -16,12 +18,25 @@ pub enum Format {
     Plain,
     /// LaTeX (each expression in `$...$`).
     Latex,
+    /// Plain math, every constant in full (the shortest text that reads back exactly).
+    Exact,
+    /// [`Format::Exact`]'s content as one JSON object.
+    Json,
 }
 
 fn show(g: &Graph, id: Id, f: Format) -> String {
     match f {
         Format::Plain => plain(g, id),
         Format::Latex => format!("${}$", latex(g, id)),
+        Format::Exact | Format::Json => plain_exact(g, id),
+    }
+}
+
+/// A site's coordinates: plain math in every format but the exact ones.
+fn show_coord(g: &Graph, id: Id, f: Format) -> String {
+    match f {
+        Format::Exact | Format::Json => plain_exact(g, id),
+        Format::Plain | Format::Latex => plain(g, id),
     }
 }
 
@@ -34,6 +49,9 @@ fn sites_of(g: &Graph, roots: &[Id]) -> Vec<usize> {
 
 /// The compiled form of a model.
 pub fn compile_report(m: &Model, f: Format) -> String {
+    if f == Format::Json {
+        return compile_json(m);
+    }
     let g = &m.graph;
     let mut out = String::new();
     let _ = writeln!(out, "fields");
@@ -62,7 +80,9 @@ pub fn compile_report(m: &Model, f: Format) -> String {
             if s == 0 {
                 continue;
             }
-            let coords: Vec<String> = g.sites[s].coords.iter().map(|&c| plain(g, c)).collect();
+            let coords: Vec<String> = (g.sites[s].coords.iter())
+                .map(|&c| show_coord(g, c, f))
+                .collect();
             let _ = writeln!(
                 out,
                 "    site {s}: network evaluated at ({})",
@@ -99,4 +119,86 @@ pub fn compile_report(m: &Model, f: Format) -> String {
     }
     let _ = writeln!(out, "  graph: {} nodes", g.len());
     out
+}
+
+/// One named expression of the JSON report.
+#[derive(serde::Serialize)]
+struct Named {
+    name: String,
+    expr: String,
+    jets: String,
+}
+
+/// One loss term of the JSON report.
+#[derive(serde::Serialize)]
+struct TermJson {
+    name: String,
+    points: String,
+    gate: Option<String>,
+    weight: String,
+    body: String,
+    sites: Vec<Vec<String>>,
+    jets: String,
+}
+
+/// The JSON report.
+#[derive(serde::Serialize)]
+struct ReportJson {
+    fields: Vec<Named>,
+    equations: Vec<Named>,
+    losses: Vec<TermJson>,
+    /// Per network output, the jet components it must compute (or why it cannot).
+    jet_set: Result<Vec<(String, Vec<String>)>, String>,
+}
+
+/// [`Format::Json`]: what the text report says, constants in full, as one object whose
+/// lists keep the spec's order (stable from run to run and across platforms).
+fn compile_json(m: &Model) -> String {
+    let g = &m.graph;
+    let exact = |id| plain_exact(g, id);
+    let named = |name: &str, id: Id| Named {
+        name: name.to_string(),
+        expr: exact(id),
+        jets: jets_text(g, &[id]),
+    };
+    let losses = m
+        .losses
+        .iter()
+        .map(|t| TermJson {
+            name: t.name.clone(),
+            points: t.points.describe(m),
+            gate: t.gate.map(exact),
+            weight: exact(t.weight),
+            body: exact(t.body),
+            sites: (sites_of(g, &[t.body]).into_iter())
+                .filter(|&s| s != 0)
+                .map(|s| g.sites[s].coords.iter().map(|&c| exact(c)).collect())
+                .collect(),
+            jets: jets_text(g, &[t.body]),
+        })
+        .collect();
+    let all: Vec<Id> = m.losses.iter().map(|t| t.body).collect();
+    let jet_set = jets_read(g, &all)
+        .map(|jets| {
+            (jets.iter())
+                .map(|(o, js)| {
+                    let comps = js.comps().iter().map(|&d| component_name(g, d)).collect();
+                    (g.output_names[*o].clone(), comps)
+                })
+                .collect()
+        })
+        .map_err(|e| e.to_string());
+    let report = ReportJson {
+        fields: m.fields.iter().map(|(n, id)| named(n, *id)).collect(),
+        equations: m
+            .equations
+            .iter()
+            .map(|e| named(&e.name, e.residual))
+            .collect(),
+        losses,
+        jet_set,
+    };
+    let mut text = serde_json::to_string_pretty(&report).expect("strings and lists serialise");
+    text.push('\n');
+    text
 }

@@ -64,9 +64,35 @@ pub fn plain(g: &Graph, id: Id) -> String {
     Printer {
         g,
         style: Style::Plain,
+        exact: false,
     }
     .expr(id)
     .0
+}
+
+/// Prints `id` in plain math with every constant in full (the shortest decimal that reads
+/// back as the same f64), for snapshots that must see any change of a number.
+pub fn plain_exact(g: &Graph, id: Id) -> String {
+    Printer {
+        g,
+        style: Style::Plain,
+        exact: true,
+    }
+    .expr(id)
+    .0
+}
+
+/// `v` in full: Rust's shortest round-trip form, in scientific notation outside
+/// [1e-4, 1e15) so no number prints as a long run of zeros.
+pub fn fmt_exact(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 {
+        "0".into()
+    } else if !v.is_finite() || (1e-4..1e15).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
 }
 
 /// Prints `id` in LaTeX (math mode, no delimiters).
@@ -74,6 +100,7 @@ pub fn latex(g: &Graph, id: Id) -> String {
     Printer {
         g,
         style: Style::Latex,
+        exact: false,
     }
     .expr(id)
     .0
@@ -84,6 +111,7 @@ pub fn leaf_name(g: &Graph, l: Leaf) -> String {
     Printer {
         g,
         style: Style::Plain,
+        exact: false,
     }
     .leaf(l)
 }
@@ -91,6 +119,8 @@ pub fn leaf_name(g: &Graph, l: Leaf) -> String {
 struct Printer<'a> {
     g: &'a Graph,
     style: Style,
+    /// Constants in full: the shortest text that reads back as the same f64.
+    exact: bool,
 }
 
 fn latex_name(name: &str) -> String {
@@ -200,7 +230,7 @@ impl Printer<'_> {
         match g.node(id) {
             Node::Const(bits) => {
                 let v = f64::from_bits(bits);
-                let s = fmt_num(v);
+                let s = if self.exact { fmt_exact(v) } else { fmt_num(v) };
                 let s = if latex && s.contains('e') {
                     let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
                     format!("{m} \\cdot 10^{{{e}}}")
