@@ -374,6 +374,14 @@ fn evaluate_settings() {
                 "reference = savage_hutter(bed_angle = delta, initial_height = 3, earth_pressure = nope, friction_angle = zeta, aspect_ratio = 0.1, friction = dry, cells = 0, cells = 2.5)",
             ),
         ),
+        // A misspelled function, and a constant where a function of u_x belongs (the help
+        // names the role's own argument).
+        (
+            "reference_typo",
+            with_evaluate(
+                "reference = savage_hutter(bed_angle = zeta2, initial_height = h0, earth_pressure = eps, friction_angle = delta, aspect_ratio = eps)",
+            ),
+        ),
         (
             "reference_missing",
             with_evaluate("reference = savage_hutter(bed_angle = zeta, initial_velocity = h0)"),

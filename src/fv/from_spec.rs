@@ -63,8 +63,8 @@ pub struct Reference {
 /// The kind of value a role takes.
 #[derive(Clone, Copy)]
 enum RoleKind {
-    /// A function of one argument of the spec.
-    Function,
+    /// A function of one argument of the spec: of what, and an example definition.
+    Function(&'static str, &'static str),
     /// A finite number (the words are for diagnostics).
     Number(&'static str),
     /// A whole number, at least 1.
@@ -93,10 +93,22 @@ const SOLVER: &str = "savage_hutter";
 
 /// The Savage–Hutter solver's roles.
 const ROLES: &[Role] = &[
-    role("bed_angle", RoleKind::Function, true),
-    role("initial_height", RoleKind::Function, true),
-    role("initial_velocity", RoleKind::Function, false),
-    role("earth_pressure", RoleKind::Function, true),
+    role("bed_angle", RoleKind::Function("x", "zeta(x) = ..."), true),
+    role(
+        "initial_height",
+        RoleKind::Function("x", "h0(x) = ..."),
+        true,
+    ),
+    role(
+        "initial_velocity",
+        RoleKind::Function("x", "u0(x) = ..."),
+        false,
+    ),
+    role(
+        "earth_pressure",
+        RoleKind::Function("u_x", "k(ux) = ..."),
+        true,
+    ),
     role(
         "friction_angle",
         RoleKind::Number("the friction angle"),
@@ -162,7 +174,7 @@ pub fn decode(call: &SolverCall) -> Result<Reference, Vec<Diagnostic>> {
             continue;
         };
         written[i] = true;
-        match role_problem(&ROLES[i], a) {
+        match role_problem(&ROLES[i], a, &call.functions) {
             None => values[i] = Some(&a.value),
             Some(d) => diags.push(d),
         }
@@ -226,20 +238,32 @@ fn unknown_role(a: &SolverArg) -> Diagnostic {
     d
 }
 
-/// What is wrong with the value of role `r`, if anything.
-fn role_problem(r: &Role, a: &SolverArg) -> Option<Diagnostic> {
+/// What is wrong with the value of role `r`, if anything; `functions` are the spec's
+/// one-argument functions (for suggestions).
+fn role_problem(r: &Role, a: &SolverArg, functions: &[String]) -> Option<Diagnostic> {
     let at = a.value_span;
     match (r.kind, &a.value) {
-        (RoleKind::Function, SolverValue::Function(_)) => None,
-        (RoleKind::Function, SolverValue::Word(w)) => Some(
-            Diagnostic::error(at, format!("`{w}` is not a function of one argument"))
-                .label(format!("{} needs f(x)", r.name))
-                .help("define it as e.g. `zeta(x) = ...` and name it here"),
-        ),
-        (RoleKind::Function, SolverValue::Number(_)) => Some(
-            Diagnostic::error(at, "expected the name of a one-argument function")
-                .label("e.g. zeta"),
-        ),
+        (RoleKind::Function(..), SolverValue::Function(_)) => None,
+        (RoleKind::Function(of, example), SolverValue::Word(w)) => {
+            let mut d = Diagnostic::error(at, format!("undefined name `{w}`"))
+                .label(format!("{} needs a function of {of}", r.name));
+            match suggest(w, functions.iter().map(String::as_str)) {
+                Some(s) => d = d.help(format!("did you mean `{s}`?")),
+                None => d = d.help(format!("define it as e.g. `{example}` and name it here")),
+            }
+            Some(d)
+        }
+        (RoleKind::Function(of, example), SolverValue::Number(_)) => {
+            let what = match &a.written_name {
+                Some(n) => format!("`{n}` is a number, not a function of {of}"),
+                None => format!("expected the name of a function of {of}"),
+            };
+            Some(
+                Diagnostic::error(at, what)
+                    .label(format!("{} needs a function of {of}", r.name))
+                    .help(format!("define it as e.g. `{example}` and name it here")),
+            )
+        }
         (RoleKind::Number(_), SolverValue::Number(x)) if x.is_finite() => None,
         (RoleKind::Count(what), SolverValue::Number(x)) => count_problem(*x, what, at),
         (RoleKind::Number(what) | RoleKind::Count(what), _) => Some(

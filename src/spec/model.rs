@@ -350,6 +350,8 @@ pub struct SolverCall {
     pub solver_span: Span,
     /// The roles in source order (a role written twice appears twice; the later decides).
     pub args: Vec<SolverArg>,
+    /// The spec's functions of one argument, for suggestions.
+    pub functions: Vec<String>,
     /// Graph input index of the placeholder argument the function roles are lowered at.
     pub argument: u32,
     /// Where the whole call was written.
@@ -367,6 +369,8 @@ pub struct SolverArg {
     pub value: SolverValue,
     /// Where the value was written.
     pub value_span: Span,
+    /// The bare name the value was written as (`delta`, `zeta`, `coulomb`), if it was one.
+    pub written_name: Option<String>,
 }
 
 /// The value of a solver role.

@@ -156,14 +156,27 @@ impl Checker<'_> {
                     key_span: key.span,
                     value,
                     value_span: a.value.span(),
+                    written_name: match &a.value {
+                        SValue::Expr(Expr {
+                            kind: ExprKind::Name(n),
+                            ..
+                        }) => Some(n.text.clone()),
+                        _ => None,
+                    },
                 }),
                 None => ok = false,
             }
         }
+        let mut functions: Vec<String> = (self.symbols.iter())
+            .filter(|(_, (sym, _))| matches!(sym, Symbol::Function(ps, _) if ps.len() == 1))
+            .map(|(n, _)| n.clone())
+            .collect();
+        functions.sort();
         ok.then(|| SolverCall {
             solver: o.name.text.clone(),
             solver_span: o.name.span,
             args,
+            functions,
             argument,
             span: o.span,
         })
