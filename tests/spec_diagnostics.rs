@@ -415,3 +415,28 @@ fn outputs_and_sites_past_their_limits_are_refused_where_they_start() {
         "{text}"
     );
 }
+
+/// Suggestions prefer a name that fits the use: `uo(x)` (one argument) suggests the function
+/// `u0`, not the output `u` (which takes two); `tahn(x)` suggests `tanh` (a transposition),
+/// not `tan` (a deletion, and shorter); a bare name suggests a value, not a function.
+#[test]
+fn suggestions_keep_arity_and_kind() {
+    let cases = [
+        (
+            "loss l on interior(10): (u - uo(x))^2",
+            "did you mean `u0`?",
+        ),
+        ("loss l on interior(10): tahn(u)^2", "did you mean `tanh`?"),
+        ("loss l on interior(10): (u - uu)^2", "did you mean `u`?"),
+    ];
+    for (line, help) in cases {
+        let text = format!(
+            "domain x in [0, 1], time t in [0, 1]\nnetwork (x, t) -> (u): mlp(hidden = [4])\nu0(x) = x\nu1(x) = 2 * x\n{line}\n"
+        );
+        let src = Source::new("s.pinn", text);
+        let (model, diags) = check_source(&src, std::path::Path::new("."));
+        assert!(model.is_none());
+        let rendered = talus::spec::diag::render_all(&diags, &src);
+        assert!(rendered.contains(help), "{line}: {rendered}");
+    }
+}

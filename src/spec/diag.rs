@@ -255,11 +255,30 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
 /// The closest candidate within a small edit distance, if any (never for one-letter names,
 /// where every other one-letter name would qualify).
 pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
-    let limit = (name.chars().count() / 3).max(1);
+    suggest_fitting(name, candidates.into_iter().map(|c| (c, true)))
+}
+
+/// [`suggest`] among candidates marked by whether they fit where the name is used (a
+/// function of the call's arity, a value where a value is read). Ranked by edit distance
+/// (a transposition counts one), then fit, then closeness in length, then name: `uo(x)`
+/// suggests the function `u0`, not the output `u`; `tahn` suggests `tanh`, not `tan`.
+pub fn suggest_fitting<'a>(
+    name: &str,
+    candidates: impl IntoIterator<Item = (&'a str, bool)>,
+) -> Option<&'a str> {
+    let len = name.chars().count();
+    let limit = (len / 3).max(1);
     candidates
         .into_iter()
-        .map(|c| (edit_distance(name, c), c))
-        .filter(|&(d, c)| d <= limit && d < name.chars().count() && c != name)
+        .map(|(c, fits)| {
+            (
+                edit_distance(name, c),
+                !fits,
+                c.chars().count().abs_diff(len),
+                c,
+            )
+        })
+        .filter(|&(d, _, _, c)| d <= limit && d < len && c != name)
         .min()
-        .map(|(_, c)| c)
+        .map(|(.., c)| c)
 }

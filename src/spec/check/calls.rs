@@ -103,7 +103,7 @@ impl<'a> Checker<'a> {
             return self.g.call(b.fun, &ids);
         }
         let Some((sym, _)) = self.symbols.get(name).copied() else {
-            self.undefined(f, cx);
+            self.undefined_call(f, cx, args.len());
             return self.poison();
         };
         match sym {

@@ -6,7 +6,7 @@ use super::{Checker, Cx, Symbol, What};
 use crate::expr::builtins::{BUILTINS, FORMS};
 use crate::expr::{Deriv, Fun, Id, MAX_SITES};
 use crate::spec::ast::{Item, Name, Span};
-use crate::spec::diag::{Diagnostic, suggest};
+use crate::spec::diag::{Diagnostic, suggest_fitting};
 
 impl<'a> Checker<'a> {
     /// Declares every constant, function, field and equation of the file, so a use may
@@ -97,25 +97,57 @@ impl<'a> Checker<'a> {
         }
     }
 
-    fn candidates(&self, cx: &Cx) -> Vec<String> {
-        let mut c: Vec<String> = self.symbols.keys().cloned().collect();
-        c.extend(cx.locals.iter().map(|(n, _)| n.clone()));
+    /// Every name `cx` could mean, each with whether it fits a use with `call_args`
+    /// arguments (`None`: a bare name, which a function does not fit).
+    fn candidates(&self, cx: &Cx, call_args: Option<usize>) -> Vec<(String, bool)> {
+        let n_coords = self.coords.len();
+        let fits_call = |arity: usize| call_args == Some(arity);
+        let mut c: Vec<(String, bool)> = (self.symbols.iter())
+            .map(|(name, (sym, _))| {
+                let fits = match sym {
+                    Symbol::Function(ps, _) => fits_call(ps.len()),
+                    Symbol::Field(_) | Symbol::Output(_) | Symbol::Equation(..) => {
+                        call_args.is_none() || fits_call(n_coords)
+                    }
+                    Symbol::Coord(_) | Symbol::Const(_) => call_args.is_none(),
+                };
+                (name.clone(), fits)
+            })
+            .collect();
+        let value = call_args.is_none();
+        c.extend(cx.locals.iter().map(|(n, _)| (n.clone(), value)));
         if let Some(d) = cx.columns {
-            c.extend(self.datasets[d].columns.iter().cloned());
+            c.extend(self.datasets[d].columns.iter().map(|n| (n.clone(), value)));
         }
-        c.extend(BUILTINS.iter().map(|b| b.name.to_string()));
-        c.push("window".into());
+        c.extend(
+            BUILTINS
+                .iter()
+                .map(|b| (b.name.to_string(), fits_call(b.arity))),
+        );
+        c.push(("window".into(), value));
+        // The map's order is arbitrary; ties are broken by name, so sort for stable output.
+        c.sort();
         c
     }
 
     pub(super) fn undefined(&mut self, n: &Name, cx: &Cx) {
+        self.undefined_use(n, cx, None);
+    }
+
+    /// [`Checker::undefined`] for a call with `args` arguments: suggestions prefer names that
+    /// take that many.
+    pub(super) fn undefined_call(&mut self, n: &Name, cx: &Cx, args: usize) {
+        self.undefined_use(n, cx, Some(args));
+    }
+
+    fn undefined_use(&mut self, n: &Name, cx: &Cx, call_args: Option<usize>) {
         if self.no_network.is_some() && cx.columns.is_none() {
             if !self.unresolved.contains(&n.text) {
                 self.unresolved.push(n.text.clone());
             }
             return;
         }
-        let cands = self.candidates(cx);
+        let cands = self.candidates(cx, call_args);
         let mut d = if let Some(ds) = cx.columns {
             let ds = &self.datasets[ds];
             Diagnostic::error(
@@ -131,7 +163,7 @@ impl<'a> Checker<'a> {
         } else {
             Diagnostic::error(n.span, format!("undefined name `{}`", n.text)).label("not defined")
         };
-        if let Some(s) = suggest(&n.text, cands.iter().map(String::as_str)) {
+        if let Some(s) = suggest_fitting(&n.text, cands.iter().map(|(c, f)| (c.as_str(), *f))) {
             d = d.help(format!("did you mean `{s}`?"));
         }
         self.err(d);
