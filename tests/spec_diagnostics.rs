@@ -440,3 +440,43 @@ fn suggestions_keep_arity_and_kind() {
         assert!(rendered.contains(help), "{line}: {rendered}");
     }
 }
+
+/// Mistakes a newcomer makes, each reported where it is with what to write instead: `==`
+/// in an equation (the parser only fails at the next item), a `//` comment, and a third
+/// argument of `d` that is a coordinate.
+#[test]
+fn newcomer_mistakes_point_at_themselves() {
+    let head = "domain x in [0, 1], time t in [0, 1]\nnetwork (x, t) -> (u): mlp(hidden = [4])\n";
+    let cases = [
+        (
+            "equation e: dt(u) == 0\nloss l on interior(10): e^2\n",
+            "s.pinn:3:19",
+            "an equation is written with one `=`",
+        ),
+        (
+            "// about u\nloss l on interior(10): u^2\n",
+            "s.pinn:3:1",
+            "comments start with `#`",
+        ),
+        (
+            "loss l on interior(10): d(u, x, t)^2\n",
+            "s.pinn:3:33",
+            "a mixed one nests: d(d(u, x), t)",
+        ),
+        (
+            "equation e: u * [x == 0] = 0\nloss l on interior(10): e^2 +\n",
+            "s.pinn:4:",
+            "expected an expression",
+        ),
+    ];
+    for (rest, at, message) in cases {
+        let src = Source::new("s.pinn", format!("{head}{rest}"));
+        let (model, diags) = check_source(&src, std::path::Path::new("."));
+        assert!(model.is_none());
+        let rendered = talus::spec::diag::render_all(&diags, &src);
+        assert!(
+            rendered.contains(at) && rendered.contains(message),
+            "{rest}: {rendered}"
+        );
+    }
+}

@@ -958,6 +958,39 @@ fn unclosed_bracket(text: &str, pos: usize) -> Option<(char, usize)> {
     stack.pop()
 }
 
+/// When a parse fails at `pos` inside an `equation` item whose text so far has a `==` and no
+/// lone `=`, where that `==` is: `equation e: dt(u) == 0` reads as a comparison, and the parser
+/// only notices at the next item, a line later.
+fn doubled_equals_in_equation(text: &str, pos: usize) -> Option<usize> {
+    let before = &text[..pos];
+    let start = before.rmatch_indices("equation").find_map(|(i, _)| {
+        let boundary = |c: Option<char>| !c.is_some_and(|c| c.is_alphanumeric() || c == '_');
+        (boundary(before[..i].chars().next_back()) && boundary(before[i + 8..].chars().next()))
+            .then_some(i)
+    })?;
+    let colon = start + before[start..].find(':')?;
+    let body = &before[colon..];
+    let bytes = body.as_bytes();
+    let mut doubled = None;
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i] == b'=' {
+            let prev = i.checked_sub(1).map(|j| bytes[j]);
+            if matches!(prev, Some(b'<' | b'>' | b'!')) {
+                i += 1;
+            } else if bytes.get(i + 1) == Some(&b'=') {
+                doubled.get_or_insert(colon + i);
+                i += 2;
+            } else {
+                return None; // a lone `=`: the equation has its separator
+            }
+        } else {
+            i += 1;
+        }
+    }
+    doubled
+}
+
 fn syntax_error(text: &str, e: pest::error::Error<Rule>) -> Diagnostic {
     use pest::error::{ErrorVariant, InputLocation};
     let mut pos = match e.location {
@@ -1037,6 +1070,29 @@ fn syntax_error(text: &str, e: pest::error::Error<Rule>) -> Diagnostic {
         )
         .label("expected a number like `3`, `0.25` or `1e-3`")
         .help("a unit needs a space (`29 deg`), and a product needs `*` (`2 * x`)");
+    }
+
+    if rest.starts_with("//") {
+        return Diagnostic::error(
+            Span {
+                start: pos,
+                end: pos + 2,
+            },
+            "`//` does not start a comment",
+        )
+        .label("comments start with `#`")
+        .help("write `# ...` for a comment to the end of the line");
+    }
+    if let Some(at) = doubled_equals_in_equation(text, pos) {
+        return Diagnostic::error(
+            Span {
+                start: at,
+                end: at + 2,
+            },
+            "an equation is written with one `=`",
+        )
+        .label("`==` compares two values")
+        .help("write `equation name: lhs = rhs`; `==` belongs in conditions such as `[x == 0]`");
     }
 
     let prev = previous_token(text, pos);

@@ -150,6 +150,27 @@ impl<'a> Checker<'a> {
                 return self.poison();
             }
             let c = self.coordinate_arg(&args[1], "derivative");
+            // `d(u, x, t)` reads like a mixed derivative; the third argument is an order.
+            if let Some(Expr {
+                kind: ExprKind::Name(n),
+                span: at,
+            }) = args.get(2)
+                && self.coords.iter().any(|k| k.name == n.text)
+            {
+                let (first, second) = (&args[1], n.text.as_str());
+                let first = match &first.kind {
+                    ExprKind::Name(f) => f.text.as_str(),
+                    _ => "x",
+                };
+                self.err(
+                    Diagnostic::error(*at, "the third argument of `d` is the order, a number")
+                        .label(format!("`{second}` is a coordinate"))
+                        .help(format!(
+                            "d(u, {first}, 2) is the second derivative along {first}; a mixed one nests: d(d(u, {first}), {second})"
+                        )),
+                );
+                return self.poison();
+            }
             let n = match args.get(2) {
                 Some(a) => match self.setting_count(a, "a derivative order", false) {
                     Some(n) if n > MAX_DERIVATIVE_ORDER => {
