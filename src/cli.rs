@@ -524,8 +524,13 @@ fn simulate(a: SimulateArgs) -> i32 {
     exit_code((|| -> Result<(), String> {
         let overrides = parse_sets(&a.sets)?;
         let model = load_spec(&a.spec, &spec_dir(&a.spec)?, &overrides).ok_or_else(String::new)?;
-        if a.cells == Some(0) {
-            return Err("--cells must be at least 1".into());
+        if let Some(c) = a.cells
+            && c < crate::fv::MIN_CELLS
+        {
+            return Err(format!(
+                "--cells must be at least {}, got {c}",
+                crate::fv::MIN_CELLS
+            ));
         }
         if let Some(path) = &a.twin {
             if a.times.is_empty() {
@@ -561,6 +566,10 @@ fn simulate(a: SimulateArgs) -> i32 {
         let times = if a.times.is_empty() {
             model.evaluation.snapshots.clone()
         } else {
+            // Asked for these times only: stop at the last (the end of the domain otherwise
+            // adds a snapshot nobody asked for).
+            let last = a.times.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            config.t_final = config.t_final.min(last);
             a.times.clone()
         };
         let config = config.with_output_times(&times);

@@ -304,3 +304,29 @@ fn compile_prints_what_the_snapshot_call_returns() {
     assert_eq!(code, 1);
     assert!(err.contains("unknown setting"), "{err}");
 }
+
+/// `simulate --times 5` writes t = 5 only (it used to add the end of the domain), and the
+/// least number of cells is the same on the command line as in the solver.
+#[test]
+fn simulate_writes_the_times_asked_for_and_one_cell_bound() {
+    let dir = std::env::temp_dir().join(format!("talus-sim-{}", std::process::id()));
+    let out = dir.to_str().unwrap();
+    let spec = "specs/savage_hutter_curved.pinn";
+    let (code, _, err) = talus(&[
+        "simulate", spec, "--times", "5", "--cells", "200", "--out", out,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let csv = std::fs::read_to_string(dir.join("snapshots.csv")).unwrap();
+    let times: std::collections::BTreeSet<&str> = csv
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').next())
+        .collect();
+    assert_eq!(times.into_iter().collect::<Vec<_>>(), ["5"]);
+    for cells in ["0", "1", "3"] {
+        let (code, _, err) = talus(&["simulate", spec, "--cells", cells, "--out", out]);
+        assert_eq!(code, 1);
+        assert!(err.contains("--cells must be at least 4"), "{err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -4,6 +4,9 @@
 use super::error::FvError;
 use super::limiter::Limiter;
 
+/// Fewest cells the scheme runs on (its reconstruction reads two neighbours a side).
+pub const MIN_CELLS: usize = 4;
+
 /// How to discretise and integrate a `Problem`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolverConfig {
@@ -49,7 +52,7 @@ impl SolverConfig {
 
     /// Checks the ranges, and returns the sorted, deduplicated output times (t_final included).
     pub(crate) fn validated_output_times(&self) -> Result<Vec<f64>, FvError> {
-        if self.cells < 4 {
+        if self.cells < MIN_CELLS {
             return Err(FvError::BadParameter {
                 name: "cells",
                 value: self.cells as f64,

@@ -67,8 +67,8 @@ enum RoleKind {
     Function(&'static str, &'static str),
     /// A finite number (the words are for diagnostics).
     Number(&'static str),
-    /// A whole number, at least 1.
-    Count(&'static str),
+    /// A whole number, at least the bound.
+    Count(&'static str, usize),
     /// One of these words.
     Word(&'static [&'static str]),
 }
@@ -120,7 +120,11 @@ const ROLES: &[Role] = &[
         RoleKind::Word(&["coulomb", "as_printed"]),
         false,
     ),
-    role("cells", RoleKind::Count("the number of cells"), false),
+    role(
+        "cells",
+        RoleKind::Count("the number of cells", super::config::MIN_CELLS),
+        false,
+    ),
     role("cfl", RoleKind::Number("the CFL number"), false),
 ];
 
@@ -265,8 +269,8 @@ fn role_problem(r: &Role, a: &SolverArg, functions: &[String]) -> Option<Diagnos
             )
         }
         (RoleKind::Number(_), SolverValue::Number(x)) if x.is_finite() => None,
-        (RoleKind::Count(what), SolverValue::Number(x)) => count_problem(*x, what, at),
-        (RoleKind::Number(what) | RoleKind::Count(what), _) => Some(
+        (RoleKind::Count(what, min), SolverValue::Number(x)) => count_problem(*x, what, min, at),
+        (RoleKind::Number(what) | RoleKind::Count(what, _), _) => Some(
             Diagnostic::error(at, format!("expected a number for {what}")).label("not a number"),
         ),
         (RoleKind::Word(allowed), SolverValue::Word(w)) if allowed.contains(&w.as_str()) => None,
@@ -283,14 +287,16 @@ fn role_problem(r: &Role, a: &SolverArg, functions: &[String]) -> Option<Diagnos
     }
 }
 
-fn count_problem(x: f64, what: &str, at: crate::spec::ast::Span) -> Option<Diagnostic> {
+fn count_problem(x: f64, what: &str, min: usize, at: crate::spec::ast::Span) -> Option<Diagnostic> {
     if x < 0.0 || x.fract() != 0.0 || x > 1e12 {
         return Some(
             Diagnostic::error(at, format!("expected a whole number for {what}"))
                 .label(format!("{x} is not a count")),
         );
     }
-    (x == 0.0).then(|| Diagnostic::error(at, format!("{what} must be at least 1")).label("zero"))
+    (x < min as f64).then(|| {
+        Diagnostic::error(at, format!("{what} must be at least {min}")).label(format!("{x}"))
+    })
 }
 
 fn profile(m: &Model, id: Id, arg: u32) -> Profile {
