@@ -48,8 +48,12 @@ pub(super) fn edges(
         }
         None => None,
     };
-    let fig =
-        Figure::new("Front and rear edges").with_caption(format!("{label}; stars: held-out rows"));
+    let caption = if held_out.is_empty() {
+        label.to_string()
+    } else {
+        format!("{label}; stars: held-out rows")
+    };
+    let fig = Figure::new("Front and rear edges").with_caption(caption);
     let data = EdgeTrajectories {
         model,
         model_label: "PINN".into(),
@@ -89,7 +93,7 @@ pub(super) fn heights(dir: &Path, grid: &EvalGrid, label: &str) -> Result<Vec<Pa
         .iter()
         .map(|&t| Ok(Snapshot { t, h: grid.h(t)? }))
         .collect::<Result<_, EvalError>>()?;
-    let fig = Figure::new("PINN height h(x, t) over the curved bed").with_caption(label);
+    let fig = Figure::new("PINN height h(x, t) over the bed").with_caption(label);
     let data = DepthProfiles {
         x: grid.xs.clone(),
         zeta,

@@ -68,6 +68,8 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
 
     let label = if synthetic {
         "SYNTHETIC twin data (reference solver), not measurements"
+    } else if m.datasets.is_empty() {
+        "no observations"
     } else {
         "observations"
     };

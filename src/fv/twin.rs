@@ -54,17 +54,15 @@ pub fn twin_record(
     let mut warnings = vec![];
     let mut out = String::new();
     let _ = writeln!(out, "# SYNTHETIC twin of an edge record: NOT measurements.");
+    // What this record stands in for is the spec's business (the reference spec says so
+    // of Experiment 73 in its own comments); the record says only what it is.
     let _ = writeln!(
         out,
-        "# The real Experiment 73 measurements (Hutter & Koch 1991) are not public; this record"
+        "# It comes from talus's finite-volume reference solver of the spec's own model; a"
     );
     let _ = writeln!(
         out,
-        "# comes from talus's finite-volume reference solver of the same model, and a real record"
-    );
-    let _ = writeln!(
-        out,
-        "# drops in with the same columns (t, x_front, x_rear)."
+        "# measured record drops in with the same columns (t, x_front, x_rear)."
     );
     let _ = writeln!(out, "# made by: {command}");
     let _ = writeln!(
