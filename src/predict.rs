@@ -12,19 +12,13 @@
 
 use std::path::{Path, PathBuf};
 
-use faer::Par;
-
-use crate::compile::{CompileError, TermProgram};
-use crate::exec::loss::{TermBatch, TermEngine};
+use crate::compile::CompileError;
 use crate::spec::data::{DataError, Table};
 use crate::spec::overrides::extra_field_name;
 use crate::train::trained::{RunLoadError, TrainedRun};
 
 /// Most points one prediction evaluates: a CSV of this many rows is already hundreds of MB.
 pub const MAX_POINTS: usize = 10_000_000;
-
-/// Points per evaluation chunk: bounds the network's working memory whatever the total.
-const CHUNK: usize = 8192;
 
 /// Where to predict.
 #[derive(Clone, Debug, PartialEq)]
@@ -190,34 +184,14 @@ pub fn predict(dir: &Path, points: &Points, fields: &[String]) -> Result<Predict
     let run = TrainedRun::load_with_fields(dir, &names)?;
     let m = &run.model;
     let coords = coordinates(m, points)?;
-    let n = coords.first().map_or(0, Vec::len);
     let mut columns: Vec<String> = m.coords.iter().map(|c| c.name.clone()).collect();
     let mut values = coords.clone();
     for (i, name) in names.iter().enumerate() {
         let id = m
             .field(&extra_field_name(i))
             .expect("loaded with this field");
-        let program = TermProgram::for_field(m, name, id)?;
-        let mut eng = TermEngine::<f64>::new(&program, Par::Seq);
-        let mut column = Vec::with_capacity(n);
-        for start in (0..n).step_by(CHUNK) {
-            let len = CHUNK.min(n - start);
-            let batch = TermBatch {
-                n: len,
-                coords: coords
-                    .iter()
-                    .map(|c| c[start..start + len].to_vec())
-                    .collect(),
-                ..TermBatch::default()
-            };
-            eng.evaluate(&run.net, &batch, 0.0, None);
-            match eng.body_values() {
-                [v] => column.extend(std::iter::repeat_n(*v, len)),
-                vs => column.extend_from_slice(vs),
-            }
-        }
         columns.push(name.clone());
-        values.push(column);
+        values.push(run.field_at(name, id, coords.clone())?);
     }
     Ok(Prediction {
         columns,

@@ -37,6 +37,9 @@ pub enum AnalysisError {
     /// A list that must not be empty is empty.
     #[error("{0}: no entries")]
     Empty(&'static str),
+    /// Values that must be finite (an exact solution) are not.
+    #[error("{0} is not finite at some sample point")]
+    NonFinite(&'static str),
     /// Two fields being compared are not at the same time.
     #[error("snapshot {index}: times differ ({a} vs {b})")]
     TimeMismatch {

@@ -15,6 +15,7 @@ pub mod metrics;
 pub mod plot;
 pub mod quadrature;
 pub mod report;
+pub mod truth;
 
 pub use compare::{Comparison, ComparisonRow, ComparisonSummary, FieldSnapshot, compare_fields};
 pub use edges::{Edges, edges_from_samples, uniform_grid};
@@ -24,3 +25,4 @@ pub use mass::{MassMetrics, MassRow, MassSummary, Snapshot, mass_metrics};
 pub use metrics::{EdgeMetrics, EdgeRow, EdgeSummary, Observation, Scored, edge_metrics};
 pub use quadrature::trapezoid;
 pub use report::Report;
+pub use truth::{TruthMetrics, TruthRow, TruthSample, TruthSummary, truth_metrics};

@@ -14,6 +14,7 @@ use super::edges::Edges;
 use super::format::sig4;
 use super::mass::MassMetrics;
 use super::metrics::{EdgeMetrics, Scored};
+use super::truth::TruthMetrics;
 
 /// Everything measured about one run.
 #[derive(Clone, Debug, PartialEq, Default)]
@@ -28,6 +29,8 @@ pub struct Report {
     pub mass: Option<MassMetrics>,
     /// Comparison with a reference run, if computed.
     pub comparison: Option<Comparison>,
+    /// Fields against their exact solutions, if the spec gives any.
+    pub truth: Option<TruthMetrics>,
 }
 
 /// The JSON form: the report plus its overall status, so a reader need not re-derive it.
@@ -41,6 +44,7 @@ struct ReportJson<'a> {
     edges: &'a Option<EdgeMetrics>,
     mass: &'a Option<MassMetrics>,
     comparison: &'a Option<Comparison>,
+    truth: &'a Option<TruthMetrics>,
 }
 
 impl Serialize for Report {
@@ -54,6 +58,7 @@ impl Serialize for Report {
             edges: &self.edges,
             mass: &self.mass,
             comparison: &self.comparison,
+            truth: &self.truth,
         }
         .serialize(s)
     }
@@ -84,6 +89,10 @@ impl Report {
         add(
             "comparison",
             self.comparison.as_ref().and_then(|c| c.summary.failure()),
+        );
+        add(
+            "truth",
+            self.truth.as_ref().and_then(|t| t.summary.failure()),
         );
         out
     }
@@ -140,6 +149,9 @@ impl Report {
         }
         if let Some(c) = &self.comparison {
             render_comparison(o, c);
+        }
+        if let Some(t) = &self.truth {
+            render_truth(o, t);
         }
         out
     }
@@ -263,6 +275,35 @@ fn render_mass(o: &mut String, m: &MassMetrics) {
                 sig4(r.mass),
                 sig4(r.rel_err_pct),
                 profile(&r.edges),
+            ],
+        );
+    }
+}
+
+fn render_truth(o: &mut String, t: &TruthMetrics) {
+    line(o, String::new());
+    line(
+        o,
+        format!(
+            "against the exact solution ({})",
+            count(t.rows.len(), "row")
+        ),
+    );
+    let or_dash = |v: Option<f64>| v.map_or("-".to_string(), sig4);
+    metric(o, "worst_rel_l2", &t.summary, |s| or_dash(s.worst_rel_l2));
+    metric(o, "worst_max_abs_err", &t.summary, |s| {
+        sig4(s.worst_max_abs_err)
+    });
+    cells(o, &heads(&["field", "t", "points", "rel_l2", "max_abs"]));
+    for r in &t.rows {
+        cells(
+            o,
+            &[
+                r.field.clone(),
+                or_dash(r.t),
+                r.n.to_string(),
+                or_dash(r.rel_l2),
+                sig4(r.max_abs_err),
             ],
         );
     }

@@ -17,6 +17,11 @@ pub enum EvalError {
     /// The evaluate block names no field to take edges of.
     #[error("the spec's evaluate block names no edge field: edges(h, ...)")]
     NoEdgeField,
+    /// The evaluate block names nothing to score.
+    #[error(
+        "nothing to score: the spec's evaluate block names no edge field (edges(h, ...)) and no exact solution (truth = exact(u = ...)); `talus predict` still gives the fields"
+    )]
+    NothingToScore,
     /// Edges need a grid of at least two points.
     #[error("the evaluate block needs edges(field, threshold = ..., grid = n) with n >= 2")]
     EdgeGrid,

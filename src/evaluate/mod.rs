@@ -38,15 +38,42 @@ pub struct Evaluation {
     pub files: Vec<std::path::PathBuf>,
 }
 
-/// Evaluates the run in `dir`, writing `eval.json` and the figures into `dir`.
+/// Evaluates the run in `dir`, writing `eval.json` and the figures into `dir`: the edges,
+/// mass and reference comparison if the evaluate block names an edge field, the fields
+/// against their exact solutions if it gives any, and the loss history always.
 pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
     let run = TrainedRun::load(dir)?;
     let m = &run.model;
-    let grid = EvalGrid::new(&run)?;
+    if m.evaluation.edge_field.is_none() && m.evaluation.truth.is_empty() {
+        return Err(EvalError::NothingToScore);
+    }
     let synthetic = synthetic_data(m);
     let mut report = Report::new(format!("talus eval {}", dir.display()));
     report.notes = notes(&run, synthetic);
+    let mut files = vec![];
+    if m.evaluation.edge_field.is_some() {
+        files = edges_and_mass(dir, &run, synthetic, &mut report)?;
+    }
+    if !m.evaluation.truth.is_empty() {
+        report.truth = Some(scores::truth(&run)?);
+    }
+    files.extend(figures::losses(dir, m)?);
 
+    let json = report.to_json()?;
+    crate::train::atomic::write_atomic(&dir.join("eval.json"), json.as_bytes())?;
+    files.push(dir.join("eval.json"));
+    Ok(Evaluation { report, files })
+}
+
+/// The edge field's scores (held-out rows, mass, the reference solver) and figures.
+fn edges_and_mass(
+    dir: &Path,
+    run: &TrainedRun,
+    synthetic: bool,
+    report: &mut Report,
+) -> Result<Vec<std::path::PathBuf>, EvalError> {
+    let m = &run.model;
+    let grid = EvalGrid::new(run)?;
     let holdout = match &m.evaluation.holdout {
         Some(sel) => observations(m, sel)?,
         None => vec![],
@@ -77,12 +104,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
     if m.evaluation.reference.is_some() {
         files.extend(figures::heights(dir, &grid, label)?);
     }
-    files.extend(figures::losses(dir, m)?);
-
-    let json = report.to_json()?;
-    crate::train::atomic::write_atomic(&dir.join("eval.json"), json.as_bytes())?;
-    files.push(dir.join("eval.json"));
-    Ok(Evaluation { report, files })
+    Ok(files)
 }
 
 /// A trained run with the grid its edge field is sampled on.

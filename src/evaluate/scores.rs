@@ -1,13 +1,16 @@
-//! The scores of a trained run: edges at the held-out rows, the mass error, and the
-//! comparison with the reference solver's fields.
+//! The scores of a trained run: edges at the held-out rows, the mass error, the comparison
+//! with the reference solver's fields, and fields against their exact solutions.
 
 use super::{EvalError, EvalGrid};
 use crate::analysis::{
     Comparison, EdgeMetrics, Edges, FieldSnapshot, MassMetrics, Observation, Snapshot,
-    compare_fields, edge_metrics, mass_metrics, trapezoid,
+    TruthMetrics, TruthSample, compare_fields, edge_metrics, mass_metrics, trapezoid,
+    truth_metrics,
 };
+use crate::expr::eval::{Point, PointEval};
 use crate::fv::Solution;
 use crate::spec::Model;
+use crate::train::trained::TrainedRun;
 
 /// Edge metrics at the held-out rows (none without rows).
 pub(super) fn held_out(
@@ -103,4 +106,99 @@ pub(super) fn comparison(
         &model_snaps,
         &ref_snaps,
     )?)
+}
+
+/// Evaluation times of a time-dependent truth when the spec lists no snapshots.
+const TRUTH_TIMES: usize = 6;
+
+/// Every field of the evaluate block's `truth` against its exact solution: on a tensor grid
+/// of `samples` points per space coordinate, at each snapshot time (or six times over the
+/// time domain; once for a steady problem).
+pub(super) fn truth(run: &TrainedRun) -> Result<TruthMetrics, EvalError> {
+    let m = &run.model;
+    let ev = &m.evaluation;
+    let space: Vec<usize> = (0..m.coords.len()).filter(|&c| Some(c) != m.time).collect();
+    let times: Vec<Option<f64>> = match m.time {
+        None => vec![None],
+        Some(_) if !ev.snapshots.is_empty() => ev.snapshots.iter().map(|&t| Some(t)).collect(),
+        Some(tc) => {
+            let (lo, hi) = (m.coords[tc].lo, m.coords[tc].hi);
+            let last = (TRUTH_TIMES - 1) as f64;
+            (0..TRUTH_TIMES)
+                .map(|i| Some(lo + (hi - lo) * i as f64 / last))
+                .collect()
+        }
+    };
+    let axes: Vec<Vec<f64>> = (space.iter())
+        .map(|&c| crate::analysis::uniform_grid(m.coords[c].lo, m.coords[c].hi, ev.samples))
+        .collect();
+    let mut values = vec![];
+    for &t in &times {
+        let coords = tensor_points(m.coords.len(), &space, &axes, m.time.zip(t));
+        for truth in &ev.truth {
+            let predicted = (run.field_at(&truth.field, truth.model, coords.clone()))
+                .map_err(|e| EvalError::Field(e.to_string()))?;
+            let exact = pointwise(m, truth.exact, &coords)?;
+            values.push((truth.field.as_str(), t, predicted, exact));
+        }
+    }
+    let samples: Vec<TruthSample> = values
+        .iter()
+        .map(|(field, t, predicted, exact)| TruthSample {
+            field,
+            t: *t,
+            predicted,
+            exact,
+        })
+        .collect();
+    Ok(truth_metrics(&samples)?)
+}
+
+/// The points of a tensor grid (`axes[k]` along coordinate `space[k]`, the last fastest),
+/// one column per coordinate, with the time coordinate fixed if given.
+fn tensor_points(
+    n_coords: usize,
+    space: &[usize],
+    axes: &[Vec<f64>],
+    time: Option<(usize, f64)>,
+) -> Vec<Vec<f64>> {
+    let total: usize = axes.iter().map(Vec::len).product();
+    let mut cols = vec![Vec::with_capacity(total); n_coords];
+    for i in 0..total {
+        let mut rest = i;
+        for (k, &c) in space.iter().enumerate().rev() {
+            let n = axes[k].len();
+            cols[c].push(axes[k][rest % n]);
+            rest /= n;
+        }
+        if let Some((tc, t)) = time {
+            cols[tc].push(t);
+        }
+    }
+    cols
+}
+
+/// An expression without network leaves at every point of `coords`.
+fn pointwise(
+    m: &crate::spec::Model,
+    id: crate::expr::Id,
+    coords: &[Vec<f64>],
+) -> Result<Vec<f64>, EvalError> {
+    let mut eval = PointEval::new(&m.graph, &[id])
+        .map_err(|_| EvalError::Field("an exact solution uses the network".into()))?;
+    let n = coords.first().map_or(0, Vec::len);
+    let inputs = vec![0.0; m.graph.input_names.len()];
+    let mut at = vec![0.0; coords.len()];
+    Ok((0..n)
+        .map(|i| {
+            for (a, c) in at.iter_mut().zip(coords) {
+                *a = c[i];
+            }
+            eval.eval1(Point {
+                coords: &at,
+                window: 0.0,
+                inputs: &inputs,
+            })
+        })
+        .collect())
 }

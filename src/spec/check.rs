@@ -137,6 +137,8 @@ enum What {
     Gate,
     Setting,
     Monitor,
+    /// An exact solution in the evaluate block: coordinates, no network.
+    Truth,
 }
 
 impl What {
@@ -151,6 +153,7 @@ impl What {
             What::Gate => "a `where` condition",
             What::Setting => "a setting",
             What::Monitor => "a monitor",
+            What::Truth => "an exact solution",
         }
     }
 }
@@ -195,7 +198,13 @@ impl Cx<'_> {
     fn coords_ok(&self) -> bool {
         matches!(
             self.what,
-            What::Field | What::Equation | What::Body | What::Weight | What::Gate | What::Monitor
+            What::Field
+                | What::Equation
+                | What::Body
+                | What::Weight
+                | What::Gate
+                | What::Monitor
+                | What::Truth
         ) && (self.columns.is_none() || self.own_points)
     }
     fn network_ok(&self) -> bool {

@@ -334,9 +334,24 @@ pub struct Evaluation {
     pub holdout: Option<RowSelect>,
     /// Snapshot times for figures.
     pub snapshots: Vec<f64>,
+    /// Exact solutions to compare fields with (`truth = exact(u = ...)`).
+    pub truth: Vec<Truth>,
+    /// Points per space coordinate where fields are compared with the truth.
+    pub samples: usize,
     /// The reference solver the spec names (`reference = solver(role = value, ...)`), as
     /// written: the room of that solver decodes its roles (`fv::from_spec`).
     pub reference: Option<SolverCall>,
+}
+
+/// One field's exact solution: `u = sin(pi * x) * exp(-pi^2 * t)` in `truth = exact(...)`.
+#[derive(Clone, Debug)]
+pub struct Truth {
+    /// The field (or network output) compared, as written.
+    pub field: String,
+    /// The field as the network computes it (expanded in network leaves).
+    pub model: Id,
+    /// The exact solution: an expression of the coordinates and constants.
+    pub exact: Id,
 }
 
 /// A call of an external solver in a spec's settings, decoded no further than the spec's own

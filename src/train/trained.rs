@@ -113,28 +113,36 @@ impl TrainedRun {
     }
 
     /// Values of a field (an expression of the model's graph at its own points) at the
-    /// points `(coords[0][i], coords[1][i], ...)`; `name` names it in a compile error.
+    /// points `(coords[0][i], coords[1][i], ...)`; `name` names it in a compile error. The
+    /// points go through the network in chunks, so any number of them fits in memory.
     pub fn field_at(
         &self,
         name: &str,
         field: Id,
         coords: Vec<Vec<f64>>,
     ) -> Result<Vec<f64>, CompileError> {
+        const CHUNK: usize = 8192;
         let n = coords.first().map_or(0, Vec::len);
         let program = TermProgram::for_field(&self.model, name, field)?;
         let mut eng = TermEngine::<f64>::new(&program, Par::Seq);
-        let batch = TermBatch {
-            n,
-            coords,
-            ..TermBatch::default()
-        };
-        eng.evaluate(&self.net, &batch, 0.0, None);
-        let v = eng.body_values();
-        Ok(if v.len() == 1 {
-            vec![v[0]; n]
-        } else {
-            v.to_vec()
-        })
+        let mut out = Vec::with_capacity(n);
+        for start in (0..n).step_by(CHUNK) {
+            let len = CHUNK.min(n - start);
+            let batch = TermBatch {
+                n: len,
+                coords: coords
+                    .iter()
+                    .map(|c| c[start..start + len].to_vec())
+                    .collect(),
+                ..TermBatch::default()
+            };
+            eng.evaluate(&self.net, &batch, 0.0, None);
+            match eng.body_values() {
+                [v] => out.extend(std::iter::repeat_n(*v, len)),
+                vs => out.extend_from_slice(vs),
+            }
+        }
+        Ok(out)
     }
 
     /// A field on the points `xs` of the space coordinate at time `t`.

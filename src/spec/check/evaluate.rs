@@ -12,9 +12,9 @@ use std::ops::ControlFlow;
 use super::settings::{Block, Entry, Key, Kind, Positional};
 use super::{Checker, Cx, Symbol, What};
 use crate::expr::Id;
-use crate::spec::ast::{self, Expr, ExprKind, Name, Object, SValue};
+use crate::spec::ast::{self, Expr, ExprKind, Name, Object, SValue, Span};
 use crate::spec::diag::Diagnostic;
-use crate::spec::model::{Evaluation, SolverArg, SolverCall, SolverValue};
+use crate::spec::model::{Evaluation, SolverArg, SolverCall, SolverValue, Truth};
 
 /// The evaluate block; its settings always have a key (the grammar says so).
 const EVALUATE: Block = Block::new(
@@ -24,9 +24,17 @@ const EVALUATE: Block = Block::new(
         Key::new("holdout", Kind::Custom),
         Key::new("snapshots", Kind::Numbers("snapshot times")),
         Key::new("reference", Kind::Custom),
+        Key::new("truth", Kind::Custom),
+        Key::new("samples", Kind::Count("the points per coordinate")),
     ],
     Positional::Ignored,
 );
+
+/// Points per space coordinate where fields meet their truth, unless `samples` says.
+pub(crate) const DEFAULT_SAMPLES: usize = 101;
+
+/// Most comparison points per time (`samples` to the power of the space coordinates).
+const MAX_TRUTH_POINTS: u64 = 1_000_000;
 
 /// `edges(field, threshold = ..., grid = ...)`: the field is the one value without a key.
 const EDGES: Block = Block::new(
@@ -50,6 +58,8 @@ impl Checker<'_> {
             grid: 0,
             holdout: None,
             snapshots: vec![],
+            truth: vec![],
+            samples: DEFAULT_SAMPLES,
             reference: None,
         };
         let s = self.settings_with(&EVALUATE, settings, |this, entry| {
@@ -77,6 +87,14 @@ impl Checker<'_> {
                     );
                 }
                 ("reference", SValue::Object(o)) => ev.reference = this.reference(o),
+                ("truth", SValue::Object(o)) if o.name.text == "exact" => ev.truth = this.truth(o),
+                ("truth", v) => {
+                    this.err(
+                        Diagnostic::error(v.span(), "expected exact(field = expression, ...)")
+                            .label("not an exact solution")
+                            .help("e.g. truth = exact(u = sin(pi * x) * exp(-pi^2 * t))"),
+                    );
+                }
                 (_, v) => {
                     this.err(
                         Diagnostic::error(v.span(), "expected solver(role = value, ...)")
@@ -89,7 +107,58 @@ impl Checker<'_> {
         if s.given("snapshots") {
             ev.snapshots = s.numbers("snapshots").unwrap_or_default();
         }
+        if let Some(n) = s.count("samples") {
+            ev.samples = n as usize;
+        }
+        let space = self.coords.len() - usize::from(self.time.is_some());
+        if !ev.truth.is_empty()
+            && (ev.samples as u64)
+                .checked_pow(space as u32)
+                .is_none_or(|n| n > MAX_TRUTH_POINTS)
+        {
+            let at = s.span("samples").unwrap_or(Span { start: 0, end: 0 });
+            self.err(
+                Diagnostic::error(
+                    at,
+                    format!("{} samples per coordinate is too many", ev.samples),
+                )
+                .label(format!("{}^{space} points at each time", ev.samples))
+                .help(format!("at most {MAX_TRUTH_POINTS} points per time")),
+            );
+        }
         ev
+    }
+
+    /// `exact(u = sin(pi * x) * exp(-pi^2 * t), ...)`: for each field or network output
+    /// named, its exact solution, an expression of the coordinates (no network, no window).
+    fn truth(&mut self, o: &Object) -> Vec<Truth> {
+        let mut out = vec![];
+        for a in &o.args {
+            let Some(key) = &a.key else {
+                self.err(
+                    Diagnostic::error(a.value.span(), "expected `field = expression`")
+                        .label("name the field this is the solution of"),
+                );
+                continue;
+            };
+            let model = self.name(key, &Cx::new(What::Body));
+            // The evaluation samples the field with the engine.
+            self.check_jet_order(model, key.span);
+            let SValue::Expr(e) = &a.value else {
+                self.err(
+                    Diagnostic::error(a.value.span(), "expected an expression of the coordinates")
+                        .label("not an expression"),
+                );
+                continue;
+            };
+            let exact = self.expr(e, &Cx::new(What::Truth));
+            out.push(Truth {
+                field: key.text.clone(),
+                model,
+                exact,
+            });
+        }
+        out
     }
 
     /// `edges(h, threshold = 0.025, grid = 1200)` into `ev`: the settings it names replace

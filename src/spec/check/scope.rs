@@ -348,6 +348,9 @@ impl<'a> Checker<'a> {
             What::Function => {
                 "a function body may use only its parameters and constants; define a field instead (`name = ...`)"
             }
+            What::Truth => {
+                "an exact solution is an expression of the coordinates, not of the network it checks"
+            }
             _ => "only fields, equations and loss bodies may use the network",
         };
         self.err(
