@@ -67,7 +67,8 @@ pub fn with_team<R>(threads: usize, f: impl FnOnce(&mut Team) -> R) -> R {
 
 /// Threads that run shares of one job at a time.
 pub struct Team {
-    shared: Arc<Shared>,
+    /// What the helpers share (none for an inline team, which has no helpers).
+    shared: Option<Arc<Shared>>,
     helpers: Vec<JoinHandle<()>>,
     /// Shares per job; the caller runs those no helper could be started for.
     size: usize,
@@ -135,16 +136,17 @@ impl Team {
             }
         }
         Team {
-            shared,
+            shared: Some(shared),
             helpers,
             size,
         }
     }
 
-    /// A team of `threads` shares without helpers: the caller runs every share in turn.
+    /// A team of `threads` shares without helpers: the caller runs every share in turn. It
+    /// allocates nothing (a pass on one thread must not).
     pub fn inline(threads: usize) -> Team {
         Team {
-            shared: Arc::new(Shared::new()),
+            shared: None,
             helpers: vec![],
             size: threads.max(1),
         }
@@ -162,11 +164,10 @@ impl Team {
             job(0);
             (self.helpers.len() + 1..self.size).for_each(job);
         };
-        if self.helpers.is_empty() {
+        let Some(s) = self.shared.as_deref().filter(|_| !self.helpers.is_empty()) else {
             caller_runs(job);
             return;
-        }
-        let s = &*self.shared;
+        };
         // SAFETY (lifetime erasure): helpers dereference the pointer only between the epoch
         // bump below and their `done` increment, and this function waits for every `done`
         // before it returns or unwinds.
@@ -248,7 +249,9 @@ impl<T> Disjoint<T> {
 
 impl Drop for Team {
     fn drop(&mut self) {
-        let s = &*self.shared;
+        let Some(s) = self.shared.as_deref() else {
+            return;
+        };
         s.quit.store(true, SeqCst);
         s.epoch.fetch_add(1, SeqCst);
         {
