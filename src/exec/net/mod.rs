@@ -140,6 +140,10 @@ pub struct Net<F: Float = f32> {
 
 /// Whether a pass does all its work or only its GEMMs (for the GEMM floor; with few outputs
 /// the output layer's input adjoint, axpys in place of a GEMM, runs in both).
+///
+/// The floor runs the very passes the step runs, with this flag, rather than a copy of their
+/// GEMM schedule: a copy would drift from the step it is the floor of, and the flag is read
+/// once per chunk and layer, not per element (`talus bench` measured no difference).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Mode {
     Full,
