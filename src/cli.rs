@@ -525,11 +525,12 @@ fn simulate(a: SimulateArgs) -> i32 {
         let overrides = parse_sets(&a.sets)?;
         let model = load_spec(&a.spec, &spec_dir(&a.spec)?, &overrides).ok_or_else(String::new)?;
         if let Some(c) = a.cells
-            && c < crate::fv::MIN_CELLS
+            && !(crate::fv::MIN_CELLS..=crate::fv::MAX_CELLS).contains(&c)
         {
             return Err(format!(
-                "--cells must be at least {}, got {c}",
-                crate::fv::MIN_CELLS
+                "--cells must be at least {} and at most {}, got {c}",
+                crate::fv::MIN_CELLS,
+                crate::fv::MAX_CELLS
             ));
         }
         if let Some(path) = &a.twin {

@@ -323,10 +323,13 @@ fn simulate_writes_the_times_asked_for_and_one_cell_bound() {
         .filter_map(|l| l.split(',').next())
         .collect();
     assert_eq!(times.into_iter().collect::<Vec<_>>(), ["5"]);
-    for cells in ["0", "1", "3"] {
+    for cells in ["0", "1", "3", "100001", "18446744073709551615"] {
         let (code, _, err) = talus(&["simulate", spec, "--cells", cells, "--out", out]);
         assert_eq!(code, 1);
-        assert!(err.contains("--cells must be at least 4"), "{err}");
+        assert!(
+            err.contains("--cells must be at least 4 and at most 100000"),
+            "{err}"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

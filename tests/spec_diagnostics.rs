@@ -480,3 +480,20 @@ fn newcomer_mistakes_point_at_themselves() {
         );
     }
 }
+
+/// A UTF-8 byte-order mark (Windows editors, Excel's "CSV UTF-8") is accepted before a spec
+/// and before a CSV header, and is not part of the first column's name.
+#[test]
+fn a_byte_order_mark_is_accepted() {
+    let text = "\u{feff}domain x in [0, 1], time t in [0, 1]\nnetwork (x, t) -> (u): mlp(hidden = [4])\nloss l on interior(10): u^2\n";
+    let src = Source::new("bom.pinn", text);
+    let (model, diags) = check_source(&src, std::path::Path::new("."));
+    assert!(
+        model.is_some(),
+        "{}",
+        talus::spec::diag::render_all(&diags, &src)
+    );
+    let table = talus::spec::data::Table::parse("bom.csv", "\u{feff}t,x_front\n1,2\n").unwrap();
+    assert_eq!(table.columns, ["t", "x_front"]);
+    assert_eq!(table.rows, [vec![1.0, 2.0]]);
+}

@@ -7,6 +7,10 @@ use super::limiter::Limiter;
 /// Fewest cells the scheme runs on (its reconstruction reads two neighbours a side).
 pub const MIN_CELLS: usize = 4;
 
+/// Most cells the solver takes: its time grows with the square of the cells (the CFL step
+/// shrinks with them), so 100,000 is already ~2,000× the reference spec's 2,200.
+pub const MAX_CELLS: usize = 100_000;
+
 /// How to discretise and integrate a `Problem`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolverConfig {
@@ -57,6 +61,13 @@ impl SolverConfig {
                 name: "cells",
                 value: self.cells as f64,
                 requirement: "at least 4",
+            });
+        }
+        if self.cells > MAX_CELLS {
+            return Err(FvError::BadParameter {
+                name: "cells",
+                value: self.cells as f64,
+                requirement: "at most 100000",
             });
         }
         let cfl_max = if self.limiter == Limiter::FirstOrder {

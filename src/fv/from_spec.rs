@@ -67,8 +67,8 @@ enum RoleKind {
     Function(&'static str, &'static str),
     /// A finite number (the words are for diagnostics).
     Number(&'static str),
-    /// A whole number, at least the bound.
-    Count(&'static str, usize),
+    /// A whole number within the bounds.
+    Count(&'static str, usize, usize),
     /// One of these words.
     Word(&'static [&'static str]),
 }
@@ -122,7 +122,11 @@ const ROLES: &[Role] = &[
     ),
     role(
         "cells",
-        RoleKind::Count("the number of cells", super::config::MIN_CELLS),
+        RoleKind::Count(
+            "the number of cells",
+            super::config::MIN_CELLS,
+            super::config::MAX_CELLS,
+        ),
         false,
     ),
     role("cfl", RoleKind::Number("the CFL number"), false),
@@ -269,8 +273,10 @@ fn role_problem(r: &Role, a: &SolverArg, functions: &[String]) -> Option<Diagnos
             )
         }
         (RoleKind::Number(_), SolverValue::Number(x)) if x.is_finite() => None,
-        (RoleKind::Count(what, min), SolverValue::Number(x)) => count_problem(*x, what, min, at),
-        (RoleKind::Number(what) | RoleKind::Count(what, _), _) => Some(
+        (RoleKind::Count(what, min, max), SolverValue::Number(x)) => {
+            count_problem(*x, what, (min, max), at)
+        }
+        (RoleKind::Number(what) | RoleKind::Count(what, ..), _) => Some(
             Diagnostic::error(at, format!("expected a number for {what}")).label("not a number"),
         ),
         (RoleKind::Word(allowed), SolverValue::Word(w)) if allowed.contains(&w.as_str()) => None,
@@ -287,11 +293,23 @@ fn role_problem(r: &Role, a: &SolverArg, functions: &[String]) -> Option<Diagnos
     }
 }
 
-fn count_problem(x: f64, what: &str, min: usize, at: crate::spec::ast::Span) -> Option<Diagnostic> {
+fn count_problem(
+    x: f64,
+    what: &str,
+    (min, max): (usize, usize),
+    at: crate::spec::ast::Span,
+) -> Option<Diagnostic> {
     if x < 0.0 || x.fract() != 0.0 || x > 1e12 {
         return Some(
             Diagnostic::error(at, format!("expected a whole number for {what}"))
                 .label(format!("{x} is not a count")),
+        );
+    }
+    if x > max as f64 {
+        return Some(
+            Diagnostic::error(at, format!("{what} must be at most {max}"))
+                .label(format!("{x}"))
+                .help("the solver's time grows with the square of the cells"),
         );
     }
     (x < min as f64).then(|| {

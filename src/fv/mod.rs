@@ -83,7 +83,7 @@ mod solution;
 mod solver;
 pub mod twin;
 
-pub use config::{MIN_CELLS, SolverConfig};
+pub use config::{MAX_CELLS, MIN_CELLS, SolverConfig};
 pub use csv::{write_edges_csv, write_mass_csv, write_snapshots_csv};
 pub use edges::{EdgeRow, EdgeSampling, Edges, edge_trajectory, edges_from_samples};
 pub use error::FvError;

@@ -65,6 +65,8 @@ impl Table {
         let mut columns: Option<Vec<String>> = None;
         let mut rows = Vec::new();
         let mut lines = Vec::new();
+        // Excel's "CSV UTF-8" starts with a byte-order mark; it is not part of a column name.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         for (i, raw) in text.lines().enumerate() {
             let line_no = i + 1;
             let line = raw.trim_end_matches('\r');
