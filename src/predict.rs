@@ -12,6 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::analysis::{tensor_grid, uniform_grid};
 use crate::compile::CompileError;
 use crate::spec::data::{DataError, Table};
 use crate::spec::overrides::extra_field_name;
@@ -191,7 +192,7 @@ pub fn predict(dir: &Path, points: &Points, fields: &[String]) -> Result<Predict
             .field(&extra_field_name(i))
             .expect("loaded with this field");
         columns.push(name.clone());
-        values.push(run.field_at(name, id, coords.clone())?);
+        values.push(run.field_at(name, id, &coords)?);
     }
     Ok(Prediction {
         columns,
@@ -237,7 +238,10 @@ fn coordinates(m: &crate::spec::Model, points: &Points) -> Result<Vec<Vec<f64>>,
             if total > MAX_POINTS as u128 {
                 return Err(PredictError::TooManyPoints { n: total });
             }
-            Ok(tensor_grid(&ordered))
+            let axes: Vec<Vec<f64>> = (ordered.iter())
+                .map(|a| uniform_grid(a.lo, a.hi, a.n))
+                .collect();
+            Ok(tensor_grid(&axes))
         }
         Points::Csv(path) => {
             let table = Table::read(path)?;
@@ -258,32 +262,6 @@ fn coordinates(m: &crate::spec::Model, points: &Points) -> Result<Vec<Vec<f64>>,
                 .collect()
         }
     }
-}
-
-/// Every combination of the axes' points, the last axis fastest.
-fn tensor_grid(axes: &[&Axis]) -> Vec<Vec<f64>> {
-    let total: usize = axes.iter().map(|a| a.n).product();
-    let mut cols = vec![Vec::with_capacity(total); axes.len()];
-    let mut stride = total;
-    for (k, a) in axes.iter().enumerate() {
-        stride /= a.n;
-        let step = if a.n > 1 {
-            (a.hi - a.lo) / (a.n - 1) as f64
-        } else {
-            0.0
-        };
-        for i in 0..total {
-            let j = (i / stride) % a.n;
-            // The last point is hi exactly, not lo + (n - 1)·step rounded.
-            let v = if j + 1 == a.n && a.n > 1 {
-                a.hi
-            } else {
-                a.lo + j as f64 * step
-            };
-            cols[k].push(v);
-        }
-    }
-    cols
 }
 
 #[cfg(test)]
@@ -313,7 +291,8 @@ mod tests {
         ] {
             assert!(parse_grid(bad).is_err(), "{bad}");
         }
-        let g = tensor_grid(&[&a[0], &a[1]]);
+        let axes: Vec<Vec<f64>> = a.iter().map(|a| uniform_grid(a.lo, a.hi, a.n)).collect();
+        let g = tensor_grid(&axes);
         assert_eq!(g[0], vec![0.0, 0.0, 11.0, 11.0, 22.0, 22.0]);
         assert_eq!(g[1], vec![0.0, 14.0, 0.0, 14.0, 0.0, 14.0]);
     }

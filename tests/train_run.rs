@@ -231,9 +231,7 @@ fn a_finished_run_loads_back_and_evaluates_its_fields() {
     let mut m2 = tr.model.clone();
     m2.graph = g;
     let tr2 = talus::train::trained::TrainedRun { model: m2, ..tr };
-    let vals = tr2
-        .field_at("u", u_id, vec![xs.clone(), ts.clone()])
-        .unwrap();
+    let vals = tr2.field_at("u", u_id, &[xs.clone(), ts.clone()]).unwrap();
     let mut ws = talus::exec::Workspace::new(faer::Par::Seq);
     let jets = talus::compile::JetSet::value();
     tr2.net.forward(&mut ws, &[&xs, &ts], &jets).unwrap();

@@ -10,6 +10,7 @@ pub mod compare;
 pub mod edges;
 pub mod error;
 pub mod format;
+pub mod grid;
 pub mod mass;
 pub mod metrics;
 pub mod plot;
@@ -21,6 +22,7 @@ pub use compare::{Comparison, ComparisonRow, ComparisonSummary, FieldSnapshot, c
 pub use edges::{Edges, edges_from_samples, uniform_grid};
 pub use error::AnalysisError;
 pub use format::sig4;
+pub use grid::tensor_grid;
 pub use mass::{MassMetrics, MassRow, MassSummary, Snapshot, mass_metrics};
 pub use metrics::{EdgeMetrics, EdgeRow, EdgeSummary, Observation, Scored, edge_metrics};
 pub use quadrature::trapezoid;

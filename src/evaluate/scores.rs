@@ -136,7 +136,7 @@ pub(super) fn truth(run: &TrainedRun) -> Result<TruthMetrics, EvalError> {
     for &t in &times {
         let coords = tensor_points(m.coords.len(), &space, &axes, m.time.zip(t));
         for truth in &ev.truth {
-            let predicted = (run.field_at(&truth.field, truth.model, coords.clone()))
+            let predicted = (run.field_at(&truth.field, truth.model, &coords))
                 .map_err(|e| EvalError::Field(e.to_string()))?;
             let exact = pointwise(m, truth.exact, &coords)?;
             values.push((truth.field.as_str(), t, predicted, exact));
@@ -162,18 +162,14 @@ fn tensor_points(
     axes: &[Vec<f64>],
     time: Option<(usize, f64)>,
 ) -> Vec<Vec<f64>> {
-    let total: usize = axes.iter().map(Vec::len).product();
-    let mut cols = vec![Vec::with_capacity(total); n_coords];
-    for i in 0..total {
-        let mut rest = i;
-        for (k, &c) in space.iter().enumerate().rev() {
-            let n = axes[k].len();
-            cols[c].push(axes[k][rest % n]);
-            rest /= n;
-        }
-        if let Some((tc, t)) = time {
-            cols[tc].push(t);
-        }
+    let grid = crate::analysis::tensor_grid(axes);
+    let n: usize = axes.iter().map(Vec::len).product();
+    let mut cols = vec![vec![]; n_coords];
+    for (&c, col) in space.iter().zip(grid) {
+        cols[c] = col;
+    }
+    if let Some((tc, t)) = time {
+        cols[tc] = vec![t; n];
     }
     cols
 }

@@ -119,7 +119,7 @@ impl TrainedRun {
         &self,
         name: &str,
         field: Id,
-        coords: Vec<Vec<f64>>,
+        coords: &[Vec<f64>],
     ) -> Result<Vec<f64>, CompileError> {
         const CHUNK: usize = 8192;
         let n = coords.first().map_or(0, Vec::len);
@@ -157,7 +157,7 @@ impl TrainedRun {
         let mut coords = vec![vec![]; 2];
         coords[space] = xs.to_vec();
         coords[time] = vec![t; xs.len()];
-        self.field_at(name, field, coords)
+        self.field_at(name, field, &coords)
             .map_err(|e| format!("cannot evaluate: {e}"))
     }
 }
