@@ -5,8 +5,6 @@ use std::path::{Path, PathBuf};
 use clap::{Parser, Subcommand};
 
 use crate::compile::report::{Format, compile_report};
-use crate::load::load;
-use crate::spec::LoadError;
 use crate::spec::diag::render_all;
 use crate::spec::overrides::Override;
 use crate::train::run::{Precision, Settings};
@@ -28,6 +26,9 @@ enum Command {
     Check {
         /// The .pinn file.
         spec: PathBuf,
+        /// Override a named setting (repeatable), as `train --set` does.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
     },
     /// Print every residual and loss term expanded in network outputs and their derivatives.
     Compile {
@@ -236,7 +237,7 @@ pub fn main() -> i32 {
         }
     };
     match cli.command {
-        Command::Check { spec } => check(&spec),
+        Command::Check { spec, sets } => check(&spec, &sets),
         Command::Compile {
             spec,
             latex,
@@ -264,23 +265,8 @@ pub fn main() -> i32 {
     }
 }
 
-fn load_or_report(spec: &PathBuf) -> Option<crate::spec::Model> {
-    match load(spec) {
-        Ok((model, src, warnings)) => {
-            if !warnings.is_empty() {
-                eprint!("{}", render_all(&warnings, &src));
-            }
-            Some(model)
-        }
-        Err(e @ LoadError::Io(_)) | Err(e @ LoadError::Invalid(..)) => {
-            eprint!("{}", e.render());
-            None
-        }
-    }
-}
-
-fn check(spec: &PathBuf) -> i32 {
-    let Some(model) = load_or_report(spec) else {
+fn check(spec: &Path, sets: &[String]) -> i32 {
+    let Some(model) = load_with_sets(spec, sets) else {
         return 1;
     };
     println!("ok: {}", spec.display());
@@ -288,15 +274,14 @@ fn check(spec: &PathBuf) -> i32 {
     0
 }
 
+/// The spec with `--set` overrides applied; errors are shown here.
+fn load_with_sets(spec: &Path, sets: &[String]) -> Option<crate::spec::Model> {
+    let overrides = parse_sets(sets).map_err(|e| eprintln!("error: {e}")).ok()?;
+    load_spec(spec, &spec_dir_or_dot(spec), &overrides)
+}
+
 fn compile(spec: &Path, format: Format, sets: &[String]) -> i32 {
-    let overrides = match parse_sets(sets) {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 1;
-        }
-    };
-    let Some(model) = load_spec(spec, &spec_dir_or_dot(spec), &overrides) else {
+    let Some(model) = load_with_sets(spec, sets) else {
         return 1;
     };
     print!("{}", compile_report(&model, format));

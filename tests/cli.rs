@@ -305,6 +305,25 @@ fn compile_prints_what_the_snapshot_call_returns() {
     assert!(err.contains("unknown setting"), "{err}");
 }
 
+/// `talus check --set` shows the overridden spec's summary (here a guard setting), and an
+/// unknown name fails as it does for `train`.
+#[test]
+fn check_applies_set_overrides() {
+    let spec = "specs/savage_hutter_curved.pinn";
+    let (code, plain, err) = talus(&["check", spec]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!plain.contains("more check(s) confirmed"), "{plain}");
+    let (code, out, err) = talus(&["check", spec, "--set", "guard.confirm=2"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("back to states 2 more check(s) confirmed"),
+        "{out}"
+    );
+    let (code, _, err) = talus(&["check", spec, "--set", "nosuch=1"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("unknown setting"), "{err}");
+}
+
 /// `simulate --times 5` writes t = 5 only (it used to add the end of the domain), and the
 /// least number of cells is the same on the command line as in the solver.
 #[test]

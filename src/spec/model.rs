@@ -502,6 +502,9 @@ pub struct Guard {
     pub backoff: f64,
     /// Steps the backed-off rate lasts.
     pub cooldown: u64,
+    /// Later checks a state must also pass before a rollback may return to it (0: the last
+    /// state that passed is good). A check can pass on a state already on its way down.
+    pub confirm: u32,
     /// The phases it guards (indices into [`Model::phases`]).
     pub phases: Vec<usize>,
     /// Where it was written.

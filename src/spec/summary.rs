@@ -182,8 +182,12 @@ pub fn summary(m: &Model) -> String {
         let action = if gd.retries == 0 {
             "watches only (retries = 0)".to_string()
         } else {
+            let confirm = match gd.confirm {
+                0 => String::new(),
+                n => format!(", back to states {n} more check(s) confirmed"),
+            };
             format!(
-                "up to {} rollbacks a phase, lr x {} for {} steps",
+                "up to {} rollbacks a phase{confirm}, lr x {} for {} steps",
                 gd.retries,
                 fmt_num(gd.backoff),
                 gd.cooldown

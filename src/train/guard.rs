@@ -4,7 +4,8 @@
 //!
 //! Which state to go back to: a check can pass while the run is already on its way down
 //! (the network wrecked by one large step, the monitor not yet below its bound), so a state
-//! that fails again after being restored is discarded and the one before it is tried next.
+//! that fails again after being restored is discarded and the one before it is tried next,
+//! and with `confirm = n` a state is returned to only once n later checks have passed too.
 //! The snapshot taken at the start of each stage is a check like any other, so a collapse
 //! right after a window switch goes back to the state before the switch.
 
@@ -41,6 +42,8 @@ pub struct Snapshot<F> {
     pub balance: Vec<f64>,
     /// Times it has been restored.
     restored: u32,
+    /// Checks passed after it.
+    later: u32,
 }
 
 impl<F> Snapshot<F> {
@@ -64,6 +67,7 @@ impl<F> Snapshot<F> {
             diagnostics_len,
             balance: vec![],
             restored: 0,
+            later: 0,
         }
     }
 
@@ -166,6 +170,9 @@ impl<F: Float> GuardRun<F> {
         if self.snapshots.len() == DEPTH {
             self.snapshots.remove(0);
         }
+        for older in &mut self.snapshots {
+            older.later += 1;
+        }
         self.snapshots.push(s);
     }
 
@@ -185,6 +192,15 @@ impl<F: Float> GuardRun<F> {
         }
         // A state that failed again after a restore is no good: try the one before it.
         if self.snapshots.last().is_some_and(|s| s.restored > 0) && self.snapshots.len() > 1 {
+            self.snapshots.pop();
+        }
+        // Nor is one that too few later checks confirmed (a restored state was trusted once).
+        while self.snapshots.len() > 1
+            && self
+                .snapshots
+                .last()
+                .is_some_and(|s| s.restored == 0 && s.later < g.confirm)
+        {
             self.snapshots.pop();
         }
         c.retries_used += 1;
@@ -241,6 +257,7 @@ mod tests {
             retries,
             backoff: 0.5,
             cooldown: 3,
+            confirm: 0,
             phases: vec![0],
             span: Default::default(),
         }
@@ -323,6 +340,39 @@ mod tests {
         run.start_phase();
         assert_eq!(run.counters.retries_used, 0);
         assert!(run.failed(&g, event(), 0).is_none(), "no good state yet");
+    }
+
+    #[test]
+    fn with_confirm_a_rollback_skips_the_states_no_later_check_passed() {
+        let g = Guard {
+            confirm: 1,
+            ..guard(3, 4)
+        };
+        let mut run = GuardRun::<f64>::default();
+        for step in [0, 3, 6] {
+            run.passed(snap(step));
+        }
+        // Step 6 passed, but no check after it did: back to step 3.
+        assert_eq!(run.failed(&g, event(), 0).map(|s| s.step), Some(3));
+        // Restored step 3 passes one check (step 9), then the run fails: 9 is unconfirmed,
+        // 3 was trusted once and is returned to again.
+        run.passed(snap(9));
+        assert_eq!(run.failed(&g, event(), 0).map(|s| s.step), Some(3));
+        // Step 3 fails again straight away: it is dropped, and step 0 (confirmed by 3) follows.
+        assert_eq!(run.failed(&g, event(), 0).map(|s| s.step), Some(0));
+        // The oldest state is kept whatever its confirmations.
+        let mut lone = GuardRun::<f64>::default();
+        lone.passed(snap(0));
+        assert_eq!(lone.failed(&g, event(), 0).map(|s| s.step), Some(0));
+        // Without `confirm`, the same first failure returns to step 6.
+        let mut plain = GuardRun::<f64>::default();
+        for step in [0, 3, 6] {
+            plain.passed(snap(step));
+        }
+        assert_eq!(
+            plain.failed(&guard(3, 4), event(), 0).map(|s| s.step),
+            Some(6)
+        );
     }
 
     #[test]

@@ -20,6 +20,7 @@ const GUARD: Block = Block::new(
         Key::new("retries", Kind::CountOrZero("the retries")).keep(),
         Key::new("backoff", Kind::Custom),
         Key::new("cooldown", Kind::CountOrZero("the cool-down")).keep(),
+        Key::new("confirm", Kind::CountOrZero("the confirming checks")).keep(),
         Key::new("phases", Kind::Custom),
     ],
     Positional::Error("expected `name = value`", "not a guard setting"),
@@ -151,6 +152,7 @@ impl Checker<'_> {
             retries: 3,
             backoff: 0.5,
             cooldown: 500,
+            confirm: 0,
             phases: (0..phases.len())
                 .filter(|&i| matches!(phases[i].optimizer, Optimizer::Adam { .. }))
                 .collect(),
@@ -160,7 +162,7 @@ impl Checker<'_> {
         (self.diags.len() == n0).then_some(guard)
     }
 
-    /// `every = 25, retries = 3, backoff = 0.5, cooldown = 500, phases = [...]` (each keeps the
+    /// `every = 25, retries = 3, backoff = 0.5, cooldown = 500, confirm = 0, phases = [...]` (each keeps the
     /// guard's default when not given).
     fn guard_settings(&mut self, guard: &mut Guard, args: &[Arg], phases: &[Phase]) {
         let s = self.settings_with(&GUARD, args, |this, entry| {
@@ -184,6 +186,9 @@ impl Checker<'_> {
         }
         if let Some(n) = s.count("cooldown") {
             guard.cooldown = n;
+        }
+        if let Some(n) = s.count("confirm") {
+            guard.confirm = n.min(u64::from(u32::MAX)) as u32;
         }
     }
 
