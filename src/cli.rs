@@ -271,6 +271,15 @@ fn check(spec: &Path, sets: &[String]) -> i32 {
     };
     println!("ok: {}", spec.display());
     print!("{}", crate::spec::summary::summary(&model));
+    if let Some(a) = crate::fv::model_check::agreement(&model) {
+        println!(
+            "  reference  solves the spec's equations {}",
+            a.equations.join(", ")
+        );
+        if let Some(note) = a.note {
+            println!("             {note}");
+        }
+    }
     0
 }
 

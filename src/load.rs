@@ -76,5 +76,9 @@ fn handed_on((model, src, mut diags): Loaded) -> Result<Loaded, LoadError> {
 
 /// The diagnostics of the blocks the spec hands on.
 fn handed_on_checks(model: &Model) -> Vec<Diagnostic> {
-    crate::fv::from_spec::check(model)
+    let roles = crate::fv::from_spec::check(model);
+    if !roles.is_empty() {
+        return roles;
+    }
+    crate::fv::model_check::check(model)
 }

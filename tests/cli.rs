@@ -313,6 +313,11 @@ fn check_applies_set_overrides() {
     let (code, plain, err) = talus(&["check", spec]);
     assert_eq!(code, 0, "{err}");
     assert!(!plain.contains("more check(s) confirmed"), "{plain}");
+    // The reference solver's equations were compared with the spec's, and the summary says so.
+    assert!(
+        plain.contains("reference  solves the spec's equations mass, momentum"),
+        "{plain}"
+    );
     let (code, out, err) = talus(&["check", spec, "--set", "guard.confirm=2"]);
     assert_eq!(code, 0, "{err}");
     assert!(

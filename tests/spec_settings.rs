@@ -60,10 +60,14 @@ fn with_data(data: &str, losses: &str) -> String {
     format!("{HEAD}{NET}data obs = {data}\n{LOSS}{losses}")
 }
 
-/// A spec with an evaluate block of `body` (and a one-argument function `zeta`, constants).
+/// A spec with an evaluate block of `body` (and a one-argument function `zeta`, constants,
+/// and the equations the reference solver solves, with its friction as printed).
 fn with_evaluate(body: &str) -> String {
     format!(
-        "{HEAD}{NET}const delta = 0.5\nconst eps = 0.1\nzeta(x) = 0.2 * x\nh0(x) = x * (1 - x)\nk(v) = 1\n\
+        "{HEAD}network (x, t) -> (h, u): mlp(hidden = [4])\n\
+         const delta = 0.5\nconst eps = 0.1\nzeta(x) = 0.2 * x\nh0(x) = x * (1 - x)\nk(v) = 1\n\
+         equation mass: dt(h) + dx(h * u) = 0\n\
+         equation momentum: dt(u) + u * dx(u) = sin(zeta(x)) - tan(delta) * cos(zeta(x)) - eps * k(dx(u)) * cos(zeta(x)) * dx(h)\n\
          data obs = csv(\"obs.csv\", columns = [t, x_front, x_rear])\n{LOSS}\
          evaluate {{\n{body}\n}}\n"
     )

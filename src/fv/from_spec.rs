@@ -136,6 +136,8 @@ const ROLES: &[Role] = &[
 const DEFAULT_CELLS: usize = 2200;
 
 /// The diagnostics of the spec's reference solver, if it names one (empty when it decodes).
+/// The diagnostics of the spec's reference roles, if it names a solver (empty when they
+/// decode). Whether the solver solves the spec's equations is [`super::model_check`]'s.
 pub fn check(m: &Model) -> Vec<Diagnostic> {
     match &m.evaluation.reference {
         Some(call) => decode(call).err().unwrap_or_default(),

@@ -78,6 +78,7 @@ mod error;
 pub mod from_spec;
 mod hll;
 mod limiter;
+pub mod model_check;
 mod problem;
 mod solution;
 mod solver;
