@@ -170,3 +170,39 @@ evaluate {
     let (model, diags) = check_source(&src, &root());
     assert!(model.is_some(), "{}", render_all(&diags, &src));
 }
+
+/// The dam-break example with `from` replaced by `to`, checked.
+fn dam_break_edited(from: &str, to: &str) -> (Option<talus::spec::Model>, String) {
+    let path = "specs/examples/dam_break.pinn";
+    let text = std::fs::read_to_string(root().join(path)).unwrap();
+    assert!(text.contains(from), "the example no longer says {from:?}");
+    let src = Source::new(path, text.replacen(from, to, 1));
+    let (model, diags) = check_source(&src, &root().join("specs/examples"));
+    (model, render_all(&diags, &src))
+}
+
+#[test]
+fn shallow_water_compares_its_own_equations() {
+    let (model, shown) = dam_break_edited("x", "x");
+    let a = talus::fv::model_check::agreement(&model.expect(&shown)).unwrap();
+    assert_eq!((a.equations.len(), a.note), (2, None));
+    let (model, shown) = dam_break_edited("= -g * dx(h)", "= -0.5 * g * dx(h)");
+    assert!(model.is_none());
+    assert!(
+        shown.contains("the solver solves  dt(u) + u * dx(u) = -g * dx(h)"),
+        "{shown}"
+    );
+    // A Savage–Hutter spec is not shallow water.
+    let (model, shown) = edited(
+        "reference = savage_hutter(bed_angle = zeta, initial_height = h0, earth_pressure = k_switch,\n                              friction_angle = delta, aspect_ratio = eps, friction = coulomb,\n                              cells = 2200)",
+        "reference = shallow_water(initial_height = h0, gravity = 1)",
+    );
+    assert!(model.is_none());
+    assert!(
+        shown.contains("momentum equation is not one of the spec's"),
+        "{shown}"
+    );
+    let (model, shown) = dam_break_edited("shallow_water(", "shallow_watr(");
+    assert!(model.is_none());
+    assert!(shown.contains("did you mean `shallow_water`?"), "{shown}");
+}

@@ -73,20 +73,24 @@ pub(super) fn edges(
 pub(super) fn heights(dir: &Path, grid: &EvalGrid, label: &str) -> Result<Vec<PathBuf>, EvalError> {
     let m = grid.model();
     let r = crate::fv::from_spec::reference(m)?;
-    let mut bed = PointEval::new(&m.graph, &[r.bed_angle]).map_err(|_| EvalError::BedAngle)?;
-    let mut inputs = vec![0.0; m.graph.input_names.len()];
-    let zeta: Vec<f64> = grid
-        .xs
-        .iter()
-        .map(|&x| {
-            inputs[r.argument as usize] = x;
-            bed.eval1(Point {
-                coords: &[],
-                window: 0.0,
-                inputs: &inputs,
-            })
-        })
-        .collect();
+    let zeta: Vec<f64> = match r.bed_angle() {
+        None => vec![0.0; grid.xs.len()],
+        Some(angle) => {
+            let mut bed = PointEval::new(&m.graph, &[angle]).map_err(|_| EvalError::BedAngle)?;
+            let mut inputs = vec![0.0; m.graph.input_names.len()];
+            grid.xs
+                .iter()
+                .map(|&x| {
+                    inputs[r.argument as usize] = x;
+                    bed.eval1(Point {
+                        coords: &[],
+                        window: 0.0,
+                        inputs: &inputs,
+                    })
+                })
+                .collect()
+        }
+    };
     let snapshots: Vec<Snapshot> = m
         .evaluation
         .snapshots

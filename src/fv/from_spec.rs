@@ -24,7 +24,7 @@ use crate::spec::model::{SolverArg, SolverCall, SolverValue};
 pub enum SpecProblemError {
     /// The evaluate block has no `reference = ...`.
     #[error(
-        "the spec names no reference solver: add `reference = savage_hutter(...)` to its evaluate block"
+        "the spec names no reference solver: add `reference = savage_hutter(...)` or `shallow_water(...)` to its evaluate block"
     )]
     NoReference,
     /// The roles do not decode ([`check`] reports them located when the spec is loaded).
@@ -35,29 +35,65 @@ pub enum SpecProblemError {
     NotOneDimensional(String),
 }
 
-/// Which names of the spec play which role in the Savage–Hutter reference solver.
+/// The model a reference solver integrates, with the spec's names for its parts.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Physics {
+    /// `savage_hutter(...)`: a granular layer on a curved bed.
+    SavageHutter {
+        /// ζ(x), the bed angle in radians.
+        bed_angle: Id,
+        /// k(u_x), the earth-pressure closure.
+        earth_pressure: Id,
+        /// δ in radians.
+        friction_angle: f64,
+        /// ε.
+        aspect_ratio: f64,
+        /// Friction law.
+        friction: FrictionLaw,
+    },
+    /// `shallow_water(...)`: the Saint-Venant equations on a flat bed without friction, which
+    /// the same scheme solves as Savage–Hutter with ζ = 0, δ = 0, k = 1 and ε = g.
+    ShallowWater {
+        /// g.
+        gravity: f64,
+    },
+}
+
+/// Which names of the spec play which role in a reference solver.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Reference {
-    /// ζ(x), the bed angle in radians.
-    pub bed_angle: Id,
+    /// The model and its parts.
+    pub physics: Physics,
     /// h0(x).
     pub initial_height: Id,
     /// u0(x) (zero when absent).
     pub initial_velocity: Option<Id>,
-    /// k(u_x), the earth-pressure closure.
-    pub earth_pressure: Id,
     /// Graph input index of the placeholder argument the functions are lowered at.
     pub argument: u32,
-    /// δ in radians.
-    pub friction_angle: f64,
-    /// ε.
-    pub aspect_ratio: f64,
-    /// Friction law.
-    pub friction: FrictionLaw,
     /// Cells of the grid.
     pub cells: usize,
     /// CFL number (solver default when absent).
     pub cfl: Option<f64>,
+}
+
+impl Reference {
+    /// ζ(x), when the bed is not flat.
+    pub fn bed_angle(&self) -> Option<Id> {
+        match self.physics {
+            Physics::SavageHutter { bed_angle, .. } => Some(bed_angle),
+            Physics::ShallowWater { .. } => None,
+        }
+    }
+
+    /// The model in a few words, for the header of a twin record.
+    pub fn describe(&self) -> String {
+        match &self.physics {
+            Physics::SavageHutter { friction, .. } => {
+                format!("Savage-Hutter, friction {friction:?}")
+            }
+            Physics::ShallowWater { gravity } => format!("shallow water, g = {gravity}"),
+        }
+    }
 }
 
 /// The kind of value a role takes.
@@ -88,48 +124,71 @@ const fn role(name: &'static str, kind: RoleKind, required: bool) -> Role {
     }
 }
 
-/// The name a spec calls this solver by.
-const SOLVER: &str = "savage_hutter";
+/// A solver a spec can name: its name and its roles.
+struct Solver {
+    name: &'static str,
+    roles: &'static [Role],
+}
 
-/// The Savage–Hutter solver's roles.
-const ROLES: &[Role] = &[
-    role("bed_angle", RoleKind::Function("x", "zeta(x) = ..."), true),
-    role(
-        "initial_height",
-        RoleKind::Function("x", "h0(x) = ..."),
-        true,
+const CELLS: Role = role(
+    "cells",
+    RoleKind::Count(
+        "the number of cells",
+        super::config::MIN_CELLS,
+        super::config::MAX_CELLS,
     ),
-    role(
-        "initial_velocity",
-        RoleKind::Function("x", "u0(x) = ..."),
-        false,
-    ),
-    role(
-        "earth_pressure",
-        RoleKind::Function("u_x", "k(ux) = ..."),
-        true,
-    ),
-    role(
-        "friction_angle",
-        RoleKind::Number("the friction angle"),
-        true,
-    ),
-    role("aspect_ratio", RoleKind::Number("the aspect ratio"), true),
-    role(
-        "friction",
-        RoleKind::Word(&["coulomb", "as_printed"]),
-        false,
-    ),
-    role(
-        "cells",
-        RoleKind::Count(
-            "the number of cells",
-            super::config::MIN_CELLS,
-            super::config::MAX_CELLS,
-        ),
-        false,
-    ),
-    role("cfl", RoleKind::Number("the CFL number"), false),
+    false,
+);
+const CFL: Role = role("cfl", RoleKind::Number("the CFL number"), false);
+const INITIAL_HEIGHT: Role = role(
+    "initial_height",
+    RoleKind::Function("x", "h0(x) = ..."),
+    true,
+);
+const INITIAL_VELOCITY: Role = role(
+    "initial_velocity",
+    RoleKind::Function("x", "u0(x) = ..."),
+    false,
+);
+
+/// The solvers, by the name a spec calls them.
+const SOLVERS: &[Solver] = &[
+    Solver {
+        name: "savage_hutter",
+        roles: &[
+            role("bed_angle", RoleKind::Function("x", "zeta(x) = ..."), true),
+            INITIAL_HEIGHT,
+            INITIAL_VELOCITY,
+            role(
+                "earth_pressure",
+                RoleKind::Function("u_x", "k(ux) = ..."),
+                true,
+            ),
+            role(
+                "friction_angle",
+                RoleKind::Number("the friction angle"),
+                true,
+            ),
+            role("aspect_ratio", RoleKind::Number("the aspect ratio"), true),
+            role(
+                "friction",
+                RoleKind::Word(&["coulomb", "as_printed"]),
+                false,
+            ),
+            CELLS,
+            CFL,
+        ],
+    },
+    Solver {
+        name: "shallow_water",
+        roles: &[
+            INITIAL_HEIGHT,
+            INITIAL_VELOCITY,
+            role("gravity", RoleKind::Number("the gravity g"), true),
+            CELLS,
+            CFL,
+        ],
+    },
 ];
 
 /// Cells when the spec does not say.
@@ -162,34 +221,38 @@ pub fn reference(m: &Model) -> Result<Reference, SpecProblemError> {
     })
 }
 
-/// A solver call into the Savage–Hutter roles; every problem is reported, in source order,
+/// A solver call into its solver's roles; every problem is reported, in source order,
 /// then the required roles not written at all. A role written twice: the later good value
 /// decides (a bad value is reported and leaves the earlier one).
 pub fn decode(call: &SolverCall) -> Result<Reference, Vec<Diagnostic>> {
-    if call.solver != SOLVER {
-        return Err(vec![
-            Diagnostic::error(
-                call.solver_span,
-                format!("unknown reference solver `{}`", call.solver),
-            )
-            .label(format!("expected {SOLVER}(...)")),
-        ]);
-    }
+    let Some(solver) = SOLVERS.iter().find(|s| s.name == call.solver) else {
+        let names: Vec<&str> = SOLVERS.iter().map(|s| s.name).collect();
+        let mut d = Diagnostic::error(
+            call.solver_span,
+            format!("unknown reference solver `{}`", call.solver),
+        )
+        .label(format!("expected one of: {}", names.join(", ")));
+        if let Some(s) = suggest(&call.solver, names.iter().copied()) {
+            d = d.help(format!("did you mean `{s}`?"));
+        }
+        return Err(vec![d]);
+    };
+    let roles = solver.roles;
     let mut diags = vec![];
-    let mut values: Vec<Option<&SolverValue>> = vec![None; ROLES.len()];
-    let mut written = vec![false; ROLES.len()];
+    let mut values: Vec<Option<&SolverValue>> = vec![None; roles.len()];
+    let mut written = vec![false; roles.len()];
     for a in &call.args {
-        let Some(i) = ROLES.iter().position(|r| r.name == a.key) else {
-            diags.push(unknown_role(a));
+        let Some(i) = roles.iter().position(|r| r.name == a.key) else {
+            diags.push(unknown_role(solver, a));
             continue;
         };
         written[i] = true;
-        match role_problem(&ROLES[i], a, &call.functions) {
+        match role_problem(&roles[i], a, &call.functions) {
             None => values[i] = Some(&a.value),
             Some(d) => diags.push(d),
         }
     }
-    let missing: Vec<&str> = ROLES
+    let missing: Vec<&str> = roles
         .iter()
         .zip(&written)
         .filter(|(r, w)| r.required && !**w)
@@ -207,7 +270,12 @@ pub fn decode(call: &SolverCall) -> Result<Reference, Vec<Diagnostic>> {
     if !diags.is_empty() {
         return Err(diags);
     }
-    let get = |name: &str| values[ROLES.iter().position(|r| r.name == name).expect("a role")];
+    let get = |name: &str| {
+        roles
+            .iter()
+            .position(|r| r.name == name)
+            .and_then(|i| values[i])
+    };
     let function = |name| match get(name) {
         Some(SolverValue::Function(id)) => Some(*id),
         _ => None,
@@ -217,28 +285,36 @@ pub fn decode(call: &SolverCall) -> Result<Reference, Vec<Diagnostic>> {
         _ => None,
     };
     let required = "checked above";
+    let physics = match solver.name {
+        "shallow_water" => Physics::ShallowWater {
+            gravity: number("gravity").expect(required),
+        },
+        _ => Physics::SavageHutter {
+            bed_angle: function("bed_angle").expect(required),
+            earth_pressure: function("earth_pressure").expect(required),
+            friction_angle: number("friction_angle").expect(required),
+            aspect_ratio: number("aspect_ratio").expect(required),
+            friction: match get("friction") {
+                Some(SolverValue::Word(w)) if w == "as_printed" => FrictionLaw::AsPrinted,
+                _ => FrictionLaw::Coulomb,
+            },
+        },
+    };
     Ok(Reference {
-        bed_angle: function("bed_angle").expect(required),
+        physics,
         initial_height: function("initial_height").expect(required),
         initial_velocity: function("initial_velocity"),
-        earth_pressure: function("earth_pressure").expect(required),
         argument: call.argument,
-        friction_angle: number("friction_angle").expect(required),
-        aspect_ratio: number("aspect_ratio").expect(required),
-        friction: match get("friction") {
-            Some(SolverValue::Word(w)) if w == "as_printed" => FrictionLaw::AsPrinted,
-            _ => FrictionLaw::Coulomb,
-        },
         cells: number("cells").map_or(DEFAULT_CELLS, |c| c as usize),
         cfl: number("cfl"),
     })
 }
 
-fn unknown_role(a: &SolverArg) -> Diagnostic {
-    let known: Vec<&str> = ROLES.iter().map(|r| r.name).collect();
+fn unknown_role(solver: &Solver, a: &SolverArg) -> Diagnostic {
+    let known: Vec<&str> = solver.roles.iter().map(|r| r.name).collect();
     let mut d = Diagnostic::error(
         a.key_span,
-        format!("unknown setting `{}` for {SOLVER}", a.key),
+        format!("unknown setting `{}` for {}", a.key, solver.name),
     )
     .label("not a setting here")
     .help(format!("expected one of: {}", known.join(", ")));
@@ -346,16 +422,39 @@ pub fn problem(m: &Model) -> Result<(Problem, SolverConfig), SpecProblemError> {
         Some(id) => profile(m, id, r.argument),
         None => Box::new(|_| 0.0),
     };
-    let problem = Problem {
-        x_min: m.coords[space].lo,
-        x_max: m.coords[space].hi,
-        bed_angle: profile(m, r.bed_angle, r.argument),
-        h0: profile(m, r.initial_height, r.argument),
-        u0,
-        earth_pressure: profile(m, r.earth_pressure, r.argument),
-        tan_delta: r.friction_angle.tan(),
-        epsilon: r.aspect_ratio,
-        friction: r.friction,
+    let h0 = profile(m, r.initial_height, r.argument);
+    let (x_min, x_max) = (m.coords[space].lo, m.coords[space].hi);
+    let problem = match r.physics {
+        Physics::SavageHutter {
+            bed_angle,
+            earth_pressure,
+            friction_angle,
+            aspect_ratio,
+            friction,
+        } => Problem {
+            x_min,
+            x_max,
+            bed_angle: profile(m, bed_angle, r.argument),
+            h0,
+            u0,
+            earth_pressure: profile(m, earth_pressure, r.argument),
+            tan_delta: friction_angle.tan(),
+            epsilon: aspect_ratio,
+            friction,
+        },
+        // h_t + (hu)_x = 0, u_t + u u_x = -g h_x: Savage–Hutter's pressure term β0 h_x with
+        // β0 = ε k cos ζ = g, and no bed slope or friction.
+        Physics::ShallowWater { gravity } => Problem {
+            x_min,
+            x_max,
+            bed_angle: Box::new(|_| 0.0),
+            h0,
+            u0,
+            earth_pressure: Box::new(|_| 1.0),
+            tan_delta: 0.0,
+            epsilon: gravity,
+            friction: FrictionLaw::AsPrinted,
+        },
     };
     let mut config = SolverConfig::new(r.cells, m.coords[time].hi);
     if let Some(cfl) = r.cfl {

@@ -16,7 +16,7 @@
 use rand::rand_core::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use super::from_spec::{Reference, decode};
+use super::from_spec::{Physics, Reference, decode};
 use super::problem::FrictionLaw;
 use crate::expr::eval::{Point, PointEval};
 use crate::expr::{CmpOp, Deriv, Fun, Graph, Id, Node};
@@ -101,14 +101,18 @@ pub fn compare(m: &Model, call: &SolverCall, r: &Reference) -> Result<Agreement,
     };
     let eqs =
         |g: &mut Graph, friction| solver_equations(g, r, &names, h, u, (space, time), friction);
-    let solver = eqs(&mut g, r.friction);
+    let friction = match r.physics {
+        Physics::SavageHutter { friction, .. } => friction,
+        Physics::ShallowWater { .. } => FrictionLaw::AsPrinted,
+    };
+    let solver = eqs(&mut g, friction);
     let spec: Vec<Id> = m.equations.iter().map(|e| e.residual).collect();
     let matched = match_equations(&Sampler::new(&mut g, m, &spec, &solver), &spec, &solver);
     if let Some(order) = matched.complete() {
         return Ok(agreed(m, &order, None));
     }
     // Coulomb friction on a spec written for a downslope flow (u > 0): the same model there.
-    if r.friction == FrictionLaw::Coulomb {
+    if friction == FrictionLaw::Coulomb {
         let printed = eqs(&mut g, FrictionLaw::AsPrinted);
         let sampler = Sampler::new(&mut g, m, &spec, &printed);
         if let Some(order) = match_equations(&sampler, &spec, &printed).complete() {
@@ -149,6 +153,7 @@ struct RoleNames {
     k: String,
     delta: String,
     eps: String,
+    gravity: String,
 }
 
 impl RoleNames {
@@ -168,14 +173,15 @@ impl RoleNames {
             k: written("earth_pressure"),
             delta: written("friction_angle"),
             eps: written("aspect_ratio"),
+            gravity: written("gravity"),
             x,
             t,
         }
     }
 }
 
-/// `h_t + (h u)_x = 0` and `u_t + u u_x = sin ζ - tan δ cos ζ [sgn u] - ε k(u_x) cos ζ h_x`
-/// (`fv::problem::Problem`), as residuals in the spec's graph.
+/// The solver's equations (`fv::problem::Problem`) as residuals in the spec's graph: mass,
+/// `h_t + (h u)_x = 0`, and a momentum balance by the physics.
 fn solver_equations(
     g: &mut Graph,
     r: &Reference,
@@ -185,50 +191,61 @@ fn solver_equations(
     (space, time): (usize, usize),
     friction: FrictionLaw,
 ) -> Vec<SolverEquation> {
-    let d = |g: &mut Graph, e: Id, c: usize| {
-        crate::expr::diff::derivative(g, e, c).expect("the spec's own fields differentiate")
-    };
-    let x = g.coord(space);
-    let at = |g: &mut Graph, f: Id, arg: Id| {
-        g.rewrite(f, &mut |_, node| match node {
-            Node::Input(i) if i == r.argument => Some(arg),
-            _ => None,
-        })
-    };
-    // Mass.
     let hu = g.mul(h, u);
     let (h_t, hu_x) = (d(g, h, time), d(g, hu, space));
     let mass = g.add(h_t, hu_x);
-    // Momentum, moved to one side.
+    // Both momentum balances start `u_t + u u_x`; the rest is moved to the same side.
     let (u_t, u_x, h_x) = (d(g, u, time), d(g, u, space), d(g, h, space));
-    let zeta = at(g, r.bed_angle, x);
-    let k = at(g, r.earth_pressure, u_x);
-    let (sin_z, cos_z) = (g.call(Fun::Sin, &[zeta]), g.call(Fun::Cos, &[zeta]));
-    let tan_d = g.constant(r.friction_angle.tan());
-    let mut friction_term = g.mul(tan_d, cos_z);
-    let mut sgn = String::new();
-    if friction == FrictionLaw::Coulomb {
-        let zero = g.constant(0.0);
-        let (pos, neg) = (g.cmp(CmpOp::Gt, u, zero), g.cmp(CmpOp::Lt, u, zero));
-        let sign = g.sub(pos, neg);
-        friction_term = g.mul(friction_term, sign);
-        sgn = " * ([u > 0] - [u < 0])".into();
-    }
-    let eps = g.constant(r.aspect_ratio);
-    let beta0 = g.mul(eps, k);
-    let beta0 = g.mul(beta0, cos_z);
-    let pressure = g.mul(beta0, h_x);
     let advect = g.mul(u, u_x);
     let lhs = g.add(u_t, advect);
-    let rhs = g.sub(sin_z, friction_term);
-    let rhs = g.sub(rhs, pressure);
-    let momentum = g.sub(lhs, rhs);
-    let RoleNames {
-        x: xn,
-        t: tn,
-        zeta_at_x: z,
-        ..
-    } = n;
+    let (xn, tn) = (&n.x, &n.t);
+    let (rhs, rhs_text) = match r.physics {
+        Physics::SavageHutter {
+            bed_angle,
+            earth_pressure,
+            friction_angle,
+            aspect_ratio,
+            ..
+        } => {
+            let at = |g: &mut Graph, f: Id, arg: Id| {
+                g.rewrite(f, &mut |_, node| match node {
+                    Node::Input(i) if i == r.argument => Some(arg),
+                    _ => None,
+                })
+            };
+            let x = g.coord(space);
+            let zeta = at(g, bed_angle, x);
+            let k = at(g, earth_pressure, u_x);
+            let (sin_z, cos_z) = (g.call(Fun::Sin, &[zeta]), g.call(Fun::Cos, &[zeta]));
+            let tan_d = g.constant(friction_angle.tan());
+            let mut friction_term = g.mul(tan_d, cos_z);
+            let mut sgn = "";
+            if friction == FrictionLaw::Coulomb {
+                let zero = g.constant(0.0);
+                let (pos, neg) = (g.cmp(CmpOp::Gt, u, zero), g.cmp(CmpOp::Lt, u, zero));
+                let sign = g.sub(pos, neg);
+                friction_term = g.mul(friction_term, sign);
+                sgn = " * ([u > 0] - [u < 0])";
+            }
+            let eps = g.constant(aspect_ratio);
+            let beta0 = g.mul(eps, k);
+            let beta0 = g.mul(beta0, cos_z);
+            let pressure = g.mul(beta0, h_x);
+            let rhs = g.sub(sin_z, friction_term);
+            let z = &n.zeta_at_x;
+            (
+                g.sub(rhs, pressure),
+                format!(
+                    "sin({z}) - tan({}) * cos({z}){sgn} - {} * {}(d{xn}(u)) * cos({z}) * d{xn}(h)",
+                    n.delta, n.eps, n.k
+                ),
+            )
+        }
+        Physics::ShallowWater { gravity } => {
+            let minus_g = g.constant(-gravity);
+            (g.mul(minus_g, h_x), format!("-{} * d{xn}(h)", n.gravity))
+        }
+    };
     vec![
         SolverEquation {
             name: "mass",
@@ -237,13 +254,15 @@ fn solver_equations(
         },
         SolverEquation {
             name: "momentum",
-            residual: momentum,
-            text: format!(
-                "d{tn}(u) + u * d{xn}(u) = sin({z}) - tan({}) * cos({z}){sgn} - {} * {}(d{xn}(u)) * cos({z}) * d{xn}(h)",
-                n.delta, n.eps, n.k
-            ),
+            residual: g.sub(lhs, rhs),
+            text: format!("d{tn}(u) + u * d{xn}(u) = {rhs_text}"),
         },
     ]
+}
+
+/// ∂e/∂(coordinate c).
+fn d(g: &mut Graph, e: Id, c: usize) -> Id {
+    crate::expr::diff::derivative(g, e, c).expect("the spec's own fields differentiate")
 }
 
 /// Values of the residuals at random points, every jet, coordinate and input free.

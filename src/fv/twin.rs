@@ -67,8 +67,12 @@ pub fn twin_record(
     let _ = writeln!(out, "# made by: {command}");
     let _ = writeln!(
         out,
-        "# solver: MUSCL-HLL finite volumes, {} cells, CFL {}, friction {:?}; edges: {}-point grid, h > {}",
-        config.cells, config.cfl, r.friction, ev.grid, ev.threshold
+        "# solver: MUSCL-HLL finite volumes, {} cells, CFL {}, {}; edges: {}-point grid, h > {}",
+        config.cells,
+        config.cfl,
+        r.describe(),
+        ev.grid,
+        ev.threshold
     );
     let _ = writeln!(
         out,

@@ -148,6 +148,26 @@ pub struct Object {
     pub span: Span,
 }
 
+impl Object {
+    /// The object as a function call, when every argument is a positional expression (a
+    /// setting `f(x, t)` parses as an object, but may be meant as a call of the spec's `f`).
+    pub fn as_call(&self) -> Option<Expr> {
+        let args = self
+            .args
+            .iter()
+            .map(|a| match (&a.key, &a.value) {
+                (None, SValue::Expr(e)) => Some(e.clone()),
+                (None, SValue::Object(o)) => o.as_call(),
+                _ => None,
+            })
+            .collect::<Option<Vec<Expr>>>()?;
+        Some(Expr {
+            kind: ExprKind::Call(self.name.clone(), args),
+            span: self.span,
+        })
+    }
+}
+
 /// One argument of an object or one entry of a phase: `value` or `key = value`.
 #[derive(Clone, PartialEq, Debug)]
 pub struct Arg {

@@ -144,12 +144,23 @@ impl Checker<'_> {
             let model = self.name(key, &Cx::new(What::Body));
             // The evaluation samples the field with the engine.
             self.check_jet_order(model, key.span);
-            let SValue::Expr(e) = &a.value else {
-                self.err(
-                    Diagnostic::error(a.value.span(), "expected an expression of the coordinates")
+            // `u = f(x, t)` parses as an object; it is a call of the spec's function `f`.
+            let call = match &a.value {
+                SValue::Object(o) => o.as_call(),
+                _ => None,
+            };
+            let e = match (&a.value, &call) {
+                (SValue::Expr(e), _) | (_, Some(e)) => e,
+                _ => {
+                    self.err(
+                        Diagnostic::error(
+                            a.value.span(),
+                            "expected an expression of the coordinates",
+                        )
                         .label("not an expression"),
-                );
-                continue;
+                    );
+                    continue;
+                }
             };
             let exact = self.expr(e, &Cx::new(What::Truth));
             out.push(Truth {
