@@ -354,6 +354,28 @@ fn the_minimal_spec_they_break_is_valid() {
     assert!(diags.is_empty(), "{}", render_all(&diags, &src));
 }
 
+/// An equation no loss term names is checked but never trained: the spec loads, with a
+/// warning at the equation.
+#[test]
+fn an_equation_no_loss_uses_is_a_warning() {
+    let text = "domain x in [0, 1], time t in [0, 1]\n\
+                network (x, t) -> (u): mlp(hidden = [4])\n\
+                equation heat: dt(u) = d(u, x, 2)\n\
+                equation spare: dx(u) = 0\n\
+                loss pde on interior(10): heat^2\n";
+    let src = Source::new("unused.pinn", text);
+    let (model, diags) = check_source(&src, std::path::Path::new("."));
+    assert!(model.is_some(), "{}", render_all(&diags, &src));
+    let shown = render_all(&diags, &src);
+    assert_eq!(diags.len(), 1, "{shown}");
+    assert!(!diags[0].is_error());
+    assert_eq!(src.line_col(diags[0].span.start), (4, 10), "{shown}");
+    assert!(
+        shown.contains("no loss term uses equation `spare`"),
+        "{shown}"
+    );
+}
+
 /// A spec past the engine's fixed-width handles is refused with a diagnostic at the first
 /// thing too many: a network output or an evaluation site past 256 once wrapped silently to
 /// another (300 outputs compiled `o299^2` as `o43^2`).

@@ -206,12 +206,47 @@ fn non_finite_loss_names_the_term_and_keeps_the_checkpoint() {
         }
         other => panic!("expected a non-finite stop, got {other:?}"),
     }
-    assert!(out.join("failed.json").exists());
+    let failed: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("failed.json")).unwrap()).unwrap();
+    assert_eq!(failed["term"], "blow", "{failed}");
+    assert_eq!(
+        (failed["phase"].as_str(), failed["step"].as_u64()),
+        (Some("stages"), Some(0))
+    );
     assert!(
         out.join("checkpoint.json").exists(),
         "the checkpoint from the end of `warm` is kept"
     );
+    assert!(
+        failed["error"]
+            .as_str()
+            .unwrap()
+            .contains("the last good checkpoint is")
+    );
     assert!(!out.join("summary.json").exists());
+
+    // The same term in the first phase: no checkpoint exists yet, and the message says so
+    // instead of naming a file that is not there.
+    let first = tmp("nan-first");
+    let s = Settings {
+        spec: dir.join("tiny.pinn").display().to_string(),
+        spec_dir: dir.clone(),
+        ..settings(1, &[("warm.losses", "[pde, blow]")])
+    };
+    let e = run(&s, &first, false).unwrap_err();
+    assert!(
+        e.to_string()
+            .ends_with("no checkpoint was written before it"),
+        "{e}"
+    );
+    assert!(!first.join("checkpoint.json").exists());
+    let failed: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(first.join("failed.json")).unwrap()).unwrap();
+    assert_eq!(
+        (failed["term"].as_str(), failed["phase"].as_str()),
+        (Some("blow"), Some("warm"))
+    );
+    assert!(failed["checkpoint"].is_null());
 }
 
 #[test]

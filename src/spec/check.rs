@@ -246,6 +246,9 @@ struct Checker<'a> {
     /// its missing outputs, so they are collected for one help line instead of one error each.
     no_network: Option<usize>,
     unresolved: Vec<String>,
+    /// Equations a loss term, monitor or other definition named (for the unused-equation
+    /// warning).
+    used_equations: Vec<String>,
     /// Inlined function calls by callee and argument ids: a chain of functions that each
     /// call the next twice would otherwise be expanded exponentially often.
     inlined: HashMap<(String, Vec<Id>), Id>,
@@ -277,6 +280,7 @@ impl<'a> Checker<'a> {
             losses_names: vec![],
             no_network: None,
             unresolved: vec![],
+            used_equations: vec![],
             inlined: HashMap::new(),
             depth: 0,
             too_deep: false,
@@ -350,6 +354,7 @@ impl<'a> Checker<'a> {
         };
         let evaluation = self.evaluation(blocks.evaluate.map(|(s, _)| s).unwrap_or(&[]));
         self.missing_outputs_help();
+        self.unused_equations(&defs.equations);
 
         let network = net?;
         Some(Model {
@@ -368,6 +373,22 @@ impl<'a> Checker<'a> {
             guard,
             evaluation,
         })
+    }
+
+    /// A warning for each equation nothing names: it is checked, but never trained.
+    fn unused_equations(&mut self, equations: &[crate::spec::model::Equation]) {
+        for e in equations {
+            if !self.used_equations.contains(&e.name) {
+                self.diags.push(
+                    Diagnostic::warning(e.span, format!("no loss term uses equation `{}`", e.name))
+                        .label("never trained")
+                        .help(format!(
+                            "a loss term names it to train it, e.g. `loss pde on interior(1000): {}^2`",
+                            e.name
+                        )),
+                );
+            }
+        }
     }
 
     /// The blocks a spec has at most one of; a second one is reported.

@@ -88,12 +88,16 @@ pub enum TrainError {
     },
     /// A loss term or the gradient became non-finite; the last good checkpoint is kept.
     #[error(
-        "{what} became non-finite at step {step} of phase `{phase}` (global step {global}, window {window}); the last good checkpoint is {}",
-        checkpoint.display()
+        "{} became non-finite at step {step} of phase `{phase}` (global step {global}, window {window}); {}",
+        term.as_ref().map_or("the gradient".to_string(), |t| format!("loss term `{t}`")),
+        match checkpoint {
+            Some(c) => format!("the last good checkpoint is {}", c.display()),
+            None => "no checkpoint was written before it".to_string(),
+        }
     )]
     NonFinite {
-        /// `loss term `name`` or `the gradient`.
-        what: String,
+        /// The loss term that became non-finite (none: only the gradient did).
+        term: Option<String>,
         /// The phase.
         phase: String,
         /// Step within the phase.
@@ -102,8 +106,8 @@ pub enum TrainError {
         global: u64,
         /// The curriculum window there.
         window: f64,
-        /// The checkpoint kept.
-        checkpoint: PathBuf,
+        /// The checkpoint kept, if one was written.
+        checkpoint: Option<PathBuf>,
     },
     /// An L-BFGS phase stopped on a non-finite value.
     #[error("L-BFGS phase `{phase}` stopped: {reason}")]

@@ -146,18 +146,17 @@ impl<F: Float> Trainer<'_, F> {
             *v = r.to_f64();
         }
         if !total.is_finite() || self.grad.iter().any(|x| !x.is_finite()) {
-            let what = (active.iter())
+            let term = (active.iter())
                 .find(|&&k| !self.values[k].is_finite())
-                .map_or("the gradient".to_string(), |&k| {
-                    format!("loss term `{}`", m.losses[k].name)
-                });
+                .map(|&k| m.losses[k].name.clone());
+            let checkpoint = Some(self.dir.checkpoint()).filter(|c| c.exists());
             return Err(self.fail(TrainError::NonFinite {
-                what,
+                term,
                 phase: phase.name.clone(),
                 step,
                 global: g,
                 window,
-                checkpoint: self.dir.checkpoint(),
+                checkpoint,
             }));
         }
         let diagnose = (self.settings.diagnostics_every).is_some_and(|every| g % every == 0);

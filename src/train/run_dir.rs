@@ -114,9 +114,26 @@ impl RunDir {
         Ok(())
     }
 
-    /// Records why the run diverged; best effort, since the run is already failing.
-    pub fn mark_failed(&self, message: &str) {
-        let json = serde_json::json!({ "error": message });
+    /// Records why the run diverged (the message, and for a non-finite stop the term, phase,
+    /// steps, window and checkpoint as fields); best effort, since the run is already failing.
+    pub fn mark_failed(&self, err: &super::error::TrainError) {
+        let mut json = serde_json::json!({ "error": err.to_string() });
+        if let super::error::TrainError::NonFinite {
+            term,
+            phase,
+            step,
+            global,
+            window,
+            checkpoint,
+        } = err
+        {
+            json["term"] = serde_json::json!(term);
+            json["phase"] = serde_json::json!(phase);
+            json["step"] = serde_json::json!(step);
+            json["global_step"] = serde_json::json!(global);
+            json["window"] = serde_json::json!(window);
+            json["checkpoint"] = serde_json::json!(checkpoint);
+        }
         let _ = write_atomic(&self.failed(), json.to_string().as_bytes());
     }
 

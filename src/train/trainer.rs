@@ -300,7 +300,7 @@ impl<'a, F: Float> Trainer<'a, F> {
     /// the last good checkpoint stays as it is), and `err` is returned.
     pub fn fail(&self, err: TrainError) -> TrainError {
         let _ = self.history.write(&self.dir.history());
-        self.dir.mark_failed(&err.to_string());
+        self.dir.mark_failed(&err);
         err
     }
 

@@ -372,7 +372,12 @@ impl<'a> Checker<'a> {
         match sym {
             Symbol::Output(j) => Some(self.g.leaf(j, Deriv::VALUE, 0)),
             Symbol::Field(_) => self.field_value(&n.text, n.span),
-            Symbol::Equation(..) => self.equation_value(&n.text, n.span),
+            Symbol::Equation(..) => {
+                if !self.used_equations.contains(&n.text) {
+                    self.used_equations.push(n.text.clone());
+                }
+                self.equation_value(&n.text, n.span)
+            }
             _ => None,
         }
     }
