@@ -1,0 +1,110 @@
+//! specs/examples/burgers.pinn against the Cole–Hopf solution, computed here by quadrature:
+//! u(x, t) = -∫ sin(π(x - η)) f(x - η) g(η) dη / ∫ f(x - η) g(η) dη, with
+//! f(y) = exp(-cos(π y) / (2π ν)) and g(η) = exp(-η² / (4 ν t)).
+//!
+//! Over seeds 0-4 at the spec's budget (6,000 Adam steps, ~17 s on one thread) the relative L2
+//! error of `talus predict`'s u on 41 x 4 points (t = 0.25, 0.5, 0.75, 1) measured
+//! 0.0017-0.0031; the test asserts 0.01 for two seeds, three times the worst measured. The
+//! initial state itself, taken as the solution at every time (a network that learned nothing
+//! but the initial condition), is 0.73 away.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use talus::predict::{Axis, Points, predict};
+
+const NU: f64 = 0.05;
+const PI: f64 = std::f64::consts::PI;
+
+/// Cole–Hopf by the trapezoid rule in z = η / sqrt(4 ν t) over [-10, 10] (the Gaussian is
+/// below e^-100 outside, and the integrand is smooth, so the rule converges exponentially).
+fn cole_hopf(x: f64, t: f64) -> f64 {
+    let s = (4.0 * NU * t).sqrt();
+    let n = 4000;
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in 0..=n {
+        let z = -10.0 + 20.0 * i as f64 / n as f64;
+        let w = if i == 0 || i == n { 0.5 } else { 1.0 };
+        let y = x - s * z;
+        // f(y) g(η) with the constant factor exp(1 / (2πν)) taken out of both integrals.
+        let fg = ((-(PI * y).cos() - 1.0) / (2.0 * PI * NU) - z * z).exp() * w;
+        num += (PI * y).sin() * fg;
+        den += fg;
+    }
+    -num / den
+}
+
+#[test]
+fn the_quadrature_starts_from_the_initial_state_and_keeps_the_walls_at_rest() {
+    for i in 0..=20 {
+        let x = -1.0 + 0.1 * i as f64;
+        let u = cole_hopf(x, 1e-8);
+        assert!((u + (PI * x).sin()).abs() < 1e-5, "x = {x}: {u}");
+        assert!(cole_hopf(-1.0, 0.5).abs() < 1e-12 && cole_hopf(1.0, 0.5).abs() < 1e-12);
+    }
+    // An odd solution, and decaying: |u| at t = 1 below its initial peak.
+    let (a, b) = (cole_hopf(0.3, 0.7), cole_hopf(-0.3, 0.7));
+    assert!((a + b).abs() < 1e-12);
+    assert!((0..=40).all(|i| cole_hopf(-1.0 + 0.05 * i as f64, 1.0).abs() < 1.0));
+}
+
+#[test]
+fn the_example_pinn_learns_cole_hopf() {
+    let times = [0.25, 0.5, 0.75, 1.0];
+    let xs: Vec<f64> = (0..41).map(|i| -1.0 + 0.05 * i as f64).collect();
+    let rel = |u: &dyn Fn(f64, f64) -> f64| {
+        let (mut d2, mut e2) = (0.0, 0.0);
+        for &t in &times {
+            for &x in &xs {
+                let e = cole_hopf(x, t);
+                d2 += (u(x, t) - e).powi(2);
+                e2 += e * e;
+            }
+        }
+        (d2 / e2).sqrt()
+    };
+    let still = rel(&|x, _| -(PI * x).sin());
+    assert!(still > 0.5, "the initial state scores {still}");
+    for seed in [0, 1] {
+        let dir: PathBuf =
+            std::env::temp_dir().join(format!("talus-burgers-{}-{seed}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let out = Command::new(env!("CARGO_BIN_EXE_talus"))
+            .args([
+                "train",
+                "specs/examples/burgers.pinn",
+                "--threads",
+                "1",
+                "--seed",
+            ])
+            .arg(seed.to_string())
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mut values = vec![];
+        for &t in &times {
+            let axis = |name: &str, lo, hi, n| Axis {
+                name: name.into(),
+                lo,
+                hi,
+                n,
+            };
+            let points = Points::Grid(vec![axis("x", -1.0, 1.0, 41), axis("t", t, t, 1)]);
+            let p = predict(&dir, &points, &["u".into()]).unwrap();
+            values.push(p.values[2].clone());
+        }
+        let err = rel(&|x, t| {
+            let i = times.iter().position(|&s| s == t).unwrap();
+            let j = ((x + 1.0) / 0.05).round() as usize;
+            values[i][j]
+        });
+        assert!(err <= 0.01, "seed {seed}: relative L2 {err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
