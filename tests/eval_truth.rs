@@ -43,6 +43,16 @@ fn heat_learns_its_exact_solution_and_the_report_says_so_truly() {
     for seed in [0, 1, 2] {
         let dir = train(seed);
         let e = talus::evaluate::evaluate(&dir).unwrap();
+        // The profiles figure of the one truth field, in both formats.
+        for ext in ["png", "svg"] {
+            assert!(
+                e.files.contains(&dir.join(format!("truth_u.{ext}"))),
+                "{:?}",
+                e.files
+            );
+        }
+        let svg = std::fs::read_to_string(dir.join("truth_u.svg")).unwrap();
+        assert!(svg.contains("u against its exact solution") && svg.contains("t = 0.25"));
         let truth = e.report.truth.as_ref().expect("the spec gives a truth");
         let worst = truth.summary.ok().unwrap().worst_rel_l2.unwrap();
         assert!(worst <= 0.03, "seed {seed}: worst relative L2 {worst}");

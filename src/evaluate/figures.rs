@@ -1,17 +1,21 @@
 //! The figures of `talus eval`: edge trajectories against the data and the reference solver,
-//! the height field over the curved bed, and the loss terms against step.
+//! the height field over the curved bed, the loss terms against step, and each field against
+//! its exact solution.
 
 use std::path::{Path, PathBuf};
 
 use super::{EvalError, EvalGrid};
 use crate::analysis::Snapshot;
 use crate::analysis::plot::{
-    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, LossHistory, plot_depth_profiles,
-    plot_edge_trajectories, plot_losses,
+    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, LossHistory, TruthProfile, TruthProfiles,
+    plot_depth_profiles, plot_edge_trajectories, plot_losses, plot_truth_profiles,
 };
 use crate::analysis::{Edges, Observation};
 use crate::expr::eval::{Point, PointEval};
 use crate::spec::Model;
+
+/// Points of a truth figure's profiles.
+const TRUTH_PROFILE_POINTS: usize = 401;
 
 /// Times the edge trajectories are drawn at, over the time domain.
 const TRAJECTORY_TIMES: usize = 141;
@@ -158,4 +162,41 @@ pub(super) fn losses(dir: &Path, m: &Model) -> Result<Vec<PathBuf>, EvalError> {
 
 fn files(f: FigureFiles) -> Vec<PathBuf> {
     vec![f.png, f.svg]
+}
+
+/// One figure per truth field, for a spec in one space coordinate (with or without time):
+/// `truth_<field>.png/svg`, the network's profile against the exact one at each time.
+pub(super) fn truth(
+    dir: &Path,
+    run: &crate::train::trained::TrainedRun,
+) -> Result<Vec<PathBuf>, EvalError> {
+    let m = &run.model;
+    let space: Vec<usize> = (0..m.coords.len()).filter(|&c| Some(c) != m.time).collect();
+    let [c] = space[..] else {
+        return Ok(vec![]);
+    };
+    let values = super::scores::truth_values(run, TRUTH_PROFILE_POINTS)?;
+    let x = crate::analysis::uniform_grid(m.coords[c].lo, m.coords[c].hi, TRUTH_PROFILE_POINTS);
+    let mut out = vec![];
+    for truth in &m.evaluation.truth {
+        let profiles = (values.iter())
+            .filter(|v| v.0 == truth.field)
+            .map(|(_, t, predicted, exact)| TruthProfile {
+                t: *t,
+                predicted: predicted.clone(),
+                exact: exact.clone(),
+            })
+            .collect();
+        let data = TruthProfiles {
+            coord: m.coords[c].name.clone(),
+            field: truth.field.clone(),
+            x: x.clone(),
+            profiles,
+        };
+        let figure = Figure::new(format!("{} against its exact solution", truth.field))
+            .with_caption("network solid, exact dashed");
+        let stem = dir.join(format!("truth_{}", truth.field));
+        out.extend(files(plot_truth_profiles(&stem, &figure, &data)?));
+    }
+    Ok(out)
 }

@@ -56,6 +56,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
     }
     if !m.evaluation.truth.is_empty() {
         report.truth = Some(scores::truth(&run)?);
+        files.extend(figures::truth(dir, &run)?);
     }
     files.extend(figures::losses(dir, m)?);
 

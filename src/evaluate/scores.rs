@@ -115,6 +115,24 @@ const TRUTH_TIMES: usize = 6;
 /// of `samples` points per space coordinate, at each snapshot time (or six times over the
 /// time domain; once for a steady problem).
 pub(super) fn truth(run: &TrainedRun) -> Result<TruthMetrics, EvalError> {
+    let values = truth_values(run, run.model.evaluation.samples)?;
+    let samples: Vec<TruthSample> = values
+        .iter()
+        .map(|(field, t, predicted, exact)| TruthSample {
+            field,
+            t: *t,
+            predicted,
+            exact,
+        })
+        .collect();
+    Ok(truth_metrics(&samples)?)
+}
+
+/// Each truth field's network and exact values, by time (see [`truth`]): (field, time,
+/// predicted, exact), on a tensor grid of `samples` points per space coordinate.
+pub(super) type TruthValues<'m> = Vec<(&'m str, Option<f64>, Vec<f64>, Vec<f64>)>;
+
+pub(super) fn truth_values(run: &TrainedRun, samples: usize) -> Result<TruthValues<'_>, EvalError> {
     let m = &run.model;
     let ev = &m.evaluation;
     let space: Vec<usize> = (0..m.coords.len()).filter(|&c| Some(c) != m.time).collect();
@@ -130,7 +148,7 @@ pub(super) fn truth(run: &TrainedRun) -> Result<TruthMetrics, EvalError> {
         }
     };
     let axes: Vec<Vec<f64>> = (space.iter())
-        .map(|&c| crate::analysis::uniform_grid(m.coords[c].lo, m.coords[c].hi, ev.samples))
+        .map(|&c| crate::analysis::uniform_grid(m.coords[c].lo, m.coords[c].hi, samples))
         .collect();
     let mut values = vec![];
     for &t in &times {
@@ -142,16 +160,7 @@ pub(super) fn truth(run: &TrainedRun) -> Result<TruthMetrics, EvalError> {
             values.push((truth.field.as_str(), t, predicted, exact));
         }
     }
-    let samples: Vec<TruthSample> = values
-        .iter()
-        .map(|(field, t, predicted, exact)| TruthSample {
-            field,
-            t: *t,
-            predicted,
-            exact,
-        })
-        .collect();
-    Ok(truth_metrics(&samples)?)
+    Ok(values)
 }
 
 /// The points of a tensor grid (`axes[k]` along coordinate `space[k]`, the last fastest),

@@ -376,3 +376,35 @@ pub(super) const PALETTE: [RGBColor; 10] = [
 pub(super) fn chart_frame(k: &Scale) -> (u32, u32, u32) {
     (k.px(18.0), k.px(60.0), k.px(80.0))
 }
+
+/// A perceptually ordered ramp (viridis anchors, linearly interpolated), `s` in [0, 1].
+pub(super) fn ramp(s: f64) -> RGBColor {
+    const V: [(u8, u8, u8); 6] = [
+        (68, 1, 84),
+        (65, 68, 135),
+        (42, 120, 142),
+        (34, 168, 132),
+        (122, 209, 81),
+        (223, 227, 24),
+    ];
+    let s = s.clamp(0.0, 1.0) * (V.len() - 1) as f64;
+    let i = (s.floor() as usize).min(V.len() - 2);
+    let f = s - i as f64;
+    let mix = |a: u8, b: u8| (a as f64 + f * (b as f64 - a as f64)).round() as u8;
+    RGBColor(
+        mix(V[i].0, V[i + 1].0),
+        mix(V[i].1, V[i + 1].1),
+        mix(V[i].2, V[i + 1].2),
+    )
+}
+
+/// A time for a legend: as short as it can be without losing digits (0.5, 14, 1.25).
+pub(super) fn trim_number(v: f64) -> String {
+    let s = format!("{v:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".to_string()
+    } else {
+        s.to_string()
+    }
+}

@@ -11,16 +11,19 @@
 //! and lines scale with the figure height.
 //!
 //! [`layout`] holds the shared layout; each figure's drawing has a file of its own
-//! (`edges.rs`, `profiles.rs`, `losses.rs`, and `strip.rs`, the spread of a study's runs).
+//! (`edges.rs`, `profiles.rs`, `losses.rs`, `truth.rs` (a field against its exact solution),
+//! and `strip.rs`, the spread of a study's runs).
 
 mod edges;
 mod layout;
 mod losses;
 mod profiles;
 mod strip;
+mod truth;
 
 pub use edges::{EdgeTrajectories, plot_edge_trajectories};
 pub use layout::{Figure, FigureFiles};
 pub use losses::{LossHistory, plot_losses};
 pub use profiles::{DepthProfiles, plot_depth_profiles};
 pub use strip::{Strip, StripPoint, plot_strip};
+pub use truth::{TruthProfile, TruthProfiles, plot_truth_profiles};

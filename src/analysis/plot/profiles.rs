@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Polyline, Scale, chart_frame,
-    no_data, padded_range, render, runs, thin,
+    no_data, padded_range, ramp, render, runs, thin, trim_number,
 };
 use crate::analysis::error::{AnalysisError, check_grid, check_len};
 use crate::analysis::mass::Snapshot;
@@ -124,27 +124,6 @@ fn bed_curve(s: &[f64], zeta: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (x, z)
 }
 
-/// A perceptually ordered ramp (viridis anchors, linearly interpolated), `s` in [0, 1].
-fn ramp(s: f64) -> RGBColor {
-    const V: [(u8, u8, u8); 6] = [
-        (68, 1, 84),
-        (65, 68, 135),
-        (42, 120, 142),
-        (34, 168, 132),
-        (122, 209, 81),
-        (223, 227, 24),
-    ];
-    let s = s.clamp(0.0, 1.0) * (V.len() - 1) as f64;
-    let i = (s.floor() as usize).min(V.len() - 2);
-    let f = s - i as f64;
-    let mix = |a: u8, b: u8| (a as f64 + f * (b as f64 - a as f64)).round() as u8;
-    RGBColor(
-        mix(V[i].0, V[i + 1].0),
-        mix(V[i].1, V[i + 1].1),
-        mix(V[i].2, V[i + 1].2),
-    )
-}
-
 struct Profiles<'a> {
     data: &'a DepthProfiles,
     bed: Vec<(f64, f64)>,
@@ -237,16 +216,5 @@ impl Draw for Profiles<'_> {
         let bed = thin(self.bed.clone(), |p| chart.backend_coord(p));
         chart.draw_series(LineSeries::new(bed, BLACK.stroke_width(k.px(2.0))))?;
         Ok(())
-    }
-}
-
-/// A time for a legend: as short as it can be without losing digits (0.5, 14, 1.25).
-fn trim_number(v: f64) -> String {
-    let s = format!("{v:.4}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" {
-        "0".to_string()
-    } else {
-        s.to_string()
     }
 }
