@@ -4,8 +4,9 @@
 use std::path::PathBuf;
 
 use talus::analysis::plot::{
-    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, LossHistory, Strip, StripPoint,
-    plot_depth_profiles, plot_edge_trajectories, plot_losses, plot_strip,
+    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, HeatMap, LossHistory, Strip, StripPoint,
+    TruthProfile, TruthProfiles, plot_depth_profiles, plot_edge_trajectories, plot_heat_map,
+    plot_losses, plot_strip, plot_truth_profiles,
 };
 use talus::analysis::{AnalysisError, Edges, Observation, Snapshot, uniform_grid};
 
@@ -309,5 +310,56 @@ fn strip_plot_refuses_points_outside_its_columns_or_classes() {
         );
     }
     assert!(!dir.join("s.png").exists());
+    clean(dir);
+}
+
+/// A field against its exact solution, and a heat map of it: both written at the asked size,
+/// and refused (not drawn wrong) when a row's length does not match the grid.
+#[test]
+fn truth_profile_and_heat_map_figures() {
+    let x = uniform_grid(0.0, 1.0, 101);
+    let t = uniform_grid(0.0, 0.5, 21);
+    let exact = |t: f64| -> Vec<f64> {
+        x.iter()
+            .map(|&x| (std::f64::consts::PI * x).sin() * (-t).exp())
+            .collect()
+    };
+    let profiles = TruthProfiles {
+        coord: "x".into(),
+        field: "u".into(),
+        x: x.clone(),
+        profiles: [0.0, 0.25, 0.5]
+            .iter()
+            .map(|&t| TruthProfile {
+                t: Some(t),
+                predicted: exact(t).iter().map(|v| v * 1.02).collect(),
+                exact: exact(t),
+            })
+            .collect(),
+    };
+    let dir = out_dir("truth");
+    let fig = Figure::new("u against its exact solution");
+    let files = plot_truth_profiles(&dir.join("truth"), &fig, &profiles).unwrap();
+    check_files(&files, 1200, 800);
+    let mut bad = profiles.clone();
+    bad.profiles[1].exact.pop();
+    assert!(plot_truth_profiles(&dir.join("bad"), &fig, &bad).is_err());
+
+    let map = HeatMap {
+        x_name: "x".into(),
+        x: x.clone(),
+        t_name: "t".into(),
+        t: t.clone(),
+        values: t.iter().map(|&t| exact(t)).collect(),
+    };
+    let fig = Figure::new("network u").with_size(900, 600);
+    let files = plot_heat_map(&dir.join("map"), &fig, &map).unwrap();
+    check_files(&files, 900, 600);
+    let mut bad = map.clone();
+    bad.values.pop();
+    assert!(plot_heat_map(&dir.join("bad_map"), &fig, &bad).is_err());
+    let mut empty = map;
+    empty.values = vec![vec![f64::NAN; x.len()]; t.len()];
+    assert!(plot_heat_map(&dir.join("nan_map"), &fig, &empty).is_err());
     clean(dir);
 }

@@ -43,13 +43,12 @@ fn heat_learns_its_exact_solution_and_the_report_says_so_truly() {
     for seed in [0, 1, 2] {
         let dir = train(seed);
         let e = talus::evaluate::evaluate(&dir).unwrap();
-        // The profiles figure of the one truth field, in both formats.
-        for ext in ["png", "svg"] {
-            assert!(
-                e.files.contains(&dir.join(format!("truth_u.{ext}"))),
-                "{:?}",
-                e.files
-            );
+        // The profiles and the two heat maps of the one truth field, in both formats.
+        for name in ["truth_u", "truth_u_map", "truth_u_error"] {
+            for ext in ["png", "svg"] {
+                let f = dir.join(format!("{name}.{ext}"));
+                assert!(e.files.contains(&f), "{:?}", e.files);
+            }
         }
         let svg = std::fs::read_to_string(dir.join("truth_u.svg")).unwrap();
         assert!(svg.contains("u against its exact solution") && svg.contains("t = 0.25"));

@@ -7,8 +7,9 @@ use std::path::{Path, PathBuf};
 use super::{EvalError, EvalGrid};
 use crate::analysis::Snapshot;
 use crate::analysis::plot::{
-    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, LossHistory, TruthProfile, TruthProfiles,
-    plot_depth_profiles, plot_edge_trajectories, plot_losses, plot_truth_profiles,
+    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, HeatMap, LossHistory, TruthProfile,
+    TruthProfiles, plot_depth_profiles, plot_edge_trajectories, plot_heat_map, plot_losses,
+    plot_truth_profiles,
 };
 use crate::analysis::{Edges, Observation};
 use crate::expr::eval::{Point, PointEval};
@@ -16,6 +17,8 @@ use crate::spec::Model;
 
 /// Points of a truth figure's profiles.
 const TRUTH_PROFILE_POINTS: usize = 401;
+/// Points in space and times of a truth field's heat maps.
+const HEAT_MAP_SIZE: (usize, usize) = (121, 61);
 
 /// Times the edge trajectories are drawn at, over the time domain.
 const TRAJECTORY_TIMES: usize = 141;
@@ -197,6 +200,58 @@ pub(super) fn truth(
             .with_caption("network solid, exact dashed");
         let stem = dir.join(format!("truth_{}", truth.field));
         out.extend(files(plot_truth_profiles(&stem, &figure, &data)?));
+    }
+    out.extend(truth_maps(dir, run, c)?);
+    Ok(out)
+}
+
+/// For a spec in one space coordinate and time, two heat maps per truth field over the whole
+/// domain: the network's field (`truth_<field>_map`) and its distance from the exact solution
+/// (`truth_<field>_error`).
+fn truth_maps(
+    dir: &Path,
+    run: &crate::train::trained::TrainedRun,
+    space: usize,
+) -> Result<Vec<PathBuf>, EvalError> {
+    let m = &run.model;
+    let Some(tc) = m.time else {
+        return Ok(vec![]);
+    };
+    let (nx, nt) = HEAT_MAP_SIZE;
+    let x = crate::analysis::uniform_grid(m.coords[space].lo, m.coords[space].hi, nx);
+    let t = crate::analysis::uniform_grid(m.coords[tc].lo, m.coords[tc].hi, nt);
+    let times: Vec<Option<f64>> = t.iter().map(|&t| Some(t)).collect();
+    let values = super::scores::truth_values_at(run, nx, &times)?;
+    let mut out = vec![];
+    for truth in &m.evaluation.truth {
+        let rows: Vec<(&Vec<f64>, &Vec<f64>)> = (values.iter())
+            .filter(|v| v.0 == truth.field)
+            .map(|(_, _, p, e)| (p, e))
+            .collect();
+        let map = |values: Vec<Vec<f64>>| HeatMap {
+            x_name: m.coords[space].name.clone(),
+            x: x.clone(),
+            t_name: m.coords[tc].name.clone(),
+            t: t.clone(),
+            values,
+        };
+        let field = map(rows.iter().map(|(p, _)| p.to_vec()).collect());
+        let error = map((rows.iter())
+            .map(|(p, e)| p.iter().zip(e.iter()).map(|(a, b)| (a - b).abs()).collect())
+            .collect());
+        let f = &truth.field;
+        let fig = Figure::new(format!("network {f}"));
+        out.extend(files(plot_heat_map(
+            &dir.join(format!("truth_{f}_map")),
+            &fig,
+            &field,
+        )?));
+        let fig = Figure::new(format!("|{f} - exact {f}|"));
+        out.extend(files(plot_heat_map(
+            &dir.join(format!("truth_{f}_error")),
+            &fig,
+            &error,
+        )?));
     }
     Ok(out)
 }

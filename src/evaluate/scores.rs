@@ -135,7 +135,6 @@ pub(super) type TruthValues<'m> = Vec<(&'m str, Option<f64>, Vec<f64>, Vec<f64>)
 pub(super) fn truth_values(run: &TrainedRun, samples: usize) -> Result<TruthValues<'_>, EvalError> {
     let m = &run.model;
     let ev = &m.evaluation;
-    let space: Vec<usize> = (0..m.coords.len()).filter(|&c| Some(c) != m.time).collect();
     let times: Vec<Option<f64>> = match m.time {
         None => vec![None],
         Some(_) if !ev.snapshots.is_empty() => ev.snapshots.iter().map(|&t| Some(t)).collect(),
@@ -147,11 +146,23 @@ pub(super) fn truth_values(run: &TrainedRun, samples: usize) -> Result<TruthValu
                 .collect()
         }
     };
+    truth_values_at(run, samples, &times)
+}
+
+/// [`truth_values`] at the given times.
+pub(super) fn truth_values_at<'r>(
+    run: &'r TrainedRun,
+    samples: usize,
+    times: &[Option<f64>],
+) -> Result<TruthValues<'r>, EvalError> {
+    let m = &run.model;
+    let ev = &m.evaluation;
+    let space: Vec<usize> = (0..m.coords.len()).filter(|&c| Some(c) != m.time).collect();
     let axes: Vec<Vec<f64>> = (space.iter())
         .map(|&c| crate::analysis::uniform_grid(m.coords[c].lo, m.coords[c].hi, samples))
         .collect();
     let mut values = vec![];
-    for &t in &times {
+    for &t in times {
         let coords = tensor_points(m.coords.len(), &space, &axes, m.time.zip(t));
         for truth in &ev.truth {
             let predicted = (run.field_at(&truth.field, truth.model, &coords))

@@ -125,6 +125,10 @@ pub(super) enum Glyph {
     Star {
         color: RGBColor,
     },
+    /// A filled square (a colour of a heat map's scale).
+    Swatch {
+        color: RGBColor,
+    },
     /// A text-only line (a note such as a scale factor).
     Blank,
 }
@@ -266,6 +270,14 @@ fn draw_legend<DB: DrawingBackend>(
                 area.draw(&star(
                     (xs + sample / 2, yc),
                     k.px(9.0) as f64,
+                    color.filled(),
+                ))?;
+            }
+            Glyph::Swatch { color } => {
+                let r = k.px(9.0) as i32;
+                let c = xs + sample / 2;
+                area.draw(&Rectangle::new(
+                    [(c - r, yc - r), (c + r, yc + r)],
                     color.filled(),
                 ))?;
             }

@@ -12,9 +12,11 @@
 //!
 //! [`layout`] holds the shared layout; each figure's drawing has a file of its own
 //! (`edges.rs`, `profiles.rs`, `losses.rs`, `truth.rs` (a field against its exact solution),
+//! `heatmap.rs` (a field over space and time),
 //! and `strip.rs`, the spread of a study's runs).
 
 mod edges;
+mod heatmap;
 mod layout;
 mod losses;
 mod profiles;
@@ -22,6 +24,7 @@ mod strip;
 mod truth;
 
 pub use edges::{EdgeTrajectories, plot_edge_trajectories};
+pub use heatmap::{HeatMap, plot_heat_map};
 pub use layout::{Figure, FigureFiles};
 pub use losses::{LossHistory, plot_losses};
 pub use profiles::{DepthProfiles, plot_depth_profiles};
