@@ -2,11 +2,16 @@
 //! friction (no sign of u) and its reference solver Coulomb's; `talus check` says the two
 //! are the same model where u > 0. This checks that, on this chute and up to its final time,
 //! the solver's flow does move downslope everywhere it is wet, so that the comparison of a
-//! trained network with the solver is a comparison with the spec's own model. (At 45 degrees
+//! trained network with the solver is a comparison with the spec's own model; and that the
+//! example's network, trained at a fifth of its steps and a quarter of its points, follows the
+//! solver's edges. (At 45 degrees
 //! near the wall the rear of the pile was held at rest by Coulomb friction at t = 0.25, and
 //! with the domain to t = 8 the rear stopped on the flat at t = 7.75: both failed here.)
 
-use talus::fv::{SolverConfig, simulate};
+use std::process::Command;
+
+use talus::analysis::Edges;
+use talus::fv::simulate;
 
 #[test]
 fn the_flow_moves_downslope_wherever_it_is_wet_until_the_end() {
@@ -44,4 +49,59 @@ fn the_flow_moves_downslope_wherever_it_is_wet_until_the_end() {
         "front at {}",
         last.grid.centre(front)
     );
+}
+
+/// Over seeds 0-2 at `--budget 0.2 --points 0.25` (3,600 Adam steps, ~20 s on one thread)
+/// the network's edges differed from the solver's by at most 3.0 at the snapshot times
+/// (the front leads, up to +3.0 at t = 4, the rear lags, down to -2.8 at t = 6: a smeared
+/// pile; its track_err against the solver was 2.6-4.1). The test asserts 4.5 on seed 0.
+/// The solver's front moves by more than 7 by t = 7, so a network whose pile stayed where it
+/// started would miss by more than that.
+#[test]
+fn the_example_pinn_follows_the_solver_s_edges_at_small_size() {
+    let spec = "specs/examples/convex_chute.pinn";
+    let dir = std::env::temp_dir().join(format!("talus-convex-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_talus"))
+        .args([
+            "train",
+            spec,
+            "--threads",
+            "1",
+            "--budget",
+            "0.2",
+            "--points",
+            "0.25",
+        ])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let e = talus::evaluate::evaluate(&dir).unwrap();
+    let c = e
+        .report
+        .comparison
+        .as_ref()
+        .expect("the spec names a reference solver");
+    let edges = |e: &Edges| match e {
+        Edges::Single { rear, front } => Some((*rear, *front)),
+        _ => None,
+    };
+    let (first, last) = (&c.rows[0], c.rows.last().unwrap());
+    let moved = edges(&last.reference).unwrap().1 - edges(&first.reference).unwrap().1;
+    assert!(moved > 7.0, "the solver's front moved {moved}");
+    for row in &c.rows {
+        let (df, dr) = (row.d_front.unwrap(), row.d_rear.unwrap());
+        assert!(
+            df.abs() <= 4.5 && dr.abs() <= 4.5,
+            "t = {}: front {df:+}, rear {dr:+}",
+            row.t
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
