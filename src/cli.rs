@@ -302,14 +302,34 @@ fn spec_dir_or_dot(spec: &Path) -> PathBuf {
     spec.parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
+/// A failed write to stdout or stderr (`talus check spec > /dev/full`) ends the process with
+/// an error message and exit code 1 instead of a panic's backtrace and 101. The standard
+/// library's `print!` panics with "failed printing to stdout"; every command prints through
+/// it, so this catches the whole class at one place.
+pub fn exit_cleanly_on_output_errors() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if let Some(rest) = message.strip_prefix("failed printing to ") {
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "error: cannot write to {rest}");
+            std::process::exit(1);
+        }
+        default(info);
+    }));
+}
+
 fn parse_sets(sets: &[String]) -> Result<Vec<Override>, String> {
     sets.iter().map(|s| Override::parse(s)).collect()
 }
 
 fn init_threads(threads: usize) -> Result<(), String> {
-    if threads == 0 {
-        return Err("--threads must be at least 1".into());
-    }
+    crate::exec::team::check_threads(threads)?;
     // A second initialisation keeps the first pool (only one per process).
     let _ = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

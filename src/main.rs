@@ -6,5 +6,6 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    talus::cli::exit_cleanly_on_output_errors();
     std::process::exit(talus::cli::main());
 }

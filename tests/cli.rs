@@ -357,3 +357,40 @@ fn simulate_writes_the_times_asked_for_and_one_cell_bound() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A full disk under stdout is an error with exit code 1, not a panic (exit 101).
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_stdout_is_an_error_not_a_panic() {
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_talus"))
+        .args(["check", "specs/examples/heat.pinn"])
+        .stdout(full)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.starts_with("error: cannot write to stdout"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+/// An absurd thread count is refused before anything starts (10^8 threads used to spend
+/// minutes starting them) and leaves no run directory.
+#[test]
+fn an_absurd_thread_count_is_refused_before_the_run() {
+    let dir = std::env::temp_dir().join(format!("talus-threads-{}", std::process::id()));
+    let (code, _, err) = talus(&[
+        "train",
+        "specs/examples/heat.pinn",
+        "--threads",
+        "100000000",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("--threads must be from 1 to"), "{err}");
+    assert!(!dir.exists());
+}

@@ -315,6 +315,25 @@ fn helper(s: &Shared, index: usize) {
     }
 }
 
+/// The most threads a run may ask for: four per core, and at least 64. More only adds
+/// helpers that spin for a core and buffers for each; an absurd count (10^8) would spend
+/// minutes starting threads and gigabytes on their stacks before the first step.
+pub fn thread_limit() -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    (4 * cores).max(64)
+}
+
+/// `--threads n` checked against [`thread_limit`].
+pub fn check_threads(n: usize) -> Result<(), String> {
+    let limit = thread_limit();
+    if n == 0 || n > limit {
+        return Err(format!(
+            "--threads must be from 1 to {limit} (four per core of this machine, at least 64), got {n}"
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -188,9 +188,7 @@ impl Study {
             self.seeds = (0..k).collect();
         }
         if let Some(t) = a.threads {
-            if t == 0 {
-                return Err("--threads must be at least 1".into());
-            }
+            crate::exec::team::check_threads(t)?;
             self.threads = t;
         }
         Ok(())
