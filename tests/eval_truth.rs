@@ -12,30 +12,12 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+mod common;
+
 use talus::predict::{Axis, Points, predict};
 
 fn train(seed: u32) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("talus-heat-{}-{seed}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let out = Command::new(env!("CARGO_BIN_EXE_talus"))
-        .args([
-            "train",
-            "specs/examples/heat.pinn",
-            "--threads",
-            "1",
-            "--seed",
-        ])
-        .arg(seed.to_string())
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    dir
+    common::train("specs/examples/heat.pinn", "heat", seed, &[])
 }
 
 #[test]

@@ -8,10 +8,7 @@
 //! initial state itself, taken as the solution at every time (a network that learned nothing
 //! but the initial condition), is 0.73 away.
 
-use std::path::PathBuf;
-use std::process::Command;
-
-use talus::predict::{Axis, Points, predict};
+mod common;
 
 const NU: f64 = 0.05;
 const PI: f64 = std::f64::consts::PI;
@@ -66,39 +63,8 @@ fn the_example_pinn_learns_cole_hopf() {
     let still = rel(&|x, _| -(PI * x).sin());
     assert!(still > 0.5, "the initial state scores {still}");
     for seed in [0, 1] {
-        let dir: PathBuf =
-            std::env::temp_dir().join(format!("talus-burgers-{}-{seed}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let out = Command::new(env!("CARGO_BIN_EXE_talus"))
-            .args([
-                "train",
-                "specs/examples/burgers.pinn",
-                "--threads",
-                "1",
-                "--seed",
-            ])
-            .arg(seed.to_string())
-            .arg("--out")
-            .arg(&dir)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let mut values = vec![];
-        for &t in &times {
-            let axis = |name: &str, lo, hi, n| Axis {
-                name: name.into(),
-                lo,
-                hi,
-                n,
-            };
-            let points = Points::Grid(vec![axis("x", -1.0, 1.0, 41), axis("t", t, t, 1)]);
-            let p = predict(&dir, &points, &["u".into()]).unwrap();
-            values.push(p.values[2].clone());
-        }
+        let dir = common::train("specs/examples/burgers.pinn", "burgers", seed, &[]);
+        let values = common::predict_rows(&dir, "u", (-1.0, 1.0, 41), &times);
         let err = rel(&|x, t| {
             let i = times.iter().position(|&s| s == t).unwrap();
             let j = ((x + 1.0) / 0.05).round() as usize;

@@ -8,7 +8,7 @@
 //! near the wall the rear of the pile was held at rest by Coulomb friction at t = 0.25, and
 //! with the domain to t = 8 the rear stopped on the flat at t = 7.75: both failed here.)
 
-use std::process::Command;
+mod common;
 
 use talus::analysis::Edges;
 use talus::fv::simulate;
@@ -60,28 +60,7 @@ fn the_flow_moves_downslope_wherever_it_is_wet_until_the_end() {
 #[test]
 fn the_example_pinn_follows_the_solver_s_edges_at_small_size() {
     let spec = "specs/examples/convex_chute.pinn";
-    let dir = std::env::temp_dir().join(format!("talus-convex-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let out = Command::new(env!("CARGO_BIN_EXE_talus"))
-        .args([
-            "train",
-            spec,
-            "--threads",
-            "1",
-            "--budget",
-            "0.2",
-            "--points",
-            "0.25",
-        ])
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let dir = common::train(spec, "convex", 0, &["--budget", "0.2", "--points", "0.25"]);
     let e = talus::evaluate::evaluate(&dir).unwrap();
     let c = e
         .report

@@ -14,7 +14,8 @@
 //!   (computed below), so the bound separates a flow from none by 2.5×.
 
 use std::path::PathBuf;
-use std::process::Command;
+
+mod common;
 
 use talus::fv::{SolverConfig, simulate};
 use talus::load::check_source;
@@ -138,20 +139,7 @@ fn the_example_pinn_learns_the_dam_break() {
     };
     assert!(still(2.0) > 0.25, "no motion scores {}", still(2.0));
     for seed in [0, 1] {
-        let dir = std::env::temp_dir().join(format!("talus-dam-{}-{seed}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let out = Command::new(env!("CARGO_BIN_EXE_talus"))
-            .args(["train", SPEC, "--threads", "1", "--budget", "0.5", "--seed"])
-            .arg(seed.to_string())
-            .arg("--out")
-            .arg(&dir)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let dir = common::train(SPEC, "dam", seed, &["--budget", "0.5"]);
         let e = talus::evaluate::evaluate(&dir).unwrap();
         let truth = e.report.truth.as_ref().expect("the spec gives a truth");
         let worst = truth.summary.ok().unwrap().worst_rel_l2.unwrap();

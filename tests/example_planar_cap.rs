@@ -9,9 +9,7 @@
 //! measured. The initial cap left where it was scores 0.79, so the bound separates a cap that
 //! slid and spread from one that did not by more than four times.
 
-use std::process::Command;
-
-use talus::predict::{Axis, Points, predict};
+mod common;
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 const ZETA: f64 = 40.0 * DEG;
@@ -66,33 +64,13 @@ fn the_example_pinn_learns_the_similarity_solution() {
     let still = rel(&|_, j| exact_h(xs[j], 0.0));
     assert!(still > 0.5, "the still cap scores {still}");
     for seed in [0] {
-        let dir = std::env::temp_dir().join(format!("talus-cap-{}-{seed}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let out = Command::new(env!("CARGO_BIN_EXE_talus"))
-            .args(["train", "specs/examples/planar_cap.pinn", "--threads", "1"])
-            .args(["--budget", "0.5", "--seed"])
-            .arg(seed.to_string())
-            .arg("--out")
-            .arg(&dir)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let dir = common::train(
+            "specs/examples/planar_cap.pinn",
+            "cap",
+            seed,
+            &["--budget", "0.5"],
         );
-        let mut values = vec![];
-        for &t in &times {
-            let axis = |name: &str, lo, hi, n| Axis {
-                name: name.into(),
-                lo,
-                hi,
-                n,
-            };
-            let points = Points::Grid(vec![axis("x", 0.0, 12.0, 121), axis("t", t, t, 1)]);
-            let p = predict(&dir, &points, &["h".into()]).unwrap();
-            values.push(p.values.last().unwrap().clone());
-        }
+        let values = common::predict_rows(&dir, "h", (0.0, 12.0, 121), &times);
         let err = rel(&|i, j| values[i][j]);
         assert!(err <= 0.17, "seed {seed}: relative L2 {err}");
         let _ = std::fs::remove_dir_all(&dir);

@@ -58,3 +58,49 @@ pub fn tiny_settings(spec: &str, seed: u64, sets: &[(&str, &str)]) -> talus::tra
         keep_checkpoints: false,
     }
 }
+
+/// Trains `spec` with `talus train --threads 1 --seed SEED ARGS` into a fresh temporary
+/// directory named after `tag`; panics with the command's stderr if it fails.
+pub fn train(spec: &str, tag: &str, seed: u32, args: &[&str]) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("talus-{tag}-{}-{seed}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
+        .args(["train", spec, "--threads", "1", "--seed"])
+        .arg(seed.to_string())
+        .args(args)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .expect("run talus");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir
+}
+
+/// `talus predict` of `field` on `n` points of x in [lo, hi] at each of `times`: one row of
+/// values per time.
+pub fn predict_rows(
+    dir: &Path,
+    field: &str,
+    (lo, hi, n): (f64, f64, usize),
+    times: &[f64],
+) -> Vec<Vec<f64>> {
+    use talus::predict::{Axis, Points, predict};
+    times
+        .iter()
+        .map(|&t| {
+            let axis = |name: &str, lo, hi, n| Axis {
+                name: name.into(),
+                lo,
+                hi,
+                n,
+            };
+            let points = Points::Grid(vec![axis("x", lo, hi, n), axis("t", t, t, 1)]);
+            let p = predict(dir, &points, &[field.into()]).unwrap();
+            p.values.last().unwrap().clone()
+        })
+        .collect()
+}
