@@ -410,6 +410,16 @@ pub(super) fn ramp(s: f64) -> RGBColor {
     )
 }
 
+/// The colour of line `i` of `n` drawn one per time: along the ramp, stopping short of
+/// viridis' pale yellow end, which is hard to see on white.
+pub(super) fn time_color(i: usize, n: usize) -> RGBColor {
+    ramp(if n > 1 {
+        0.9 * i as f64 / (n - 1) as f64
+    } else {
+        0.0
+    })
+}
+
 /// A time for a legend: as short as it can be without losing digits (0.5, 14, 1.25).
 pub(super) fn trim_number(v: f64) -> String {
     let s = format!("{v:.4}");

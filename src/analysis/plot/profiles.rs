@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Polyline, Scale, chart_frame,
-    no_data, padded_range, ramp, render, runs, thin, trim_number,
+    no_data, padded_range, render, runs, thin, time_color, trim_number,
 };
 use crate::analysis::error::{AnalysisError, check_grid, check_len};
 use crate::analysis::mass::Snapshot;
@@ -134,13 +134,7 @@ struct Profiles<'a> {
 
 impl Profiles<'_> {
     fn color(&self, i: usize) -> RGBColor {
-        let n = self.data.snapshots.len();
-        // Stop short of viridis' pale yellow end, which is hard to see on white.
-        ramp(if n > 1 {
-            0.9 * i as f64 / (n - 1) as f64
-        } else {
-            0.0
-        })
+        time_color(i, self.data.snapshots.len())
     }
 }
 

@@ -10,7 +10,7 @@ use plotters::prelude::*;
 
 use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Scale, chart_frame, no_data,
-    padded_range, ramp, render, thin, trim_number,
+    padded_range, render, thin, time_color, trim_number,
 };
 use crate::analysis::error::{AnalysisError, check_grid, check_len};
 
@@ -75,12 +75,7 @@ struct Profiles<'a> {
 
 impl Profiles<'_> {
     fn color(&self, i: usize) -> RGBColor {
-        let n = self.data.profiles.len();
-        ramp(if n > 1 {
-            0.9 * i as f64 / (n - 1) as f64
-        } else {
-            0.0
-        })
+        time_color(i, self.data.profiles.len())
     }
 }
 
