@@ -103,3 +103,19 @@ fn gradient_clipping_is_a_positive_norm_of_an_adam_optimiser() {
     let err = load(&["polish.clip=1"]).unwrap_err();
     assert!(err.contains("clip"), "{err}");
 }
+
+/// A function is overridden with its parameters named (`h0(y) = ...` may rename them);
+/// `--set h0=1` would silently make it a constant, and is refused with the form to write.
+#[test]
+fn a_function_is_overridden_with_its_parameters() {
+    let m = load(&["h0(y)=max(0, 1 - (y - 1)^2)"]).unwrap();
+    let f = m.functions.iter().find(|(n, _)| n == "h0").unwrap();
+    assert_eq!(f.1, vec!["y".to_string()]);
+    let err = load(&["h0=1"]).unwrap_err();
+    assert!(err.contains("`h0` is a function of (x)"), "{err}");
+    assert!(err.contains("write --set 'h0(x)=...'"), "{err}");
+    let err = load(&["h0(x, y)=1"]).unwrap_err();
+    assert!(err.contains("takes 1 parameter(s), not 2"), "{err}");
+    let err = load(&["h(x)=zh^2"]).unwrap_err();
+    assert!(err.contains("`h` is not a function"), "{err}");
+}

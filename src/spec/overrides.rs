@@ -5,7 +5,7 @@
 //! (`# --set name = value`) and its spans point there, so a bad value is reported with the
 //! same rustc-style diagnostics, showing the override as written.
 //!
-//! Names: a constant or definition (`delta`, `h0`); `LOSS.weight`, `LOSS.count` (points of
+//! Names: a constant or field (`delta`, `h`), a function with its parameters (`h0(x)`); `LOSS.weight`, `LOSS.count` (points of
 //! `interior(n)` / `x = a (n)`), `LOSS.COLUMN` (the row selection of a rows term);
 //! `network.KEY`; `PHASE.KEY` (optimiser settings such as `steps`, `lr`, `max_iter`, and phase
 //! settings such as `window`, `windows`, `split`, `losses`, `batch`); `evaluate.KEY`.
@@ -67,8 +67,14 @@ fn set_arg(args: &mut Vec<Arg>, key: &str, value: SValue, span: Span) {
 }
 
 fn as_expr(v: SValue, what: &str, span: Span) -> Result<Expr, Diagnostic> {
+    // `f(a, b)` on its own parses as a settings object; for a value it is a call.
+    let call = match &v {
+        SValue::Object(o) => o.as_call(),
+        _ => None,
+    };
     match v {
         SValue::Expr(e) => Ok(e),
+        _ if call.is_some() => Ok(call.expect("just checked")),
         other => Err(
             Diagnostic::error(other.span(), format!("expected an expression for {what}"))
                 .label("not an expression")
@@ -130,6 +136,53 @@ pub fn apply(
     }
 }
 
+/// `--set f=body` on a field, or `--set 'f(a, b)=body'` on a function of as many parameters
+/// (the body uses the names given). `--set f=1` on a function is refused: it would silently
+/// make it a constant of its arguments, and the parameters it may use would be invisible.
+fn replace_definition(
+    params: &mut Option<Vec<Name>>,
+    new_params: Option<Vec<&str>>,
+    body: &mut Expr,
+    value: SValue,
+    key_span: Span,
+    name: &str,
+) -> Result<(), Diagnostic> {
+    match (params.as_mut(), new_params) {
+        (None, None) => {}
+        (Some(old), Some(new)) if old.len() == new.len() => {
+            for (o, n) in old.iter_mut().zip(new) {
+                *o = Name {
+                    text: n.to_string(),
+                    span: key_span,
+                };
+            }
+        }
+        (Some(old), new) => {
+            let list: Vec<&str> = old.iter().map(|p| p.text.as_str()).collect();
+            let what = match new {
+                None => format!("`{name}` is a function of ({})", list.join(", ")),
+                Some(n) => format!(
+                    "`{name}` takes {} parameter(s), not {}",
+                    list.len(),
+                    n.len()
+                ),
+            };
+            return Err(Diagnostic::error(key_span, what)
+                .label("a function's new body needs its parameters named")
+                .help(format!("write --set '{name}({})=...'", list.join(", "))));
+        }
+        (None, Some(_)) => {
+            return Err(
+                Diagnostic::error(key_span, format!("`{name}` is not a function"))
+                    .label("it has no parameters")
+                    .help(format!("write --set {name}=...")),
+            );
+        }
+    }
+    *body = as_expr(value, "a definition", key_span)?;
+    Ok(())
+}
+
 fn apply_one(
     file: &mut SpecFile,
     key: &str,
@@ -155,14 +208,22 @@ fn apply_one(
         d
     };
     let Some((head, field)) = key.split_once('.') else {
+        // `f(a, b)` names a function and the parameters its new body uses.
+        let (base, new_params) = match key.split_once('(') {
+            Some((n, rest)) if rest.ends_with(')') => {
+                let ps: Vec<&str> = rest[..rest.len() - 1].split(',').map(str::trim).collect();
+                (n.trim(), Some(ps))
+            }
+            _ => (key, None),
+        };
         for it in &mut file.items {
             match it {
                 Item::Const { name, value: v } if name.text == key => {
                     *v = as_expr(value, "a constant", key_span)?;
                     return Ok(());
                 }
-                Item::Def { name, body, .. } if name.text == key => {
-                    *body = as_expr(value, "a definition", key_span)?;
+                Item::Def { name, params, body } if name.text == base => {
+                    replace_definition(params, new_params, body, value, key_span, base)?;
                     return Ok(());
                 }
                 _ => {}
