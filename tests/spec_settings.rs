@@ -68,7 +68,8 @@ fn with_evaluate(body: &str) -> String {
          const delta = 0.5\nconst eps = 0.1\nzeta(x) = 0.2 * x\nh0(x) = x * (1 - x)\nk(v) = 1\n\
          equation mass: dt(h) + dx(h * u) = 0\n\
          equation momentum: dt(u) + u * dx(u) = sin(zeta(x)) - tan(delta) * cos(zeta(x)) - eps * k(dx(u)) * cos(zeta(x)) * dx(h)\n\
-         data obs = csv(\"obs.csv\", columns = [t, x_front, x_rear])\n{LOSS}\
+         data obs = csv(\"obs.csv\", columns = [t, x_front, x_rear])\n\
+         loss fit on interior(10): mass^2 + momentum^2\n\
          evaluate {{\n{body}\n}}\n"
     )
 }
