@@ -23,7 +23,7 @@ fn planar_chute_residuals() {
 fn planar_chute_steeper_as_json() {
     let text = talus::snapshot::compiled(
         Path::new("specs/examples/planar_chute.pinn"),
-        &["zeta = 40 deg + 0 * x"],
+        &["zeta(x) = 40 deg + 0 * x"],
         Format::Json,
     )
     .unwrap_or_else(|diagnostics| panic!("{diagnostics}"));
