@@ -86,9 +86,10 @@ pub fn compare(m: &Model, call: &SolverCall, r: &Reference) -> Result<Agreement,
     let names = RoleNames::of(call, &g, space);
     let state = |g: &mut Graph, name: &str| state_expr(m, g, name);
     let (Some(h), Some(u)) = (state(&mut g, "h"), state(&mut g, "u")) else {
+        let named = |n: &str| m.field(n).is_some() || g.output_names.iter().any(|o| o == n);
         let missing = ["h", "u"]
             .into_iter()
-            .filter(|n| state_expr(m, &mut g.clone(), n).is_none())
+            .filter(|n| !named(n))
             .collect::<Vec<_>>()
             .join(" and ");
         return Err(vec![

@@ -147,29 +147,32 @@ fn check_nesting(text: &str) -> Result<(), Diagnostic> {
 
 /// An upper bound on the depth of the syntax tree below `p`: each operator of an expression
 /// may add a level (a left-associated sum of n terms is n deep).
+/// The grammar's infix operators (comparisons, `and`/`or`, arithmetic, `^`).
+fn is_binary_op(r: Rule) -> bool {
+    matches!(
+        r,
+        Rule::op_or
+            | Rule::op_and
+            | Rule::op_le
+            | Rule::op_ge
+            | Rule::op_ne
+            | Rule::op_eq
+            | Rule::op_lt
+            | Rule::op_gt
+            | Rule::op_add
+            | Rule::op_sub
+            | Rule::op_mul
+            | Rule::op_div
+            | Rule::op_pow
+    )
+}
+
 fn expr_depth(p: &Pair<Rule>) -> (usize, Span) {
     let mut deepest = (0, span(p));
     let mut ops = 0;
     for c in p.clone().into_inner() {
-        if matches!(
-            c.as_rule(),
-            Rule::op_or
-                | Rule::op_and
-                | Rule::op_le
-                | Rule::op_ge
-                | Rule::op_ne
-                | Rule::op_eq
-                | Rule::op_lt
-                | Rule::op_gt
-                | Rule::op_add
-                | Rule::op_sub
-                | Rule::op_mul
-                | Rule::op_div
-                | Rule::op_pow
-                | Rule::op_neg
-                | Rule::op_not
-                | Rule::unit
-        ) {
+        let r = c.as_rule();
+        if is_binary_op(r) || matches!(r, Rule::op_neg | Rule::op_not | Rule::unit) {
             ops += 1;
         } else {
             let d = expr_depth(&c);

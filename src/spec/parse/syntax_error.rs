@@ -1,8 +1,8 @@
 //! Pest's errors turned into diagnostics that say in words what was expected, where, and
 //! what the text reads like: the other half of the parser.
 
-use super::code_chars;
 use super::grammar::Rule;
+use super::{code_chars, is_binary_op};
 use crate::spec::ast::Span;
 use crate::spec::diag::Diagnostic;
 
@@ -30,20 +30,8 @@ struct Wants {
 impl Wants {
     fn add_rule(&mut self, r: Rule) {
         match r {
-            Rule::op_or
-            | Rule::op_and
-            | Rule::op_le
-            | Rule::op_ge
-            | Rule::op_ne
-            | Rule::op_eq
-            | Rule::op_lt
-            | Rule::op_gt
-            | Rule::op_add
-            | Rule::op_sub
-            | Rule::op_mul
-            | Rule::op_div
-            | Rule::op_pow
-            | Rule::unit => self.operator = true,
+            r if is_binary_op(r) => self.operator = true,
+            Rule::unit => self.operator = true,
             Rule::ident | Rule::ident_list => self.name = true,
             Rule::number
             | Rule::op_neg
