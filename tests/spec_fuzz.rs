@@ -389,7 +389,7 @@ fn long_prefix_chains_are_an_error() {
     let text = format!("{MINIMAL}const c = {}1\n", "-".repeat(20_000));
     let out = rejected(&text);
     assert!(
-        out.contains("expression nested more than 256 levels deep"),
+        out.contains("expression more than 256 operators deep"),
         "{out}"
     );
 }
@@ -401,7 +401,7 @@ fn long_sums_are_an_error() {
     let text = format!("{MINIMAL}const c = {}1\n", "1 + ".repeat(50_000));
     let out = rejected(&text);
     assert!(
-        out.contains("expression nested more than 256 levels deep"),
+        out.contains("expression more than 256 operators deep"),
         "{out}"
     );
     // Just below the limit is fine.
@@ -423,6 +423,34 @@ fn long_definition_chains_are_an_error() {
         out.contains("definitions nest more than 1024 levels deep"),
         "{out}"
     );
+}
+
+/// A chain of 512 functions, each within every limit, nests deeper than the checker's limit
+/// once inlined: the error was found while inlining and dropped with the duplicates
+/// inlining re-finds, so `check` said ok and `compile` printed NaN.
+#[test]
+fn long_function_chains_are_an_error() {
+    let mut text = MINIMAL.replace("dx(u)", "dx(u) + f512(x)");
+    text.push_str("f0(a) = a\n");
+    for i in 1..=512 {
+        text.push_str(&format!("f{i}(a) = f{}(a) + 0\n", i - 1));
+    }
+    let out = rejected(&text);
+    assert!(
+        out.contains("definitions nest more than 1024 levels deep"),
+        "{out}"
+    );
+    assert!(
+        out.contains("-> f512 -> f511 -> f510 -> ... 504 more ... -> f5"),
+        "the chain is elided:\n{out}"
+    );
+    // A chain the checker can expand is fine.
+    let mut ok = MINIMAL.replace("dx(u)", "dx(u) + f100(x)");
+    ok.push_str("f0(a) = a\n");
+    for i in 1..=100 {
+        ok.push_str(&format!("f{i}(a) = f{}(a) + 0\n", i - 1));
+    }
+    assert!(front_end_holds(&ok));
 }
 
 /// A recursive function was accepted: the cycle error found while inlining was dropped

@@ -3,6 +3,8 @@
 //! Constants print with six significant digits so snapshots are stable across platforms;
 //! parentheses appear only where precedence needs them.
 
+use std::collections::HashMap;
+
 use super::Fun;
 use super::deriv::Deriv;
 use super::graph::{Graph, Id, Leaf, Node};
@@ -61,25 +63,13 @@ pub enum Style {
 
 /// Prints `id` in plain math.
 pub fn plain(g: &Graph, id: Id) -> String {
-    Printer {
-        g,
-        style: Style::Plain,
-        exact: false,
-    }
-    .expr(id)
-    .0
+    render(g, id, Style::Plain, false)
 }
 
 /// Prints `id` in plain math with every constant in full (the shortest decimal that reads
 /// back as the same f64), for snapshots that must see any change of a number.
 pub fn plain_exact(g: &Graph, id: Id) -> String {
-    Printer {
-        g,
-        style: Style::Plain,
-        exact: true,
-    }
-    .expr(id)
-    .0
+    render(g, id, Style::Plain, true)
 }
 
 /// `v` in full: Rust's shortest round-trip form, in scientific notation outside
@@ -97,13 +87,58 @@ pub fn fmt_exact(v: f64) -> String {
 
 /// Prints `id` in LaTeX (math mode, no delimiters).
 pub fn latex(g: &Graph, id: Id) -> String {
-    Printer {
-        g,
-        style: Style::Latex,
-        exact: false,
+    render(g, id, Style::Latex, false)
+}
+
+/// Expressions whose written-out tree would have more nodes than this print each shared
+/// subexpression once, as a numbered binding: a graph of n nodes can stand for a tree of
+/// 2^n (`f1 = f0 + f0, f2 = f1 + f1, ...`), whose text would never finish.
+const MAX_TREE_NODES: u64 = 2000;
+
+/// `id` written out as a tree, or — past [`MAX_TREE_NODES`] — as `#k where #1 = ...; ...`,
+/// binding every compound node used more than once (bindings in topological order, so each
+/// names only earlier ones).
+fn render(g: &Graph, id: Id, style: Style, exact: bool) -> String {
+    let reachable = g.reachable(&[id]);
+    let mut size: HashMap<Id, u64> = HashMap::with_capacity(reachable.len());
+    let mut uses: HashMap<Id, u32> = HashMap::with_capacity(reachable.len());
+    for &n in &reachable {
+        let children = g.children(n);
+        let below = children
+            .iter()
+            .map(|c| size[c])
+            .fold(1u64, u64::saturating_add);
+        size.insert(n, below);
+        for c in children {
+            *uses.entry(c).or_default() += 1;
+        }
     }
-    .expr(id)
-    .0
+    let mut p = Printer {
+        g,
+        style,
+        exact,
+        bound: HashMap::new(),
+    };
+    if size[&id] <= MAX_TREE_NODES {
+        return p.expr(id).0;
+    }
+    let mut bindings = Vec::new();
+    for &n in &reachable {
+        if n != id && uses.get(&n).copied().unwrap_or(0) > 1 && !g.children(n).is_empty() {
+            let text = p.expr(n).0;
+            let name = match style {
+                Style::Plain => format!("#{}", bindings.len() + 1),
+                Style::Latex => format!("\\#_{{{}}}", bindings.len() + 1),
+            };
+            bindings.push(format!("{name} = {text}"));
+            p.bound.insert(n, name);
+        }
+    }
+    let (sep, wh) = match style {
+        Style::Plain => ("; ", " where "),
+        Style::Latex => (", \\; ", " \\quad\\text{where } "),
+    };
+    format!("{}{wh}{}", p.expr(id).0, bindings.join(sep))
 }
 
 /// Name of a network leaf in plain form: `zh`, `zh_x`, `u_xt`, and `zh_x(x_front, t)` at a site.
@@ -112,6 +147,7 @@ pub fn leaf_name(g: &Graph, l: Leaf) -> String {
         g,
         style: Style::Plain,
         exact: false,
+        bound: HashMap::new(),
     }
     .leaf(l)
 }
@@ -121,6 +157,8 @@ struct Printer<'a> {
     style: Style,
     /// Constants in full: the shortest text that reads back as the same f64.
     exact: bool,
+    /// Shared subexpressions printed as their names (see [`render`]).
+    bound: HashMap<Id, String>,
 }
 
 fn latex_name(name: &str) -> String {
@@ -192,6 +230,9 @@ impl Printer<'_> {
 
     /// A condition inside an indicator, without its own brackets.
     fn cond(&self, id: Id) -> (String, u8) {
+        if let Some(name) = self.bound.get(&id) {
+            return (name.clone(), P_ATOM);
+        }
         let g = self.g;
         let (and, or, not) = match self.style {
             Style::Plain => (" and ", " or ", "not "),
@@ -225,6 +266,9 @@ impl Printer<'_> {
     }
 
     fn expr(&self, id: Id) -> (String, u8) {
+        if let Some(name) = self.bound.get(&id) {
+            return (name.clone(), P_ATOM);
+        }
         let g = self.g;
         let latex = self.style == Style::Latex;
         match g.node(id) {
@@ -378,4 +422,34 @@ pub fn jets_text(g: &Graph, roots: &[Id]) -> String {
         })
         .collect::<Vec<_>>()
         .join("; ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `f1 = f0 + f0, f2 = f1 + f1, ...`: 60 levels stand for a tree of 2^61 nodes. The
+    /// text binds each level once, in order, and small expressions print as before.
+    #[test]
+    fn a_doubling_chain_prints_each_level_once() {
+        let mut g = Graph::new(vec!["x".into()], vec!["u".into()]);
+        let x = g.coord(0);
+        let c = g.call(Fun::Cos, &[x]);
+        let mut f = c;
+        for _ in 0..60 {
+            f = g.add(f, f);
+        }
+        let text = plain(&g, f);
+        let (root, bindings) = text.split_once(" where ").expect("bindings past the size");
+        assert_eq!(root, "#60 + #60");
+        let bindings: Vec<&str> = bindings.split("; ").collect();
+        assert_eq!(bindings.len(), 60);
+        assert_eq!(bindings[0], "#1 = cos(x)");
+        for (k, b) in bindings.iter().enumerate().skip(1) {
+            assert_eq!(*b, format!("#{} = #{k} + #{k}", k + 1));
+        }
+        let small = g.add(c, c);
+        assert_eq!(plain(&g, small), "cos(x) + cos(x)");
+        assert!(latex(&g, f).starts_with("\\#_{60} + \\#_{60} \\quad\\text{where } \\#_{1} = "));
+    }
 }

@@ -98,6 +98,7 @@ impl LoadError {
 pub fn check_file(file: &SpecFile, base_dir: &Path) -> (Option<Model>, Vec<Diagnostic>) {
     let mut c = Checker::new(file, base_dir);
     let model = c.run();
+    c.diags.extend(c.too_deep.take());
     let has_error = c.diags.iter().any(Diagnostic::is_error);
     (if has_error { None } else { model }, c.diags)
 }
@@ -252,9 +253,11 @@ struct Checker<'a> {
     /// Inlined function calls by callee and argument ids: a chain of functions that each
     /// call the next twice would otherwise be expanded exponentially often.
     inlined: HashMap<(String, Vec<Id>), Id>,
-    /// Current recursion depth of [`Checker::expr`], and whether exceeding it was reported.
+    /// Current recursion depth of [`Checker::expr`], and the error for exceeding it. It is
+    /// kept apart from `diags` until the end: it is found while a function is inlined, where
+    /// the errors found again are dropped as duplicates, and it is not one of them.
     depth: usize,
-    too_deep: bool,
+    too_deep: Option<Diagnostic>,
     /// Placeholders handed out so far, see [`Checker::poison`].
     poisons: usize,
     /// Whether the limit of evaluation sites was reported (once is enough).
@@ -283,7 +286,7 @@ impl<'a> Checker<'a> {
             used_equations: vec![],
             inlined: HashMap::new(),
             depth: 0,
-            too_deep: false,
+            too_deep: None,
             poisons: 0,
             sites_exhausted: false,
         }

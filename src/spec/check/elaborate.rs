@@ -17,10 +17,9 @@ impl<'a> Checker<'a> {
     /// called), so its depth is bounded here, not only per expression by the parser.
     pub(super) fn expr(&mut self, e: &Expr, cx: &Cx) -> Id {
         if self.depth >= MAX_CHECK_DEPTH {
-            if !self.too_deep {
-                self.too_deep = true;
-                let chain = self.stack.join(" -> ");
-                self.err(
+            if self.too_deep.is_none() {
+                let chain = elide_middle(&self.stack, 4);
+                self.too_deep = Some(
                     Diagnostic::error(
                         e.span,
                         format!("definitions nest more than {MAX_CHECK_DEPTH} levels deep"),
@@ -174,4 +173,18 @@ impl<'a> Checker<'a> {
             }
         }
     }
+}
+
+/// `a -> b -> c`, or past `2 * keep` names the first and last `keep` of them around a count
+/// of the rest (a chain 500 deep would otherwise be a line of 500 names).
+fn elide_middle(names: &[String], keep: usize) -> String {
+    if names.len() <= 2 * keep + 1 {
+        return names.join(" -> ");
+    }
+    let rest = names.len() - 2 * keep;
+    format!(
+        "{} -> ... {rest} more ... -> {}",
+        names[..keep].join(" -> "),
+        names[names.len() - keep..].join(" -> ")
+    )
 }

@@ -214,10 +214,10 @@ fn check_depth(p: &Pair<Rule>) -> Result<(), Diagnostic> {
                 start: sp.start,
                 end: sp.start + 1,
             },
-            format!("expression nested more than {MAX_EXPR_DEPTH} levels deep"),
+            format!("expression more than {MAX_EXPR_DEPTH} operators deep"),
         )
-        .label("this expression has too many operators")
-        .help("split it into named definitions (`name = ...`)")),
+        .label("this expression has too many operators in a row or nested")
+        .help("split it into named definitions (`name = ...`); a chain such as `a + b + c` counts one level per operator, as it reads ((a + b) + c)")),
     }
 }
 
