@@ -168,27 +168,28 @@ struct TrainArgs {
     /// Output directory (default: runs/<spec name>-seed<N>).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Seed of initialisation and sampling; part of the run's identity.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Threads for the network and the tape.
-    #[arg(long, default_value_t = 2)]
-    threads: usize,
-    /// Float type of the run.
-    #[arg(long, value_enum, default_value_t = Precision::F32)]
-    precision: Precision,
+    /// Seed of initialisation and sampling; part of the run's identity [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Threads for the network and the tape [default: 2]. Part of the run's identity: the
+    /// sums of a step split over threads round differently.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Float type of the run [default: f32].
+    #[arg(long, value_enum)]
+    precision: Option<Precision>,
     /// Override a named setting of the spec (repeatable), e.g. --set delta="30 deg".
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
-    /// Scale every step and iteration count (1 = the spec as written).
-    #[arg(long, default_value_t = 1.0)]
-    budget: f64,
-    /// Scale every point count (1 = the spec as written).
-    #[arg(long, default_value_t = 1.0)]
-    points: f64,
-    /// Adam steps between checkpoints.
-    #[arg(long, default_value_t = 1000)]
-    checkpoint_every: u64,
+    /// Scale every step and iteration count (1 = the spec as written) [default: 1].
+    #[arg(long)]
+    budget: Option<f64>,
+    /// Scale every point count (1 = the spec as written) [default: 1].
+    #[arg(long)]
+    points: Option<f64>,
+    /// Adam steps between checkpoints [default: 1000].
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
     /// Continue the run in this directory from its last checkpoint.
     #[arg(long, value_name = "DIR")]
     resume: Option<PathBuf>,
@@ -376,37 +377,30 @@ fn exit_code(r: Result<(), String>) -> i32 {
 }
 
 fn train(a: TrainArgs) -> i32 {
-    exit_code((|| -> Result<(), String> {
-        if !(a.budget > 0.0 && a.budget.is_finite()) || !(a.points > 0.0 && a.points.is_finite()) {
+    crate::train::interrupt::install();
+    let code = exit_code(train_run(a));
+    // Stopped by Ctrl-C or `kill` (with a checkpoint): the status a shell expects of it.
+    match crate::train::interrupt::requested() {
+        Some(signal) if code != 0 => signal.exit_code(),
+        _ => code,
+    }
+}
+
+fn train_run(a: TrainArgs) -> Result<(), String> {
+    {
+        let budget = a.budget.unwrap_or(1.0);
+        let points = a.points.unwrap_or(1.0);
+        if !(budget > 0.0 && budget.is_finite()) || !(points > 0.0 && points.is_finite()) {
             return Err("--budget and --points must be positive numbers".into());
         }
-        if a.checkpoint_every == 0 {
+        if a.checkpoint_every == Some(0) {
             return Err("--checkpoint-every must be at least 1".into());
         }
         if a.diagnostics == Some(0) {
             return Err("--diagnostics must be at least 1".into());
         }
         let (settings, out, resume) = match &a.resume {
-            Some(dir) => {
-                // A finished run has nothing left to train; resuming it would rewrite its
-                // summary with an empty one.
-                if dir.join("summary.json").exists() {
-                    return Err(format!(
-                        "cannot resume {}: the run is finished (it has a summary.json); evaluate it with `talus eval {}`",
-                        dir.display(),
-                        dir.display()
-                    ));
-                }
-                let text = std::fs::read_to_string(dir.join("settings.json"))
-                    .map_err(|e| format!("cannot resume {}: {e}", dir.display()))?;
-                let s: Settings = serde_json::from_str(&text).map_err(|e| {
-                    format!(
-                        "cannot resume {}: settings.json is not valid: {e}",
-                        dir.display()
-                    )
-                })?;
-                (s, dir.clone(), true)
-            }
+            Some(dir) => (resumed_settings(&a, dir)?, dir.clone(), true),
             None => {
                 let spec = a
                     .spec
@@ -415,10 +409,11 @@ fn train(a: TrainArgs) -> i32 {
                 let stem = spec
                     .file_stem()
                     .map_or("run".into(), |s| s.to_string_lossy().into_owned());
+                let seed = a.seed.unwrap_or(0);
                 let out = a
                     .out
                     .clone()
-                    .unwrap_or_else(|| PathBuf::from(format!("runs/{stem}-seed{}", a.seed)));
+                    .unwrap_or_else(|| PathBuf::from(format!("runs/{stem}-seed{seed}")));
                 let overrides = parse_sets(&a.sets)?;
                 let s = Settings {
                     spec: spec.display().to_string(),
@@ -427,12 +422,12 @@ fn train(a: TrainArgs) -> i32 {
                         .iter()
                         .map(|o| (o.key.clone(), o.value.clone()))
                         .collect(),
-                    seed: a.seed,
-                    threads: a.threads,
-                    precision: a.precision,
-                    budget: a.budget,
-                    points: a.points,
-                    checkpoint_every: a.checkpoint_every,
+                    seed,
+                    threads: a.threads.unwrap_or(2),
+                    precision: a.precision.unwrap_or(Precision::F32),
+                    budget,
+                    points,
+                    checkpoint_every: a.checkpoint_every.unwrap_or(1000),
                     diagnostics_every: a.diagnostics,
                     keep_checkpoints: a.keep_checkpoints,
                 };
@@ -470,7 +465,97 @@ fn train(a: TrainArgs) -> i32 {
         }
         println!("  wall time {:.1} s", summary.wall_seconds);
         Ok(())
-    })())
+    }
+}
+
+/// The settings of the run in `dir`, which `--resume` continues as it started: a flag that
+/// would change what it computes is refused unless it repeats the run's own value.
+fn resumed_settings(a: &TrainArgs, dir: &Path) -> Result<Settings, String> {
+    let cannot = |why: String| format!("cannot resume {}: {why}", dir.display());
+    // A finished run has nothing left to train; resuming it would rewrite its summary.
+    if dir.join("summary.json").exists() {
+        return Err(cannot(format!(
+            "the run is finished (it has a summary.json); evaluate it with `talus eval {}`",
+            dir.display()
+        )));
+    }
+    let settings_path = dir.join("settings.json");
+    if !settings_path.exists() && dir.join("spec.pinn").exists() {
+        return Err(cannot(
+            "it was never fully created (no settings.json): start it again with `talus train SPEC --out DIR`".into(),
+        ));
+    }
+    let text = std::fs::read_to_string(&settings_path)
+        .map_err(|e| cannot(format!("{}: {e}", settings_path.display())))?;
+    let mut s: Settings = serde_json::from_str(&text)
+        .map_err(|e| cannot(format!("settings.json is not valid: {e}")))?;
+    let mut conflicts = Vec::new();
+    let mut differs = |flag: &str, given: Option<String>, run: String| {
+        if let Some(given) = given
+            && given != run
+        {
+            conflicts.push(format!("{flag} {given} (the run's: {run})"));
+        }
+    };
+    differs("--seed", a.seed.map(|v| v.to_string()), s.seed.to_string());
+    differs(
+        "--threads",
+        a.threads.map(|v| v.to_string()),
+        s.threads.to_string(),
+    );
+    differs(
+        "--precision",
+        a.precision.map(|v| v.to_string()),
+        s.precision.to_string(),
+    );
+    differs(
+        "--budget",
+        a.budget.map(|v| v.to_string()),
+        s.budget.to_string(),
+    );
+    differs(
+        "--points",
+        a.points.map(|v| v.to_string()),
+        s.points.to_string(),
+    );
+    let sets: Vec<String> = s
+        .overrides
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect();
+    if !a.sets.is_empty() && a.sets != sets {
+        let run = if sets.is_empty() {
+            "none".into()
+        } else {
+            sets.join(" ")
+        };
+        conflicts.push(format!("--set {} (the run's: {run})", a.sets.join(" ")));
+    }
+    if let Some(spec) = &a.spec {
+        let same = std::fs::read(spec).ok() == std::fs::read(dir.join("spec.pinn")).ok();
+        if !same {
+            conflicts.push(format!(
+                "{} (the run's spec is its own copy, {})",
+                spec.display(),
+                dir.join("spec.pinn").display()
+            ));
+        }
+    }
+    if !conflicts.is_empty() {
+        return Err(cannot(format!(
+            "a resumed run keeps the settings it started with, and these differ: {}. Leave them out, or start a new run with --out",
+            conflicts.join("; ")
+        )));
+    }
+    // How the run records itself may change on resume.
+    if let Some(n) = a.checkpoint_every {
+        s.checkpoint_every = n;
+    }
+    s.keep_checkpoints |= a.keep_checkpoints;
+    if a.diagnostics.is_some() {
+        s.diagnostics_every = a.diagnostics;
+    }
+    Ok(s)
 }
 
 fn bench(a: BenchArgs) -> i32 {

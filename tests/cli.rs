@@ -394,3 +394,72 @@ fn an_absurd_thread_count_is_refused_before_the_run() {
     assert!(err.contains("--threads must be from 1 to"), "{err}");
     assert!(!dir.exists());
 }
+
+/// `--resume` continues the run as it started: a flag that would change what it computes is
+/// refused with the run's own value, one that repeats it is fine, and a directory whose claim
+/// was killed before its settings.json is reclaimed by a fresh `train`, not a dead end.
+#[test]
+fn resume_refuses_flags_that_change_the_run() {
+    let dir = std::env::temp_dir().join(format!("talus-cli-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("run");
+    std::fs::create_dir_all(&out).unwrap();
+    // What a claim killed after its first file leaves.
+    std::fs::write(out.join("spec.pinn"), "half").unwrap();
+    let o = out.display().to_string();
+    let (code, _, err) = talus(&["train", "--resume", &o]);
+    assert_eq!(code, 1);
+    assert!(err.contains("it was never fully created"), "{err}");
+    let (code, _, err) = talus(&[
+        "train",
+        "tests/specs/tiny.pinn",
+        "--out",
+        &o,
+        "--threads",
+        "1",
+        "--budget",
+        "0.5",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    let (code, _, err) = talus(&[
+        "train", "--resume", &o, "--seed", "7", "--budget", "0.5", "--set", "a=1",
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("--seed 7 (the run's: 0)") && err.contains("--set a=1 (the run's: none)"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("--budget"),
+        "the same budget is no conflict: {err}"
+    );
+    let (code, _, err) = talus(&["train", "--resume", &o, "--threads", "1", "--seed", "0"]);
+    assert_eq!(code, 0, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `f1 = f0 + f0, f2 = f1 + f1, ...`: sixty levels stand for 2^60 terms; `compile` prints
+/// each level once as a binding instead of never finishing.
+#[test]
+fn compile_prints_doubling_definitions_in_linear_size() {
+    let dir = std::env::temp_dir().join(format!("talus-cli-double-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut text = String::from(
+        "domain x in [0, 1], time t in [0, 1]\nnetwork (x, t) -> (u): mlp(hidden = [4])\nf0 = u\n",
+    );
+    for i in 1..=60 {
+        text.push_str(&format!("f{i} = f{} + f{}\n", i - 1, i - 1));
+    }
+    text.push_str("equation e: dt(u) = f60\nloss l on interior(10): e^2\n");
+    let path = dir.join("double.pinn");
+    std::fs::write(&path, text).unwrap();
+    let (code, out, err) = talus(&["compile", &path.display().to_string()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.len() < 100_000, "{} bytes", out.len());
+    assert!(
+        out.contains("residual = u_t - (#59 + #59) where #1 = u + u; #2 = #1 + #1;"),
+        "{out}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

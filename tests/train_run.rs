@@ -92,18 +92,14 @@ fn resumed_run_is_bit_identical() {
         !stopped.join("summary.json").exists(),
         "an interrupted run must not look complete"
     );
-    // A plan that no longer has the checkpoint's step (the stages phase cut to 12 steps
-    // by a smaller budget): refused with what to look at, not a panic on an index.
+    // Another budget is another run: its checkpoint is refused, not continued.
     let shorter = Settings {
         budget: 0.2,
         ..s.clone()
     };
     match run(&shorter, &stopped, true) {
-        Err(e @ TrainError::PastThePlan { .. }) => {
-            assert!(
-                e.to_string().contains("was the spec or --budget changed?"),
-                "{e}"
-            )
+        Err(e @ TrainError::NotThisRun { .. }) => {
+            assert!(e.to_string().contains("is not of this run"), "{e}")
         }
         other => panic!("expected the checkpoint refused, got {other:?}"),
     }
@@ -120,6 +116,72 @@ fn resumed_run_is_bit_identical() {
     assert_eq!(resumed.lbfgs_iterations, whole.lbfgs_iterations);
     assert_eq!(resumed.lbfgs_stops, whole.lbfgs_stops);
     assert_eq!(resumed.final_terms, whole.final_terms);
+}
+
+/// Edits the `checkpoint` object of a checkpoint file.
+fn edit_checkpoint(path: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    edit(&mut v["checkpoint"]);
+    std::fs::write(path, v.to_string()).unwrap();
+}
+
+/// A checkpoint is continued only by its own run, and only with finite parameters: one of
+/// another seed copied in, one whose parameters went NaN, and (for checkpoints without an
+/// identity, as older builds wrote them) one past the plan are each refused with a reason.
+#[test]
+fn a_checkpoint_of_another_run_or_not_finite_is_refused() {
+    let (mine, other) = (tmp("mine"), tmp("other"));
+    let stop = TrainOptions {
+        resume: false,
+        stop_after: Some(55),
+    };
+    let (s, s7) = (settings(5, &[]), settings(7, &[]));
+    let _ = train::<f64>(&load(&s), &s, &spec_text(), &mine, stop);
+    let _ = train::<f64>(&load(&s7), &s7, &spec_text(), &other, stop);
+    let ckpt = mine.join("checkpoint.json");
+    let own = std::fs::read(&ckpt).unwrap();
+
+    std::fs::copy(other.join("checkpoint.json"), &ckpt).unwrap();
+    assert!(matches!(
+        run(&s, &mine, true),
+        Err(TrainError::NotThisRun { .. })
+    ));
+
+    std::fs::write(&ckpt, &own).unwrap();
+    edit_checkpoint(&ckpt, |c| {
+        let params = c["params"].as_str().unwrap();
+        let mut words: Vec<String> = params.split(' ').map(String::from).collect();
+        words[3] = "NaN".into();
+        c["params"] = words.join(" ").into();
+    });
+    match run(&s, &mine, true) {
+        Err(e @ TrainError::SavedState { .. }) => {
+            assert!(e.to_string().contains("parameter 3 is NaN"), "{e}")
+        }
+        other => panic!("expected NaN parameters refused, got {other:?}"),
+    }
+
+    std::fs::write(&ckpt, &own).unwrap();
+    edit_checkpoint(&ckpt, |c| {
+        c["labels"].as_object_mut().unwrap().remove("identity");
+    });
+    let shorter = Settings {
+        budget: 0.2,
+        ..s.clone()
+    };
+    match run(&shorter, &mine, true) {
+        Err(e @ TrainError::PastThePlan { .. }) => {
+            assert!(
+                e.to_string().contains("was the spec or --budget changed?"),
+                "{e}"
+            )
+        }
+        other => panic!("expected the position refused, got {other:?}"),
+    }
+    // The run's own checkpoint, as it was, still resumes.
+    std::fs::write(&ckpt, &own).unwrap();
+    run(&s, &mine, true).unwrap();
 }
 
 fn load(s: &Settings) -> talus::spec::Model {

@@ -58,6 +58,31 @@ pub enum TrainError {
         /// Why, with a leading `: `, or empty.
         detail: String,
     },
+    /// The checkpoint belongs to another run (another spec, seed, precision, budget,
+    /// points or overrides than the directory's settings).
+    #[error(
+        "checkpoint {} is not of this run: it was written under other settings or another spec than the directory's settings.json and spec.pinn",
+        path.display()
+    )]
+    NotThisRun {
+        /// The checkpoint.
+        path: PathBuf,
+    },
+    /// The history beside the checkpoint has fewer rows than the checkpoint recorded.
+    #[error(
+        "{} has {found} rows before step {step}, but the checkpoint there was written after {expected}: the history was lost or edited, so the run cannot continue it",
+        path.display()
+    )]
+    HistoryLost {
+        /// The history file.
+        path: PathBuf,
+        /// Rows found before the checkpoint's step.
+        found: usize,
+        /// Rows the checkpoint recorded.
+        expected: usize,
+        /// The checkpoint's global step.
+        step: u64,
+    },
     /// The weights could not be exported.
     #[error(transparent)]
     Export(#[from] ExportError),
@@ -120,6 +145,23 @@ pub enum TrainError {
     /// The run stopped where it was asked to (a checkpoint was written there).
     #[error("stopped after global step {0}")]
     Stopped(u64),
+    /// SIGINT or SIGTERM asked the run to stop; it did at a step, with a checkpoint.
+    #[error(
+        "interrupted by {signal}: {}; continue with `talus train --resume {}`",
+        match resume_from {
+            Some(g) => format!("the run resumes from its checkpoint at global step {g}"),
+            None => "no checkpoint was reached: the run restarts from its first step".to_string(),
+        },
+        dir.display()
+    )]
+    Interrupted {
+        /// The signal.
+        signal: super::interrupt::Signal,
+        /// The global step of the checkpoint the run resumes from (none yet: from step 0).
+        resume_from: Option<u64>,
+        /// The run's directory.
+        dir: PathBuf,
+    },
 }
 
 impl TrainError {

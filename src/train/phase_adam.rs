@@ -9,6 +9,7 @@ use super::checkpoint::{OptimiserState, Position};
 use super::error::TrainError;
 use super::guard::{GuardEvent, Snapshot, fresh_stream, is_check};
 use super::guard::{describe_event, failed_conditions};
+use super::interrupt;
 use super::progress::term_message;
 use super::schedule::Schedule;
 use super::step::LossRunner;
@@ -100,14 +101,24 @@ impl<F: Float> Trainer<'_, F> {
                     }
                 }
             }
+            // Interrupted, a guarded phase keeps its last checkpoint: the state now has
+            // not passed a check.
+            let signal = interrupt::requested();
             let stop = stop_after == Some(g + 1);
-            if stop || checkpoint_due {
+            if stop || checkpoint_due || (signal.is_some() && guard.is_none()) {
                 last_checkpoint = step;
                 let opt = OptimiserState::Adam(adam.state().clone());
                 self.save(Position { phase: pi, step }, opt)?;
             }
             if stop {
                 return Err(TrainError::Stopped(g + 1));
+            }
+            if let Some(signal) = signal {
+                let at = Position {
+                    phase: pi,
+                    step: last_checkpoint,
+                };
+                return Err(self.interrupted(signal, at));
             }
         }
         self.adam_state = Some(adam.state().clone());

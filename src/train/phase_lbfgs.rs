@@ -5,6 +5,7 @@ use std::cell::RefCell;
 
 use super::checkpoint::Position;
 use super::error::TrainError;
+use super::interrupt;
 use super::lbfgs::{Lbfgs, LbfgsConfig, StopReason};
 use super::trainer::Trainer;
 use crate::exec::{Float, Net};
@@ -54,6 +55,11 @@ impl<F: Float> Trainer<'_, F> {
         let report = opt.minimize_observed(
             &mut params,
             |x, g| {
+                // A stop signal ends the minimisation: every evaluation from then on is
+                // NaN, which L-BFGS refuses at once. The phase is not taken (below).
+                if interrupt::requested().is_some() {
+                    return F::from_f64(f64::NAN);
+                }
                 shadow.set_params(x).expect("same size");
                 let v = runner.evaluate(&shadow, active, window, Some(g));
                 let terms = runner.values.iter().map(|r| r.to_f64()).collect();
@@ -81,6 +87,9 @@ impl<F: Float> Trainer<'_, F> {
                 progress.update(base + it.iteration, msg, false);
             },
         );
+        if let Some(signal) = interrupt::requested() {
+            return Err(self.interrupted(signal, Position { phase: pi, step: 0 }));
+        }
         self.net.set_params(&params)?;
         // The final per-term values on the fixed batch.
         let total = self

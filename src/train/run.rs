@@ -69,7 +69,8 @@ pub fn train<F: Float>(
                 .expect("plain data"),
         }
     };
-    let mut t = Trainer::<F>::new(m, settings, out, phases, &program, start)?;
+    let identity = settings.identity(spec_text);
+    let mut t = Trainer::<F>::new(m, settings, out, phases, &program, identity, start)?;
     t.dir.clear_failed();
     let start = t.start;
     for pi in start.phase..t.phases.len() {

@@ -21,16 +21,16 @@ impl RunDir {
         }
     }
 
-    /// Claims `root` for a fresh run: refused if it holds anything, then created with the
-    /// run's identity (`spec.pinn`, `settings.json`) and its resolved plan (`plan.json`).
+    /// Claims `root` for a fresh run: refused if it holds anything but the remains of a
+    /// claim that was killed half-way, then created with the run's identity (`spec.pinn`,
+    /// `plan.json`, and last `settings.json`, whose presence marks a whole claim).
     pub fn create(
         root: &Path,
         spec_text: &str,
         settings_json: &str,
         plan_json: &str,
     ) -> Result<RunDir, TrainError> {
-        let non_empty = std::fs::read_dir(root).is_ok_and(|mut d| d.next().is_some());
-        if non_empty {
+        if !is_unclaimed(root) {
             return Err(TrainError::OutputNotEmpty(root.to_path_buf()));
         }
         std::fs::create_dir_all(root).map_err(|source| TrainError::Io {
@@ -40,8 +40,8 @@ impl RunDir {
         })?;
         let dir = RunDir::existing(root);
         write_atomic(&dir.spec(), spec_text.as_bytes())?;
-        write_atomic(&dir.settings(), settings_json.as_bytes())?;
         write_atomic(&dir.plan(), plan_json.as_bytes())?;
+        write_atomic(&dir.settings(), settings_json.as_bytes())?;
         Ok(dir)
     }
 
@@ -100,18 +100,37 @@ impl RunDir {
         self.root.join("failed.json")
     }
 
-    /// Copies the latest checkpoint to `checkpoints/<global>.json` (`--keep-checkpoints`).
+    /// Copies the latest checkpoint to `checkpoints/<global>.json` (`--keep-checkpoints`),
+    /// atomically like every other file of the run.
     pub fn keep_checkpoint(&self, global: u64) -> Result<(), TrainError> {
         let dir = self.root.join("checkpoints");
         let kept = dir.join(format!("{global}.json"));
-        std::fs::create_dir_all(&dir)
-            .and_then(|_| std::fs::copy(self.checkpoint(), &kept))
+        let bytes = std::fs::create_dir_all(&dir)
+            .and_then(|_| std::fs::read(self.checkpoint()))
             .map_err(|source| TrainError::Io {
                 action: "keep the checkpoint as",
-                path: kept,
+                path: kept.clone(),
                 source,
             })?;
-        Ok(())
+        Ok(write_atomic(&kept, &bytes)?)
+    }
+
+    /// Removes the temp files of writes a killed process left (`.<name>.tmp-<pid>-<n>`, see
+    /// [`write_atomic`]); the files they were to replace are whole. Called when a run is
+    /// resumed, the only process then writing the directory.
+    pub fn remove_stale_temp_files(&self) {
+        for dir in [self.root.clone(), self.root.join("checkpoints")] {
+            let Ok(entries) = std::fs::read_dir(&dir) else {
+                continue;
+            };
+            for e in entries.flatten() {
+                let name = e.file_name();
+                let name = name.to_string_lossy();
+                if name.starts_with('.') && name.contains(".tmp-") {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
     }
 
     /// Records why the run diverged (the message, and for a non-finite stop the term, phase,
@@ -141,4 +160,19 @@ impl RunDir {
     pub fn clear_failed(&self) {
         let _ = std::fs::remove_file(self.failed());
     }
+}
+
+/// Whether a fresh run may claim `root`: it is absent or empty, or holds only what a claim
+/// killed before its `settings.json` leaves (`spec.pinn`, `plan.json`, temp files).
+fn is_unclaimed(root: &Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(root) else {
+        return true;
+    };
+    entries.flatten().all(|e| {
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        name == "spec.pinn"
+            || name == "plan.json"
+            || (name.starts_with('.') && name.contains(".tmp-"))
+    })
 }

@@ -58,6 +58,26 @@ pub struct Settings {
 }
 
 impl Settings {
+    /// A fingerprint of what the run computes: the spec text as run, the overrides, seed,
+    /// precision, budget and points (not the threads or the bookkeeping, which a resumed
+    /// run may change). A checkpoint carries it, so a checkpoint of another run is refused.
+    /// FNV-1a, 64 bits: stable across builds and platforms, unlike the std hasher.
+    pub fn identity(&self, spec_text: &str) -> String {
+        let what = serde_json::json!([
+            spec_text,
+            self.overrides,
+            self.seed,
+            self.precision,
+            self.budget,
+            self.points
+        ]);
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in what.to_string().bytes() {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        format!("{h:016x}")
+    }
+
     /// The `--set` overrides as the spec loader takes them.
     pub fn overrides(&self) -> Vec<Override> {
         self.overrides

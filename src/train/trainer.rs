@@ -15,6 +15,7 @@ use super::checkpoint::{self, Checkpoint, OptimiserState, Position};
 use super::error::TrainError;
 use super::guard::{GuardCounters, GuardRun};
 use super::history::History;
+use super::interrupt::Signal;
 use super::monitor::Monitors;
 use super::plan::PlannedPhase;
 use super::progress::{Progress, term_message};
@@ -37,6 +38,13 @@ const BALANCE_LABEL: &str = "balance";
 /// Checkpoint label of the counts so far (Adam steps, L-BFGS iterations and stops), so a
 /// resumed run's summary counts the whole run.
 const TALLY_LABEL: &str = "tally";
+/// Checkpoint label of the run's identity ([`Settings::identity`]): a checkpoint from
+/// another run (another seed, spec or budget) is refused, not continued.
+const IDENTITY_LABEL: &str = "identity";
+/// Checkpoint label of the number of history rows at the checkpoint: the history is
+/// written before the checkpoint, so on resume it holds at least these rows, or it was
+/// lost or edited.
+const HISTORY_LABEL: &str = "history_rows";
 
 fn phases_total(phases: &[PlannedPhase]) -> u64 {
     phases.iter().map(PlannedPhase::steps).sum()
@@ -92,6 +100,8 @@ pub(super) struct Trainer<'a, F: Float> {
     started: Instant,
     /// Wall time spent on this run by the processes before this one (resumed runs).
     earlier_seconds: f64,
+    /// [`Settings::identity`] of this run.
+    identity: String,
 }
 
 impl<'a, F: Float> Trainer<'a, F> {
@@ -104,6 +114,7 @@ impl<'a, F: Float> Trainer<'a, F> {
         out: &Path,
         phases: Vec<PlannedPhase>,
         program: &Program,
+        identity: String,
         start: RunStart<'_>,
     ) -> Result<Trainer<'a, F>, TrainError> {
         let par = if settings.threads > 1 {
@@ -148,9 +159,14 @@ impl<'a, F: Float> Trainer<'a, F> {
             tally: Tally::default(),
             started: Instant::now(),
             earlier_seconds: 0.0,
+            identity,
         };
         if resume {
-            t.restore()?;
+            t.dir.remove_stale_temp_files();
+            // A run killed before its first checkpoint starts again from its first step.
+            if t.dir.checkpoint().exists() {
+                t.restore()?;
+            }
         }
         t.runner.set_term_scales(&t.balancer.weights);
         t.progress.resume_at(t.global(t.start));
@@ -167,7 +183,19 @@ impl<'a, F: Float> Trainer<'a, F> {
     /// checkpoint.
     fn restore(&mut self) -> Result<(), TrainError> {
         let m = self.m;
-        let c: Checkpoint<F> = checkpoint::load(&self.dir.checkpoint(), self.net.n_params())?;
+        let path = self.dir.checkpoint();
+        let c: Checkpoint<F> = checkpoint::load(&path, self.net.n_params())?;
+        if let Some(id) = c.labels.get(IDENTITY_LABEL)
+            && *id != self.identity
+        {
+            return Err(TrainError::NotThisRun { path });
+        }
+        if let Some(k) = c.params.iter().position(|v| !v.to_f64().is_finite()) {
+            return Err(TrainError::SavedState {
+                what: "parameter",
+                detail: format!(": parameter {k} is {}", c.params[k].to_f64()),
+            });
+        }
         self.net.set_params(&c.params)?;
         self.rng = TrainRng::from_state(&c.rng)?;
         self.start = self.checked_position(c.position)?;
@@ -201,6 +229,20 @@ impl<'a, F: Float> Trainer<'a, F> {
             .unwrap_or(0.0);
         let upto = self.global(self.start);
         self.history = History::read(History::new(m), &self.dir.history(), upto)?;
+        let expected = c
+            .labels
+            .get(HISTORY_LABEL)
+            .and_then(|v| v.parse::<usize>().ok());
+        if let Some(rows) = expected
+            && self.history.rows.len() != rows
+        {
+            return Err(TrainError::HistoryLost {
+                path: self.dir.history(),
+                found: self.history.rows.len(),
+                expected: rows,
+                step: upto,
+            });
+        }
         if self.balanced && self.dir.balance().exists() {
             self.balance_rows = History::read(History::balance(m), &self.dir.balance(), upto)?;
         }
@@ -230,11 +272,26 @@ impl<'a, F: Float> Trainer<'a, F> {
         }
     }
 
-    /// Writes a checkpoint at `pos` with the optimiser state `opt`, then the tables that
-    /// go with it.
+    /// Writes the tables up to `pos`, then a checkpoint at `pos` with the optimiser state
+    /// `opt`. In this order a kill between the two leaves tables that run past the old
+    /// checkpoint (a resume drops the extra rows), never tables short of the checkpoint.
     pub fn save(&self, pos: Position, opt: OptimiserState<F>) -> Result<(), TrainError> {
+        if self.settings.diagnostics_every.is_some() {
+            self.diagnostics.write(&self.dir.diagnostics())?;
+        }
+        if self.balanced {
+            self.balance_rows.write(&self.dir.balance())?;
+        }
+        self.history.write(&self.dir.history())?;
         let wall = self.earlier_seconds + self.started.elapsed().as_secs_f64();
-        let mut labels = BTreeMap::from([(WALL_LABEL.to_string(), wall.to_string())]);
+        let mut labels = BTreeMap::from([
+            (WALL_LABEL.to_string(), wall.to_string()),
+            (IDENTITY_LABEL.to_string(), self.identity.clone()),
+            (
+                HISTORY_LABEL.to_string(),
+                self.history.rows.len().to_string(),
+            ),
+        ]);
         if self.m.guard.is_some() {
             let json = serde_json::to_string(&self.guard_run.counters).expect("plain data");
             labels.insert(GUARD_LABEL.to_string(), json);
@@ -256,13 +313,7 @@ impl<'a, F: Float> Trainer<'a, F> {
         if self.settings.keep_checkpoints {
             self.dir.keep_checkpoint(self.global(pos))?;
         }
-        if self.settings.diagnostics_every.is_some() {
-            self.diagnostics.write(&self.dir.diagnostics())?;
-        }
-        if self.balanced {
-            self.balance_rows.write(&self.dir.balance())?;
-        }
-        self.history.write(&self.dir.history())
+        Ok(())
     }
 
     /// The end of phase `pi`: its last values shown, and a checkpoint at the next phase's
@@ -294,6 +345,15 @@ impl<'a, F: Float> Trainer<'a, F> {
             },
             carried,
         )
+    }
+
+    /// A stop signal arrived; the run resumes from the checkpoint at `at`, if it has one.
+    pub fn interrupted(&self, signal: Signal, at: Position) -> TrainError {
+        TrainError::Interrupted {
+            signal,
+            resume_from: (self.dir.checkpoint().exists()).then(|| self.global(at)),
+            dir: self.dir.root().to_path_buf(),
+        }
     }
 
     /// The run diverged: the history so far and `failed.json` are written (best effort;

@@ -1,0 +1,171 @@
+//! Fault injection: a `talus train` killed at random moments (SIGKILL: no chance to clean
+//! up) and resumed each time ends with the same history, diagnostics, weights and summary,
+//! byte for byte, as a run never interrupted; so does one stopped by SIGINT, which also
+//! says how to resume and exits 130.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const SPEC: &str = "tests/specs/tiny.pinn";
+/// Small enough for CI, long enough (a few thousand steps) for kills to land mid-run.
+const RUN_FLAGS: [&str; 8] = [
+    "--threads",
+    "1",
+    "--budget",
+    "25",
+    "--checkpoint-every",
+    "7",
+    "--diagnostics",
+    "10",
+];
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("talus-kill-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// `talus train` fresh into `out` if no run was claimed there yet, else `--resume out`.
+fn start(out: &Path) -> Child {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_talus"));
+    if out.join("settings.json").exists() {
+        cmd.args(["train", "--resume", &out.display().to_string()]);
+    } else {
+        cmd.args(["train", SPEC, "--out", &out.display().to_string()]);
+        cmd.args(RUN_FLAGS);
+    }
+    cmd.stdout(Stdio::null()).stderr(Stdio::piped());
+    cmd.spawn().expect("start talus train")
+}
+
+fn run_to_end(out: &Path) -> Duration {
+    let t0 = Instant::now();
+    let child = start(out);
+    let done = child.wait_with_output().expect("wait");
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    t0.elapsed()
+}
+
+/// splitmix64: the kill times are seeded, so a failure repeats.
+fn next(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+fn summary_without_wall(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let o = v.as_object_mut().expect("object");
+    o.remove("wall_seconds");
+    o.remove("total_wall_seconds");
+    v
+}
+
+fn assert_same_run(a: &Path, b: &Path) {
+    for file in ["history.csv", "diagnostics.csv", "weights.safetensors"] {
+        let x = std::fs::read(a.join(file)).expect("reference file");
+        let y = std::fs::read(b.join(file)).expect("interrupted run's file");
+        assert!(x == y, "{file} differs from the uninterrupted run's");
+    }
+    assert_eq!(summary_without_wall(a), summary_without_wall(b));
+    let temps: Vec<String> = std::fs::read_dir(b)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp-"))
+        .collect();
+    assert!(temps.is_empty(), "temp files left behind: {temps:?}");
+}
+
+#[test]
+fn a_run_killed_fifty_times_ends_as_if_never_killed() {
+    let reference = scratch("reference");
+    let whole = run_to_end(&reference);
+
+    let out = scratch("killed");
+    let mut rng = 73;
+    // Each attempt lives a random part of a fortieth of a run, so fifty kills land all
+    // over it: in the claim of the directory, in steps, between a table and its
+    // checkpoint, in L-BFGS and the summary.
+    let span = (whole.as_micros() as u64 / 40).max(2_000);
+    let (mut kills, mut attempts) = (0, 0);
+    while kills < 50 && attempts < 1_000 && !out.join("summary.json").exists() {
+        attempts += 1;
+        let mut child = start(&out);
+        std::thread::sleep(Duration::from_micros(next(&mut rng) % span));
+        if child.try_wait().expect("poll").is_none() {
+            child.kill().expect("SIGKILL");
+            kills += 1;
+        }
+        let status = child.wait().expect("reap");
+        // A child that ended by itself must have succeeded.
+        if status.code().is_some() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+            assert!(status.success(), "attempt {attempts}: {err}");
+        }
+    }
+    assert!(
+        kills >= 50,
+        "only {kills} kills landed in {attempts} attempts ({whole:?} a run)"
+    );
+    if !out.join("summary.json").exists() {
+        run_to_end(&out);
+    }
+    assert_same_run(&reference, &out);
+    let _ = std::fs::remove_dir_all(&reference);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn ctrl_c_writes_a_checkpoint_and_says_how_to_resume() {
+    let reference = scratch("reference-int");
+    let whole = run_to_end(&reference);
+
+    let out = scratch("interrupted");
+    let mut rng = 11;
+    let span = (whole.as_micros() as u64).max(2_000);
+    let mut interrupts = 0;
+    for _ in 0..200 {
+        if out.join("summary.json").exists() || interrupts == 5 {
+            break;
+        }
+        let child = start(&out);
+        std::thread::sleep(Duration::from_micros(next(&mut rng) % span));
+        // SAFETY: a plain kill(2) of our own child.
+        unsafe {
+            libc::kill(child.id() as i32, libc::SIGINT);
+        }
+        let done = child.wait_with_output().expect("wait");
+        let err = String::from_utf8_lossy(&done.stderr);
+        match done.status.code() {
+            Some(0) => {}
+            Some(130) => {
+                interrupts += 1;
+                assert!(err.contains("interrupted by SIGINT"), "{err}");
+                assert!(
+                    err.contains(&format!("talus train --resume {}", out.display())),
+                    "{err}"
+                );
+            }
+            // Before the handler was installed, SIGINT ends the process as usual.
+            None => {}
+            Some(c) => panic!("exit {c}: {err}"),
+        }
+    }
+    assert!(interrupts >= 1, "no SIGINT landed mid-run");
+    if !out.join("summary.json").exists() {
+        run_to_end(&out);
+    }
+    assert_same_run(&reference, &out);
+    let _ = std::fs::remove_dir_all(&reference);
+    let _ = std::fs::remove_dir_all(&out);
+}
