@@ -80,5 +80,25 @@ fn handed_on_checks(model: &Model) -> Vec<Diagnostic> {
     if !roles.is_empty() {
         return roles;
     }
-    crate::fv::model_check::check(model)
+    let mut errors = crate::fv::model_check::check(model);
+    errors.extend(memory_check(model));
+    errors
+}
+
+/// A spec whose smallest run (as written, f32, one thread) would not fit the memory
+/// limit, refused at its largest term. (`train` checks again at its own points, precision
+/// and threads.) A spec that does not compile is reported where it is run.
+fn memory_check(model: &Model) -> Option<Diagnostic> {
+    use crate::train::memory::{estimate, refusal};
+    let program = crate::compile::Program::from_model(model).ok()?;
+    let est = estimate(model, &program, 1.0, 4, 1);
+    let message = refusal(&est)?;
+    let span = (est.largest_term).map_or(crate::spec::ast::Span { start: 0, end: 0 }, |k| {
+        model.losses[k].span
+    });
+    Some(
+        Diagnostic::error(span, message)
+            .label("the term that takes the most")
+            .help("the estimate counts the network's stored jets and the tape's columns at every point of a step"),
+    )
 }

@@ -264,6 +264,13 @@ cases! {
         (9, 28, "a grid needs at least 2 points"),
         (10, 37, "`x_frnt` is not a column of `obs`"),
     ],
+    rows_outside_domain => [(6, 26, "obs_outside.csv:5: `x_front` = 1.6 lies outside the domain of x, [0, 1]")],
+    evaluate_values => [
+        (6, 34, "the edge threshold must be positive"),
+        (6, 45, "the edge grid needs 2 to 10000000 points"),
+        (7, 17, "snapshot time 2 is outside the time domain [0, 1]"),
+    ],
+    no_hidden_layers => [(2, 37, "the network needs at least one hidden layer")],
     several_errors => [
         (4, 24, "undefined name `k`"),
         (6, 31, "a network output `u` cannot appear in a loss weight"),

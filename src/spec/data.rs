@@ -133,6 +133,19 @@ impl Table {
         self.columns.iter().position(|c| c == name)
     }
 
+    /// The rows a selection names: those whose column `by.0` equals one of the values
+    /// `by.1`, in file order, or every row; `None` if the column is not in the table.
+    pub fn select(&self, by: Option<&(String, Vec<f64>)>) -> Option<Vec<usize>> {
+        let Some((col, vals)) = by else {
+            return Some((0..self.rows.len()).collect());
+        };
+        let c = self.column(col)?;
+        let mut rows: Vec<usize> = vals.iter().flat_map(|&v| self.rows_where(c, v)).collect();
+        rows.sort();
+        rows.dedup();
+        Some(rows)
+    }
+
     /// The rows whose `column` equals `value` (to 1e-9 relative).
     pub fn rows_where(&self, column: usize, value: f64) -> Vec<usize> {
         let tol = 1e-9 * value.abs().max(1.0);

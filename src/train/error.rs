@@ -17,6 +17,9 @@ use crate::exec::NetError;
 /// Why a run stopped early.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
+    /// The run would need more memory than the limit (the estimate and limit in words).
+    #[error("{0}")]
+    TooBig(String),
     /// The spec has no phases to run.
     #[error("the spec has no train block: nothing to run")]
     NoTrainBlock,

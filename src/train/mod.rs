@@ -9,6 +9,7 @@
 //! - [`causal`], [`balance`]: causal weights over time slabs of a term, and adaptive term
 //!   weights from gradient norms;
 //! - [`monitor`], [`guard`]: scalars of the fields between steps, and the rollback they drive;
+//! - [`memory`]: what a run will allocate, estimated before anything is;
 //! - [`interrupt`]: SIGINT/SIGTERM stop a run at a step, with a checkpoint;
 //! - [`rng`], [`checkpoint`], [`exact`], [`atomic`], [`export`]: reproducibility and outputs
 //!   (bit-exact float text, files that are whole or absent);
@@ -27,6 +28,7 @@ pub mod guard;
 mod history;
 pub mod interrupt;
 pub mod lbfgs;
+pub mod memory;
 pub mod monitor;
 mod phase_adam;
 mod phase_lbfgs;

@@ -18,6 +18,7 @@
 use std::path::Path;
 
 pub use super::error::TrainError;
+use super::memory;
 use super::plan::{PlannedPhase, plan};
 pub use super::settings::{Precision, Settings};
 pub use super::summary::Summary;
@@ -59,6 +60,14 @@ pub fn train<F: Float>(
         }
     }
     let program = Program::from_model(m)?;
+    let float_bytes = match settings.precision {
+        super::settings::Precision::F32 => 4,
+        super::settings::Precision::F64 => 8,
+    };
+    let est = memory::estimate(m, &program, settings.points, float_bytes, settings.threads);
+    if let Some(why) = memory::refusal(&est) {
+        return Err(TrainError::TooBig(why));
+    }
     let start = if options.resume {
         RunStart::Resume
     } else {

@@ -36,16 +36,9 @@ pub fn selected_rows(m: &Model, sel: &RowSelect) -> Result<Vec<usize>, SampleErr
             ds.name, ds.path_text
         ))
     })?;
-    Ok(match &sel.by {
-        None => (0..table.rows.len()).collect(),
-        Some((col, vals)) => {
-            let c = table.column(col).expect("checked");
-            let mut rows: Vec<usize> = vals.iter().flat_map(|&v| table.rows_where(c, v)).collect();
-            rows.sort();
-            rows.dedup();
-            rows
-        }
-    })
+    Ok(table
+        .select(sel.by.as_ref())
+        .expect("the column was checked"))
 }
 
 /// The graph's data inputs at `rows` of `table`, each row's value `repeat` times in a row

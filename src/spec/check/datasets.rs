@@ -6,9 +6,12 @@ use std::ops::ControlFlow;
 
 use super::Checker;
 use super::settings::{Block, Entry, Key, Kind, Positional};
+use crate::expr::print::fmt_num;
+use crate::expr::{Id, Node};
 use crate::spec::ast::{Expr, ExprKind, Name, Object, SValue, Span};
 use crate::spec::data::Table;
 use crate::spec::diag::{Diagnostic, suggest};
+use crate::spec::model::Coord;
 use crate::spec::model::{Dataset, RowSelect};
 
 /// `csv("path", columns = [...])`: the path is the one value without a key.
@@ -242,4 +245,61 @@ fn column_values(t: &Table, col: usize, name: &str, path: &str) -> String {
         "the values of {name} in {path} are: {}{more}",
         shown.join(", ")
     )
+}
+
+impl Checker<'_> {
+    /// Every selected row where `body` evaluates the network lies in the domain: a site
+    /// coordinate that is a column of the data (`u(x_obs, t)` on rows) takes each row's
+    /// value there, and a value outside the domain would train the network where the spec
+    /// does not define it. The first such value is reported, with its place in the file.
+    pub(super) fn rows_in_domain(&mut self, sel: &RowSelect, body: Id, span: Span) {
+        let ds = &self.datasets[sel.dataset];
+        let Some(table) = &ds.table else {
+            return;
+        };
+        let Some(rows) = table.select(sel.by.as_ref()) else {
+            return;
+        };
+        let mut sites: Vec<u8> = self.g.leaves(&[body]).iter().map(|l| l.site).collect();
+        sites.sort();
+        sites.dedup();
+        for site in sites {
+            let coords = &self.g.sites[site as usize].coords;
+            for (c, &id) in coords.iter().enumerate() {
+                let Node::Input(k) = self.g.node(id) else {
+                    continue;
+                };
+                let name = &self.g.input_names[k as usize];
+                let Some(col) = table.column(name) else {
+                    continue;
+                };
+                let Coord {
+                    name: coord,
+                    lo,
+                    hi,
+                } = &self.coords[c];
+                let outside = rows.iter().find(|&&r| {
+                    let v = table.rows[r][col];
+                    !(v >= *lo && v <= *hi)
+                });
+                if let Some(&r) = outside {
+                    let d = Diagnostic::error(
+                        span,
+                        format!(
+                            "{}:{}: `{name}` = {} lies outside the domain of {coord}, [{}, {}]",
+                            ds.path_text,
+                            table.lines[r],
+                            table.rows[r][col],
+                            fmt_num(*lo),
+                            fmt_num(*hi)
+                        ),
+                    )
+                    .label(format!("the network is evaluated at {name} here"))
+                    .help("every row a term uses must lie in the domain: correct the row, or leave it out of the selection");
+                    self.err(d);
+                    return;
+                }
+            }
+        }
+    }
 }

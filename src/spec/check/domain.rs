@@ -160,6 +160,15 @@ impl<'a> Checker<'a> {
             );
             return None;
         };
+        if hidden.is_empty() {
+            let at = s.span("hidden").unwrap_or(arch.span);
+            self.err(
+                Diagnostic::error(at, "the network needs at least one hidden layer")
+                    .label("no layers: the network would be a linear map of the coordinates")
+                    .help("e.g. hidden = [128; 6]"),
+            );
+            return None;
+        }
         Some(NetworkSpec {
             inputs: (0..inputs.len().min(self.coords.len())).collect(),
             outputs: self.outputs.clone(),

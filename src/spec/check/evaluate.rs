@@ -12,6 +12,7 @@ use std::ops::ControlFlow;
 use super::settings::{Block, Entry, Key, Kind, Positional};
 use super::{Checker, Cx, Symbol, What};
 use crate::expr::Id;
+use crate::expr::print::fmt_num;
 use crate::spec::ast::{self, Expr, ExprKind, Name, Object, SValue, Span};
 use crate::spec::diag::Diagnostic;
 use crate::spec::model::{Evaluation, SolverArg, SolverCall, SolverValue, Truth};
@@ -35,6 +36,9 @@ pub(crate) const DEFAULT_SAMPLES: usize = 101;
 
 /// Most comparison points per time (`samples` to the power of the space coordinates).
 const MAX_TRUTH_POINTS: u64 = 1_000_000;
+
+/// Most points of the edge grid (each evaluated at every time the evaluation asks).
+const MAX_EDGE_GRID: usize = 10_000_000;
 
 /// `edges(field, threshold = ..., grid = ...)`: the field is the one value without a key.
 const EDGES: Block = Block::new(
@@ -106,6 +110,23 @@ impl Checker<'_> {
         });
         if s.given("snapshots") {
             ev.snapshots = s.numbers("snapshots").unwrap_or_default();
+            if let (Some(t), Some(at)) = (self.time, s.span("snapshots")) {
+                let (lo, hi) = (self.coords[t].lo, self.coords[t].hi);
+                if let Some(&bad) = ev.snapshots.iter().find(|&&v| !(v >= lo && v <= hi)) {
+                    self.err(
+                        Diagnostic::error(
+                            at,
+                            format!(
+                                "snapshot time {} is outside the time domain [{}, {}]",
+                                fmt_num(bad),
+                                fmt_num(lo),
+                                fmt_num(hi)
+                            ),
+                        )
+                        .label("the network is only trained within the domain"),
+                    );
+                }
+            }
         }
         if let Some(n) = s.count("samples") {
             ev.samples = n as usize;
@@ -200,9 +221,30 @@ impl Checker<'_> {
         });
         if s.given("threshold") {
             ev.threshold = s.number("threshold").unwrap_or(0.0);
+            if !(ev.threshold > 0.0)
+                && let Some(at) = s.span("threshold")
+            {
+                self.err(
+                    Diagnostic::error(at, "the edge threshold must be positive")
+                        .label("an edge is where the field first exceeds it")
+                        .help("e.g. threshold = 0.025: the edges are the outermost points where the field exceeds 0.025"),
+                );
+            }
         }
         if s.given("grid") {
             ev.grid = s.count("grid").unwrap_or(0) as usize;
+            if !(2..=MAX_EDGE_GRID).contains(&ev.grid)
+                && let Some(at) = s.span("grid")
+            {
+                self.err(
+                    Diagnostic::error(
+                        at,
+                        format!("the edge grid needs 2 to {MAX_EDGE_GRID} points"),
+                    )
+                    .label(format!("grid = {}", ev.grid))
+                    .help("the edges are located to one grid spacing, e.g. grid = 1200"),
+                );
+            }
         }
     }
 

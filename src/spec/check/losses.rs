@@ -109,6 +109,9 @@ impl<'a> Checker<'a> {
             return None;
         }
         self.check_jet_order(b, body.span);
+        if let Some(PointSet::Rows(sel) | PointSet::RowsGrid { sel, .. }) = &ps {
+            self.rows_in_domain(sel, b, body.span);
+        }
         if slices {
             let space = integral.expect("slices terms have a grid coordinate");
             if self.depends_outside_integral(b, space) {
