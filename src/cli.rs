@@ -715,7 +715,12 @@ fn eval(run: &Path) -> i32 {
         }
         Err(e) => {
             eprintln!("error: {e}");
-            1
+            // A run that failed is a failed result, as a collapsed one is.
+            if matches!(e, crate::evaluate::EvalError::RunFailed(_)) {
+                3
+            } else {
+                1
+            }
         }
     }
 }

@@ -463,3 +463,48 @@ fn compile_prints_doubling_definitions_in_linear_size() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The exit codes are the README's table: one command for each.
+#[test]
+fn exit_codes_are_the_readmes() {
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    for row in [
+        "| 0 | done |",
+        "| 1 | bad input",
+        "| 2 | usage",
+        "| 3 | a failed evaluation",
+        "| 130, 143 | training stopped",
+    ] {
+        assert!(readme.contains(row), "README lacks `{row}`");
+    }
+    let dir = std::env::temp_dir().join(format!("talus-cli-codes-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    assert_eq!(talus(&["check", "tests/specs/tiny.pinn"]).0, 0);
+    assert_eq!(
+        talus(&["check", "tests/bad_specs/undefined_name.pinn"]).0,
+        1
+    );
+    assert_eq!(talus(&["check", "--no-such-flag", "x"]).0, 2);
+    // A training that diverges: 1, and its evaluation: 3.
+    let run = dir.join("diverged").display().to_string();
+    let (code, _, err) = talus(&[
+        "train",
+        "tests/specs/tiny.pinn",
+        "--out",
+        &run,
+        "--threads",
+        "1",
+        "--set",
+        "stages.lr=1e30",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("became non-finite"), "{err}");
+    let (code, _, err) = talus(&["eval", &run]);
+    assert_eq!(code, 3, "{err}");
+    assert!(
+        err.contains("the run failed, so there is nothing to score"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -14,6 +14,10 @@ pub enum EvalError {
     /// The run directory cannot be read back.
     #[error(transparent)]
     Run(#[from] RunLoadError),
+    /// Training stopped on a non-finite loss (`failed.json`): its last checkpoint is not
+    /// the run's result, and scoring it would look like one.
+    #[error("the run failed, so there is nothing to score: {0}")]
+    RunFailed(String),
     /// The evaluate block names no field to take edges of.
     #[error("the spec's evaluate block names no edge field: edges(h, ...)")]
     NoEdgeField,

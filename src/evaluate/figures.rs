@@ -127,6 +127,10 @@ pub(super) fn losses(dir: &Path, m: &Model) -> Result<Vec<PathBuf>, EvalError> {
     let mut lines = hist.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // A run stopped before its first step has no losses to draw; the scores stand alone.
+    if rows.is_empty() {
+        return Ok(vec![]);
+    }
     let column = |c: usize| -> Vec<f64> {
         rows.iter()
             .map(|r| r.get(c).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN))

@@ -42,6 +42,14 @@ pub struct Evaluation {
 /// mass and reference comparison if the evaluate block names an edge field, the fields
 /// against their exact solutions if it gives any, and the loss history always.
 pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
+    let failed = crate::train::run_dir::RunDir::existing(dir).failed();
+    if let Ok(text) = std::fs::read_to_string(&failed) {
+        let why = serde_json::from_str::<serde_json::Value>(&text)
+            .ok()
+            .and_then(|v| v["error"].as_str().map(str::to_string))
+            .unwrap_or_else(|| format!("see {}", failed.display()));
+        return Err(EvalError::RunFailed(why));
+    }
     let run = TrainedRun::load(dir)?;
     let m = &run.model;
     if m.evaluation.edge_field.is_none() && m.evaluation.truth.is_empty() {

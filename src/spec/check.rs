@@ -64,8 +64,8 @@ pub fn check_source(src: &Source, base_dir: &Path) -> (Option<Model>, Vec<Diagno
 
 /// Reads, parses and checks a spec file.
 pub fn load(path: &Path) -> Result<(Model, Source, Vec<Diagnostic>), LoadError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| LoadError::Io(format!("cannot read {}: {e}", path.display())))?;
+    let text = super::diag::read_text(path)
+        .map_err(|e| LoadError::Io(e.describe(&path.display().to_string())))?;
     let src = Source::new(path.display().to_string(), text);
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let (model, diags) = check_source(&src, &base);

@@ -45,11 +45,19 @@ impl std::error::Error for DataError {}
 impl Table {
     /// Reads and parses a CSV file.
     pub fn read(path: &Path) -> Result<Table, DataError> {
-        let text = std::fs::read_to_string(path).map_err(|e| DataError {
-            path: path.display().to_string(),
-            line: 0,
-            col: 0,
-            message: format!("cannot read: {e}"),
+        let text = super::diag::read_text(path).map_err(|e| match e {
+            super::diag::ReadError::NotUtf8 { line, col, byte } => DataError {
+                path: path.display().to_string(),
+                line,
+                col,
+                message: format!("not UTF-8 text (byte 0x{byte:02x}); save the file as UTF-8"),
+            },
+            super::diag::ReadError::Io(e) => DataError {
+                path: path.display().to_string(),
+                line: 0,
+                col: 0,
+                message: format!("cannot read: {e}"),
+            },
         })?;
         Table::parse(&path.display().to_string(), &text)
     }
@@ -104,13 +112,17 @@ impl Table {
                     let mut row = Vec::with_capacity(fields.len());
                     for (col, f) in &fields {
                         let v: f64 = f.trim().parse().map_err(|_| {
-                            err(line_no, *col, format!("`{}` is not a number", f.trim()))
+                            err(
+                                line_no,
+                                *col,
+                                format!("`{}` is not a number", shorten(f.trim())),
+                            )
                         })?;
                         if !v.is_finite() {
                             return Err(err(
                                 line_no,
                                 *col,
-                                format!("`{}` is not finite", f.trim()),
+                                format!("`{}` is not finite", shorten(f.trim())),
                             ));
                         }
                         row.push(v);
@@ -167,4 +179,14 @@ fn split_fields(line: &str) -> Vec<(usize, &str)> {
     }
     out.push((line[..start].chars().count() + 1, &line[start..]));
     out
+}
+
+/// A cell as quoted in a message: whole up to 40 characters, else its start and length (a
+/// 10 MB cell is not echoed).
+fn shorten(cell: &str) -> String {
+    const SHOWN: usize = 40;
+    match cell.char_indices().nth(SHOWN) {
+        None => cell.to_string(),
+        Some((cut, _)) => format!("{}... ({} characters)", &cell[..cut], cell.chars().count()),
+    }
 }

@@ -2,6 +2,7 @@
 //! rustc (`--> file.pinn:12:7`, the source line, a caret, a message in words).
 
 use std::fmt::Write;
+use std::path::Path;
 
 use super::ast::Span;
 
@@ -56,6 +57,50 @@ impl Source {
         let (l, c) = self.line_col(offset);
         format!("{}:{l}:{c}", self.path)
     }
+}
+
+/// Why a text file could not be read.
+#[derive(Debug)]
+pub enum ReadError {
+    /// The system's reason.
+    Io(std::io::Error),
+    /// The file is not UTF-8: the place of its first bad byte, and the byte.
+    NotUtf8 {
+        /// 1-based line.
+        line: usize,
+        /// 1-based column (characters).
+        col: usize,
+        /// The byte.
+        byte: u8,
+    },
+}
+
+impl ReadError {
+    /// In words, naming `path` (`spec.pinn:3:14: not UTF-8 text (byte 0xff) ...`), so a
+    /// stray Latin-1 character is found without a hex editor.
+    pub fn describe(&self, path: &str) -> String {
+        match self {
+            ReadError::Io(e) => format!("cannot read {path}: {e}"),
+            ReadError::NotUtf8 { line, col, byte } => format!(
+                "{path}:{line}:{col}: not UTF-8 text (byte 0x{byte:02x}); save the file as UTF-8"
+            ),
+        }
+    }
+}
+
+/// A text file's contents.
+pub fn read_text(path: &Path) -> Result<String, ReadError> {
+    let bytes = std::fs::read(path).map_err(ReadError::Io)?;
+    String::from_utf8(bytes).map_err(|e| {
+        let good = e.utf8_error().valid_up_to();
+        let bytes = e.as_bytes();
+        let before = String::from_utf8_lossy(&bytes[..good]);
+        ReadError::NotUtf8 {
+            line: before.matches('\n').count() + 1,
+            col: before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1,
+            byte: bytes[good],
+        }
+    })
 }
 
 fn floor_char(s: &str, mut i: usize) -> usize {
@@ -147,7 +192,7 @@ impl Diagnostic {
         let width = lines.iter().max().map_or(1, |l| l.to_string().len());
         let pad = " ".repeat(width);
         let mut out = String::new();
-        let _ = writeln!(out, "{kind}: {}", self.message);
+        let _ = writeln!(out, "{kind}: {}", visible(&self.message));
         let _ = writeln!(out, "{pad}--> {}", src.location(self.span.start));
         let _ = writeln!(out, "{pad} |");
         snippet(&mut out, src, self.span, &self.label, '^', width);
@@ -157,10 +202,33 @@ impl Diagnostic {
             snippet(&mut out, src, *span, "", '-', width);
         }
         for h in &self.help {
-            let _ = writeln!(out, "{pad} = help: {h}");
+            let _ = writeln!(out, "{pad} = help: {}", visible(h));
         }
         out
     }
+}
+
+/// `c`, or for a control character its visible symbol (NUL → ␀, CR → ␍, DEL → ␡): a raw one
+/// would move the terminal's cursor or vanish. One character for one, so carets stay aligned.
+fn visible_char(c: char) -> char {
+    match c as u32 {
+        n @ 0..=0x1f => char::from_u32(0x2400 + n).unwrap_or('?'),
+        0x7f => '\u{2421}',
+        _ => c,
+    }
+}
+
+/// [`visible_char`] over a text (tabs and newlines of messages are kept).
+fn visible(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c == '\n' || c == '\t' {
+                c
+            } else {
+                visible_char(c)
+            }
+        })
+        .collect()
 }
 
 /// Source lines longer than this are shown as a window around the caret.
@@ -171,7 +239,7 @@ fn snippet(out: &mut String, src: &Source, span: Span, label: &str, mark: char, 
     let chars: Vec<char> = src
         .line(line)
         .chars()
-        .map(|c| if c == '\t' { ' ' } else { c })
+        .map(|c| if c == '\t' { ' ' } else { visible_char(c) })
         .collect();
     let pad = " ".repeat(width);
     // Underline to the span's end or the end of this line, at least one caret.
@@ -200,17 +268,29 @@ fn snippet(out: &mut String, src: &Source, span: Span, label: &str, mark: char, 
     let n = n.min((end + 1).saturating_sub(col)).max(1);
     let marks: String = std::iter::repeat_n(mark, n).collect();
     let sep = if label.is_empty() { "" } else { " " };
+    let label = visible(label);
     let _ = writeln!(out, "{pad} | {}{marks}{sep}{label}", " ".repeat(caret_at));
 }
 
-/// Renders several diagnostics, errors and warnings in source order, with a closing count.
+/// Most diagnostics [`render_all`] shows; the rest are counted.
+pub const MAX_SHOWN_ERRORS: usize = 100;
+
+/// Renders several diagnostics, errors and warnings in source order (the first
+/// [`MAX_SHOWN_ERRORS`] of them), with a closing count.
 pub fn render_all(diags: &[Diagnostic], src: &Source) -> String {
     let mut sorted: Vec<&Diagnostic> = diags.iter().collect();
     sorted.sort_by_key(|d| (d.span.start, d.span.end));
     let mut out = String::new();
-    for d in &sorted {
+    for d in sorted.iter().take(MAX_SHOWN_ERRORS) {
         out.push_str(&d.render(src));
         out.push('\n');
+    }
+    if sorted.len() > MAX_SHOWN_ERRORS {
+        let _ = writeln!(
+            out,
+            "... and {} more not shown\n",
+            sorted.len() - MAX_SHOWN_ERRORS
+        );
     }
     let errors = diags.iter().filter(|d| d.is_error()).count();
     if errors > 0 {

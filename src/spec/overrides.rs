@@ -483,8 +483,8 @@ fn parse_with(
     overrides: &[Override],
 ) -> Result<(SpecFile, super::Source), super::LoadError> {
     use super::{LoadError, Source};
-    let mut text = std::fs::read_to_string(path)
-        .map_err(|e| LoadError::Io(format!("cannot read {}: {e}", path.display())))?;
+    let mut text = super::diag::read_text(path)
+        .map_err(|e| LoadError::Io(e.describe(&path.display().to_string())))?;
     let shown = path.display().to_string();
     let mut file = match super::parse::parse(&text) {
         Ok(f) => f,

@@ -20,6 +20,21 @@ pub enum TrainError {
     /// The run would need more memory than the limit (the estimate and limit in words).
     #[error("{0}")]
     TooBig(String),
+    /// `--budget` makes a phase longer than any run could be.
+    #[error(
+        "--budget {} makes phase `{phase}` {} steps long, more than the limit of {} steps a phase",
+        crate::expr::print::fmt_num(*budget),
+        crate::expr::print::fmt_num(*steps as f64),
+        crate::expr::print::fmt_num(super::plan::MAX_PHASE_STEPS as f64)
+    )]
+    TooLong {
+        /// The phase.
+        phase: String,
+        /// Its steps after the budget.
+        steps: u64,
+        /// The budget.
+        budget: f64,
+    },
     /// The spec has no phases to run.
     #[error("the spec has no train block: nothing to run")]
     NoTrainBlock,

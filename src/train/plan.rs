@@ -69,6 +69,10 @@ impl PlannedPhase {
     }
 }
 
+/// Most steps (or iterations) of one phase after `--budget`: a billion Adam steps of the
+/// smallest network take days.
+pub const MAX_PHASE_STEPS: u64 = 1_000_000_000;
+
 /// Scales a count by the budget; never below 1 so every stage still runs.
 pub fn scale(n: u64, budget: f64) -> u64 {
     ((n as f64 * budget).round() as u64).max(1)

@@ -19,7 +19,7 @@ use std::path::Path;
 
 pub use super::error::TrainError;
 use super::memory;
-use super::plan::{PlannedPhase, plan};
+use super::plan::{MAX_PHASE_STEPS, PlannedPhase, plan};
 pub use super::settings::{Precision, Settings};
 pub use super::summary::Summary;
 use super::trainer::{RunStart, Trainer};
@@ -51,6 +51,14 @@ pub fn train<F: Float>(
     let phases = plan(m, settings.budget);
     if phases.is_empty() {
         return Err(TrainError::NoTrainBlock);
+    }
+    // A budget of 1e300 saturates every count to u64::MAX: a run that never ends.
+    if let Some(p) = phases.iter().find(|p| p.steps() > MAX_PHASE_STEPS) {
+        return Err(TrainError::TooLong {
+            phase: m.phases[p.phase].name.clone(),
+            steps: p.steps(),
+            budget: settings.budget,
+        });
     }
     for p in &m.phases {
         for &k in &p.losses {

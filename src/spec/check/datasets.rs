@@ -10,7 +10,7 @@ use crate::expr::print::fmt_num;
 use crate::expr::{Id, Node};
 use crate::spec::ast::{Expr, ExprKind, Name, Object, SValue, Span};
 use crate::spec::data::Table;
-use crate::spec::diag::{Diagnostic, suggest};
+use crate::spec::diag::{Diagnostic, ReadError, suggest};
 use crate::spec::model::Coord;
 use crate::spec::model::{Dataset, RowSelect};
 
@@ -62,7 +62,7 @@ impl<'a> Checker<'a> {
         let mut table = None;
         // Messages name the file as written in the spec: the resolved path depends on where
         // the spec was loaded from, and diagnostics must read the same on every machine.
-        match std::fs::read_to_string(&resolved) {
+        match crate::spec::diag::read_text(&resolved) {
             Ok(text) => match Table::parse(&path_text, &text) {
                 Ok(t) => {
                     for n in declared.iter().flatten() {
@@ -92,7 +92,7 @@ impl<'a> Checker<'a> {
                     );
                 }
             },
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => {
                 self.err(
                     Diagnostic::warning(path_span, format!("data file {path_text} does not exist"))
                         .label("referenced here")
@@ -102,8 +102,11 @@ impl<'a> Checker<'a> {
             }
             Err(e) => {
                 self.err(
-                    Diagnostic::error(path_span, format!("cannot read data file {path_text}: {e}"))
-                        .label("this file"),
+                    Diagnostic::error(
+                        path_span,
+                        format!("cannot read data: {}", e.describe(&path_text)),
+                    )
+                    .label("this file"),
                 );
             }
         }

@@ -6,6 +6,7 @@ use super::{Checker, Cx, Symbol, What};
 use crate::expr::builtins::{BUILTINS, FORMS};
 use crate::expr::{Deriv, Fun, Id, MAX_SITES};
 use crate::spec::ast::{Item, Name, Span};
+use crate::spec::diag::MAX_SHOWN_ERRORS;
 use crate::spec::diag::{Diagnostic, suggest_fitting};
 
 impl<'a> Checker<'a> {
@@ -147,7 +148,13 @@ impl<'a> Checker<'a> {
             }
             return;
         }
-        let cands = self.candidates(cx, call_args);
+        // Suggestions weigh every name the spec declares; past the errors anyone reads,
+        // ten thousand of them would make checking quadratic.
+        let cands = if self.diags.len() < MAX_SHOWN_ERRORS {
+            self.candidates(cx, call_args)
+        } else {
+            vec![]
+        };
         let mut d = if let Some(ds) = cx.columns {
             let ds = &self.datasets[ds];
             Diagnostic::error(
