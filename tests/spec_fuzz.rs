@@ -1,5 +1,6 @@
 //! The spec front end never panics: whatever the text, parsing and checking end in a model
-//! or in at least one error whose span lies within the text and renders.
+//! or in at least one error whose span lies within the text and renders, and a model
+//! compiles to tapes (or says why not) and prints.
 //!
 //! Property tests feed it random bytes, random printable text, random sequences of the
 //! language's own tokens, and random mutations of the reference spec (deleted spans,
@@ -58,6 +59,14 @@ fn front_end_holds(text: &str) -> bool {
     // Deterministic: the checker's hash maps are seeded anew on every run.
     let (_, again) = check_source(&src, &specs_dir());
     assert_eq!(render_all(&again, &src), all);
+    // What checks also compiles to tapes, or says why not, and prints: the rest of the
+    // front end a spec goes through before any training.
+    if let Some(m) = &model {
+        let _ = talus::compile::Program::from_model(m);
+        let report =
+            talus::compile::report::compile_report(m, talus::compile::report::Format::Plain);
+        assert!(report.contains("jet set"), "{report}");
+    }
     model.is_some()
 }
 

@@ -1,0 +1,100 @@
+//! The CSV reader never panics: whatever the bytes, a table whose rows all have one finite
+//! number per column, or an error whose line and column lie within the text. Random bytes,
+//! random cells, and mutations of a real record (the test fixture) are fed to it. For a
+//! longer hunt: `TALUS_FUZZ_SCALE=50 TALUS_FUZZ_SEED=3 cargo test --release --test csv_fuzz`.
+
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngSeed};
+use talus::spec::data::Table;
+
+fn config(cases: u32) -> Config {
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<u64>().ok());
+    let scale = env("TALUS_FUZZ_SCALE").unwrap_or(1).max(1) as u32;
+    Config {
+        cases: cases.saturating_mul(scale),
+        failure_persistence: None,
+        rng_seed: RngSeed::Fixed(env("TALUS_FUZZ_SEED").unwrap_or(0xc5f)),
+        ..Config::default()
+    }
+}
+
+const RECORD: &str = include_str!("specs/tiny_obs.csv");
+
+/// The reader's promise for `text`.
+fn reader_holds(text: &str) {
+    match Table::parse("fuzz.csv", text) {
+        Ok(t) => {
+            assert!(!t.columns.is_empty());
+            assert_eq!(t.rows.len(), t.lines.len());
+            for (row, &line) in t.rows.iter().zip(&t.lines) {
+                assert_eq!(row.len(), t.columns.len(), "line {line}");
+                assert!(row.iter().all(|v| v.is_finite()), "line {line}: {row:?}");
+                assert!(line >= 1 && line <= text.lines().count());
+            }
+        }
+        Err(e) => {
+            let lines = text.lines().count().max(1);
+            assert!(e.line <= lines, "line {} of {lines}: {e}", e.line);
+            if e.line > 0 {
+                let width = text
+                    .lines()
+                    .nth(e.line - 1)
+                    .map_or(0, |l| l.chars().count());
+                assert!(e.col <= width + 1, "col {} of {width}: {e}", e.col);
+            }
+            // Messages are bounded, whatever the cell.
+            assert!(e.to_string().len() < 400, "{e}");
+        }
+    }
+}
+
+fn cell() -> impl Strategy<Value = String> {
+    prop_oneof![
+        any::<f64>().prop_map(|v| v.to_string()),
+        "[-+]?[0-9]{0,4}(\\.[0-9]{0,3})?([eE][-+]?[0-9]{1,3})?",
+        Just(String::new()),
+        Just("nan".into()),
+        Just("inf".into()),
+        Just(" 1 ".into()),
+        Just("\u{feff}t".into()),
+        "[a-z_,\"#\r\t ]{0,6}",
+    ]
+}
+
+fn table() -> impl Strategy<Value = String> {
+    (
+        1usize..5,
+        prop::collection::vec(prop::collection::vec(cell(), 0..6), 0..8),
+    )
+        .prop_map(|(cols, rows)| {
+            let header: Vec<String> = (0..cols).map(|c| format!("c{c}")).collect();
+            let mut text = header.join(",") + "\n";
+            for r in rows {
+                text.push_str(&r.join(","));
+                text.push('\n');
+            }
+            text
+        })
+}
+
+proptest! {
+    #![proptest_config(config(3000))]
+
+    #[test]
+    fn random_bytes(bytes in prop::collection::vec(any::<u8>(), 0..200)) {
+        reader_holds(&String::from_utf8_lossy(&bytes));
+    }
+
+    #[test]
+    fn random_tables(text in table()) {
+        reader_holds(&text);
+    }
+
+    #[test]
+    fn mutated_records(at in 0usize..RECORD.len(), len in 0usize..12, insert in cell()) {
+        let at = (0..=at).rev().find(|&i| RECORD.is_char_boundary(i)).unwrap_or(0);
+        let end = (at + len..=RECORD.len()).find(|&i| RECORD.is_char_boundary(i)).unwrap_or(RECORD.len());
+        let text = format!("{}{insert}{}", &RECORD[..at], &RECORD[end..]);
+        reader_holds(&text);
+    }
+}
