@@ -3,19 +3,13 @@
 //! random cells, and mutations of a real record (the test fixture) are fed to it. For a
 //! longer hunt: `TALUS_FUZZ_SCALE=50 TALUS_FUZZ_SEED=3 cargo test --release --test csv_fuzz`.
 
+mod common;
+
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 use talus::spec::data::Table;
 
-fn config(cases: u32) -> Config {
-    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<u64>().ok());
-    let scale = env("TALUS_FUZZ_SCALE").unwrap_or(1).max(1) as u32;
-    Config {
-        cases: cases.saturating_mul(scale),
-        failure_persistence: None,
-        rng_seed: RngSeed::Fixed(env("TALUS_FUZZ_SEED").unwrap_or(0xc5f)),
-        ..Config::default()
-    }
+fn config(cases: u32) -> proptest::test_runner::Config {
+    common::fuzz_config(cases, 0xc5f)
 }
 
 const RECORD: &str = include_str!("specs/tiny_obs.csv");

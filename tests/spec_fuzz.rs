@@ -7,10 +7,11 @@
 //! duplicated lines, swapped tokens, inserted punctuation/keywords/numbers, truncation). The
 //! inputs that once crashed it are kept below as plain regression tests.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 use talus::load::check_source;
 use talus::spec::Source;
 use talus::spec::diag::render_all;
@@ -70,19 +71,11 @@ fn front_end_holds(text: &str) -> bool {
     model.is_some()
 }
 
-/// A fixed seed and case count, so CI runs the same inputs every time. For a longer hunt,
+/// The fuzzers' configuration (`tests/common`): for a longer hunt,
 /// `TALUS_FUZZ_SCALE=20 TALUS_FUZZ_SEED=7 cargo test --release --test spec_fuzz` runs twenty
 /// times as many cases from another seed.
-fn config(cases: u32) -> Config {
-    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<u64>().ok());
-    let scale = env("TALUS_FUZZ_SCALE").unwrap_or(1).max(1) as u32;
-    Config {
-        cases: cases.saturating_mul(scale),
-        // Failing inputs become regression tests below, not files next to this one.
-        failure_persistence: None,
-        rng_seed: RngSeed::Fixed(env("TALUS_FUZZ_SEED").unwrap_or(0x7a15)),
-        ..Config::default()
-    }
+fn config(cases: u32) -> proptest::test_runner::Config {
+    common::fuzz_config(cases, 0x7a15)
 }
 
 /// Pieces of the language, for token soups and insertions.

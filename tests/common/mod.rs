@@ -104,3 +104,18 @@ pub fn predict_rows(
         })
         .collect()
 }
+
+/// A fuzzer's proptest configuration: a fixed seed and case count, so CI runs the same inputs
+/// every time; `TALUS_FUZZ_SCALE=k` runs k times as many, `TALUS_FUZZ_SEED=s` from another
+/// seed (a longer hunt).
+pub fn fuzz_config(cases: u32, seed: u64) -> proptest::test_runner::Config {
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<u64>().ok());
+    let scale = env("TALUS_FUZZ_SCALE").unwrap_or(1).max(1) as u32;
+    proptest::test_runner::Config {
+        cases: cases.saturating_mul(scale),
+        // Failing inputs become regression tests, not files next to the fuzzer.
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(env("TALUS_FUZZ_SEED").unwrap_or(seed)),
+        ..proptest::test_runner::Config::default()
+    }
+}
