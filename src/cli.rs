@@ -485,6 +485,13 @@ fn resumed_settings(a: &TrainArgs, dir: &Path) -> Result<Settings, String> {
             "it was never fully created (no settings.json): start it again with `talus train SPEC --out DIR`".into(),
         ));
     }
+    if !settings_path.exists() {
+        return Err(cannot(format!(
+            "{} holds no run (no settings.json); start one with `talus train SPEC --out {}`",
+            dir.display(),
+            dir.display()
+        )));
+    }
     let text = std::fs::read_to_string(&settings_path)
         .map_err(|e| cannot(format!("{}: {e}", settings_path.display())))?;
     let mut s: Settings = serde_json::from_str(&text)
