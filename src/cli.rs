@@ -74,10 +74,10 @@ struct SweepArgs {
     #[arg(long)]
     threads: Option<usize>,
     /// Scale every step count (default: the study's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     budget: Option<f64>,
     /// Scale every point count (default: the study's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     points: Option<f64>,
     /// Use seeds 0..K instead of the study's.
     #[arg(long, value_name = "K")]
@@ -182,10 +182,10 @@ struct TrainArgs {
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
     /// Scale every step and iteration count (1 = the spec as written) [default: 1].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     budget: Option<f64>,
     /// Scale every point count (1 = the spec as written) [default: 1].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     points: Option<f64>,
     /// Adam steps between checkpoints [default: 1000].
     #[arg(long)]
@@ -214,7 +214,7 @@ struct BenchArgs {
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
     /// Scale every point count.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     points: f64,
     /// Timed steps.
     #[arg(long, default_value_t = 20)]

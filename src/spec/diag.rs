@@ -14,7 +14,12 @@ pub struct Source {
     /// The text.
     pub text: String,
     line_starts: Vec<usize>,
+    /// Where the `--set` overrides appended to the text begin (see `overrides.rs`).
+    overrides_from: Option<usize>,
 }
+
+/// The line `overrides.rs` puts between a spec's text and the `--set` lines it appends.
+pub const OVERRIDES_MARKER: &str = "\n# ---- overrides from the command line ----\n";
 
 impl Source {
     /// Wraps a text.
@@ -22,10 +27,12 @@ impl Source {
         let text = text.into();
         let mut line_starts = vec![0];
         line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
+        let overrides_from = text.find(OVERRIDES_MARKER);
         Source {
             path: path.into(),
             text,
             line_starts,
+            overrides_from,
         }
     }
 
@@ -52,10 +59,15 @@ impl Source {
         self.text[start..end].trim_end_matches('\r')
     }
 
-    /// `path:line:col` of a byte offset.
+    /// `path:line:col` of a byte offset; in a `--set` override, said so (the line is the
+    /// one the override is shown as, past the end of the file).
     pub fn location(&self, offset: usize) -> String {
         let (l, c) = self.line_col(offset);
-        format!("{}:{l}:{c}", self.path)
+        if self.overrides_from.is_some_and(|at| offset > at) {
+            format!("{}:{l}:{c} (a --set of the command line)", self.path)
+        } else {
+            format!("{}:{l}:{c}", self.path)
+        }
     }
 }
 

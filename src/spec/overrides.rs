@@ -103,7 +103,7 @@ pub fn apply(
 ) -> Result<(), Vec<Diagnostic>> {
     let mut errors = vec![];
     if !overrides.is_empty() {
-        text.push_str("\n# ---- overrides from the command line ----\n");
+        text.push_str(super::diag::OVERRIDES_MARKER);
     }
     for o in overrides {
         let line_start = text.len();
