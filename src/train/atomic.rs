@@ -69,6 +69,12 @@ pub fn write_atomic_with(
     result.map_err(fail)
 }
 
+/// Whether a file name is one of [`write_atomic_with`]'s temp files (`.<name>.tmp-<pid>-<n>`),
+/// which only a killed writer leaves behind.
+pub fn is_temp_name(name: &str) -> bool {
+    name.starts_with('.') && name.contains(".tmp-")
+}
+
 #[cfg(unix)]
 fn sync_dir(dir: &Path) -> io::Result<()> {
     File::open(dir)?.sync_all()

@@ -56,8 +56,7 @@ pub fn bytes_text(b: f64) -> String {
 
 /// Points a term draws per step at point scale `points` (data terms: their rows, at most).
 fn term_points(m: &Model, points: &PointSet, scale: f64) -> f64 {
-    // As the sampler scales a count: rounded, at least one.
-    let scaled = |n: usize| (n as f64 * scale).round().max(1.0);
+    let scaled = |n: usize| super::sample::scaled(n, scale) as f64;
     let rows = |sel: &crate::spec::model::RowSelect| {
         (m.datasets[sel.dataset].table.as_ref()).map_or(0.0, |t| t.rows.len() as f64)
     };

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::atomic::write_atomic;
+use super::atomic::{is_temp_name, write_atomic};
 use super::error::TrainError;
 
 /// The directory of one run.
@@ -126,7 +126,7 @@ impl RunDir {
             for e in entries.flatten() {
                 let name = e.file_name();
                 let name = name.to_string_lossy();
-                if name.starts_with('.') && name.contains(".tmp-") {
+                if is_temp_name(&name) {
                     let _ = std::fs::remove_file(e.path());
                 }
             }
@@ -171,8 +171,6 @@ fn is_unclaimed(root: &Path) -> bool {
     entries.flatten().all(|e| {
         let name = e.file_name();
         let name = name.to_string_lossy();
-        name == "spec.pinn"
-            || name == "plan.json"
-            || (name.starts_with('.') && name.contains(".tmp-"))
+        name == "spec.pinn" || name == "plan.json" || is_temp_name(&name)
     })
 }
