@@ -50,9 +50,7 @@ fn bad_csv_files() {
         std::fs::copy(&f, dir.join("obs.csv")).unwrap();
         let (code, text) = run(&["check", "tiny.pinn"], &dir);
         assert_eq!(code == 0, name.ends_with("_accepted"), "{name}: {text}");
-        if code != 0 {
-            insta::assert_snapshot!(format!("csv_{name}"), text);
-        }
+        insta::assert_snapshot!(format!("csv_{name}"), text);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

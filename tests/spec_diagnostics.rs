@@ -265,6 +265,12 @@ cases! {
         (10, 37, "`x_frnt` is not a column of `obs`"),
     ],
     rows_outside_domain => [(6, 26, "obs_outside.csv:5: `x_front` = 1.6 lies outside the domain of x, [0, 1]")],
+    rows_grid_outside => [(6, 34, "obs_outside.csv:5: `t` = 1 lies outside the domain of t, [0, 0.8]")],
+    rows_key_conflict => [
+        (3, 79, "obs_key_conflict.csv:4 and obs_key_conflict.csv:6 both have t = 0.5 but give x_front = 0.4 and 0.45"),
+        (4, 47, "key column `tau` is not in obs_key_conflict.csv"),
+    ],
+    rows_conflict => [(6, 26, "obs_conflict.csv:4 and obs_conflict.csv:6 conflict: both put the network at t = 0.2, x_obs = 0.5 but give u_obs = 0.479426 and 0.5")],
     evaluate_values => [
         (6, 34, "the edge threshold must be positive"),
         (6, 45, "the edge grid needs 2 to 10000000 points"),

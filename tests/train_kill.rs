@@ -169,3 +169,38 @@ fn ctrl_c_writes_a_checkpoint_and_says_how_to_resume() {
     let _ = std::fs::remove_dir_all(&reference);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn a_directory_in_use_is_refused_to_a_second_process() {
+    let out = scratch("in-use");
+    let mut first = start(&out);
+    let t0 = Instant::now();
+    while !out.join("settings.json").exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no claim in a minute"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let dir = out.display().to_string();
+    for (args, refusal) in [
+        (vec!["train", "--resume", &dir], "is in use"),
+        (vec!["train", SPEC, "--out", &dir], "already exists"),
+    ] {
+        let second = Command::new(env!("CARGO_BIN_EXE_talus"))
+            .args(&args)
+            .output()
+            .expect("run the second talus");
+        let err = String::from_utf8_lossy(&second.stderr);
+        assert_eq!(second.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(refusal), "{args:?}: {err}");
+    }
+    assert!(
+        first.try_wait().expect("poll").is_none(),
+        "the first run ended before the second process was tried: the test proves nothing"
+    );
+    let status = first.wait().expect("wait");
+    assert!(status.success());
+    assert!(out.join("summary.json").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -44,6 +44,12 @@ pub enum TrainError {
         .0.display()
     )]
     OutputNotEmpty(PathBuf),
+    /// Another process trains in the directory (it holds the run's lock).
+    #[error(
+        "{} is in use: another talus process is training there; wait for it to finish or stop it first",
+        .0.display()
+    )]
+    InUse(PathBuf),
     /// The model does not compile to a program the engine runs.
     #[error(transparent)]
     Compile(#[from] CompileError),

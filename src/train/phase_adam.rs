@@ -198,7 +198,7 @@ impl<F: Float> Trainer<'_, F> {
             g + 1,
             || {
                 let mut msg = format!(
-                    "{} w={window} {}",
+                    "{} w={window:.3} {}",
                     phase.name,
                     term_message(m, values, active)
                 );

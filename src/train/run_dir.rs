@@ -2,23 +2,40 @@
 //! directory, and the markers of a run that stopped (`failed.json`) or kept its checkpoints.
 //! What the files hold is written by their owners (history, checkpoint, export, the run).
 
+use std::fs::{File, TryLockError};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use super::atomic::{is_temp_name, write_atomic};
 use super::error::TrainError;
+
+/// The lock file of a run directory: the process that trains there holds an exclusive
+/// lock on it, which the system releases however the process ends.
+const LOCK: &str = ".lock";
 
 /// The directory of one run.
 #[derive(Clone, Debug)]
 pub struct RunDir {
     root: PathBuf,
+    /// The run's lock, while this process trains in the directory.
+    lock: Option<Arc<File>>,
 }
 
 impl RunDir {
-    /// A directory that already holds a run (to resume or to read).
+    /// A directory that already holds a run, to read.
     pub fn existing(root: &Path) -> RunDir {
         RunDir {
             root: root.to_path_buf(),
+            lock: None,
         }
+    }
+
+    /// A directory that holds a run, to continue it: refused while another process trains
+    /// there, since two writers would interleave its checkpoints and history.
+    pub fn resumed(root: &Path) -> Result<RunDir, TrainError> {
+        let mut dir = RunDir::existing(root);
+        dir.lock = Some(lock(root)?);
+        Ok(dir)
     }
 
     /// Claims `root` for a fresh run: refused if it holds anything but the remains of a
@@ -38,7 +55,11 @@ impl RunDir {
             path: root.to_path_buf(),
             source,
         })?;
-        let dir = RunDir::existing(root);
+        let dir = RunDir::resumed(root)?;
+        // Another process may have claimed the directory between the look and the lock.
+        if !is_unclaimed(root) {
+            return Err(TrainError::OutputNotEmpty(root.to_path_buf()));
+        }
         write_atomic(&dir.spec(), spec_text.as_bytes())?;
         write_atomic(&dir.plan(), plan_json.as_bytes())?;
         write_atomic(&dir.settings(), settings_json.as_bytes())?;
@@ -171,6 +192,27 @@ fn is_unclaimed(root: &Path) -> bool {
     entries.flatten().all(|e| {
         let name = e.file_name();
         let name = name.to_string_lossy();
-        name == "spec.pinn" || name == "plan.json" || is_temp_name(&name)
+        name == "spec.pinn" || name == "plan.json" || name == LOCK || is_temp_name(&name)
     })
+}
+
+/// Takes the exclusive lock of the run in `root` (creating its lock file), without waiting.
+fn lock(root: &Path) -> Result<Arc<File>, TrainError> {
+    let path = root.join(LOCK);
+    let io = |source| TrainError::Io {
+        action: "lock",
+        path: path.clone(),
+        source,
+    };
+    let file = File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(io)?;
+    match file.try_lock() {
+        Ok(()) => Ok(Arc::new(file)),
+        Err(TryLockError::WouldBlock) => Err(TrainError::InUse(root.to_path_buf())),
+        Err(TryLockError::Error(e)) => Err(io(e)),
+    }
 }

@@ -126,7 +126,7 @@ impl<'a, F: Float> Trainer<'a, F> {
         let monitors = Monitors::new(m, par)?;
         let resume = matches!(start, RunStart::Resume);
         let dir = match start {
-            RunStart::Resume => RunDir::existing(out),
+            RunStart::Resume => RunDir::resumed(out)?,
             RunStart::Fresh {
                 spec_text,
                 settings_json,

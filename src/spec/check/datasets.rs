@@ -17,7 +17,10 @@ use crate::spec::model::{Dataset, RowSelect};
 /// `csv("path", columns = [...])`: the path is the one value without a key.
 const CSV: Block = Block::new(
     "csv",
-    &[Key::new("columns", Kind::Names("a column"))],
+    &[
+        Key::new("columns", Kind::Names("a column")),
+        Key::new("key", Kind::Names("a column")),
+    ],
     Positional::Custom,
 );
 
@@ -50,6 +53,7 @@ impl<'a> Checker<'a> {
             ControlFlow::Continue(())
         });
         let declared = s.names("columns");
+        let key = s.names("key").unwrap_or_default();
         let Some((path_text, path_span)) = path else {
             self.err(
                 Diagnostic::error(source.span, "csv(...) needs a file path")
@@ -83,6 +87,7 @@ impl<'a> Checker<'a> {
                     if declared.is_none() {
                         columns = t.columns.clone();
                     }
+                    self.rows_unique(&t, &path_text, &key, source.span);
                     table = Some(t);
                 }
                 Err(e) => {
@@ -118,6 +123,88 @@ impl<'a> Checker<'a> {
             table,
             span: name.span,
         });
+    }
+
+    /// A row that repeats another is counted twice by every term that reads it (a warning);
+    /// with `key = [t]` the file holds one row per value of the key columns, and two rows
+    /// with the same key that differ elsewhere are refused, with both lines.
+    fn rows_unique(&mut self, t: &Table, path: &str, key: &[Name], source: Span) {
+        let mut cols = vec![];
+        for n in key {
+            match t.column(&n.text) {
+                Some(c) => cols.push(c),
+                None => {
+                    self.err(
+                        Diagnostic::error(
+                            n.span,
+                            format!("key column `{}` is not in {path}", n.text),
+                        )
+                        .label("named as the key here")
+                        .help(format!("the file's columns are: {}", t.columns.join(", "))),
+                    );
+                    return;
+                }
+            }
+        }
+        let rank = |r: usize| {
+            cols.iter()
+                .map(move |&c| t.rows[r][c])
+                .chain(t.rows[r].iter().copied())
+        };
+        let mut order: Vec<usize> = (0..t.rows.len()).collect();
+        order.sort_by(|&a, &b| {
+            rank(a)
+                .partial_cmp(rank(b))
+                .expect("table values are finite")
+        });
+        let span = key.first().map_or(source, |n| n.span);
+        let mut repeats: Vec<(usize, usize)> = vec![];
+        for pair in order.windows(2) {
+            let (a, b) = (pair[0].min(pair[1]), pair[0].max(pair[1]));
+            let same_key = cols.iter().all(|&c| t.rows[a][c] == t.rows[b][c]);
+            if t.rows[a] == t.rows[b] {
+                repeats.push((a, b));
+            } else if !cols.is_empty() && same_key {
+                let c = (0..t.columns.len())
+                    .find(|&c| t.rows[a][c] != t.rows[b][c])
+                    .expect("the rows differ");
+                let at: Vec<String> = cols
+                    .iter()
+                    .map(|&k| format!("{} = {}", t.columns[k], t.rows[a][k]))
+                    .collect();
+                self.err(
+                    Diagnostic::error(
+                        span,
+                        format!(
+                            "{path}:{} and {path}:{} both have {} but give {} = {} and {}",
+                            t.lines[a],
+                            t.lines[b],
+                            at.join(", "),
+                            t.columns[c],
+                            t.rows[a][c],
+                            t.rows[b][c]
+                        ),
+                    )
+                    .label("the key names one row per value")
+                    .help("keep one of the rows"),
+                );
+                return;
+            }
+        }
+        if let Some(&(a, b)) = repeats.first() {
+            let more = match repeats.len() {
+                1 => String::new(),
+                n => format!(" ({n} repeated rows in all)"),
+            };
+            self.err(
+                Diagnostic::warning(
+                    source,
+                    format!("{path}:{} repeats {path}:{}{more}", t.lines[b], t.lines[a]),
+                )
+                .label("in this data set")
+                .help("a term that reads both rows counts the value twice"),
+            );
+        }
     }
 
     /// `rows(obs)` or `rows(obs, column = [values])`. Its key is a column of the data, not one
@@ -255,7 +342,13 @@ impl Checker<'_> {
     /// coordinate that is a column of the data (`u(x_obs, t)` on rows) takes each row's
     /// value there, and a value outside the domain would train the network where the spec
     /// does not define it. The first such value is reported, with its place in the file.
-    pub(super) fn rows_in_domain(&mut self, sel: &RowSelect, body: Id, span: Span) {
+    pub(super) fn rows_in_domain(
+        &mut self,
+        sel: &RowSelect,
+        body: Id,
+        span: Span,
+        row_time: Option<usize>,
+    ) {
         let ds = &self.datasets[sel.dataset];
         let Some(table) = &ds.table else {
             return;
@@ -269,13 +362,10 @@ impl Checker<'_> {
         for site in sites {
             let coords = &self.g.sites[site as usize].coords;
             for (c, &id) in coords.iter().enumerate() {
-                let Node::Input(k) = self.g.node(id) else {
+                let Some(col) = self.row_column(table, id, row_time) else {
                     continue;
                 };
-                let name = &self.g.input_names[k as usize];
-                let Some(col) = table.column(name) else {
-                    continue;
-                };
+                let name = &table.columns[col];
                 let Coord {
                     name: coord,
                     lo,
@@ -303,6 +393,97 @@ impl Checker<'_> {
                     return;
                 }
             }
+        }
+    }
+
+    /// The column of the data a node of a rows term takes each row's value from: a column
+    /// named in the body (`x_obs`), or the rows' times (`row_time`) of `rows(...) x grid(m)`.
+    fn row_column(&self, table: &Table, id: Id, row_time: Option<usize>) -> Option<usize> {
+        match self.g.node(id) {
+            Node::Input(k) => table.column(&self.g.input_names[k as usize]),
+            Node::Coord(c) if Some(c as usize) == row_time => {
+                table.column(&self.coords[c as usize].name)
+            }
+            _ => None,
+        }
+    }
+
+    /// No two selected rows ask the network for different values at the same points: the
+    /// columns at which `body` evaluates it (`x_obs`, `t` in `u(x_obs, t)`) place a row, and
+    /// the other columns it reads (`u_obs`) are what the row asks for there. Two rows that
+    /// agree on the first and differ in the second pull the fit towards a compromise neither
+    /// row records, so the first such pair is refused with both lines.
+    pub(super) fn rows_agree(
+        &mut self,
+        sel: &RowSelect,
+        body: Id,
+        span: Span,
+        row_time: Option<usize>,
+    ) {
+        let ds = &self.datasets[sel.dataset];
+        let Some(table) = &ds.table else {
+            return;
+        };
+        let Some(rows) = table.select(sel.by.as_ref()) else {
+            return;
+        };
+        let column_of = |id: Id| self.row_column(table, id, row_time);
+        let mut place: Vec<usize> = self
+            .g
+            .leaves(&[body])
+            .iter()
+            .flat_map(|l| self.g.sites[l.site as usize].coords.iter().copied())
+            .filter_map(column_of)
+            .collect();
+        place.sort();
+        place.dedup();
+        let mut wanted: Vec<usize> = self
+            .g
+            .reachable(&[body])
+            .into_iter()
+            .filter_map(column_of)
+            .filter(|c| !place.contains(c))
+            .collect();
+        wanted.sort();
+        wanted.dedup();
+        if wanted.is_empty() {
+            return;
+        }
+        let at = |r: usize| place.iter().map(move |&c| table.rows[r][c]);
+        let mut order = rows.clone();
+        order.sort_by(|&a, &b| at(a).partial_cmp(at(b)).expect("table values are finite"));
+        for pair in order.windows(2) {
+            let (a, b) = (pair[0].min(pair[1]), pair[0].max(pair[1]));
+            if !at(a).eq(at(b)) {
+                continue;
+            }
+            let Some(&c) = wanted
+                .iter()
+                .find(|&&c| table.rows[a][c] != table.rows[b][c])
+            else {
+                continue;
+            };
+            let where_: Vec<String> = place
+                .iter()
+                .map(|&p| format!("{} = {}", table.columns[p], table.rows[a][p]))
+                .collect();
+            let d = Diagnostic::error(
+                span,
+                format!(
+                    "{path}:{} and {path}:{} conflict: both put the network at {} but give {} = {} and {}",
+                    table.lines[a],
+                    table.lines[b],
+                    where_.join(", "),
+                    table.columns[c],
+                    table.rows[a][c],
+                    table.rows[b][c],
+                    path = ds.path_text,
+                ),
+            )
+            .label("this term reads both rows")
+            .help("keep one of the rows, or leave one out of the selection");
+            self.err(d);
+            return;
         }
     }
 }

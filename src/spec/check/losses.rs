@@ -110,7 +110,12 @@ impl<'a> Checker<'a> {
         }
         self.check_jet_order(b, body.span);
         if let Some(PointSet::Rows(sel) | PointSet::RowsGrid { sel, .. }) = &ps {
-            self.rows_in_domain(sel, b, body.span);
+            let row_time = match &ps {
+                Some(PointSet::RowsGrid { time, .. }) => Some(*time),
+                _ => None,
+            };
+            self.rows_in_domain(sel, b, body.span, row_time);
+            self.rows_agree(sel, b, body.span, row_time);
         }
         if slices {
             let space = integral.expect("slices terms have a grid coordinate");
