@@ -1,0 +1,134 @@
+//! `dst (+)= lhs · rhs` on AMX tiles for float32 matrices of any strides: operands rounded to
+//! bfloat16 (or split in two bfloat16 parts), products accumulated in float32 by the tiles,
+//! the float32 result written to (or added to) `dst`.
+
+use std::cell::RefCell;
+
+use super::pack::{self, Part, TILE};
+use super::tiles;
+use faer::{Accum, MatMut, MatRef};
+
+/// How a product's operands are rounded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LowPrecision {
+    /// Each operand rounded to bfloat16: a relative error near 2⁻⁸ per operand.
+    Bf16,
+    /// Each operand split a = a_hi + a_lo in bfloat16, and a·b ≈ a_hi·b_hi + a_hi·b_lo +
+    /// a_lo·b_hi: three tile products, results near float32's.
+    Bf16x3,
+}
+
+impl LowPrecision {
+    fn parts(self) -> (&'static [Part], &'static [Part]) {
+        match self {
+            LowPrecision::Bf16 => (&[Part::Hi], &[Part::Hi]),
+            LowPrecision::Bf16x3 => (&[Part::Hi, Part::Hi, Part::Lo], &[Part::Hi, Part::Lo, Part::Hi]),
+        }
+    }
+}
+
+/// Each thread's packed operands and result tiles, reused from product to product.
+#[derive(Default)]
+struct Scratch {
+    left: Vec<u16>,
+    right: Vec<u16>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::default();
+}
+
+/// `dst = lhs · rhs` (`Accum::Replace`) or `dst += lhs · rhs` (`Accum::Add`) in `mode`;
+/// false, with `dst` untouched, if AMX is not [`available`](super::available) (the caller
+/// then runs its float32 product).
+pub fn gemm(
+    dst: MatMut<'_, f32>,
+    accum: Accum,
+    lhs: MatRef<'_, f32>,
+    rhs: MatRef<'_, f32>,
+    mode: LowPrecision,
+) -> bool {
+    if !super::available() {
+        return false;
+    }
+    assert_eq!(lhs.ncols(), rhs.nrows(), "inner dimensions");
+    assert_eq!((dst.nrows(), dst.ncols()), (lhs.nrows(), rhs.ncols()), "result shape");
+    let (lp, rp) = mode.parts();
+    SCRATCH.with_borrow_mut(|s| {
+        pack::left(lhs, lp, &mut s.left);
+        pack::right(rhs, rp, &mut s.right);
+        let steps = pack::steps(lhs.ncols(), lp.len());
+        // SAFETY: AMX is available (checked above); the packs hold whole tiles.
+        unsafe { tile_product(dst, accum, &s.left, &s.right, steps) };
+    });
+    true
+}
+
+/// The packed product, block of 2 × 2 tiles by block, single tiles at odd edges.
+unsafe fn tile_product(
+    mut dst: MatMut<'_, f32>,
+    accum: Accum,
+    left: &[u16],
+    right: &[u16],
+    steps: usize,
+) {
+    let (m, n) = (dst.nrows(), dst.ncols());
+    let (mb, nb) = (pack::blocks(m), pack::blocks(n));
+    let tile = |p: &[u16], block: usize, s: usize| p[(block * steps + s) * TILE..].as_ptr();
+    let mut out = [0f32; 4 * 256];
+    // SAFETY (all blocks below): AMX is available, and each tile pointer addresses a whole
+    // tile of the packs (blocks < mb, nb; s < steps).
+    unsafe {
+        tiles::configure();
+        for bi in (0..mb).step_by(2) {
+            for bj in (0..nb).step_by(2) {
+                if bi + 1 < mb && bj + 1 < nb {
+                    tiles::zero_2x2();
+                    for s in 0..steps {
+                        tiles::step_2x2(
+                            tile(left, bi, s),
+                            tile(left, bi + 1, s),
+                            tile(right, bj, s),
+                            tile(right, bj + 1, s),
+                        );
+                    }
+                    tiles::store_2x2(out.as_mut_ptr());
+                    for (q, (di, dj)) in [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
+                        write_block(&mut dst, accum, bi + di, bj + dj, &out[q * 256..]);
+                    }
+                } else {
+                    for di in 0..2.min(mb - bi) {
+                        for dj in 0..2.min(nb - bj) {
+                            tiles::zero_1x1();
+                            for s in 0..steps {
+                                tiles::step_1x1(tile(left, bi + di, s), tile(right, bj + dj, s));
+                            }
+                            tiles::store_1x1(out.as_mut_ptr());
+                            write_block(&mut dst, accum, bi + di, bj + dj, &out);
+                        }
+                    }
+                }
+            }
+        }
+        tiles::release();
+    }
+}
+
+/// Writes (or adds) the valid part of a 16 × 16 row-major result block to `dst`.
+fn write_block(dst: &mut MatMut<'_, f32>, accum: Accum, bi: usize, bj: usize, block: &[f32]) {
+    let rows = 16.min(dst.nrows() - bi * 16);
+    let cols = 16.min(dst.ncols() - bj * 16);
+    let (ptr, rs, cs) = (dst.as_ptr_mut(), dst.row_stride(), dst.col_stride());
+    for c in 0..cols {
+        for r in 0..rows {
+            let v = block[r * 16 + c];
+            let (i, j) = ((bi * 16 + r) as isize, (bj * 16 + c) as isize);
+            // SAFETY: i < nrows and j < ncols of `dst`, which this function borrows mutably.
+            let d = unsafe { &mut *ptr.offset(i * rs + j * cs) };
+            match accum {
+                Accum::Replace => *d = v,
+                Accum::Add => *d += v,
+            }
+        }
+    }
+}
