@@ -601,6 +601,7 @@ fn bench(a: BenchArgs) -> i32 {
             warmup: 3,
             points: a.points,
             par,
+            low_precision: a.precision.low_precision(),
         };
         let hidden: Vec<String> = model.network.hidden.iter().map(|h| h.to_string()).collect();
         let label = format!(
@@ -608,12 +609,13 @@ fn bench(a: BenchArgs) -> i32 {
             a.spec.display(),
             hidden.join(", "),
             a.threads,
-            if a.precision == Precision::F64 {
-                "f64"
-            } else {
-                "f32"
-            }
+            a.precision
         );
+        let label = if a.precision.low_precision().is_some() && !crate::exec::amx::available() {
+            format!("{label} (no AMX tiles here: the products run in f32)")
+        } else {
+            label
+        };
         let r = if a.precision == Precision::F64 {
             crate::train::bench::bench::<f64>(&model, &cfg)
         } else {

@@ -15,7 +15,9 @@ const U_F32: f64 = 1.0 / 16_777_216.0;
 
 fn random(rows: usize, cols: usize, seed: &mut u64) -> Mat<f32> {
     Mat::from_fn(rows, cols, |_, _| {
-        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((*seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
     })
 }
@@ -68,12 +70,32 @@ fn product(mode: LowPrecision, bound: impl Fn(usize) -> f64) -> Vec<(f64, f64)> 
     let mut seed = 73;
     let mut out = vec![];
     for &(m, k, n, ta, tb, add) in SHAPES {
-        let a_store = if ta { random(k, m, &mut seed) } else { random(m, k, &mut seed) };
-        let b_store = if tb { random(n, k, &mut seed) } else { random(k, n, &mut seed) };
-        let a = if ta { a_store.transpose() } else { a_store.as_ref() };
-        let b = if tb { b_store.transpose() } else { b_store.as_ref() };
+        let a_store = if ta {
+            random(k, m, &mut seed)
+        } else {
+            random(m, k, &mut seed)
+        };
+        let b_store = if tb {
+            random(n, k, &mut seed)
+        } else {
+            random(k, n, &mut seed)
+        };
+        let a = if ta {
+            a_store.transpose()
+        } else {
+            a_store.as_ref()
+        };
+        let b = if tb {
+            b_store.transpose()
+        } else {
+            b_store.as_ref()
+        };
         let start = random(m, n, &mut seed);
-        let mut c = if add { start.clone() } else { Mat::<f32>::zeros(m, n) };
+        let mut c = if add {
+            start.clone()
+        } else {
+            Mat::<f32>::zeros(m, n)
+        };
         let accum = if add { Accum::Add } else { Accum::Replace };
         if !amx::gemm(c.as_mut(), accum, a, b, mode) {
             assert!(!amx::available());
@@ -110,7 +132,10 @@ fn bf16_product_is_within_the_bfloat16_bound() {
     // float32's.
     for (worst, rel) in errs.iter().take(3) {
         eprintln!("bf16: worst {worst:.2e} Σ|ab|, relative {rel:.2e}");
-        assert!(*rel > 1e-4 && *worst > 1e-5, "rel {rel:.2e}, worst {worst:.2e}");
+        assert!(
+            *rel > 1e-4 && *worst > 1e-5,
+            "rel {rel:.2e}, worst {worst:.2e}"
+        );
     }
 }
 
@@ -136,8 +161,18 @@ fn inner_forced_off() {
     assert!(!amx::available());
     let a = Mat::<f32>::identity(4, 4);
     let mut c = Mat::<f32>::zeros(4, 4);
-    assert!(!amx::gemm(c.as_mut(), Accum::Replace, a.as_ref(), a.as_ref(), LowPrecision::Bf16));
-    assert_eq!(c, Mat::<f32>::zeros(4, 4), "an unavailable product leaves dst untouched");
+    assert!(!amx::gemm(
+        c.as_mut(),
+        Accum::Replace,
+        a.as_ref(),
+        a.as_ref(),
+        LowPrecision::Bf16
+    ));
+    assert_eq!(
+        c,
+        Mat::<f32>::zeros(4, 4),
+        "an unavailable product leaves dst untouched"
+    );
 }
 
 #[test]
@@ -148,6 +183,10 @@ fn forced_off_falls_back() {
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(text.contains("1 passed"), "{text}");
 }

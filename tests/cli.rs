@@ -508,3 +508,61 @@ fn exit_codes_are_the_readmes() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--precision bf16` runs the products on AMX tiles where the CPU has them, and falls back
+/// to float32 (saying so in summary.json) where it has none or `TALUS_AMX=off` says no; a
+/// phase's own `precision = f32` keeps that phase in float32 either way.
+#[test]
+fn bf16_precision_uses_tiles_or_says_it_fell_back() {
+    let dir = std::env::temp_dir().join(format!("talus-bf16-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = std::fs::read_to_string("tests/specs/tiny.pinn")
+        .unwrap()
+        .replace("hidden = [8, 8]", "hidden = [32, 32]")
+        .replace("batch = fixed", "batch = fixed, precision = f32");
+    std::fs::write(dir.join("tiny.pinn"), spec).unwrap();
+    std::fs::copy("tests/specs/tiny_obs.csv", dir.join("tiny_obs.csv")).unwrap();
+    let tiles = talus::exec::amx::available();
+    for (off, label) in [
+        (
+            false,
+            if tiles {
+                "bf16 on AMX tiles"
+            } else {
+                "f32 (bf16 asked; no AMX tiles here)"
+            },
+        ),
+        (true, "f32 (bf16 asked; no AMX tiles here)"),
+    ] {
+        let out = dir.join(format!("run-{off}"));
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_talus"));
+        cmd.args([
+            "train",
+            "tiny.pinn",
+            "--precision",
+            "bf16",
+            "--threads",
+            "1",
+        ])
+        .args(["--out", &out.display().to_string()])
+        .current_dir(&dir);
+        if off {
+            cmd.env("TALUS_AMX", "off");
+        }
+        let done = cmd.output().unwrap();
+        assert!(
+            done.status.success(),
+            "{}",
+            String::from_utf8_lossy(&done.stderr)
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["gemm"]["stages"], label, "{summary}");
+        assert_eq!(summary["gemm"]["polish"], "f32", "{summary}");
+        let total = summary["final_total"].as_f64().unwrap();
+        assert!(total.is_finite() && total < 1.0, "{summary}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -80,10 +80,30 @@ pub trait Float:
     fn min(self, o: Self) -> Self;
     /// Neither infinite nor NaN.
     fn is_finite(self) -> bool;
+    /// `dst (+)= lhs · rhs` with bfloat16 operands (rounded as `mode` says) on AMX tiles;
+    /// false, with `dst` untouched, where that cannot run (float64, or no AMX).
+    fn low_precision_gemm(
+        dst: faer::MatMut<'_, Self>,
+        accum: faer::Accum,
+        lhs: faer::MatRef<'_, Self>,
+        rhs: faer::MatRef<'_, Self>,
+        mode: super::amx::LowPrecision,
+    ) -> bool;
+}
+
+/// What float64 does for [`Float::low_precision_gemm`]: its products stay float64.
+fn no_low_precision(
+    _: faer::MatMut<'_, f64>,
+    _: faer::Accum,
+    _: faer::MatRef<'_, f64>,
+    _: faer::MatRef<'_, f64>,
+    _: super::amx::LowPrecision,
+) -> bool {
+    false
 }
 
 macro_rules! impl_float {
-    ($t:ty, $name:literal, $tanh_fast:path, $exp_fast:path, $ln_1p_unit:path) => {
+    ($t:ty, $name:literal, $tanh_fast:path, $exp_fast:path, $ln_1p_unit:path, $low_gemm:path) => {
         impl Float for $t {
             const NAME: &'static str = $name;
             const EPSILON: Self = <$t>::EPSILON;
@@ -162,6 +182,15 @@ macro_rules! impl_float {
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
             }
+            fn low_precision_gemm(
+                dst: faer::MatMut<'_, Self>,
+                accum: faer::Accum,
+                lhs: faer::MatRef<'_, Self>,
+                rhs: faer::MatRef<'_, Self>,
+                mode: super::amx::LowPrecision,
+            ) -> bool {
+                $low_gemm(dst, accum, lhs, rhs, mode)
+            }
         }
     };
 }
@@ -170,14 +199,16 @@ impl_float!(
     "f32",
     super::simd::tanh_f32,
     super::simd::exp_f32,
-    super::simd::ln_1p_unit_f32
+    super::simd::ln_1p_unit_f32,
+    super::amx::gemm
 );
 impl_float!(
     f64,
     "f64",
     super::simd::tanh_f64,
     super::simd::exp_f64,
-    super::simd::ln_1p_unit_f64
+    super::simd::ln_1p_unit_f64,
+    no_low_precision
 );
 
 /// The engine's elementary functions for the built-ins' value kernels

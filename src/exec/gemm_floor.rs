@@ -87,6 +87,11 @@ impl<F: Float> GemmFloor<F> {
             .run_backward(&mut self.ws, self.adj.as_ref(), &mut self.grad, mode)
     }
 
+    /// Runs the floor's GEMMs at a low operand precision (or the float type's).
+    pub fn set_low_precision(&mut self, mode: Option<super::amx::LowPrecision>) {
+        self.net.set_low_precision(mode);
+    }
+
     /// One forward + backward, GEMMs only.
     pub fn run(&mut self) {
         self.pass(Mode::GemmOnly).expect("checked in new");

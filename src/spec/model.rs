@@ -303,8 +303,23 @@ pub struct Phase {
     pub ramp: u64,
     /// Term weights balanced by their gradient norms during the phase, if asked for.
     pub balance: Option<Balance>,
+    /// The network's GEMM operand precision in this phase (`precision = bf16`); `None`:
+    /// the run's (`--precision`).
+    pub precision: Option<OperandPrecision>,
     /// Where it was defined.
     pub span: Span,
+}
+
+/// How a phase rounds the operands of the network's matrix products (`precision = ...`);
+/// weights, optimiser state and every sum stay in the run's float type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OperandPrecision {
+    /// `f32`: the run's float type itself.
+    Full,
+    /// `bf16`: bfloat16 operands, float32 accumulation (AMX tiles).
+    Bf16,
+    /// `bf16x3`: each operand as two bfloat16 parts, three tile products.
+    Bf16x3,
 }
 
 /// Adaptive term weights from gradient norms (`balance = grad_norm(every = 100, alpha = 0.9)`;

@@ -13,6 +13,7 @@ use super::adam::{Adam, AdamConfig};
 use super::sample::SampleError;
 use super::step::LossRunner;
 use crate::compile::{JetSet, Program};
+use crate::exec::amx::LowPrecision;
 use crate::exec::gemm_floor::{GemmFloor, WholeLayerFloor, gemm_flops};
 use crate::exec::workspace::DEFAULT_CHUNK_ROWS;
 use crate::exec::{Float, Net};
@@ -31,6 +32,8 @@ pub struct BenchConfig {
     pub points: f64,
     /// faer/rayon parallelism.
     pub par: Par,
+    /// The network's GEMM operand precision (`--precision bf16`), if below the float type's.
+    pub low_precision: Option<LowPrecision>,
 }
 
 /// What was measured (seconds).
@@ -55,6 +58,11 @@ pub struct BenchResult {
     pub step_over_floor: f64,
     /// Median over the timed steps of (step time / chunked floor time of the same iteration).
     pub step_over_chunked: f64,
+    /// With a low GEMM precision: the chunked floor's GEMMs at the float type's precision,
+    /// and the median of (step / that floor), so both floors stand side by side.
+    pub full_precision_floor: Option<(f64, f64)>,
+    /// The float type's name (`f32`).
+    pub float_name: &'static str,
     /// GEMM FLOPs per step.
     pub gemm_flops: f64,
     /// Peak resident set size of the process during the timed steps, bytes (from /proc; 0
@@ -129,6 +137,7 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
     let err = |e: crate::exec::NetError| SampleError(e.to_string());
     let program = Program::from_model(m).map_err(|e| SampleError(e.to_string()))?;
     let mut net: Net<F> = Net::new(program.net.clone(), 0).map_err(err)?;
+    net.set_low_precision(cfg.low_precision);
     let mut runner = LossRunner::<F>::new(m, &program, cfg.par);
     let mut adam =
         Adam::new(net.n_params(), AdamConfig::default()).map_err(|e| SampleError(e.to_string()))?;
@@ -167,7 +176,11 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
         flops += gemm_flops(&config, p.n, &p.jets);
     }
     let any_fused = passes.iter().any(|p| p.fused);
-    let chunked_floor = |runner: &mut LossRunner<F>, net: &Net<F>, alone: &mut [GemmFloor<F>]| {
+    let chunked_floor = |runner: &mut LossRunner<F>,
+                         net: &Net<F>,
+                         alone: &mut [GemmFloor<F>],
+                         mode: Option<LowPrecision>| {
+        alone.iter_mut().for_each(|f| f.set_low_precision(mode));
         let t = Instant::now();
         if any_fused {
             runner.run_fused_gemms(net, &cfg.terms);
@@ -175,13 +188,22 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
         alone.iter_mut().for_each(GemmFloor::run);
         t.elapsed().as_secs_f64()
     };
+    let mut full = net.clone();
+    full.set_low_precision(None);
     // One untimed run of each floor first (first-touch of their buffers).
-    chunked_floor(&mut runner, &net, &mut alone);
+    chunked_floor(&mut runner, &net, &mut alone, cfg.low_precision);
     whole.iter_mut().for_each(WholeLayerFloor::run);
     let (mut rows, mut ratio, mut ratio_whole) = (vec![], vec![], vec![]);
+    let (mut full_floor, mut ratio_full) = (vec![], vec![]);
     for _ in 0..cfg.steps.max(1) {
         let r = step(&mut net, &mut runner)?;
-        let c = chunked_floor(&mut runner, &net, &mut alone);
+        let c = chunked_floor(&mut runner, &net, &mut alone, cfg.low_precision);
+        if cfg.low_precision.is_some() {
+            full.set_params(net.params()).expect("same network");
+            let f = chunked_floor(&mut runner, &full, &mut alone, None);
+            full_floor.push(f);
+            ratio_full.push(r[0] / f);
+        }
         let t = Instant::now();
         whole.iter_mut().for_each(WholeLayerFloor::run);
         let w = t.elapsed().as_secs_f64();
@@ -200,6 +222,9 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
         chunked_floor: col(4),
         step_over_floor: median(ratio_whole),
         step_over_chunked: median(ratio),
+        float_name: F::NAME,
+        full_precision_floor: (!full_floor.is_empty())
+            .then(|| (median(full_floor), median(ratio_full))),
         gemm_flops: flops,
         peak_rss: rss,
         passes: (passes.into_iter())
@@ -217,8 +242,18 @@ impl BenchResult {
             .iter()
             .map(|(t, n, k, f)| format!("{t} {n}x{k}{}", if *f { " (fused)" } else { "" }))
             .collect();
+        let full = match self.full_precision_floor {
+            Some((f, r)) => format!(
+                "  full-precision floor {:7.3} ms   ({:.0} GFLOP/s; the same GEMMs at {})\n  step / that floor  {:9.2}\n",
+                ms(f),
+                self.gemm_flops / f / 1e9,
+                self.float_name,
+                r
+            ),
+            None => String::new(),
+        };
         format!(
-            "{label}\n  network passes     {}\n  step (median)      {:9.3} ms   (sample {:.3}, loss+grad {:.3}, adam {:.3})\n  bare GEMM floor    {:9.3} ms   ({:.2} GFLOP, {:.0} GFLOP/s; one faer GEMM per layer and role)\n  step / bare floor  {:9.2}   (median of paired ratios)\n  chunked floor      {:9.3} ms   ({:.0} GFLOP/s; the same GEMMs as the step runs them)\n  step / chunked     {:9.2}   (median of paired ratios)\n  peak RSS           {:9.1} MiB\n",
+            "{label}\n  network passes     {}\n  step (median)      {:9.3} ms   (sample {:.3}, loss+grad {:.3}, adam {:.3})\n  bare GEMM floor    {:9.3} ms   ({:.2} GFLOP, {:.0} GFLOP/s; one faer GEMM per layer and role)\n  step / bare floor  {:9.2}   (median of paired ratios)\n  chunked floor      {:9.3} ms   ({:.0} GFLOP/s; the same GEMMs as the step runs them)\n  step / chunked     {:9.2}   (median of paired ratios)\n{full}  peak RSS           {:9.1} MiB\n",
             passes.join(", "),
             ms(self.step),
             ms(self.sample),

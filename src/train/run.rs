@@ -68,10 +68,7 @@ pub fn train<F: Float>(
         }
     }
     let program = Program::from_model(m)?;
-    let float_bytes = match settings.precision {
-        super::settings::Precision::F32 => 4,
-        super::settings::Precision::F64 => 8,
-    };
+    let float_bytes = settings.precision.float_bytes();
     let est = memory::estimate(m, &program, settings.points, float_bytes, settings.threads);
     if let Some(why) = memory::refusal(&est) {
         return Err(TrainError::TooBig(why));
@@ -91,6 +88,7 @@ pub fn train<F: Float>(
     t.dir.clear_failed();
     let start = t.start;
     for pi in start.phase..t.phases.len() {
+        t.use_phase_precision(pi);
         if t.phases[pi].lbfgs {
             t.lbfgs_phase(pi)?;
         } else {

@@ -15,6 +15,31 @@ pub enum Precision {
     F32,
     /// float64.
     F64,
+    /// float32, with the network's GEMM operands in bfloat16 on AMX tiles (float32 where
+    /// the CPU has none).
+    Bf16,
+    /// float32, with each GEMM operand split in two bfloat16 parts, three tile products.
+    Bf16x3,
+}
+
+impl Precision {
+    /// The GEMM operand precision below the float type's, if any.
+    pub fn low_precision(self) -> Option<crate::exec::amx::LowPrecision> {
+        use crate::exec::amx::LowPrecision;
+        match self {
+            Precision::F32 | Precision::F64 => None,
+            Precision::Bf16 => Some(LowPrecision::Bf16),
+            Precision::Bf16x3 => Some(LowPrecision::Bf16x3),
+        }
+    }
+
+    /// Bytes of the float type the run holds its buffers in.
+    pub fn float_bytes(self) -> usize {
+        match self {
+            Precision::F64 => 8,
+            _ => 4,
+        }
+    }
 }
 
 impl std::fmt::Display for Precision {
@@ -22,6 +47,8 @@ impl std::fmt::Display for Precision {
         f.write_str(match self {
             Precision::F32 => "f32",
             Precision::F64 => "f64",
+            Precision::Bf16 => "bf16",
+            Precision::Bf16x3 => "bf16x3",
         })
     }
 }

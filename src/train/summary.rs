@@ -29,6 +29,10 @@ pub struct Summary {
     /// Every failed guard check: where, why, and where the run went back to.
     #[serde(default)]
     pub guard_events: Vec<GuardEvent>,
+    /// How each phase ran the network's matrix products (`f32`, `bf16 on AMX tiles`, or
+    /// the float type's own where tiles were asked for and the CPU has none), by phase.
+    #[serde(default)]
+    pub gemm: BTreeMap<String, String>,
     /// The run's settings.
     pub settings: Settings,
 }

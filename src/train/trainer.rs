@@ -26,8 +26,10 @@ use super::step::LossRunner;
 use super::summary::Summary;
 use super::weights::export_weights;
 use crate::compile::Program;
+use crate::exec::amx::LowPrecision;
 use crate::exec::{Float, Net};
 use crate::spec::Model;
+use crate::spec::model::OperandPrecision;
 
 /// The checkpoint label carrying the wall time spent on the run so far.
 const WALL_LABEL: &str = "wall_seconds";
@@ -45,6 +47,17 @@ const IDENTITY_LABEL: &str = "identity";
 /// written before the checkpoint, so on resume it holds at least these rows, or it was
 /// lost or edited.
 const HISTORY_LABEL: &str = "history_rows";
+
+/// How products in `mode` run for float type `F` on this machine, in words.
+fn gemm_label<F: Float>(mode: Option<LowPrecision>) -> String {
+    match mode {
+        None => F::NAME.to_string(),
+        Some(m) if F::NAME == "f32" && crate::exec::amx::available() => {
+            format!("{} on AMX tiles", m.name())
+        }
+        Some(m) => format!("{} ({} asked; no AMX tiles here)", F::NAME, m.name()),
+    }
+}
 
 fn phases_total(phases: &[PlannedPhase]) -> u64 {
     phases.iter().map(PlannedPhase::steps).sum()
@@ -365,6 +378,23 @@ impl<'a, F: Float> Trainer<'a, F> {
     }
 
     /// The end of the run: weights exported, `summary.json` written.
+    /// The GEMM operand precision of spec phase `phase`: its own `precision = ...`, else
+    /// the run's `--precision`.
+    fn phase_precision(&self, phase: usize) -> Option<LowPrecision> {
+        match self.m.phases[phase].precision {
+            Some(OperandPrecision::Full) => None,
+            Some(OperandPrecision::Bf16) => Some(LowPrecision::Bf16),
+            Some(OperandPrecision::Bf16x3) => Some(LowPrecision::Bf16x3),
+            None => self.settings.precision.low_precision(),
+        }
+    }
+
+    /// Sets the network's GEMM precision for planned phase `pi`.
+    pub fn use_phase_precision(&mut self, pi: usize) {
+        let mode = self.phase_precision(self.phases[pi].phase);
+        self.net.set_low_precision(mode);
+    }
+
     pub fn finish(self) -> Result<Summary, TrainError> {
         self.progress.finish();
         export_weights(self.m, &self.net, self.settings, &self.dir.weights())?;
@@ -373,6 +403,12 @@ impl<'a, F: Float> Trainer<'a, F> {
             .map(|(t, &v)| (t.name.clone(), v))
             .collect();
         let wall = self.started.elapsed().as_secs_f64();
+        let gemm = (self.phases.iter())
+            .map(|p| {
+                let mode = self.phase_precision(p.phase);
+                (self.m.phases[p.phase].name.clone(), gemm_label::<F>(mode))
+            })
+            .collect();
         let summary = Summary {
             final_total: self.last_values.iter().sum(),
             final_terms,
@@ -382,6 +418,7 @@ impl<'a, F: Float> Trainer<'a, F> {
             wall_seconds: wall,
             total_wall_seconds: self.earlier_seconds + wall,
             guard_events: self.guard_run.counters.events.clone(),
+            gemm,
             settings: self.settings.clone(),
         };
         let json = serde_json::to_string_pretty(&summary).expect("plain data");

@@ -15,7 +15,12 @@ pub fn available() -> bool {
 /// `TALUS_AMX=off` (or `0`, `no`, `false`).
 fn forced_off() -> bool {
     std::env::var("TALUS_AMX")
-        .map(|v| matches!(v.to_ascii_lowercase().as_str(), "off" | "0" | "no" | "false"))
+        .map(|v| {
+            matches!(
+                v.to_ascii_lowercase().as_str(),
+                "off" | "0" | "no" | "false"
+            )
+        })
         .unwrap_or(false)
 }
 
@@ -36,7 +41,10 @@ fn cpu_has_amx_bf16() -> bool {
     }
     // SAFETY: OSXSAVE is set, so XGETBV(0) is available.
     let xcr0 = unsafe { _xgetbv(0) };
+    // The packers round with AVX-512 BF16, which every CPU with AMX-BF16 has.
     xcr0 & (0b11 << 17) == 0b11 << 17
+        && std::arch::is_x86_feature_detected!("avx512bf16")
+        && std::arch::is_x86_feature_detected!("avx512bw")
 }
 
 #[cfg(not(target_arch = "x86_64"))]
@@ -49,7 +57,13 @@ fn request_tile_permission() -> bool {
     const ARCH_REQ_XCOMP_PERM: libc::c_long = 0x1023;
     const XFEATURE_XTILEDATA: libc::c_long = 18;
     // SAFETY: arch_prctl with these arguments only changes this process's permission.
-    unsafe { libc::syscall(libc::SYS_arch_prctl, ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA) == 0 }
+    unsafe {
+        libc::syscall(
+            libc::SYS_arch_prctl,
+            ARCH_REQ_XCOMP_PERM,
+            XFEATURE_XTILEDATA,
+        ) == 0
+    }
 }
 
 #[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]

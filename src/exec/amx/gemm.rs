@@ -19,10 +19,21 @@ pub enum LowPrecision {
 }
 
 impl LowPrecision {
+    /// Its name on the command line and in a spec.
+    pub fn name(self) -> &'static str {
+        match self {
+            LowPrecision::Bf16 => "bf16",
+            LowPrecision::Bf16x3 => "bf16x3",
+        }
+    }
+
     fn parts(self) -> (&'static [Part], &'static [Part]) {
         match self {
             LowPrecision::Bf16 => (&[Part::Hi], &[Part::Hi]),
-            LowPrecision::Bf16x3 => (&[Part::Hi, Part::Hi, Part::Lo], &[Part::Hi, Part::Lo, Part::Hi]),
+            LowPrecision::Bf16x3 => (
+                &[Part::Hi, Part::Hi, Part::Lo],
+                &[Part::Hi, Part::Lo, Part::Hi],
+            ),
         }
     }
 }
@@ -52,8 +63,20 @@ pub fn gemm(
         return false;
     }
     assert_eq!(lhs.ncols(), rhs.nrows(), "inner dimensions");
-    assert_eq!((dst.nrows(), dst.ncols()), (lhs.nrows(), rhs.ncols()), "result shape");
+    assert_eq!(
+        (dst.nrows(), dst.ncols()),
+        (lhs.nrows(), rhs.ncols()),
+        "result shape"
+    );
     let (lp, rp) = mode.parts();
+    // A column-major result is computed as its transpose, dstᵀ = rhsᵀ · lhsᵀ: the tiles'
+    // result rows are then the result's contiguous columns, and the network's column-major
+    // operands are read along their unit strides by the packers.
+    let (dst, lhs, rhs) = if dst.row_stride() == 1 && dst.col_stride() != 1 {
+        (dst.transpose_mut(), rhs.transpose(), lhs.transpose())
+    } else {
+        (dst, lhs, rhs)
+    };
     SCRATCH.with_borrow_mut(|s| {
         pack::left(lhs, lp, &mut s.left);
         pack::right(rhs, rp, &mut s.right);
@@ -82,7 +105,31 @@ unsafe fn tile_product(
         tiles::configure();
         for bi in (0..mb).step_by(2) {
             for bj in (0..nb).step_by(2) {
-                if bi + 1 < mb && bj + 1 < nb {
+                let whole = (bi + 2) * 16 <= m && (bj + 2) * 16 <= n;
+                if whole && dst.col_stride() == 1 {
+                    // Rows of the result are contiguous: the tiles load and store it in place.
+                    let (ptr, rs) = (dst.as_ptr_mut(), dst.row_stride());
+                    let at = |di: usize, dj: usize| {
+                        ptr.wrapping_offset(
+                            ((bi + di) * 16) as isize * rs + ((bj + dj) * 16) as isize,
+                        )
+                    };
+                    let c = [at(0, 0), at(0, 1), at(1, 0), at(1, 1)];
+                    let stride = rs as usize * 4;
+                    match accum {
+                        Accum::Replace => tiles::zero_2x2(),
+                        Accum::Add => tiles::load_2x2(c.map(|p| p as *const f32), stride),
+                    }
+                    for s in 0..steps {
+                        tiles::step_2x2(
+                            tile(left, bi, s),
+                            tile(left, bi + 1, s),
+                            tile(right, bj, s),
+                            tile(right, bj + 1, s),
+                        );
+                    }
+                    tiles::store_2x2_to(c, stride);
+                } else if bi + 1 < mb && bj + 1 < nb {
                     tiles::zero_2x2();
                     for s in 0..steps {
                         tiles::step_2x2(

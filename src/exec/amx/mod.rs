@@ -15,6 +15,7 @@ pub mod bf16;
 pub mod detect;
 pub mod gemm;
 mod pack;
+mod pack_simd;
 mod tiles;
 
 pub use detect::available;

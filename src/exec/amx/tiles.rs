@@ -132,3 +132,42 @@ pub(super) unsafe fn store_1x1(c: *mut f32) {
         )
     };
 }
+
+/// tmm0–tmm3 = the four 16 × 16 float32 blocks at `c` (rows `stride` bytes apart): a
+/// product that adds to its result starts from it.
+pub(super) unsafe fn load_2x2(c: [*const f32; 4], stride: usize) {
+    // SAFETY: see the module docs; each pointer addresses 16 rows of 16 floats.
+    unsafe {
+        asm!(
+            "tileloadd tmm0, [{c0} + {s}*1]",
+            "tileloadd tmm1, [{c1} + {s}*1]",
+            "tileloadd tmm2, [{c2} + {s}*1]",
+            "tileloadd tmm3, [{c3} + {s}*1]",
+            c0 = in(reg) c[0],
+            c1 = in(reg) c[1],
+            c2 = in(reg) c[2],
+            c3 = in(reg) c[3],
+            s = in(reg) stride,
+            options(nostack, readonly)
+        )
+    };
+}
+
+/// Stores tmm0–tmm3 to the four 16 × 16 float32 blocks at `c` (rows `stride` bytes apart).
+pub(super) unsafe fn store_2x2_to(c: [*mut f32; 4], stride: usize) {
+    // SAFETY: see the module docs; each pointer addresses 16 rows of 16 floats.
+    unsafe {
+        asm!(
+            "tilestored [{c0} + {s}*1], tmm0",
+            "tilestored [{c1} + {s}*1], tmm1",
+            "tilestored [{c2} + {s}*1], tmm2",
+            "tilestored [{c3} + {s}*1], tmm3",
+            c0 = in(reg) c[0],
+            c1 = in(reg) c[1],
+            c2 = in(reg) c[2],
+            c3 = in(reg) c[3],
+            s = in(reg) stride,
+            options(nostack)
+        )
+    };
+}

@@ -11,6 +11,7 @@ use crate::exec::jets::JetPlan;
 use crate::exec::simd::run_best;
 use crate::exec::workspace::LayerBuffers;
 use faer::linalg::matmul::matmul;
+use faer::prelude::ReborrowMut;
 use faer::{Accum, MatMut, MatRef, Par};
 
 impl<F: Float> Net<F> {
@@ -76,7 +77,7 @@ impl<F: Float> Net<F> {
                 }
             } else {
                 let ap = &a[h - 1][block(k, start, len, wi + 1)];
-                gemm(
+                self.gemm(
                     MatMut::from_column_major_slice_mut(zh, rows, w),
                     Accum::Replace,
                     MatRef::from_column_major_slice(&ap[..rows * wi], rows, wi),
@@ -95,7 +96,7 @@ impl<F: Float> Net<F> {
         let (wi, n_out) = (self.layers[l].fan_in, self.layers[l].fan_out);
         let ap = &a[l - 1][block(k, start, len, wi + 1)];
         let oc = &mut o[..rows * n_out];
-        gemm(
+        self.gemm(
             MatMut::from_column_major_slice_mut(oc, rows, n_out),
             Accum::Replace,
             MatRef::from_column_major_slice(&ap[..rows * wi], rows, wi),
@@ -161,7 +162,7 @@ impl<F: Float> Net<F> {
             // With few rows: one GEMV per output is faster than faer's GEMM of that shape
             // (measured, 384 rows, 2 × 32: 1.9 µs for the two GEMVs vs 5.5 µs).
             for j in 0..n_out {
-                gemm(
+                self.gemm(
                     gwm.as_mut().row_mut(j).transpose_mut().as_mat_mut(),
                     Accum::Add,
                     am.transpose(),
@@ -169,7 +170,7 @@ impl<F: Float> Net<F> {
                 );
             }
         } else {
-            gemm(gwm, Accum::Add, om.transpose(), am);
+            self.gemm(gwm, Accum::Add, om.transpose(), am);
         }
         if n_out <= FEW_OUTPUTS {
             // Ā = z̄·W with an inner dimension of a few outputs: a rank-few update, faster
@@ -181,7 +182,7 @@ impl<F: Float> Net<F> {
                 out: &mut g1[..rows * wi],
             });
         } else {
-            gemm(
+            self.gemm(
                 MatMut::from_column_major_slice_mut(&mut g1[..rows * wi], rows, wi),
                 Accum::Replace,
                 om,
@@ -221,7 +222,7 @@ impl<F: Float> Net<F> {
                         start,
                         out: &mut *jm,
                     });
-                    gemm(
+                    self.gemm(
                         MatMut::from_column_major_slice_mut(
                             &mut grad[lay.weight..lay.bias + w],
                             w,
@@ -237,13 +238,13 @@ impl<F: Float> Net<F> {
             let ap = &a[h - 1][block(k, start, len, wi + 1)];
             let gm = MatRef::from_column_major_slice(&*g, rows, w);
             // [W̄ | b̄] += z̄ᵀ·[A | 1], as for the output layer.
-            gemm(
+            self.gemm(
                 MatMut::from_column_major_slice_mut(&mut grad[lay.weight..lay.bias + w], w, wi + 1),
                 Accum::Add,
                 gm.transpose(),
                 MatRef::from_column_major_slice(ap, rows, wi + 1),
             );
-            gemm(
+            self.gemm(
                 MatMut::from_column_major_slice_mut(&mut other[..rows * wi], rows, wi),
                 Accum::Replace,
                 gm,
@@ -314,8 +315,20 @@ fn block(k: usize, start: usize, len: usize, cols: usize) -> std::ops::Range<usi
     k * start * cols..k * (start + len) * cols
 }
 
-/// `dst = lhs · rhs` or `dst += lhs · rhs`, sequential: every GEMM of the network runs on
-/// one chunk inside one thread's share of the batch.
-fn gemm<F: Float>(dst: MatMut<'_, F>, accum: Accum, lhs: MatRef<'_, F>, rhs: MatRef<'_, F>) {
-    matmul(dst, accum, lhs, rhs, <F as Float>::one(), Par::Seq);
+impl<F: Float> Net<F> {
+    /// `dst = lhs · rhs` or `dst += lhs · rhs`, sequential: every GEMM of the network runs
+    /// on one chunk inside one thread's share of the batch. In a low-precision mode the
+    /// products whose sides are all at least a tile (16) run on AMX tiles; the thin ones
+    /// (a few outputs, a few inputs) stay in the float type, where tiles would be mostly
+    /// padding.
+    fn gemm(&self, mut dst: MatMut<'_, F>, accum: Accum, lhs: MatRef<'_, F>, rhs: MatRef<'_, F>) {
+        const TILE_SIDE: usize = 16;
+        if let Some(mode) = self.low_precision
+            && dst.nrows().min(dst.ncols()).min(lhs.ncols()) >= TILE_SIDE
+            && F::low_precision_gemm(dst.rb_mut(), accum, lhs, rhs, mode)
+        {
+            return;
+        }
+        matmul(dst, accum, lhs, rhs, <F as Float>::one(), Par::Seq);
+    }
 }

@@ -28,6 +28,7 @@ mod kernels;
 mod pass;
 
 use super::Float;
+use super::amx::LowPrecision;
 use super::workspace::Workspace;
 use crate::compile::{JetSet, NetConfig};
 use crate::expr::Deriv;
@@ -136,6 +137,8 @@ pub struct Net<F: Float = f32> {
     /// Input map x̂ = (x - lo)·scale - 1.
     lo: Vec<F>,
     scale: Vec<F>,
+    /// The operand precision of the hidden layers' GEMMs, if below the float type's.
+    low_precision: Option<LowPrecision>,
 }
 
 /// Whether a pass does all its work or only its GEMMs (for the GEMM floor; with few outputs
@@ -228,7 +231,20 @@ impl<F: Float> Net<F> {
             params,
             lo,
             scale,
+            low_precision: None,
         })
+    }
+
+    /// Runs the hidden layers' GEMMs with bfloat16 operands (`Some`, on AMX tiles, where
+    /// the CPU has them) or at the float type's own precision (`None`). Master weights,
+    /// accumulations and everything else stay in the float type.
+    pub fn set_low_precision(&mut self, mode: Option<LowPrecision>) {
+        self.low_precision = mode;
+    }
+
+    /// The GEMM precision asked for (see [`Net::set_low_precision`]).
+    pub fn low_precision(&self) -> Option<LowPrecision> {
+        self.low_precision
     }
 
     /// The configuration.
@@ -283,6 +299,7 @@ impl<F: Float> Net<F> {
             params: conv(&self.params),
             lo: conv(&self.lo),
             scale: conv(&self.scale),
+            low_precision: self.low_precision,
         }
     }
 

@@ -9,7 +9,7 @@ use super::settings::{Block, Entry, Key, Kind, Positional, Settings};
 use super::values::item_spans;
 use crate::spec::ast::{self, SValue, Span};
 use crate::spec::diag::{Diagnostic, suggest};
-use crate::spec::model::{Balance, Optimizer, Phase, Windows};
+use crate::spec::model::{Balance, OperandPrecision, Optimizer, Phase, Windows};
 
 /// A phase's entries: its optimiser is the one value without a key.
 const PHASE: Block = Block::new(
@@ -23,6 +23,7 @@ const PHASE: Block = Block::new(
         Key::new("warmup", Kind::Steps("the warm-up")),
         Key::new("ramp", Kind::Steps("the window ramp")),
         Key::new("balance", Kind::Custom),
+        Key::new("precision", Kind::Word(&["f32", "bf16", "bf16x3"])),
     ],
     Positional::Custom,
 );
@@ -144,6 +145,11 @@ impl<'a> Checker<'a> {
             warmup: warmup.map_or(0, |w| w.0),
             ramp: ramp.map_or(0, |w| w.0),
             balance: balance.map(|b| b.0),
+            precision: s.word("precision").map(|w| match w {
+                "bf16" => OperandPrecision::Bf16,
+                "bf16x3" => OperandPrecision::Bf16x3,
+                _ => OperandPrecision::Full,
+            }),
             span: p.span,
         })
     }
