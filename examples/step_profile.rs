@@ -7,6 +7,7 @@
 //! # e.g. the smoke step:
 //! target/release/examples/step_profile specs/savage_hutter_curved.pinn 5 2 pde,ic,wall 'network.hidden=[32; 3]'
 //! ```
+//! `STEP_PRECISION=bf16` runs the hidden layers' GEMMs on AMX tiles (as `--precision bf16`).
 //! TERMS is a comma-separated list of loss-term names. Point counts are scaled by 1/12 when
 //! overrides are given (the smoke step's sizes), as `talus bench --points 0.083333` does.
 
@@ -55,7 +56,13 @@ fn main() {
         faer::Par::Seq
     };
     let program = Program::from_model(&m).expect("the spec compiles");
-    let net: Net<f32> = Net::new(program.net.clone(), 0).expect("network");
+    let mut net: Net<f32> = Net::new(program.net.clone(), 0).expect("network");
+    // STEP_PRECISION=bf16 (or bf16x3): the hidden GEMMs on AMX tiles, as --precision does.
+    net.set_low_precision(match std::env::var("STEP_PRECISION").as_deref() {
+        Ok("bf16") => Some(talus::exec::amx::LowPrecision::Bf16),
+        Ok("bf16x3") => Some(talus::exec::amx::LowPrecision::Bf16x3),
+        _ => None,
+    });
     let mut runner = LossRunner::<f32>::new(&m, &program, par);
     let mut grad = vec![0.0f32; net.n_params()];
     let window = m.time.map_or(0.0, |t| m.coords[t].hi);

@@ -64,6 +64,8 @@ const SHAPES: &[(usize, usize, usize, bool, bool, bool)] = &[
     (16, 32, 16, false, false, false),
     (1, 1, 1, false, false, false),
     (100, 3, 65, true, true, false),
+    (40, 64, 24, false, false, false),
+    (24, 64, 40, true, false, true),
 ];
 
 fn product(mode: LowPrecision, bound: impl Fn(usize) -> f64) -> Vec<(f64, f64)> {

@@ -94,3 +94,32 @@ fn low_precision_gradients_against_float64() {
         assert!(x3[l] < 1e-4, "layer {l}: bf16x3 {:.2e}", x3[l]);
     }
 }
+
+/// The AMX path keeps each thread's packed weights between chunks and passes; a change of
+/// the parameters must reach the next pass all the same (the net with its weights changed
+/// in place gives exactly what a fresh net holding those weights gives).
+#[test]
+fn changed_weights_reach_the_next_low_precision_pass() {
+    let n = 100;
+    let x: Vec<f32> = (0..n).map(|p| 22.0 * ((p as f32 * 0.618) % 1.0)).collect();
+    let t: Vec<f32> = (0..n).map(|p| 14.0 * ((p as f32 * 0.414) % 1.0)).collect();
+    let jets = JetSet::new([Deriv::VALUE, Deriv::d1(0)]).unwrap();
+    let mut ws = Workspace::<f32>::new(Par::Seq);
+    let mut net: Net<f32> = Net::new(config(), 5).unwrap();
+    net.set_low_precision(Some(LowPrecision::Bf16));
+    let before = net.forward(&mut ws, &[&x, &t], &jets).unwrap().to_owned();
+    for p in net.params_mut() {
+        *p *= -0.5;
+    }
+    let after = net.forward(&mut ws, &[&x, &t], &jets).unwrap().to_owned();
+    let mut fresh: Net<f32> = Net::new(config(), 5).unwrap();
+    fresh.set_params(net.params()).unwrap();
+    fresh.set_low_precision(Some(LowPrecision::Bf16));
+    let mut ws2 = Workspace::<f32>::new(Par::Seq);
+    let want = fresh
+        .forward(&mut ws2, &[&x, &t], &jets)
+        .unwrap()
+        .to_owned();
+    assert_eq!(after, want);
+    assert_ne!(before, after);
+}

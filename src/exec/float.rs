@@ -80,14 +80,16 @@ pub trait Float:
     fn min(self, o: Self) -> Self;
     /// Neither infinite nor NaN.
     fn is_finite(self) -> bool;
-    /// `dst (+)= lhs · rhs` with bfloat16 operands (rounded as `mode` says) on AMX tiles;
-    /// false, with `dst` untouched, where that cannot run (float64, or no AMX).
+    /// `dst (+)= lhs · rhs` with bfloat16 operands (rounded as `mode` says) on AMX tiles,
+    /// `rhs` packed once per `reuse` (see [`super::amx::Reuse`]); false, with `dst`
+    /// untouched, where that cannot run (float64, or no AMX).
     fn low_precision_gemm(
         dst: faer::MatMut<'_, Self>,
         accum: faer::Accum,
         lhs: faer::MatRef<'_, Self>,
         rhs: faer::MatRef<'_, Self>,
         mode: super::amx::LowPrecision,
+        reuse: Option<super::amx::Reuse>,
     ) -> bool;
 }
 
@@ -98,6 +100,7 @@ fn no_low_precision(
     _: faer::MatRef<'_, f64>,
     _: faer::MatRef<'_, f64>,
     _: super::amx::LowPrecision,
+    _: Option<super::amx::Reuse>,
 ) -> bool {
     false
 }
@@ -188,8 +191,9 @@ macro_rules! impl_float {
                 lhs: faer::MatRef<'_, Self>,
                 rhs: faer::MatRef<'_, Self>,
                 mode: super::amx::LowPrecision,
+                reuse: Option<super::amx::Reuse>,
             ) -> bool {
-                $low_gemm(dst, accum, lhs, rhs, mode)
+                $low_gemm(dst, accum, lhs, rhs, mode, reuse)
             }
         }
     };
@@ -200,7 +204,7 @@ impl_float!(
     super::simd::tanh_f32,
     super::simd::exp_f32,
     super::simd::ln_1p_unit_f32,
-    super::amx::gemm
+    super::amx::gemm_reusing
 );
 impl_float!(
     f64,

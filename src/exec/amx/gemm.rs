@@ -38,11 +38,61 @@ impl LowPrecision {
     }
 }
 
-/// Each thread's packed operands and result tiles, reused from product to product.
+/// A product's right operand is a matrix this thread packed before, unchanged since: the
+/// network's weights, the same through every chunk of a pass. `stamp` names the version of
+/// the matrix (a new one whenever it may have changed), `slot` which matrix of that version
+/// (a layer's weights, or their transpose).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Reuse {
+    /// Version of the matrix.
+    pub stamp: u64,
+    /// Which matrix of that version.
+    pub slot: usize,
+}
+
+/// Each thread's packed operands, reused from product to product, and the packs it keeps
+/// for [`Reuse`].
 #[derive(Default)]
 struct Scratch {
     left: Vec<u16>,
     right: Vec<u16>,
+    kept: Vec<Kept>,
+}
+
+/// A packed operand kept for reuse: for which matrix, in which mode and on which side.
+struct Kept {
+    reuse: Reuse,
+    mode: LowPrecision,
+    as_left: bool,
+    pack: Vec<u16>,
+}
+
+/// The kept pack for `reuse` (`mode`, side `as_left`), packed by `pack` if not yet.
+fn kept(
+    all: &mut Vec<Kept>,
+    reuse: Reuse,
+    mode: LowPrecision,
+    as_left: bool,
+    pack: impl FnOnce(&mut Vec<u16>),
+) -> &[u16] {
+    let i = match all.iter().position(|k| k.reuse.slot == reuse.slot) {
+        Some(i) => i,
+        None => {
+            all.push(Kept {
+                reuse,
+                mode,
+                as_left,
+                pack: vec![],
+            });
+            all.len() - 1
+        }
+    };
+    let k = &mut all[i];
+    if k.pack.is_empty() || (k.reuse, k.mode, k.as_left) != (reuse, mode, as_left) {
+        (k.reuse, k.mode, k.as_left) = (reuse, mode, as_left);
+        pack(&mut k.pack);
+    }
+    &all[i].pack
 }
 
 thread_local! {
@@ -59,6 +109,18 @@ pub fn gemm(
     rhs: MatRef<'_, f32>,
     mode: LowPrecision,
 ) -> bool {
+    gemm_reusing(dst, accum, lhs, rhs, mode, None)
+}
+
+/// [`gemm`], with `rhs` packed once per [`Reuse`] on each thread instead of per product.
+pub fn gemm_reusing(
+    dst: MatMut<'_, f32>,
+    accum: Accum,
+    lhs: MatRef<'_, f32>,
+    rhs: MatRef<'_, f32>,
+    mode: LowPrecision,
+    reuse: Option<Reuse>,
+) -> bool {
     if !super::available() {
         return false;
     }
@@ -72,17 +134,38 @@ pub fn gemm(
     // A column-major result is computed as its transpose, dstᵀ = rhsᵀ · lhsᵀ: the tiles'
     // result rows are then the result's contiguous columns, and the network's column-major
     // operands are read along their unit strides by the packers.
-    let (dst, lhs, rhs) = if dst.row_stride() == 1 && dst.col_stride() != 1 {
+    let transposed = dst.row_stride() == 1 && dst.col_stride() != 1;
+    let (dst, lhs, rhs) = if transposed {
         (dst.transpose_mut(), rhs.transpose(), lhs.transpose())
     } else {
         (dst, lhs, rhs)
     };
+    let steps = pack::steps(lhs.ncols(), lp.len());
     SCRATCH.with_borrow_mut(|s| {
-        pack::left(lhs, lp, &mut s.left);
-        pack::right(rhs, rp, &mut s.right);
-        let steps = pack::steps(lhs.ncols(), lp.len());
+        // The caller's `rhs` is the tiles' left operand when the product runs transposed.
+        let (left, right): (&[u16], &[u16]) = match (reuse, transposed) {
+            (Some(r), true) => {
+                pack::right(rhs, rp, &mut s.right);
+                (
+                    kept(&mut s.kept, r, mode, true, |out| pack::left(lhs, lp, out)),
+                    &s.right,
+                )
+            }
+            (Some(r), false) => {
+                pack::left(lhs, lp, &mut s.left);
+                (
+                    &s.left,
+                    kept(&mut s.kept, r, mode, false, |out| pack::right(rhs, rp, out)),
+                )
+            }
+            (None, _) => {
+                pack::left(lhs, lp, &mut s.left);
+                pack::right(rhs, rp, &mut s.right);
+                (&s.left, &s.right)
+            }
+        };
         // SAFETY: AMX is available (checked above); the packs hold whole tiles.
-        unsafe { tile_product(dst, accum, &s.left, &s.right, steps) };
+        unsafe { tile_product(dst, accum, left, right, steps) };
     });
     true
 }

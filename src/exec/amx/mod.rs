@@ -19,4 +19,4 @@ mod pack_simd;
 mod tiles;
 
 pub use detect::available;
-pub use gemm::{LowPrecision, gemm};
+pub use gemm::{LowPrecision, Reuse, gemm, gemm_reusing};

@@ -79,15 +79,35 @@ impl Src {
     }
 }
 
+/// Sizes `out` to `len` elements. Whole tiles the fast paths write are not zeroed first
+/// (zeroing costs as much as a fast pack); `zero_from` is where the padding that must be 0
+/// starts (`len`: none; 0: all of it).
+fn prepare(out: &mut Vec<u16>, len: usize, zero_from: usize) {
+    if out.len() < len {
+        out.resize(len, 0);
+    }
+    out.truncate(len);
+    out[zero_from..].fill(0);
+}
+
 /// Packs `a` (M × K) with depth segments `parts` into `out`: blocks(M) × steps tiles,
 /// tile (m, s) at `(m · steps + s) · TILE`. Row by row: a row's depths are one tile row.
 pub(super) fn left(a: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
     let (m, k) = (a.nrows(), a.ncols());
     let s_n = steps(k, parts.len());
-    out.clear();
-    out.resize(blocks(m) * s_n * TILE, 0);
+    let len = blocks(m) * s_n * TILE;
     let src = Src::of(a);
     if a.col_stride() == 1 && k % 32 == 0 {
+        // Only a partial last block of rows has padding.
+        prepare(
+            out,
+            len,
+            if m % 16 == 0 {
+                len
+            } else {
+                (m / 16) * s_n * TILE
+            },
+        );
         for i in 0..m {
             let row0 = (i / 16) * s_n * TILE + (i % 16) * 32;
             for (seg, &part) in parts.iter().enumerate() {
@@ -103,6 +123,7 @@ pub(super) fn left(a: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
         }
         return;
     }
+    prepare(out, len, 0);
     for i in 0..m {
         let row0 = (i / 16) * s_n * TILE + (i % 16) * 32;
         for (seg, &part) in parts.iter().enumerate() {
@@ -122,8 +143,14 @@ pub(super) fn left(a: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
 pub(super) fn right(b: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
     let (k, n) = (b.nrows(), b.ncols());
     let s_n = steps(k, parts.len());
-    out.clear();
-    out.resize(blocks(n) * s_n * TILE, 0);
+    let len = blocks(n) * s_n * TILE;
+    // Padding: the columns of a partial last block, or the depths past K·parts (then
+    // everything is zeroed, as the element-by-element paths need).
+    let last_block = if n % 16 == 0 {
+        len
+    } else {
+        (n / 16) * s_n * TILE
+    };
     let src = Src::of(b);
     let at = |depth: usize, j: usize| {
         (j / 16) * s_n * TILE
@@ -134,6 +161,7 @@ pub(super) fn right(b: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
     };
     let full = n / 16 * 16;
     if b.row_stride() == 1 && k % 32 == 0 {
+        prepare(out, len, last_block);
         // Columns are contiguous: 32 depths of a column are one lane of a tile.
         for (seg, &part) in parts.iter().enumerate() {
             for j in 0..n {
@@ -158,6 +186,8 @@ pub(super) fn right(b: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
         // Rows are contiguous: two rows of b interleave into one tile row, 16 columns at a
         // time; the columns past the last whole 16 go element by element.
         let vector = k % 2 == 0;
+        let whole_depth = (k * parts.len()) % 32 == 0;
+        prepare(out, len, if vector && whole_depth { last_block } else { 0 });
         for (seg, &part) in parts.iter().enumerate() {
             for row in 0..k {
                 let depth = seg * k + row;
@@ -183,6 +213,7 @@ pub(super) fn right(b: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
             }
         }
     } else {
+        prepare(out, len, 0);
         // Columns (or nothing) are contiguous: walk each column down its depth.
         for (seg, &part) in parts.iter().enumerate() {
             for j in 0..n {

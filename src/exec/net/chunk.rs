@@ -6,6 +6,7 @@ use super::kernels::{FEW_OUTPUTS, FewOutputsAdjoint, FirstLayer, InputJets, Norm
 use super::{Mode, Net};
 use crate::exec::Float;
 use crate::exec::activation;
+use crate::exec::amx::Reuse;
 use crate::exec::flush::FlushNegligible;
 use crate::exec::jets::JetPlan;
 use crate::exec::simd::run_best;
@@ -77,11 +78,11 @@ impl<F: Float> Net<F> {
                 }
             } else {
                 let ap = &a[h - 1][block(k, start, len, wi + 1)];
-                self.gemm(
+                self.gemm_weight(
                     MatMut::from_column_major_slice_mut(zh, rows, w),
-                    Accum::Replace,
                     MatRef::from_column_major_slice(&ap[..rows * wi], rows, wi),
-                    self.weight(h).transpose(),
+                    h,
+                    true,
                 );
             }
             let (ah, ones) = a[h][block(k, start, len, w + 1)].split_at_mut(rows * w);
@@ -244,11 +245,11 @@ impl<F: Float> Net<F> {
                 gm.transpose(),
                 MatRef::from_column_major_slice(ap, rows, wi + 1),
             );
-            self.gemm(
+            self.gemm_weight(
                 MatMut::from_column_major_slice_mut(&mut other[..rows * wi], rows, wi),
-                Accum::Replace,
                 gm,
-                self.weight(h),
+                h,
+                false,
             );
             std::mem::swap(&mut cur, &mut other);
         }
@@ -321,11 +322,38 @@ impl<F: Float> Net<F> {
     /// products whose sides are all at least a tile (16) run on AMX tiles; the thin ones
     /// (a few outputs, a few inputs) stay in the float type, where tiles would be mostly
     /// padding.
-    fn gemm(&self, mut dst: MatMut<'_, F>, accum: Accum, lhs: MatRef<'_, F>, rhs: MatRef<'_, F>) {
+    fn gemm(&self, dst: MatMut<'_, F>, accum: Accum, lhs: MatRef<'_, F>, rhs: MatRef<'_, F>) {
+        self.gemm_reusing(dst, accum, lhs, rhs, None);
+    }
+
+    /// [`Net::gemm`] with layer `l`'s weights (`transposed`: Wᵀ) as `rhs`, which the AMX
+    /// path packs once per parameter version and thread rather than once per chunk.
+    fn gemm_weight(&self, dst: MatMut<'_, F>, lhs: MatRef<'_, F>, l: usize, transposed: bool) {
+        let w = self.weight(l);
+        let (rhs, slot) = if transposed {
+            (w.transpose(), 2 * l + 1)
+        } else {
+            (w, 2 * l)
+        };
+        let reuse = Reuse {
+            stamp: self.stamp,
+            slot,
+        };
+        self.gemm_reusing(dst, Accum::Replace, lhs, rhs, Some(reuse));
+    }
+
+    fn gemm_reusing(
+        &self,
+        mut dst: MatMut<'_, F>,
+        accum: Accum,
+        lhs: MatRef<'_, F>,
+        rhs: MatRef<'_, F>,
+        reuse: Option<Reuse>,
+    ) {
         const TILE_SIDE: usize = 16;
         if let Some(mode) = self.low_precision
             && dst.nrows().min(dst.ncols()).min(lhs.ncols()) >= TILE_SIDE
-            && F::low_precision_gemm(dst.rb_mut(), accum, lhs, rhs, mode)
+            && F::low_precision_gemm(dst.rb_mut(), accum, lhs, rhs, mode, reuse)
         {
             return;
         }

@@ -139,6 +139,15 @@ pub struct Net<F: Float = f32> {
     scale: Vec<F>,
     /// The operand precision of the hidden layers' GEMMs, if below the float type's.
     low_precision: Option<LowPrecision>,
+    /// The parameters' version: new whenever they may have changed, so packed copies of
+    /// the weights (the AMX path's) are made once per version.
+    stamp: u64,
+}
+
+/// A version no parameters had before (see [`Net`]'s `stamp`).
+fn new_stamp() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 /// Whether a pass does all its work or only its GEMMs (for the GEMM floor; with few outputs
@@ -232,6 +241,7 @@ impl<F: Float> Net<F> {
             lo,
             scale,
             low_precision: None,
+            stamp: new_stamp(),
         })
     }
 
@@ -264,6 +274,7 @@ impl<F: Float> Net<F> {
 
     /// All parameters, mutable (for optimisers).
     pub fn params_mut(&mut self) -> &mut [F] {
+        self.stamp = new_stamp();
         &mut self.params
     }
 
@@ -281,6 +292,7 @@ impl<F: Float> Net<F> {
                 got: p.len(),
             });
         }
+        self.stamp = new_stamp();
         self.params.copy_from_slice(p);
         Ok(())
     }
@@ -300,6 +312,7 @@ impl<F: Float> Net<F> {
             lo: conv(&self.lo),
             scale: conv(&self.scale),
             low_precision: self.low_precision,
+            stamp: new_stamp(),
         }
     }
 
