@@ -5,42 +5,14 @@
 
 mod common;
 
+use common::promises::reader_holds;
 use proptest::prelude::*;
-use talus::spec::data::Table;
 
 fn config(cases: u32) -> proptest::test_runner::Config {
     common::fuzz_config(cases, 0xc5f)
 }
 
 const RECORD: &str = include_str!("specs/tiny_obs.csv");
-
-/// The reader's promise for `text`.
-fn reader_holds(text: &str) {
-    match Table::parse("fuzz.csv", text) {
-        Ok(t) => {
-            assert!(!t.columns.is_empty());
-            assert_eq!(t.rows.len(), t.lines.len());
-            for (row, &line) in t.rows.iter().zip(&t.lines) {
-                assert_eq!(row.len(), t.columns.len(), "line {line}");
-                assert!(row.iter().all(|v| v.is_finite()), "line {line}: {row:?}");
-                assert!(line >= 1 && line <= text.lines().count());
-            }
-        }
-        Err(e) => {
-            let lines = text.lines().count().max(1);
-            assert!(e.line <= lines, "line {} of {lines}: {e}", e.line);
-            if e.line > 0 {
-                let width = text
-                    .lines()
-                    .nth(e.line - 1)
-                    .map_or(0, |l| l.chars().count());
-                assert!(e.col <= width + 1, "col {} of {width}: {e}", e.col);
-            }
-            // Messages are bounded, whatever the cell.
-            assert!(e.to_string().len() < 400, "{e}");
-        }
-    }
-}
 
 fn cell() -> impl Strategy<Value = String> {
     prop_oneof![

@@ -28,47 +28,10 @@ fn reference() -> &'static str {
     })
 }
 
-/// Checks `text` and asserts the front end's promise (a model exactly when there is no
-/// error; spans within the text; rendering works and is the same on a second run); returns
-/// whether a model came out.
+/// The front end's promise for `text` (`tests/common/promises.rs`), data paths resolved
+/// against specs/; whether a model came out.
 fn front_end_holds(text: &str) -> bool {
-    let src = Source::new("fuzz.pinn", text);
-    let (model, diags) = check_source(&src, &specs_dir());
-    let errors = diags.iter().filter(|d| d.is_error()).count();
-    assert_eq!(
-        model.is_some(),
-        errors == 0,
-        "a model comes out exactly when there is no error:\n{}",
-        render_all(&diags, &src)
-    );
-    for d in &diags {
-        for span in std::iter::once(d.span).chain(d.notes.iter().map(|n| n.0)) {
-            assert!(
-                span.start <= span.end && span.end <= text.len(),
-                "span {span:?} outside a text of {} bytes: {d:?}",
-                text.len()
-            );
-        }
-        let one = d.render(&src);
-        assert!(one.contains("--> fuzz.pinn:"), "{one}");
-        assert!(!d.message.is_empty());
-    }
-    let all = render_all(&diags, &src);
-    if errors > 0 {
-        assert!(all.contains("could not be checked"), "{all}");
-    }
-    // Deterministic: the checker's hash maps are seeded anew on every run.
-    let (_, again) = check_source(&src, &specs_dir());
-    assert_eq!(render_all(&again, &src), all);
-    // What checks also compiles to tapes, or says why not, and prints: the rest of the
-    // front end a spec goes through before any training.
-    if let Some(m) = &model {
-        let _ = talus::compile::Program::from_model(m);
-        let report =
-            talus::compile::report::compile_report(m, talus::compile::report::Format::Plain);
-        assert!(report.contains("jet set"), "{report}");
-    }
-    model.is_some()
+    common::promises::front_end_holds(text, &specs_dir())
 }
 
 /// The fuzzers' configuration (`tests/common`): for a longer hunt,

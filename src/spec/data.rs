@@ -158,6 +158,14 @@ impl Table {
         Some(rows)
     }
 
+    /// "t = 0.5, x_obs = 1": row `row`'s values in `columns`, for messages.
+    pub fn values_at(&self, row: usize, columns: &[usize]) -> String {
+        let pairs: Vec<String> = (columns.iter())
+            .map(|&c| format!("{} = {}", self.columns[c], self.rows[row][c]))
+            .collect();
+        pairs.join(", ")
+    }
+
     /// The rows whose `column` equals `value` (to 1e-9 relative).
     pub fn rows_where(&self, column: usize, value: f64) -> Vec<usize> {
         let tol = 1e-9 * value.abs().max(1.0);

@@ -1,6 +1,8 @@
 //! Helpers shared by integration tests: build small models from spec text.
 #![allow(dead_code)]
 
+pub mod promises;
+
 use std::path::Path;
 
 use talus::spec::{Model, Source, check_source};

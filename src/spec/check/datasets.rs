@@ -168,21 +168,13 @@ impl<'a> Checker<'a> {
                 let c = (0..t.columns.len())
                     .find(|&c| t.rows[a][c] != t.rows[b][c])
                     .expect("the rows differ");
-                let at: Vec<String> = cols
-                    .iter()
-                    .map(|&k| format!("{} = {}", t.columns[k], t.rows[a][k]))
-                    .collect();
+                let at = t.values_at(a, &cols);
                 self.err(
                     Diagnostic::error(
                         span,
                         format!(
                             "{path}:{} and {path}:{} both have {} but give {} = {} and {}",
-                            t.lines[a],
-                            t.lines[b],
-                            at.join(", "),
-                            t.columns[c],
-                            t.rows[a][c],
-                            t.rows[b][c]
+                            t.lines[a], t.lines[b], at, t.columns[c], t.rows[a][c], t.rows[b][c]
                         ),
                     )
                     .label("the key names one row per value")
@@ -463,17 +455,14 @@ impl Checker<'_> {
             else {
                 continue;
             };
-            let where_: Vec<String> = place
-                .iter()
-                .map(|&p| format!("{} = {}", table.columns[p], table.rows[a][p]))
-                .collect();
+            let where_ = table.values_at(a, &place);
             let d = Diagnostic::error(
                 span,
                 format!(
                     "{path}:{} and {path}:{} conflict: both put the network at {} but give {} = {} and {}",
                     table.lines[a],
                     table.lines[b],
-                    where_.join(", "),
+                    where_,
                     table.columns[c],
                     table.rows[a][c],
                     table.rows[b][c],
