@@ -9,12 +9,20 @@ use talus::exec::amx::{self, LowPrecision};
 use talus::exec::{Net, Workspace};
 use talus::expr::Deriv;
 
-/// 2 → 64 → 64 → 64 → 2: two hidden GEMMs of tile size, as the paper's network has five.
+/// Unit roundoff of bfloat16 (8 significant bits).
+const U_BF16: f64 = 1.0 / 256.0;
+
+/// 2 → 64 → 64 → 64 → 2: two hidden GEMMs of tile size.
 fn config() -> NetConfig {
+    config_with(vec![64, 64, 64])
+}
+
+/// The chute's inputs (x in [0, 22], t in [0, 14]) with hidden layers `hidden`.
+fn config_with(hidden: Vec<usize>) -> NetConfig {
     NetConfig {
         n_in: 2,
         n_out: 2,
-        hidden: vec![64, 64, 64],
+        hidden,
         activation: Activation::Tanh,
         input_lo: vec![0.0, 0.0],
         input_hi: vec![22.0, 14.0],
@@ -22,7 +30,7 @@ fn config() -> NetConfig {
 }
 
 /// Per layer ‖g − g64‖ / ‖g64‖ of the gradient of Σ c ⊙ outputs, the net run in `mode`.
-fn layer_errors(mode: Option<LowPrecision>) -> Vec<f64> {
+fn layer_errors(config: &NetConfig, mode: Option<LowPrecision>) -> Vec<f64> {
     let n = 300;
     let x: Vec<f64> = (0..n)
         .map(|p| 22.0 * ((p as f64 * 0.618_034) % 1.0))
@@ -31,7 +39,7 @@ fn layer_errors(mode: Option<LowPrecision>) -> Vec<f64> {
         .map(|p| 14.0 * ((p as f64 * 0.414_214 + 0.1) % 1.0))
         .collect();
     let jets = JetSet::new([Deriv::VALUE, Deriv::d1(0), Deriv::d1(1)]).unwrap();
-    let mut n32: Net<f32> = Net::new(config(), 3).unwrap();
+    let mut n32: Net<f32> = Net::new(config.clone(), 3).unwrap();
     let n64: Net<f64> = n32.cast();
     n32.set_low_precision(mode);
     let rows = jets.len() * n;
@@ -65,10 +73,20 @@ fn layer_errors(mode: Option<LowPrecision>) -> Vec<f64> {
 
 #[test]
 fn low_precision_gradients_against_float64() {
-    let f32_err = layer_errors(None);
-    let bf16 = layer_errors(Some(LowPrecision::Bf16));
-    let x3 = layer_errors(Some(LowPrecision::Bf16x3));
-    eprintln!("layer  f32        bf16x3     bf16");
+    // A small net, and the paper's 6 × 128 (five hidden GEMMs per pass).
+    for config in [config(), config_with(vec![128; 6])] {
+        gradients_against_float64(&config);
+    }
+}
+
+fn gradients_against_float64(config: &NetConfig) {
+    let f32_err = layer_errors(config, None);
+    let bf16 = layer_errors(config, Some(LowPrecision::Bf16));
+    let x3 = layer_errors(config, Some(LowPrecision::Bf16x3));
+    eprintln!(
+        "hidden {:?}\nlayer  f32        bf16x3     bf16",
+        config.hidden
+    );
     for l in 0..f32_err.len() {
         eprintln!(
             "{l:>5}  {:.2e}   {:.2e}   {:.2e}",
@@ -82,16 +100,21 @@ fn low_precision_gradients_against_float64() {
             assert_eq!((bf16[l], x3[l]), (f32_err[l], f32_err[l]), "layer {l}");
             continue;
         }
-        // bfloat16 operands: errors of the order of its unit roundoff (2⁻⁸ = 3.9e-3),
-        // above float32's (so the tiles did run), far below a wrong gradient's O(1).
-        assert!(bf16[l] < 3e-2, "layer {l}: bf16 {:.2e}", bf16[l]);
+        // bfloat16 operands: errors of the order of its unit roundoff u = 2⁻⁸ (each of the
+        // up to ten bf16 products a gradient passes through adds its share), above
+        // float32's (so the tiles did run), far below a wrong gradient's O(1).
+        assert!(bf16[l] < 10.0 * U_BF16, "layer {l}: bf16 {:.2e}", bf16[l]);
         assert!(
             bf16[l] > 10.0 * f32_err[l],
             "layer {l}: bf16 {:.2e}",
             bf16[l]
         );
-        // The 3-product split: within a few times float32's error.
-        assert!(x3[l] < 1e-4, "layer {l}: bf16x3 {:.2e}", x3[l]);
+        // The 3-product split: of the order of u², what it leaves out.
+        assert!(
+            x3[l] < 10.0 * U_BF16 * U_BF16,
+            "layer {l}: bf16x3 {:.2e}",
+            x3[l]
+        );
     }
 }
 
