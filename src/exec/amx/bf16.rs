@@ -25,3 +25,22 @@ pub fn split(v: f32) -> (u16, u16) {
     let hi = round(v);
     (hi, round(v - widen(hi)))
 }
+
+/// Which bfloat16 part of an operand a depth segment holds.
+#[derive(Clone, Copy)]
+pub(super) enum Part {
+    /// The rounding of the value.
+    Hi,
+    /// The rounding of what `Hi` leaves.
+    Lo,
+}
+
+impl Part {
+    #[inline(always)]
+    pub(super) fn of(self, v: f32) -> u16 {
+        match self {
+            Part::Hi => round(v),
+            Part::Lo => split(v).1,
+        }
+    }
+}

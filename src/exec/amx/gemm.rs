@@ -4,8 +4,10 @@
 
 use std::cell::RefCell;
 
-use super::pack::{self, Part, TILE};
+use super::bf16::Part;
+use super::pack;
 use super::tiles;
+use super::tiles::TILE;
 use faer::{Accum, MatMut, MatRef};
 
 /// How a product's operands are rounded.

@@ -11,31 +11,10 @@
 //! Each packer walks its source along the unit stride where there is one (the network's
 //! buffers are column-major), since packing, not the tiles, is what costs here.
 
-use super::bf16;
+use super::bf16::Part;
 use super::pack_simd;
+use super::tiles::TILE;
 use faer::MatRef;
-
-/// bfloat16 elements in one tile.
-pub(super) const TILE: usize = 16 * 32;
-
-/// Which bfloat16 part of an operand a depth segment holds.
-#[derive(Clone, Copy)]
-pub(super) enum Part {
-    /// The rounding of the value.
-    Hi,
-    /// The rounding of what `Hi` leaves.
-    Lo,
-}
-
-impl Part {
-    #[inline(always)]
-    fn of(self, v: f32) -> u16 {
-        match self {
-            Part::Hi => bf16::round(v),
-            Part::Lo => bf16::split(v).1,
-        }
-    }
-}
 
 /// How many 16-wide blocks an operand side occupies.
 pub(super) fn blocks(n: usize) -> usize {

@@ -6,7 +6,8 @@
 
 use std::arch::x86_64::*;
 
-use super::pack::{Part, TILE};
+use super::bf16::Part;
+use super::tiles::TILE;
 
 /// 16 floats at `p` rounded to bfloat16 as `part` says.
 #[target_feature(enable = "avx512f,avx512bw,avx512bf16")]

@@ -10,6 +10,9 @@
 
 use std::arch::asm;
 
+/// bfloat16 elements in one operand tile (16 rows of 32).
+pub(super) const TILE: usize = 16 * 32;
+
 /// Bytes between the rows of every tile.
 const STRIDE: usize = 64;
 
