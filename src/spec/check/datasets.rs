@@ -341,11 +341,7 @@ impl Checker<'_> {
         span: Span,
         row_time: Option<usize>,
     ) {
-        let ds = &self.datasets[sel.dataset];
-        let Some(table) = &ds.table else {
-            return;
-        };
-        let Some(rows) = table.select(sel.by.as_ref()) else {
+        let Some((ds, table, rows)) = self.selected_rows(sel) else {
             return;
         };
         let mut sites: Vec<u8> = self.g.leaves(&[body]).iter().map(|l| l.site).collect();
@@ -388,6 +384,14 @@ impl Checker<'_> {
         }
     }
 
+    /// The data set of `sel`, its table and the rows `sel` selects, if the file was read.
+    fn selected_rows(&self, sel: &RowSelect) -> Option<(&Dataset, &Table, Vec<usize>)> {
+        let ds = &self.datasets[sel.dataset];
+        let table = ds.table.as_ref()?;
+        let rows = table.select(sel.by.as_ref())?;
+        Some((ds, table, rows))
+    }
+
     /// The column of the data a node of a rows term takes each row's value from: a column
     /// named in the body (`x_obs`), or the rows' times (`row_time`) of `rows(...) x grid(m)`.
     fn row_column(&self, table: &Table, id: Id, row_time: Option<usize>) -> Option<usize> {
@@ -412,11 +416,7 @@ impl Checker<'_> {
         span: Span,
         row_time: Option<usize>,
     ) {
-        let ds = &self.datasets[sel.dataset];
-        let Some(table) = &ds.table else {
-            return;
-        };
-        let Some(rows) = table.select(sel.by.as_ref()) else {
+        let Some((ds, table, rows)) = self.selected_rows(sel) else {
             return;
         };
         let column_of = |id: Id| self.row_column(table, id, row_time);
