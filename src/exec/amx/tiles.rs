@@ -84,21 +84,8 @@ pub(super) unsafe fn step_2x2(a0: *const u16, a1: *const u16, b0: *const u16, b1
 
 /// Stores tmm0–tmm3 to four 16 × 16 float32 blocks at `c` (1 KiB apart, in that order).
 pub(super) unsafe fn store_2x2(c: *mut f32) {
-    // SAFETY: see the module docs; `c` addresses 4 KiB.
-    unsafe {
-        asm!(
-            "tilestored [{c0} + {s}*1], tmm0",
-            "tilestored [{c1} + {s}*1], tmm1",
-            "tilestored [{c2} + {s}*1], tmm2",
-            "tilestored [{c3} + {s}*1], tmm3",
-            c0 = in(reg) c,
-            c1 = in(reg) c.add(256),
-            c2 = in(reg) c.add(512),
-            c3 = in(reg) c.add(768),
-            s = in(reg) STRIDE,
-            options(nostack)
-        )
-    };
+    // SAFETY: see the module docs; `c` addresses 4 KiB, four contiguous 16 × 16 blocks.
+    unsafe { store_2x2_to([c, c.add(256), c.add(512), c.add(768)], STRIDE) };
 }
 
 /// tmm0 = 0.
