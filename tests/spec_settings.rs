@@ -301,6 +301,7 @@ fn guard_settings() {
             train(", every = 0, retries = -1, cooldown = 1.5, backoff = 2, phases = [3]"),
         ),
         ("phases", train(", phases = [a, b, c]")),
+        ("per_not_a_stage", train(", retries = 2, per = window")),
         ("every_twice_bad_last", train(", every = 5, every = x")),
         (
             "several",

@@ -503,7 +503,7 @@ impl GuardCondition {
 /// conditions must hold; otherwise the run goes back to the last state where they held, with
 /// the learning rate scaled by `backoff` (compounding with each consecutive retry) and rising
 /// linearly back to its schedule over `cooldown` steps, and a fresh stream of sampled points,
-/// at most `retries` times per phase.
+/// at most `retries` times per phase (or per stage of a phase, with `per = stage`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Guard {
     /// The conditions, all of which must hold.
@@ -511,8 +511,10 @@ pub struct Guard {
     /// Steps between checks (not scaled by `--budget`: it is a time of the optimiser's
     /// dynamics, not of the schedule).
     pub every: u64,
-    /// Rollbacks allowed per phase (0: the guard only watches and records).
+    /// Rollbacks allowed per phase, or per stage (0: the guard only watches and records).
     pub retries: u32,
+    /// What the retries are counted over.
+    pub per: RetriesPer,
     /// Learning-rate factor after a rollback.
     pub backoff: f64,
     /// Steps the backed-off rate lasts.
@@ -524,6 +526,17 @@ pub struct Guard {
     pub phases: Vec<usize>,
     /// Where it was written.
     pub span: Span,
+}
+
+/// What a guard's `retries` are counted over (`per = stage`, or the phase without it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RetriesPer {
+    /// One allowance for the whole phase (the default).
+    #[default]
+    Phase,
+    /// A fresh allowance at each curriculum stage: a budget of retries that grows with the
+    /// phase's length, since `--budget` scales the stages' steps but not `retries`.
+    Stage,
 }
 
 /// A checked spec.

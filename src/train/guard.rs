@@ -15,7 +15,7 @@ use super::adam::AdamState;
 use super::plan::PlannedPhase;
 use super::rng::RngState;
 use crate::exec::Float;
-use crate::spec::model::{Guard, Watched};
+use crate::spec::model::{Guard, RetriesPer, Watched};
 
 /// Most good states kept; older ones are dropped.
 const DEPTH: usize = 8;
@@ -99,8 +99,11 @@ pub struct GuardEvent {
 /// after a resume the first check's state is the first good one).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GuardCounters {
-    /// Rollbacks in the current phase.
+    /// Rollbacks in the current phase (or stage, with `per = stage`).
     pub retries_used: u32,
+    /// The stage `retries_used` counts in (with `per = stage`).
+    #[serde(default)]
+    pub stage: usize,
     /// Rollbacks since the last cool-down ended (the back-off compounds over them).
     pub consecutive: u32,
     /// Steps of backed-off learning rate left.
@@ -133,6 +136,7 @@ impl<F: Float> GuardRun<F> {
         self.snapshots.clear();
         let c = &mut self.counters;
         (c.retries_used, c.consecutive, c.cooldown_left, c.exhausted) = (0, 0, 0, false);
+        c.stage = 0;
     }
 
     /// The factor on the learning rate for the next step: `backoff^consecutive` right after
@@ -176,11 +180,23 @@ impl<F: Float> GuardRun<F> {
         self.snapshots.push(s);
     }
 
-    /// A check failed: the state to go back to, or `None` when the phase has no retries
-    /// left (or no good state yet). The event is recorded either way; `to_step` and
-    /// `lr_factor` are filled in here, the rest by the caller.
-    pub fn failed(&mut self, g: &Guard, mut event: GuardEvent, base: u64) -> Option<&Snapshot<F>> {
+    /// A check failed in stage `stage` of the phase: the state to go back to, or `None` when
+    /// the phase (or the stage, with `per = stage`) has no retries left, or no good state
+    /// yet. The event is recorded either way; `to_step` and `lr_factor` are filled in here,
+    /// the rest by the caller.
+    pub fn failed(
+        &mut self,
+        g: &Guard,
+        mut event: GuardEvent,
+        base: u64,
+        stage: usize,
+    ) -> Option<&Snapshot<F>> {
         let c = &mut self.counters;
+        // A later stage brings its own retries. (A rollback may return to the stage before;
+        // a failure there still counts against the later stage's allowance.)
+        if g.per == RetriesPer::Stage && stage > c.stage {
+            (c.stage, c.retries_used, c.exhausted) = (stage, 0, false);
+        }
         if c.retries_used >= g.retries || self.snapshots.is_empty() {
             if !c.exhausted {
                 c.exhausted = true;
@@ -255,6 +271,7 @@ mod tests {
             }],
             every,
             retries,
+            per: RetriesPer::Phase,
             backoff: 0.5,
             cooldown: 3,
             confirm: 0,
@@ -317,11 +334,11 @@ mod tests {
         let mut run = GuardRun::<f64>::default();
         run.passed(snap(0));
         run.passed(snap(3));
-        assert_eq!(run.failed(&g, event(), 100).map(|s| s.step), Some(3));
+        assert_eq!(run.failed(&g, event(), 100, 0).map(|s| s.step), Some(3));
         assert_eq!(run.lr_factor(&g), 0.5);
         // Restored step 3 failed again: back to step 0, at a quarter of the rate, which
         // rises linearly back to the full rate over the 3-step cool-down.
-        assert_eq!(run.failed(&g, event(), 100).map(|s| s.step), Some(0));
+        assert_eq!(run.failed(&g, event(), 100, 0).map(|s| s.step), Some(0));
         assert_eq!(run.lr_factor(&g), 0.25);
         run.tick();
         assert_eq!(run.lr_factor(&g), 0.5);
@@ -332,14 +349,44 @@ mod tests {
         run.tick();
         assert_eq!((run.lr_factor(&g), run.counters.consecutive), (1.0, 0));
         // The third retry is the last; the fourth failure is recorded once and not retried.
-        assert!(run.failed(&g, event(), 100).is_some());
-        assert!(run.failed(&g, event(), 100).is_none());
-        assert!(run.failed(&g, event(), 100).is_none());
+        assert!(run.failed(&g, event(), 100, 0).is_some());
+        assert!(run.failed(&g, event(), 100, 0).is_none());
+        assert!(run.failed(&g, event(), 100, 0).is_none());
         assert_eq!(run.counters.events.len(), 4);
         assert_eq!(run.counters.events[3].to_step, None);
         run.start_phase();
         assert_eq!(run.counters.retries_used, 0);
-        assert!(run.failed(&g, event(), 0).is_none(), "no good state yet");
+        assert!(run.failed(&g, event(), 0, 0).is_none(), "no good state yet");
+    }
+
+    #[test]
+    fn per_stage_retries_refill_at_each_later_stage_only() {
+        let g = Guard {
+            per: RetriesPer::Stage,
+            ..guard(3, 1)
+        };
+        let mut run = GuardRun::<f64>::default();
+        run.passed(snap(0));
+        // Stage 0: one retry, then no more.
+        assert!(run.failed(&g, event(), 0, 0).is_some());
+        assert!(run.failed(&g, event(), 0, 0).is_none());
+        // Stage 1 brings its own retry, once; a failure back in stage 0 (after a rollback
+        // across the switch) does not refill it.
+        assert!(run.failed(&g, event(), 0, 1).is_some());
+        assert!(run.failed(&g, event(), 0, 0).is_none());
+        assert!(run.failed(&g, event(), 0, 1).is_none());
+        assert!(run.failed(&g, event(), 0, 2).is_some());
+        // Each exhaustion is recorded once per allowance: 5 events of the 6 failures.
+        assert_eq!(run.counters.events.len(), 5);
+        // The same failures with `per = phase` retry once in all.
+        let mut phase = GuardRun::<f64>::default();
+        phase.passed(snap(0));
+        let g = guard(3, 1);
+        let tried: Vec<bool> = [0, 0, 1, 0, 1, 2]
+            .iter()
+            .map(|&st| phase.failed(&g, event(), 0, st).is_some())
+            .collect();
+        assert_eq!(tried, [true, false, false, false, false, false]);
     }
 
     #[test]
@@ -353,24 +400,24 @@ mod tests {
             run.passed(snap(step));
         }
         // Step 6 passed, but no check after it did: back to step 3.
-        assert_eq!(run.failed(&g, event(), 0).map(|s| s.step), Some(3));
+        assert_eq!(run.failed(&g, event(), 0, 0).map(|s| s.step), Some(3));
         // Restored step 3 passes one check (step 9), then the run fails: 9 is unconfirmed,
         // 3 was trusted once and is returned to again.
         run.passed(snap(9));
-        assert_eq!(run.failed(&g, event(), 0).map(|s| s.step), Some(3));
+        assert_eq!(run.failed(&g, event(), 0, 0).map(|s| s.step), Some(3));
         // Step 3 fails again straight away: it is dropped, and step 0 (confirmed by 3) follows.
-        assert_eq!(run.failed(&g, event(), 0).map(|s| s.step), Some(0));
+        assert_eq!(run.failed(&g, event(), 0, 0).map(|s| s.step), Some(0));
         // The oldest state is kept whatever its confirmations.
         let mut lone = GuardRun::<f64>::default();
         lone.passed(snap(0));
-        assert_eq!(lone.failed(&g, event(), 0).map(|s| s.step), Some(0));
+        assert_eq!(lone.failed(&g, event(), 0, 0).map(|s| s.step), Some(0));
         // Without `confirm`, the same first failure returns to step 6.
         let mut plain = GuardRun::<f64>::default();
         for step in [0, 3, 6] {
             plain.passed(snap(step));
         }
         assert_eq!(
-            plain.failed(&guard(3, 4), event(), 0).map(|s| s.step),
+            plain.failed(&guard(3, 4), event(), 0, 0).map(|s| s.step),
             Some(6)
         );
     }

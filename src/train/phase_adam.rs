@@ -276,7 +276,8 @@ impl<F: Float> Trainer<'_, F> {
         let base = self.global(Position { phase: pi, step: 0 });
         let n_events = self.guard_run.counters.events.len();
         let mut back_to = None;
-        if let Some(snap) = self.guard_run.failed(gd, event, base).cloned() {
+        let stage = self.phases[pi].stage_after(done);
+        if let Some(snap) = self.guard_run.failed(gd, event, base, stage).cloned() {
             self.net.params_mut().copy_from_slice(&snap.params);
             *adam = Adam::resume(AdamConfig::default(), snap.adam)?;
             self.rng = fresh_stream(&snap.rng, n_events);

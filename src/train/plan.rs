@@ -52,6 +52,19 @@ impl PlannedPhase {
         self.stages.last().map_or(0.0, |s| s.window)
     }
 
+    /// The stage that the first `done` steps of the phase end in (a stage's last step
+    /// belongs to it, so a check at a stage's end counts there).
+    pub fn stage_after(&self, done: u64) -> usize {
+        let mut end = 0;
+        for (i, s) in self.stages.iter().enumerate() {
+            end += s.steps;
+            if done <= end {
+                return i;
+            }
+        }
+        self.stages.len().saturating_sub(1)
+    }
+
     /// The factor on the learning rate at `step`: (k + 1) / warmup in the k-th step of a
     /// stage while k < warmup, 1 after it (and always 1 without a warm-up).
     pub fn lr_factor(&self, step: u64) -> f64 {
@@ -163,6 +176,28 @@ mod warmup_tests {
             ..p.clone()
         };
         assert!((0..8).all(|s| none.lr_factor(s) == 1.0));
+    }
+
+    #[test]
+    fn a_stage_owns_its_last_step_and_the_steps_before_it() {
+        let p = PlannedPhase {
+            phase: 0,
+            stages: vec![
+                Stage {
+                    window: 1.0,
+                    steps: 3,
+                },
+                Stage {
+                    window: 2.0,
+                    steps: 2,
+                },
+            ],
+            lbfgs: false,
+            warmup: 0,
+            ramp: 0,
+        };
+        let st: Vec<usize> = (1..=6).map(|d| p.stage_after(d)).collect();
+        assert_eq!(st, [0, 0, 0, 1, 1, 1]);
     }
 
     #[test]

@@ -9,7 +9,7 @@ use crate::expr::CmpOp;
 use crate::spec::ast::{self, Arg, BinOp, Expr, ExprKind, Item, Name, Points, SValue, Span};
 use crate::spec::diag::{Diagnostic, suggest};
 use crate::spec::model::{
-    Guard, GuardCondition, Monitor, Optimizer, Phase, PointSet, Reduce, Watched,
+    Guard, GuardCondition, Monitor, Optimizer, Phase, PointSet, Reduce, RetriesPer, Watched,
 };
 
 /// The guard's settings; a wrong value leaves the default (or an earlier value) in place.
@@ -18,6 +18,9 @@ const GUARD: Block = Block::new(
     &[
         Key::new("every", Kind::Count("the steps between checks")).keep(),
         Key::new("retries", Kind::CountOrZero("the retries")).keep(),
+        // `per = stage`; without it the retries count per phase (`phase` is a keyword, not a
+        // value the grammar reads).
+        Key::new("per", Kind::Word(&["stage"])).keep(),
         Key::new("backoff", Kind::Custom),
         Key::new("cooldown", Kind::CountOrZero("the cool-down")).keep(),
         Key::new("confirm", Kind::CountOrZero("the confirming checks")).keep(),
@@ -150,6 +153,7 @@ impl Checker<'_> {
             conditions,
             every: 25,
             retries: 3,
+            per: RetriesPer::Phase,
             backoff: 0.5,
             cooldown: 500,
             confirm: 0,
@@ -162,7 +166,8 @@ impl Checker<'_> {
         (self.diags.len() == n0).then_some(guard)
     }
 
-    /// `every = 25, retries = 3, backoff = 0.5, cooldown = 500, confirm = 0, phases = [...]` (each keeps the
+    /// `every = 25, retries = 3, per = stage, backoff = 0.5, cooldown = 500, confirm = 0,
+    /// phases = [...]` (each keeps the
     /// guard's default when not given).
     fn guard_settings(&mut self, guard: &mut Guard, args: &[Arg], phases: &[Phase]) {
         let s = self.settings_with(&GUARD, args, |this, entry| {
@@ -183,6 +188,9 @@ impl Checker<'_> {
         }
         if let Some(n) = s.count("retries") {
             guard.retries = n.min(u64::from(u32::MAX)) as u32;
+        }
+        if s.word("per").is_some() {
+            guard.per = RetriesPer::Stage;
         }
         if let Some(n) = s.count("cooldown") {
             guard.cooldown = n;
@@ -338,7 +346,7 @@ fn flip(op: CmpOp) -> CmpOp {
 #[cfg(test)]
 mod tests {
     use crate::spec::check_source;
-    use crate::spec::model::Watched;
+    use crate::spec::model::{RetriesPer, Watched};
 
     const BASE: &str = "domain x in [0, 1], time t in [0, 1]
 network (x, t) -> (u): mlp(hidden = [4], activation = tanh)
@@ -375,6 +383,20 @@ monitor top = max(u^2) on times(3) x grid(5)
         assert!(g.conditions[1].holds(1.9) && !g.conditions[1].holds(2.0));
         assert!(!g.conditions[0].holds(f64::NAN));
         assert_eq!((g.every, g.retries, g.phases.clone()), (10, 2, vec![1]));
+        assert_eq!(g.per, RetriesPer::Phase);
+    }
+
+    #[test]
+    fn retries_count_per_phase_or_per_stage() {
+        let per = |w: &str| {
+            check(&format!(
+                "train {{ guard top >= 0.5, per = {w}\n phase a: adam(steps = 10, lr = 1e-3) }}"
+            ))
+            .map(|m| m.guard.unwrap().per)
+        };
+        assert_eq!(per("stage"), Ok(RetriesPer::Stage));
+        let e = per("window").unwrap_err();
+        assert!(e.contains("expected `stage`"), "{e}");
     }
 
     #[test]

@@ -149,8 +149,12 @@ impl<'a> Checker<'a> {
         {
             return Some(w);
         }
-        let mut d = Diagnostic::error(v.span(), format!("expected one of: {}", allowed.join(", ")))
-            .label("not one of these");
+        let mut d = match allowed {
+            [one] => Diagnostic::error(v.span(), format!("expected `{one}`"))
+                .label("not a value this setting takes"),
+            _ => Diagnostic::error(v.span(), format!("expected one of: {}", allowed.join(", ")))
+                .label("not one of these"),
+        };
         if let SValue::Expr(Expr {
             kind: ExprKind::Name(n),
             ..
