@@ -151,24 +151,21 @@ pub fn plan(m: &Model, budget: f64) -> Vec<PlannedPhase> {
 mod warmup_tests {
     use super::*;
 
+    /// An Adam phase of two stages, `(window, steps)` each.
+    fn two_stages(a: (f64, u64), b: (f64, u64), warmup: u64, ramp: u64) -> PlannedPhase {
+        let stage = |(window, steps)| Stage { window, steps };
+        PlannedPhase {
+            phase: 0,
+            stages: vec![stage(a), stage(b)],
+            lbfgs: false,
+            warmup,
+            ramp,
+        }
+    }
+
     #[test]
     fn the_learning_rate_ramps_up_at_the_start_of_every_stage() {
-        let p = PlannedPhase {
-            phase: 0,
-            stages: vec![
-                Stage {
-                    window: 1.0,
-                    steps: 5,
-                },
-                Stage {
-                    window: 2.0,
-                    steps: 3,
-                },
-            ],
-            lbfgs: false,
-            warmup: 4,
-            ramp: 0,
-        };
+        let p = two_stages((1.0, 5), (2.0, 3), 4, 0);
         let f: Vec<f64> = (0..8).map(|s| p.lr_factor(s)).collect();
         assert_eq!(f, [0.25, 0.5, 0.75, 1.0, 1.0, 0.25, 0.5, 0.75]);
         let none = PlannedPhase {
@@ -180,44 +177,14 @@ mod warmup_tests {
 
     #[test]
     fn a_stage_owns_its_last_step_and_the_steps_before_it() {
-        let p = PlannedPhase {
-            phase: 0,
-            stages: vec![
-                Stage {
-                    window: 1.0,
-                    steps: 3,
-                },
-                Stage {
-                    window: 2.0,
-                    steps: 2,
-                },
-            ],
-            lbfgs: false,
-            warmup: 0,
-            ramp: 0,
-        };
+        let p = two_stages((1.0, 3), (2.0, 2), 0, 0);
         let st: Vec<usize> = (1..=6).map(|d| p.stage_after(d)).collect();
         assert_eq!(st, [0, 0, 0, 1, 1, 1]);
     }
 
     #[test]
     fn the_window_widens_over_the_ramp_from_the_previous_stage() {
-        let p = PlannedPhase {
-            phase: 0,
-            stages: vec![
-                Stage {
-                    window: 1.0,
-                    steps: 3,
-                },
-                Stage {
-                    window: 3.0,
-                    steps: 6,
-                },
-            ],
-            lbfgs: false,
-            warmup: 0,
-            ramp: 4,
-        };
+        let p = two_stages((1.0, 3), (3.0, 6), 0, 4);
         let w: Vec<f64> = (0..9).map(|s| p.window_at(s)).collect();
         // The first stage does not ramp; the second goes 1 -> 3 in four steps.
         assert_eq!(w, [1.0, 1.0, 1.0, 1.5, 2.0, 2.5, 3.0, 3.0, 3.0]);
