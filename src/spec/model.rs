@@ -539,6 +539,16 @@ pub enum RetriesPer {
     Stage,
 }
 
+impl RetriesPer {
+    /// The word a summary uses for it.
+    pub fn word(self) -> &'static str {
+        match self {
+            RetriesPer::Phase => "phase",
+            RetriesPer::Stage => "stage",
+        }
+    }
+}
+
 /// A checked spec.
 #[derive(Clone, Debug)]
 pub struct Model {

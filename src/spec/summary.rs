@@ -186,10 +186,7 @@ pub fn summary(m: &Model) -> String {
                 0 => String::new(),
                 n => format!(", back to states {n} more check(s) confirmed"),
             };
-            let per = match gd.per {
-                crate::spec::model::RetriesPer::Phase => "phase",
-                crate::spec::model::RetriesPer::Stage => "stage",
-            };
+            let per = gd.per.word();
             format!(
                 "up to {} rollbacks a {per}{confirm}, lr x {} for {} steps",
                 gd.retries,

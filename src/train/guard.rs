@@ -234,15 +234,9 @@ impl<F: Float> GuardRun<F> {
 /// Whether the guard checks after `done` steps of phase `pp`: every `every` steps from
 /// the start of each stage, and at the end of every stage.
 pub fn is_check(g: &Guard, pp: &PlannedPhase, done: u64) -> bool {
-    let mut start = 0;
-    for s in &pp.stages {
-        let end = start + s.steps;
-        if done <= end {
-            return done > start && ((done - start).is_multiple_of(g.every) || done == end);
-        }
-        start = end;
-    }
-    false
+    pp.stage_span(done).is_some_and(|(_, start, end)| {
+        done > start && ((done - start).is_multiple_of(g.every) || done == end)
+    })
 }
 
 /// A fresh sampling stream after a rollback: the restored state's next word, mixed with the

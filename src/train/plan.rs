@@ -52,17 +52,25 @@ impl PlannedPhase {
         self.stages.last().map_or(0.0, |s| s.window)
     }
 
-    /// The stage that the first `done` steps of the phase end in (a stage's last step
-    /// belongs to it, so a check at a stage's end counts there).
-    pub fn stage_after(&self, done: u64) -> usize {
-        let mut end = 0;
+    /// The stage that the first `done` steps of the phase end in, with its first and last
+    /// step counts (a stage's last step belongs to it, so a check at a stage's end counts
+    /// there); `None` past the phase's end.
+    pub fn stage_span(&self, done: u64) -> Option<(usize, u64, u64)> {
+        let mut start = 0;
         for (i, s) in self.stages.iter().enumerate() {
-            end += s.steps;
+            let end = start + s.steps;
             if done <= end {
-                return i;
+                return Some((i, start, end));
             }
+            start = end;
         }
-        self.stages.len().saturating_sub(1)
+        None
+    }
+
+    /// The index of [`stage_span`](Self::stage_span)'s stage (the last stage past the end).
+    pub fn stage_after(&self, done: u64) -> usize {
+        self.stage_span(done)
+            .map_or(self.stages.len().saturating_sub(1), |(i, _, _)| i)
     }
 
     /// The factor on the learning rate at `step`: (k + 1) / warmup in the k-th step of a
