@@ -456,6 +456,11 @@ fn train_run(a: TrainArgs) -> Result<(), String> {
         }
         .map_err(|e| e.to_string())?;
         println!("trained: {}", out.display());
+        if let Some(step) = summary.stopped_by_guard {
+            println!(
+                "  stopped by its guard in the state of step {step}: no retries left, the phases after it did not run"
+            );
+        }
         for (name, v) in &summary.final_terms {
             println!("  {name:<8} {v:.4e}");
         }

@@ -278,6 +278,41 @@ fn strip_plot_draws_values_and_runs_without_one() {
     let fig = Figure::new("track_err per seed").with_size(900, 600);
     let files = plot_strip(&dir.join("strip"), &fig, &data).unwrap();
     check_files(&files, 900, 600);
+    let svg = std::fs::read_to_string(dir.join("strip.svg")).unwrap();
+    assert!(svg.contains("no value"), "the band of crosses is named");
+    clean(dir);
+}
+
+#[test]
+fn strip_plot_without_blank_runs_draws_no_band() {
+    let dir = out_dir("strip_full");
+    let p = |column, value| StripPoint {
+        column,
+        value: Some(value),
+        class: 0,
+    };
+    let data = strip(vec![p(0, 0.03), p(1, 0.02), p(2, 0.5)]);
+    let fig = Figure::new("track_err per seed").with_size(900, 600);
+    plot_strip(&dir.join("strip"), &fig, &data).unwrap();
+    let svg = std::fs::read_to_string(dir.join("strip.svg")).unwrap();
+    assert!(
+        !svg.contains("no value"),
+        "no legend entry for an empty band"
+    );
+    // The band's fence is drawn in its own grey (200, 200, 200), only when it holds crosses.
+    let fence = |svg: &str| svg.to_ascii_uppercase().contains("#C8C8C8");
+    let with_blank = {
+        let mut d = data.clone();
+        d.points.push(StripPoint {
+            column: 1,
+            value: None,
+            class: 1,
+        });
+        plot_strip(&dir.join("blank"), &fig, &d).unwrap();
+        std::fs::read_to_string(dir.join("blank.svg")).unwrap()
+    };
+    assert!(!fence(&svg), "no fence around an empty band");
+    assert!(fence(&with_blank), "a fence around the band of crosses");
     clean(dir);
 }
 

@@ -302,6 +302,7 @@ fn guard_settings() {
         ),
         ("phases", train(", phases = [a, b, c]")),
         ("per_not_a_stage", train(", retries = 2, per = window")),
+        ("exhausted_not_stop", train(", exhausted = halt")),
         ("every_twice_bad_last", train(", every = 5, every = x")),
         (
             "several",

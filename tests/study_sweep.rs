@@ -186,6 +186,22 @@ fn two_variants_by_two_seeds_then_a_second_sweep_retrains_nothing() {
     let (_, _, outcome, reason) = outcome_of("reference", 0);
     assert_eq!(outcome, "failed");
     assert!(reason.contains("its spec.pinn differs from"), "{reason}");
+
+    // A run its guard ended (`exhausted = stop`) counts as collapsed, whatever its last good
+    // state scores.
+    let summary = root.join("no_staging/seed1/summary.json");
+    let mut js = json(&summary);
+    js["stopped_by_guard"] = 123.into();
+    std::fs::write(&summary, js.to_string()).unwrap();
+    // (An evaluation older than its summary is stale: write it again after.)
+    let eval = root.join("no_staging/seed1/eval.json");
+    std::fs::write(&eval, std::fs::read(&eval).unwrap()).unwrap();
+    let (_, _, outcome, reason) = outcome_of("no_staging", 1);
+    assert_eq!(outcome, "collapsed");
+    assert!(
+        reason.contains("ended the run in the state of step 123"),
+        "{reason}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -1,6 +1,7 @@
 //! The guard on a tiny spec (tests/specs/tiny_guard.pinn): a guard that holds changes nothing
 //! of a run; a guard that fails rolls the run back, records every failure, backs off the
-//! learning rate, and stops retrying when its retries run out; monitors land in diagnostics.
+//! learning rate, and stops retrying when its retries run out (then trains on, or ends the
+//! run with `exhausted = stop`); monitors land in diagnostics.
 //! Which earlier state a rollback picks is unit-tested in src/train/guard.rs.
 
 mod common;
@@ -110,6 +111,80 @@ fn a_failing_guard_rolls_back_backs_off_and_gives_up_after_its_retries() {
     let s2 = run(&s, &again).unwrap();
     assert_eq!(s2.guard_events, summary.guard_events);
     assert_eq!(history(&out).1, history(&again).1);
+}
+
+#[test]
+fn an_exhausted_guard_told_to_stop_ends_the_run_in_its_last_good_state() {
+    let out = tmp("stops");
+    let sets = [
+        ("wall_max", "1e-30"),
+        ("guard.retries", "2"),
+        ("guard.exhausted", "stop"),
+    ];
+    let s = settings("tiny_guard.pinn", &sets);
+    let summary = run(&s, &out).unwrap();
+    let ev = &summary.guard_events;
+    // Two rollbacks to the phase start (global step 20), then the third failure ends the
+    // run there instead of training on.
+    assert_eq!(ev.len(), 3, "{ev:?}");
+    assert!(!ev[0].stopped && !ev[1].stopped);
+    assert_eq!(
+        (ev[2].at_step, ev[2].to_step, ev[2].stopped),
+        (25, Some(20), true)
+    );
+    assert_eq!(summary.stopped_by_guard, Some(20));
+    assert_eq!(
+        summary.adam_steps,
+        20 + 3 * 5,
+        "warm-up, then three tries of 5 steps"
+    );
+    assert_eq!(
+        summary.lbfgs_iterations, 0,
+        "the phases after the stop did not run"
+    );
+    let (rows, _) = history(&out);
+    let steps: Vec<u64> = rows.iter().map(|r| r.0).collect();
+    assert_eq!(
+        steps,
+        (0..20).collect::<Vec<_>>(),
+        "the history ends at the good state"
+    );
+    // The state it ended in is the one after the warm-up: the same parameters as a run
+    // with a guard that holds, stopped after step 20.
+    let at20 = tmp("stops-at-20");
+    let holds = settings("tiny_guard.pinn", &[]);
+    let (m, _, _) = talus::spec::overrides::load_with_base(
+        Path::new(&holds.spec),
+        &holds.spec_dir,
+        &holds.overrides(),
+    )
+    .unwrap_or_else(|e| panic!("{}", e.render()));
+    let text = std::fs::read_to_string(&holds.spec).unwrap();
+    let stop = TrainOptions {
+        resume: false,
+        stop_after: Some(20),
+    };
+    assert!(matches!(
+        train::<f64>(&m, &holds, &text, &at20, stop),
+        Err(TrainError::Stopped(20))
+    ));
+    let params = |dir: &Path| {
+        let c: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint.json")).unwrap())
+                .unwrap();
+        c["params"].as_str().unwrap().to_string()
+    };
+    assert_eq!(params(&out), params(&at20));
+    // Killed before its summary, the run resumes straight to the same summary.
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    let (m, _, _) =
+        talus::spec::overrides::load_with_base(Path::new(&s.spec), &s.spec_dir, &s.overrides())
+            .unwrap_or_else(|e| panic!("{}", e.render()));
+    let text = std::fs::read_to_string(&s.spec).unwrap();
+    let again = train::<f64>(&m, &s, &text, &out, opts(true)).unwrap();
+    assert_eq!(again.stopped_by_guard, Some(20));
+    assert_eq!(again.guard_events, summary.guard_events);
+    assert_eq!(history(&out).0.len(), 20);
 }
 
 #[test]

@@ -503,7 +503,8 @@ impl GuardCondition {
 /// conditions must hold; otherwise the run goes back to the last state where they held, with
 /// the learning rate scaled by `backoff` (compounding with each consecutive retry) and rising
 /// linearly back to its schedule over `cooldown` steps, and a fresh stream of sampled points,
-/// at most `retries` times per phase (or per stage of a phase, with `per = stage`).
+/// at most `retries` times per phase (or per stage of a phase, with `per = stage`); after
+/// that it trains on, or ends the run (`exhausted = stop`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Guard {
     /// The conditions, all of which must hold.
@@ -522,6 +523,8 @@ pub struct Guard {
     /// Later checks a state must also pass before a rollback may return to it (0: the last
     /// state that passed is good). A check can pass on a state already on its way down.
     pub confirm: u32,
+    /// What a failed check does once no retries are left.
+    pub exhausted: Exhausted,
     /// The phases it guards (indices into [`Model::phases`]).
     pub phases: Vec<usize>,
     /// Where it was written.
@@ -547,6 +550,19 @@ impl RetriesPer {
             RetriesPer::Stage => "stage",
         }
     }
+}
+
+/// What a guard does at a failed check with no retries left (`exhausted = stop`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Exhausted {
+    /// Record the failure and train on (the default): the evaluation tells whether the run
+    /// recovered.
+    #[default]
+    GoOn,
+    /// End the run in the state a rollback would have gone back to, skipping the phases
+    /// left: no hours spent training a collapsed network, and `summary.json` says where
+    /// and why the run stopped.
+    Stop,
 }
 
 /// A checked spec.

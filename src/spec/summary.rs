@@ -2,7 +2,7 @@
 
 use std::fmt::Write;
 
-use super::model::{LrSchedule, Model, Optimizer, Windows};
+use super::model::{Exhausted, LrSchedule, Model, Optimizer, Windows};
 use crate::expr::print::fmt_num;
 use crate::expr::print::jets_text;
 
@@ -179,7 +179,10 @@ pub fn summary(m: &Model) -> String {
             .iter()
             .map(|&i| m.phases[i].name.as_str())
             .collect();
-        let action = if gd.retries == 0 {
+        let stops = gd.exhausted == Exhausted::Stop;
+        let action = if gd.retries == 0 && stops {
+            "ends the run at its first failure (retries = 0), in its last good state".to_string()
+        } else if gd.retries == 0 {
             "watches only (retries = 0)".to_string()
         } else {
             let confirm = match gd.confirm {
@@ -187,8 +190,13 @@ pub fn summary(m: &Model) -> String {
                 n => format!(", back to states {n} more check(s) confirmed"),
             };
             let per = gd.per.word();
+            let then = if stops {
+                ", then ends the run in its last good state"
+            } else {
+                ""
+            };
             format!(
-                "up to {} rollbacks a {per}{confirm}, lr x {} for {} steps",
+                "up to {} rollbacks a {per}{confirm}, lr x {} for {} steps{then}",
                 gd.retries,
                 fmt_num(gd.backoff),
                 gd.cooldown

@@ -17,7 +17,8 @@ pub enum Outcome {
     Success,
     /// Evaluated cleanly, but the criterion does not hold (the reason names the bound).
     Missed,
-    /// The evaluation FAILED: the run collapsed (dry at a held-out time) or is not finite.
+    /// The evaluation FAILED: the run collapsed (dry at a held-out time) or is not finite;
+    /// or its guard ended it (`exhausted = stop`).
     Collapsed,
     /// Training or evaluation stopped with an error, or the variant does not load.
     Failed,
@@ -136,6 +137,16 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
         })
         .map(String::from);
     judge(study, &eval, &mut r);
+    // A run its guard ended saw a collapse it could not roll back, whatever its last good
+    // state scores.
+    let stopped = summary
+        .as_ref()
+        .and_then(|s| s.get("stopped_by_guard")?.as_u64());
+    if let Some(step) = stopped {
+        r.outcome = Outcome::Collapsed;
+        r.reason =
+            format!("its guard ran out of retries and ended the run in the state of step {step}");
+    }
     r
 }
 

@@ -15,7 +15,7 @@ use super::adam::AdamState;
 use super::plan::PlannedPhase;
 use super::rng::RngState;
 use crate::exec::Float;
-use crate::spec::model::{Guard, RetriesPer, Watched};
+use crate::spec::model::{Exhausted, Guard, RetriesPer, Watched};
 
 /// Most good states kept; older ones are dropped.
 const DEPTH: usize = 8;
@@ -89,8 +89,12 @@ pub struct GuardEvent {
     pub window: f64,
     /// The conditions that failed, with the values found (`wet >= 0.05: 0.0012`).
     pub failed: String,
-    /// Global step the run went back to (none: no retries left, the run went on).
+    /// Global step the run went back to (none: no retries left, the run went on, or it
+    /// stopped where it was).
     pub to_step: Option<u64>,
+    /// The run ended here (`exhausted = stop`), in the state at `to_step`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub stopped: bool,
     /// Learning-rate factor for the cool-down after the rollback.
     pub lr_factor: f64,
 }
@@ -180,9 +184,11 @@ impl<F: Float> GuardRun<F> {
         self.snapshots.push(s);
     }
 
-    /// A check failed in stage `stage` of the phase: the state to go back to, or `None` when
-    /// the phase (or the stage, with `per = stage`) has no retries left, or no good state
-    /// yet. The event is recorded either way; `to_step` and `lr_factor` are filled in here,
+    /// A check failed in stage `stage` of the phase: what the run does next. It retries
+    /// from a good state while the phase (or the stage, with `per = stage`) has retries left
+    /// and a good state to go back to; after that it goes on, or stops in the state a
+    /// rollback would have chosen (`exhausted = stop`). The event is recorded (once per
+    /// allowance when going on); `to_step`, `lr_factor` and `stopped` are filled in here,
     /// the rest by the caller.
     pub fn failed(
         &mut self,
@@ -190,34 +196,31 @@ impl<F: Float> GuardRun<F> {
         mut event: GuardEvent,
         base: u64,
         stage: usize,
-    ) -> Option<&Snapshot<F>> {
+    ) -> Verdict<'_, F> {
         let c = &mut self.counters;
         // A later stage brings its own retries. (A rollback may return to the stage before;
         // a failure there still counts against the later stage's allowance.)
         if g.per == RetriesPer::Stage && stage > c.stage {
             (c.stage, c.retries_used, c.exhausted) = (stage, 0, false);
         }
-        if c.retries_used >= g.retries || self.snapshots.is_empty() {
+        let out_of_retries = c.retries_used >= g.retries || self.snapshots.is_empty();
+        if out_of_retries && g.exhausted == Exhausted::GoOn {
             if !c.exhausted {
                 c.exhausted = true;
                 event.to_step = None;
                 event.lr_factor = 1.0;
                 c.events.push(event);
             }
-            return None;
+            return Verdict::GoOn;
         }
-        // A state that failed again after a restore is no good: try the one before it.
-        if self.snapshots.last().is_some_and(|s| s.restored > 0) && self.snapshots.len() > 1 {
-            self.snapshots.pop();
-        }
-        // Nor is one that too few later checks confirmed (a restored state was trusted once).
-        while self.snapshots.len() > 1
-            && self
-                .snapshots
-                .last()
-                .is_some_and(|s| s.restored == 0 && s.later < g.confirm)
-        {
-            self.snapshots.pop();
+        self.drop_untrusted(g);
+        let c = &mut self.counters;
+        if out_of_retries {
+            c.exhausted = true;
+            event.to_step = self.snapshots.last().map(|s| base + s.step);
+            (event.lr_factor, event.stopped) = (1.0, true);
+            c.events.push(event);
+            return Verdict::Stop(self.snapshots.last());
         }
         c.retries_used += 1;
         c.consecutive += 1;
@@ -227,7 +230,46 @@ impl<F: Float> GuardRun<F> {
         event.to_step = Some(base + top.step);
         event.lr_factor = g.backoff.powi(c.consecutive as i32);
         c.events.push(event);
-        Some(top)
+        Verdict::Retry(top)
+    }
+
+    /// Drops the good states a failure makes untrustworthy, keeping at least one: the last
+    /// one if it failed again after being restored, and those too few later checks confirmed.
+    fn drop_untrusted(&mut self, g: &Guard) {
+        if self.snapshots.last().is_some_and(|s| s.restored > 0) && self.snapshots.len() > 1 {
+            self.snapshots.pop();
+        }
+        // (A restored state was trusted once, so it needs no confirmation.)
+        while self.snapshots.len() > 1
+            && self
+                .snapshots
+                .last()
+                .is_some_and(|s| s.restored == 0 && s.later < g.confirm)
+        {
+            self.snapshots.pop();
+        }
+    }
+}
+
+/// What the run does after a failed check.
+#[derive(Debug)]
+pub enum Verdict<'a, F> {
+    /// Go back to this state (and retry with a smaller rate and fresh samples).
+    Retry(&'a Snapshot<F>),
+    /// No retries left, or no good state yet: train on from here.
+    GoOn,
+    /// No retries left (`exhausted = stop`): end the run in this state, or where it is when
+    /// no state of the phase passed a check.
+    Stop(Option<&'a Snapshot<F>>),
+}
+
+impl<'a, F> Verdict<'a, F> {
+    /// The state to go back to, if the run retries.
+    pub fn retry(self) -> Option<&'a Snapshot<F>> {
+        match self {
+            Verdict::Retry(s) => Some(s),
+            Verdict::GoOn | Verdict::Stop(_) => None,
+        }
     }
 }
 
@@ -269,6 +311,7 @@ mod tests {
             backoff: 0.5,
             cooldown: 3,
             confirm: 0,
+            exhausted: Exhausted::GoOn,
             phases: vec![0],
             span: Default::default(),
         }
@@ -294,6 +337,7 @@ mod tests {
             window: 1.0,
             failed: "wet >= 0.05: 0".into(),
             to_step: None,
+            stopped: false,
             lr_factor: 0.0,
         }
     }
@@ -328,11 +372,17 @@ mod tests {
         let mut run = GuardRun::<f64>::default();
         run.passed(snap(0));
         run.passed(snap(3));
-        assert_eq!(run.failed(&g, event(), 100, 0).map(|s| s.step), Some(3));
+        assert_eq!(
+            run.failed(&g, event(), 100, 0).retry().map(|s| s.step),
+            Some(3)
+        );
         assert_eq!(run.lr_factor(&g), 0.5);
         // Restored step 3 failed again: back to step 0, at a quarter of the rate, which
         // rises linearly back to the full rate over the 3-step cool-down.
-        assert_eq!(run.failed(&g, event(), 100, 0).map(|s| s.step), Some(0));
+        assert_eq!(
+            run.failed(&g, event(), 100, 0).retry().map(|s| s.step),
+            Some(0)
+        );
         assert_eq!(run.lr_factor(&g), 0.25);
         run.tick();
         assert_eq!(run.lr_factor(&g), 0.5);
@@ -343,14 +393,47 @@ mod tests {
         run.tick();
         assert_eq!((run.lr_factor(&g), run.counters.consecutive), (1.0, 0));
         // The third retry is the last; the fourth failure is recorded once and not retried.
-        assert!(run.failed(&g, event(), 100, 0).is_some());
-        assert!(run.failed(&g, event(), 100, 0).is_none());
-        assert!(run.failed(&g, event(), 100, 0).is_none());
+        assert!(run.failed(&g, event(), 100, 0).retry().is_some());
+        assert!(run.failed(&g, event(), 100, 0).retry().is_none());
+        assert!(run.failed(&g, event(), 100, 0).retry().is_none());
         assert_eq!(run.counters.events.len(), 4);
         assert_eq!(run.counters.events[3].to_step, None);
         run.start_phase();
         assert_eq!(run.counters.retries_used, 0);
-        assert!(run.failed(&g, event(), 0, 0).is_none(), "no good state yet");
+        assert!(
+            run.failed(&g, event(), 0, 0).retry().is_none(),
+            "no good state yet"
+        );
+    }
+
+    #[test]
+    fn an_exhausted_guard_that_stops_ends_in_the_state_a_rollback_would_pick() {
+        let g = Guard {
+            exhausted: Exhausted::Stop,
+            ..guard(3, 1)
+        };
+        let mut run = GuardRun::<f64>::default();
+        run.passed(snap(0));
+        run.passed(snap(3));
+        assert_eq!(
+            run.failed(&g, event(), 100, 0).retry().map(|s| s.step),
+            Some(3)
+        );
+        // Restored step 3 failed again with no retry left: the run stops at step 0, the
+        // state a second rollback would have gone back to.
+        match run.failed(&g, event(), 100, 0) {
+            Verdict::Stop(Some(s)) => assert_eq!(s.step, 0),
+            v => panic!("expected a stop at step 0, got {v:?}"),
+        }
+        let last = run.counters.events.last().unwrap();
+        assert_eq!((last.to_step, last.stopped), (Some(100), true));
+        // A phase with no good state stops where it is.
+        let mut fresh = GuardRun::<f64>::default();
+        assert!(matches!(
+            fresh.failed(&g, event(), 0, 0),
+            Verdict::Stop(None)
+        ));
+        assert_eq!(fresh.counters.events[0].to_step, None);
     }
 
     #[test]
@@ -362,14 +445,14 @@ mod tests {
         let mut run = GuardRun::<f64>::default();
         run.passed(snap(0));
         // Stage 0: one retry, then no more.
-        assert!(run.failed(&g, event(), 0, 0).is_some());
-        assert!(run.failed(&g, event(), 0, 0).is_none());
+        assert!(run.failed(&g, event(), 0, 0).retry().is_some());
+        assert!(run.failed(&g, event(), 0, 0).retry().is_none());
         // Stage 1 brings its own retry, once; a failure back in stage 0 (after a rollback
         // across the switch) does not refill it.
-        assert!(run.failed(&g, event(), 0, 1).is_some());
-        assert!(run.failed(&g, event(), 0, 0).is_none());
-        assert!(run.failed(&g, event(), 0, 1).is_none());
-        assert!(run.failed(&g, event(), 0, 2).is_some());
+        assert!(run.failed(&g, event(), 0, 1).retry().is_some());
+        assert!(run.failed(&g, event(), 0, 0).retry().is_none());
+        assert!(run.failed(&g, event(), 0, 1).retry().is_none());
+        assert!(run.failed(&g, event(), 0, 2).retry().is_some());
         // Each exhaustion is recorded once per allowance: 5 events of the 6 failures.
         assert_eq!(run.counters.events.len(), 5);
         // The same failures with `per = phase` retry once in all.
@@ -378,7 +461,7 @@ mod tests {
         let g = guard(3, 1);
         let tried: Vec<bool> = [0, 0, 1, 0, 1, 2]
             .iter()
-            .map(|&st| phase.failed(&g, event(), 0, st).is_some())
+            .map(|&st| phase.failed(&g, event(), 0, st).retry().is_some())
             .collect();
         assert_eq!(tried, [true, false, false, false, false, false]);
     }
@@ -394,24 +477,39 @@ mod tests {
             run.passed(snap(step));
         }
         // Step 6 passed, but no check after it did: back to step 3.
-        assert_eq!(run.failed(&g, event(), 0, 0).map(|s| s.step), Some(3));
+        assert_eq!(
+            run.failed(&g, event(), 0, 0).retry().map(|s| s.step),
+            Some(3)
+        );
         // Restored step 3 passes one check (step 9), then the run fails: 9 is unconfirmed,
         // 3 was trusted once and is returned to again.
         run.passed(snap(9));
-        assert_eq!(run.failed(&g, event(), 0, 0).map(|s| s.step), Some(3));
+        assert_eq!(
+            run.failed(&g, event(), 0, 0).retry().map(|s| s.step),
+            Some(3)
+        );
         // Step 3 fails again straight away: it is dropped, and step 0 (confirmed by 3) follows.
-        assert_eq!(run.failed(&g, event(), 0, 0).map(|s| s.step), Some(0));
+        assert_eq!(
+            run.failed(&g, event(), 0, 0).retry().map(|s| s.step),
+            Some(0)
+        );
         // The oldest state is kept whatever its confirmations.
         let mut lone = GuardRun::<f64>::default();
         lone.passed(snap(0));
-        assert_eq!(lone.failed(&g, event(), 0, 0).map(|s| s.step), Some(0));
+        assert_eq!(
+            lone.failed(&g, event(), 0, 0).retry().map(|s| s.step),
+            Some(0)
+        );
         // Without `confirm`, the same first failure returns to step 6.
         let mut plain = GuardRun::<f64>::default();
         for step in [0, 3, 6] {
             plain.passed(snap(step));
         }
         assert_eq!(
-            plain.failed(&guard(3, 4), event(), 0, 0).map(|s| s.step),
+            plain
+                .failed(&guard(3, 4), event(), 0, 0)
+                .retry()
+                .map(|s| s.step),
             Some(6)
         );
     }
@@ -465,6 +563,12 @@ pub(super) fn describe_event(e: &GuardEvent) -> String {
         e.at_step, e.phase, e.window, e.failed
     );
     match e.to_step {
+        Some(to) if e.stopped => format!(
+            "{head}; no retries left: the run ends in its last good state, step {to} (`exhausted = stop`)"
+        ),
+        None if e.stopped => format!(
+            "{head}; no state of this phase passed a check: the run ends here (`exhausted = stop`)"
+        ),
         Some(to) => format!(
             "{head}; back to step {to}, learning rate x {} for the cool-down, fresh samples",
             e.lr_factor

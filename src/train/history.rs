@@ -38,6 +38,16 @@ impl History {
         History::with_columns(m, "step,phase,window", "lambda_", "")
     }
 
+    /// The loss terms' values in the last row of `history.csv` (its columns after step,
+    /// phase and window), if it has one.
+    pub(super) fn last_terms(&self, n_terms: usize) -> Option<Vec<f64>> {
+        let row = self.rows.last()?;
+        let values: Option<Vec<f64>> = (row.split(',').skip(3).take(n_terms))
+            .map(|v| v.parse().ok())
+            .collect();
+        values.filter(|v| v.len() == n_terms)
+    }
+
     /// Drops the rows of global steps at or after `upto`.
     pub(super) fn truncate_to_step(&mut self, upto: u64) {
         self.rows.retain(|r| {

@@ -7,7 +7,7 @@ use super::adam::{Adam, AdamConfig};
 use super::balance::Balancer;
 use super::checkpoint::{OptimiserState, Position};
 use super::error::TrainError;
-use super::guard::{GuardEvent, Snapshot, fresh_stream, is_check};
+use super::guard::{GuardEvent, Snapshot, Verdict, fresh_stream, is_check};
 use super::guard::{describe_event, failed_conditions};
 use super::interrupt;
 use super::progress::term_message;
@@ -35,6 +35,23 @@ impl Interval {
     }
 }
 
+/// How an Adam phase ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum PhaseEnd {
+    /// All its steps done.
+    Done,
+    /// Its guard ran out of retries and ended the run (`exhausted = stop`).
+    StoppedByGuard,
+}
+
+/// What a failed guard check sends the phase to.
+enum Turn {
+    /// Retry from this step of the phase.
+    Back(u64),
+    /// End the run at this step of the phase (the state restored there).
+    Stop(u64),
+}
+
 impl<F: Float> Trainer<'_, F> {
     /// Runs Adam phase `pi` from its step `first_step`; with `stop_after`, stops with
     /// [`TrainError::Stopped`] after that global step (a checkpoint is written there).
@@ -43,7 +60,7 @@ impl<F: Float> Trainer<'_, F> {
         pi: usize,
         first_step: u64,
         stop_after: Option<u64>,
-    ) -> Result<(), TrainError> {
+    ) -> Result<PhaseEnd, TrainError> {
         let (m, pp) = (self.m, self.phases[pi].clone());
         let phase = &m.phases[pp.phase];
         let n = pp.steps();
@@ -93,7 +110,19 @@ impl<F: Float> Trainer<'_, F> {
                 if is_check(gd, &pp, done) {
                     let watched = interval.take_means();
                     match self.guard_check(gd, pi, done, window, watched, &mut adam)? {
-                        Some(back_to) => step = back_to,
+                        Some(Turn::Back(to)) => step = to,
+                        Some(Turn::Stop(at)) => {
+                            let opt = OptimiserState::Adam(adam.state().clone());
+                            self.save(
+                                Position {
+                                    phase: pi,
+                                    step: at,
+                                },
+                                opt,
+                            )?;
+                            self.adam_state = Some(adam.state().clone());
+                            return Ok(PhaseEnd::StoppedByGuard);
+                        }
                         None => {
                             let since = done - last_checkpoint;
                             checkpoint_due = done < n && since >= self.settings.checkpoint_every;
@@ -122,7 +151,7 @@ impl<F: Float> Trainer<'_, F> {
             }
         }
         self.adam_state = Some(adam.state().clone());
-        Ok(())
+        Ok(PhaseEnd::Done)
     }
 
     /// One Adam step of phase `pi` at `step`: fresh points, balance weights if due, loss
@@ -239,8 +268,9 @@ impl<F: Float> Trainer<'_, F> {
     }
 
     /// A guard check after `done` steps of phase `pi`, with each term's mean since the last
-    /// check. Passed: the state is the new good one, and `None`. Failed: back to the last
-    /// good state if the guard has retries left, and the step it resumes at.
+    /// check. Passed: the state is the new good one, and `None`. Failed: back to a good
+    /// state and the step to resume at while retries are left; then `None` (train on), or
+    /// the step the run ends at (`exhausted = stop`), its state restored.
     fn guard_check(
         &mut self,
         gd: &Guard,
@@ -249,7 +279,7 @@ impl<F: Float> Trainer<'_, F> {
         window: f64,
         term_means: Vec<f64>,
         adam: &mut Adam<F>,
-    ) -> Result<Option<u64>, TrainError> {
+    ) -> Result<Option<Turn>, TrainError> {
         let m = self.m;
         let phase = &m.phases[self.phases[pi].phase];
         // Watched values: the monitors, then each term's mean since the last check.
@@ -272,28 +302,54 @@ impl<F: Float> Trainer<'_, F> {
             failed,
             to_step: None,
             lr_factor: 1.0,
+            stopped: false,
         };
         let base = self.global(Position { phase: pi, step: 0 });
         let n_events = self.guard_run.counters.events.len();
-        let mut back_to = None;
         let stage = self.phases[pi].stage_after(done);
-        if let Some(snap) = self.guard_run.failed(gd, event, base, stage).cloned() {
-            self.net.params_mut().copy_from_slice(&snap.params);
-            *adam = Adam::resume(AdamConfig::default(), snap.adam)?;
-            self.rng = fresh_stream(&snap.rng, n_events);
-            self.history.rows.truncate(snap.history_len);
-            self.diagnostics.rows.truncate(snap.diagnostics_len);
-            if self.balanced {
-                self.balancer.weights.clone_from(&snap.balance);
-                self.runner.set_term_scales(&self.balancer.weights);
-                self.balance_rows.truncate_to_step(base + snap.step);
+        let turn = match self.guard_run.failed(gd, event, base, stage) {
+            Verdict::Retry(snap) => {
+                let snap = snap.clone();
+                self.go_back(&snap, base, adam)?;
+                self.rng = fresh_stream(&snap.rng, n_events);
+                Some(Turn::Back(snap.step))
             }
-            back_to = Some(snap.step);
-        }
+            Verdict::Stop(Some(snap)) => {
+                let snap = snap.clone();
+                self.go_back(&snap, base, adam)?;
+                Some(Turn::Stop(snap.step))
+            }
+            Verdict::Stop(None) => Some(Turn::Stop(done)),
+            Verdict::GoOn => None,
+        };
         if let Some(e) = self.guard_run.counters.events.get(n_events) {
             eprintln!("{}", describe_event(e));
         }
-        Ok(back_to)
+        Ok(turn)
+    }
+
+    /// Restores the state of `snap` (a good state of the phase starting at global step
+    /// `base`): parameters, Adam's moments, the sampler and the tables up to it.
+    fn go_back(
+        &mut self,
+        snap: &Snapshot<F>,
+        base: u64,
+        adam: &mut Adam<F>,
+    ) -> Result<(), TrainError> {
+        self.net.params_mut().copy_from_slice(&snap.params);
+        *adam = Adam::resume(AdamConfig::default(), snap.adam.clone())?;
+        self.rng = super::rng::TrainRng::from_state(&snap.rng).expect("a state the run was in");
+        self.history.rows.truncate(snap.history_len);
+        self.diagnostics.rows.truncate(snap.diagnostics_len);
+        if let Some(values) = self.history.last_terms(self.m.losses.len()) {
+            self.last_values = values;
+        }
+        if self.balanced {
+            self.balancer.weights.clone_from(&snap.balance);
+            self.runner.set_term_scales(&self.balancer.weights);
+            self.balance_rows.truncate_to_step(base + snap.step);
+        }
+        Ok(())
     }
 }
 

@@ -19,6 +19,7 @@ use std::path::Path;
 
 pub use super::error::TrainError;
 use super::memory;
+use super::phase_adam::PhaseEnd;
 use super::plan::{MAX_PHASE_STEPS, PlannedPhase, plan};
 pub use super::settings::{Precision, Settings};
 pub use super::summary::Summary;
@@ -87,15 +88,22 @@ pub fn train<F: Float>(
     let mut t = Trainer::<F>::new(m, settings, out, phases, &program, identity, start)?;
     t.dir.clear_failed();
     let start = t.start;
-    for pi in start.phase..t.phases.len() {
-        t.use_phase_precision(pi);
-        if t.phases[pi].lbfgs {
-            t.lbfgs_phase(pi)?;
-        } else {
-            let first_step = if pi == start.phase { start.step } else { 0 };
-            t.adam_phase(pi, first_step, options.stop_after)?;
+    // A run its guard ended (`exhausted = stop`) and that was killed before its summary
+    // was written resumes straight to the summary.
+    if t.stopped_by_guard().is_none() {
+        for pi in start.phase..t.phases.len() {
+            t.use_phase_precision(pi);
+            if t.phases[pi].lbfgs {
+                t.lbfgs_phase(pi)?;
+            } else {
+                let first_step = if pi == start.phase { start.step } else { 0 };
+                let end = t.adam_phase(pi, first_step, options.stop_after)?;
+                if end == PhaseEnd::StoppedByGuard {
+                    break;
+                }
+            }
+            t.phase_done(pi)?;
         }
-        t.phase_done(pi)?;
     }
     t.finish()
 }

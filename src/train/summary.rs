@@ -29,6 +29,10 @@ pub struct Summary {
     /// Every failed guard check: where, why, and where the run went back to.
     #[serde(default)]
     pub guard_events: Vec<GuardEvent>,
+    /// The global step of the state the run ended in when its guard ran out of retries
+    /// and stopped it (`exhausted = stop`); the phases after it did not run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_by_guard: Option<u64>,
     /// How each phase ran the network's matrix products (`f32`, `bf16 on AMX tiles`, or
     /// the float type's own where tiles were asked for and the CPU has none), by phase.
     #[serde(default)]

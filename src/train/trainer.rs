@@ -377,7 +377,6 @@ impl<'a, F: Float> Trainer<'a, F> {
         err
     }
 
-    /// The end of the run: weights exported, `summary.json` written.
     /// The GEMM operand precision of spec phase `phase`: its own `precision = ...`, else
     /// the run's `--precision`.
     fn phase_precision(&self, phase: usize) -> Option<LowPrecision> {
@@ -395,6 +394,14 @@ impl<'a, F: Float> Trainer<'a, F> {
         self.net.set_low_precision(mode);
     }
 
+    /// The global step of the state the guard ended the run in (`exhausted = stop`), if it
+    /// did.
+    pub fn stopped_by_guard(&self) -> Option<u64> {
+        let last = self.guard_run.counters.events.last()?;
+        last.stopped.then(|| last.to_step.unwrap_or(last.at_step))
+    }
+
+    /// The end of the run: weights exported, `summary.json` written.
     pub fn finish(self) -> Result<Summary, TrainError> {
         self.progress.finish();
         export_weights(self.m, &self.net, self.settings, &self.dir.weights())?;
@@ -403,6 +410,7 @@ impl<'a, F: Float> Trainer<'a, F> {
             .map(|(t, &v)| (t.name.clone(), v))
             .collect();
         let wall = self.started.elapsed().as_secs_f64();
+        let stopped_by_guard = self.stopped_by_guard();
         let gemm = (self.phases.iter())
             .map(|p| {
                 let mode = self.phase_precision(p.phase);
@@ -417,6 +425,7 @@ impl<'a, F: Float> Trainer<'a, F> {
             lbfgs_stops: self.tally.lbfgs_stops,
             wall_seconds: wall,
             total_wall_seconds: self.earlier_seconds + wall,
+            stopped_by_guard,
             guard_events: self.guard_run.counters.events.clone(),
             gemm,
             settings: self.settings.clone(),

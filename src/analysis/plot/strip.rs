@@ -44,6 +44,15 @@ pub struct Strip {
     pub line: Option<(f64, String)>,
 }
 
+impl Strip {
+    /// Whether any point has no value to place on the axis (drawn as a cross in the band).
+    fn has_blanks(&self) -> bool {
+        self.points
+            .iter()
+            .any(|p| !p.value.is_some_and(|v| v.is_finite() && v > 0.0))
+    }
+}
+
 /// Draws the strip plot into `<stem>.png` and `<stem>.svg`.
 pub fn plot_strip(
     stem: &Path,
@@ -124,10 +133,12 @@ impl Draw for StripChart<'_> {
                 },
             });
         }
-        v.push(LegendEntry {
-            label: "× at top: no value".into(),
-            glyph: Glyph::Blank,
-        });
+        if self.data.has_blanks() {
+            v.push(LegendEntry {
+                label: "× above the line: no value".into(),
+                glyph: Glyph::Blank,
+            });
+        }
         v
     }
 
@@ -170,14 +181,18 @@ impl Draw for StripChart<'_> {
                 sep,
             )))?;
         }
-        let band_line = RGBColor(200, 200, 200).stroke_width(k.px(1.0));
-        let band_edge = self.band / 10f64.powf(0.25);
-        chart.draw_series(DashedLineSeries::new(
-            [(x_range.start, band_edge), (x_range.end, band_edge)],
-            k.px(4.0),
-            k.px(4.0),
-            band_line,
-        ))?;
+        // The band of runs without a value is fenced off only when it holds any: a line
+        // there otherwise reads as a second bound.
+        if d.has_blanks() {
+            let band_line = RGBColor(200, 200, 200).stroke_width(k.px(1.0));
+            let band_edge = self.band / 10f64.powf(0.25);
+            chart.draw_series(DashedLineSeries::new(
+                [(x_range.start, band_edge), (x_range.end, band_edge)],
+                k.px(4.0),
+                k.px(4.0),
+                band_line,
+            ))?;
+        }
         if let Some((v, _)) = &d.line {
             chart.draw_series(DashedLineSeries::new(
                 [(x_range.start, *v), (x_range.end, *v)],

@@ -9,7 +9,8 @@ use crate::expr::CmpOp;
 use crate::spec::ast::{self, Arg, BinOp, Expr, ExprKind, Item, Name, Points, SValue, Span};
 use crate::spec::diag::{Diagnostic, suggest};
 use crate::spec::model::{
-    Guard, GuardCondition, Monitor, Optimizer, Phase, PointSet, Reduce, RetriesPer, Watched,
+    Exhausted, Guard, GuardCondition, Monitor, Optimizer, Phase, PointSet, Reduce, RetriesPer,
+    Watched,
 };
 
 /// The guard's settings; a wrong value leaves the default (or an earlier value) in place.
@@ -21,6 +22,8 @@ const GUARD: Block = Block::new(
         // `per = stage`; without it the retries count per phase (`phase` is a keyword, not a
         // value the grammar reads).
         Key::new("per", Kind::Word(&["stage"])).keep(),
+        // `exhausted = stop`; without it the run trains on when the retries are used up.
+        Key::new("exhausted", Kind::Word(&["stop"])).keep(),
         Key::new("backoff", Kind::Custom),
         Key::new("cooldown", Kind::CountOrZero("the cool-down")).keep(),
         Key::new("confirm", Kind::CountOrZero("the confirming checks")).keep(),
@@ -157,6 +160,7 @@ impl Checker<'_> {
             backoff: 0.5,
             cooldown: 500,
             confirm: 0,
+            exhausted: Exhausted::GoOn,
             phases: (0..phases.len())
                 .filter(|&i| matches!(phases[i].optimizer, Optimizer::Adam { .. }))
                 .collect(),
@@ -166,9 +170,9 @@ impl Checker<'_> {
         (self.diags.len() == n0).then_some(guard)
     }
 
-    /// `every = 25, retries = 3, per = stage, backoff = 0.5, cooldown = 500, confirm = 0,
-    /// phases = [...]` (each keeps the
-    /// guard's default when not given).
+    /// `every = 25, retries = 3, per = stage, exhausted = stop, backoff = 0.5,
+    /// cooldown = 500, confirm = 0, phases = [...]` (each keeps the guard's default when not
+    /// given).
     fn guard_settings(&mut self, guard: &mut Guard, args: &[Arg], phases: &[Phase]) {
         let s = self.settings_with(&GUARD, args, |this, entry| {
             let Entry::Key(k, v) = entry else {
@@ -191,6 +195,9 @@ impl Checker<'_> {
         }
         if s.word("per").is_some() {
             guard.per = RetriesPer::Stage;
+        }
+        if s.word("exhausted").is_some() {
+            guard.exhausted = Exhausted::Stop;
         }
         if let Some(n) = s.count("cooldown") {
             guard.cooldown = n;
@@ -346,7 +353,7 @@ fn flip(op: CmpOp) -> CmpOp {
 #[cfg(test)]
 mod tests {
     use crate::spec::check_source;
-    use crate::spec::model::{RetriesPer, Watched};
+    use crate::spec::model::{Exhausted, RetriesPer, Watched};
 
     const BASE: &str = "domain x in [0, 1], time t in [0, 1]
 network (x, t) -> (u): mlp(hidden = [4], activation = tanh)
@@ -397,6 +404,33 @@ monitor top = max(u^2) on times(3) x grid(5)
         assert_eq!(per("stage"), Ok(RetriesPer::Stage));
         let e = per("window").unwrap_err();
         assert!(e.contains("expected `stage`"), "{e}");
+    }
+
+    #[test]
+    fn a_guard_out_of_retries_trains_on_unless_told_to_stop() {
+        let exhausted = |setting: &str| {
+            check(&format!(
+                "train {{ guard top >= 0.5{setting}\n phase a: adam(steps = 10, lr = 1e-3) }}"
+            ))
+            .map(|m| m.guard.unwrap().exhausted)
+        };
+        assert_eq!(exhausted(""), Ok(Exhausted::GoOn));
+        assert_eq!(exhausted(", exhausted = stop"), Ok(Exhausted::Stop));
+        // `talus check` says what the run does then.
+        let said = |setting: &str| {
+            let m = check(&format!(
+                "train {{ guard top >= 0.5{setting}\n phase a: adam(steps = 10, lr = 1e-3) }}"
+            ))
+            .unwrap();
+            crate::spec::summary::summary(&m)
+        };
+        assert!(said(", exhausted = stop").contains("then ends the run in its last good state"));
+        assert!(!said("").contains("ends the run"));
+        assert!(
+            said(", retries = 0, exhausted = stop").contains("ends the run at its first failure")
+        );
+        let e = exhausted(", exhausted = halt").unwrap_err();
+        assert!(e.contains("expected `stop`"), "{e}");
     }
 
     #[test]
