@@ -172,7 +172,7 @@ fn an_exhausted_guard_told_to_stop_ends_the_run_in_its_last_good_state() {
         let c: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint.json")).unwrap())
                 .unwrap();
-        c["params"].as_str().unwrap().to_string()
+        c["checkpoint"]["params"].as_str().unwrap().to_string()
     };
     assert_eq!(params(&out), params(&at20));
     // Killed before its summary, the run resumes straight to the same summary.

@@ -132,7 +132,7 @@ fn ctrl_c_writes_a_checkpoint_and_says_how_to_resume() {
 
     let out = scratch("interrupted");
     let mut rng = 11;
-    let span = (whole.as_micros() as u64).max(2_000);
+    let mut span = (whole.as_micros() as u64).max(2_000);
     let mut interrupts = 0;
     for _ in 0..200 {
         if out.join("summary.json").exists() || interrupts == 5 {
@@ -147,6 +147,12 @@ fn ctrl_c_writes_a_checkpoint_and_says_how_to_resume() {
         let done = child.wait_with_output().expect("wait");
         let err = String::from_utf8_lossy(&done.stderr);
         match done.status.code() {
+            // The run ended before the signal: on a loaded machine a run can take less than
+            // the reference did. Start over, aiming earlier.
+            Some(0) if interrupts == 0 => {
+                let _ = std::fs::remove_dir_all(&out);
+                span = (span / 2).max(2_000);
+            }
             Some(0) => {}
             Some(130) => {
                 interrupts += 1;
