@@ -4,12 +4,15 @@
 //! ```sh
 //! cargo build --release --example step_profile
 //! perf record -g target/release/examples/step_profile SPEC SECONDS THREADS TERMS [NAME=VALUE ...]
-//! # e.g. the smoke step:
-//! target/release/examples/step_profile specs/savage_hutter_curved.pinn 5 2 pde,ic,wall 'network.hidden=[32; 3]'
+//! # the paper's step (the reference spec has a quarter of its points), and the smoke step:
+//! target/release/examples/step_profile specs/savage_hutter_curved.pinn 5 2 pde,ic,wall \
+//!     pde.count=12000 ic.count=4000 wall.count=500
+//! target/release/examples/step_profile specs/savage_hutter_curved.pinn 5 2 pde,ic,wall \
+//!     'network.hidden=[32; 3]' pde.count=1000 ic.count=333 wall.count=42
 //! ```
 //! `STEP_PRECISION=bf16` runs the hidden layers' GEMMs on AMX tiles (as `--precision bf16`).
-//! TERMS is a comma-separated list of loss-term names. Point counts are scaled by 1/12 when
-//! overrides are given (the smoke step's sizes), as `talus bench --points 0.083333` does.
+//! TERMS is a comma-separated list of loss-term names; the point counts are the spec's, after
+//! the overrides.
 
 use std::path::Path;
 use std::time::Instant;
@@ -31,11 +34,7 @@ fn main() {
     let overrides: Vec<Override> = (args[5..].iter())
         .map(|s| Override::parse(s).expect("NAME=VALUE"))
         .collect();
-    let points = if overrides.is_empty() {
-        1.0
-    } else {
-        1.0 / 12.0
-    };
+    let points = 1.0;
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build_global()
