@@ -120,7 +120,7 @@ impl<F: Float> Trainer<'_, F> {
                                 },
                                 opt,
                             )?;
-                            self.adam_state = Some(adam.state().clone());
+                            // No phase follows: Adam's moments need not be carried on.
                             return Ok(PhaseEnd::StoppedByGuard);
                         }
                         None => {
