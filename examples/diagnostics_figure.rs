@@ -73,6 +73,7 @@ fn series(
         total: None,
         phases,
         y_label: y_label.into(),
+        levels: vec![],
     }
 }
 

@@ -195,11 +195,40 @@ fn loss_figure() {
         total: Some(total),
         phases,
         y_label: "loss".into(),
+        levels: vec![(1e-8, "a bound below the data".into())],
     };
     let fig = Figure::new("Loss terms against step").with_caption("synthetic history");
     let dir = out_dir("losses");
     let files = plot_losses(&dir.join("losses"), &fig, &history).unwrap();
     check_files(&files, 1200, 800);
+    // The level is drawn and labelled, and the y axis reaches down to it (the data stops
+    // near 6e-6): its tick labels go two decades lower than without it.
+    let svg = std::fs::read_to_string(&files.svg).unwrap();
+    assert!(svg.contains("a bound below the data"));
+    let lowest_decade = |svg: &str| {
+        (svg.split('>'))
+            .filter_map(|t| {
+                t.split('<')
+                    .next()?
+                    .trim()
+                    .strip_prefix("1e")?
+                    .parse::<i32>()
+                    .ok()
+            })
+            .min()
+    };
+    let without = LossHistory {
+        levels: vec![],
+        ..history.clone()
+    };
+    let plain = plot_losses(&dir.join("losses_plain"), &fig, &without).unwrap();
+    let plain = std::fs::read_to_string(&plain.svg).unwrap();
+    assert!(
+        lowest_decade(&svg).unwrap() <= lowest_decade(&plain).unwrap() - 2,
+        "{:?} vs {:?}",
+        lowest_decade(&svg),
+        lowest_decade(&plain)
+    );
 
     // Another size keeps its pixel dimensions.
     let small = plot_losses(
@@ -215,12 +244,14 @@ fn loss_figure() {
 #[test]
 fn figure_input_errors_are_values() {
     let dir = out_dir("errors");
+    // A level alone is not data.
     let history = LossHistory {
         steps: vec![0.0, 1.0],
         terms: vec![("pde".into(), vec![0.0, -1.0])],
         total: None,
         phases: vec![],
         y_label: "loss".into(),
+        levels: vec![(0.1, "bound".into())],
     };
     let err = plot_losses(&dir.join("none"), &Figure::new("x"), &history).unwrap_err();
     assert!(
@@ -239,6 +270,7 @@ fn figure_input_errors_are_values() {
         total: None,
         phases: vec![],
         y_label: "loss".into(),
+        levels: vec![],
     };
     assert!(plot_losses(&dir.join("short"), &Figure::new("x"), &bad).is_err());
     // Input is checked before anything is written.

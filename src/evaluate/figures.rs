@@ -161,6 +161,7 @@ pub(super) fn losses(dir: &Path, m: &Model) -> Result<Vec<PathBuf>, EvalError> {
         terms,
         phases,
         y_label: "loss".into(),
+        levels: vec![],
     };
     let fig =
         Figure::new("Loss terms").with_caption("per step, log scale; lines mark phase starts");

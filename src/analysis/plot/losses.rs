@@ -1,5 +1,6 @@
 //! Figure (c): loss terms against step on a log axis, the total in black, phase starts as
-//! dashed vertical lines with their names in a strip above the plot.
+//! dashed vertical lines with their names in a strip above the plot, reference levels as
+//! labelled dashed horizontal lines.
 
 use std::ops::Range;
 use std::path::Path;
@@ -27,6 +28,9 @@ pub struct LossHistory {
     pub phases: Vec<(f64, String)>,
     /// The y axis's name ("loss" for a run's loss terms).
     pub y_label: String,
+    /// Horizontal reference lines as (value, label), e.g. an accuracy bound: dashed, labelled
+    /// at the plot's right end, and always inside the y range.
+    pub levels: Vec<(f64, String)>,
 }
 
 /// Figure (c): each loss term against step on a log axis; non-positive or non-finite values
@@ -57,11 +61,26 @@ pub fn plot_losses(
         .copied()
         .filter(|v| v.is_finite() && *v > 0.0)
         .collect();
-    let lo = positive.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = positive.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if positive.is_empty() {
         return Err(no_data("losses"));
     }
+    // Levels widen the range (a bound the data has not reached stays visible), but a figure
+    // of levels alone has no data.
+    let levels = data
+        .levels
+        .iter()
+        .map(|l| l.0)
+        .filter(|v| v.is_finite() && *v > 0.0);
+    let lo = positive
+        .iter()
+        .copied()
+        .chain(levels.clone())
+        .fold(f64::INFINITY, f64::min);
+    let hi = positive
+        .iter()
+        .copied()
+        .chain(levels)
+        .fold(f64::NEG_INFINITY, f64::max);
     // Pad by a fraction of a decade so the extreme curves do not sit on the frame.
     let y_range = lo / 10f64.powf(0.15)..hi * 10f64.powf(0.15);
     let steps: Vec<f64> = data
@@ -189,6 +208,24 @@ impl Draw for Losses<'_> {
                     phase_style,
                 ))?;
             }
+        }
+
+        let level_style = RGBColor(90, 90, 90).stroke_width(k.px(1.5));
+        let level_text = k
+            .font(16.0)
+            .color(&RGBColor(60, 60, 60))
+            .pos(Pos::new(HPos::Right, VPos::Bottom));
+        for (v, label) in &d.levels {
+            chart.draw_series(DashedLineSeries::new(
+                [(s0, *v), (s1, *v)],
+                k.px(8.0),
+                k.px(6.0),
+                level_style,
+            ))?;
+            let nudge = (-(k.px(6.0) as i32), -(k.px(3.0) as i32));
+            chart.draw_series(std::iter::once(
+                EmptyElement::at((s1, *v)) + Text::new(label.clone(), nudge, level_text.clone()),
+            ))?;
         }
 
         let series = |v: &[f64]| -> Vec<Polyline> {
