@@ -11,9 +11,10 @@
 //!
 //! `fv` (a finite-volume reference solver) and `analysis` (edges, errors, figures, from plain
 //! samples) sit beside the pipeline; `evaluate` (`talus eval`) brings a trained run, the
-//! solver and the analysis together, and `study` runs and tabulates many runs. `load` is how
-//! the commands load a spec: `spec`'s checks, then those of the blocks it hands on (the
-//! reference solver's roles, which `fv` decodes).
+//! solver and the analysis together (`trained` reads a run back from its directory), and
+//! `study` runs and tabulates many runs. `load` is how the commands load a spec: `spec`'s
+//! checks, then those of the blocks it hands on (the reference solver's roles, which `fv`
+//! decodes).
 #![warn(missing_docs)]
 
 pub mod analysis;
@@ -29,3 +30,4 @@ pub mod snapshot;
 pub mod spec;
 pub mod study;
 pub mod train;
+pub mod trained;

@@ -16,7 +16,7 @@ use crate::analysis::{tensor_grid, uniform_grid};
 use crate::compile::CompileError;
 use crate::spec::data::{DataError, Table};
 use crate::spec::overrides::extra_field_name;
-use crate::train::trained::{RunLoadError, TrainedRun};
+use crate::trained::{RunLoadError, TrainedRun};
 
 /// Most points one prediction evaluates: a CSV of this many rows is already hundreds of MB.
 pub const MAX_POINTS: usize = 10_000_000;

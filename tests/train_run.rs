@@ -316,7 +316,7 @@ fn a_finished_run_loads_back_and_evaluates_its_fields() {
     let out = tmp("load");
     let s = settings(2, &[]);
     run(&s, &out, false).unwrap();
-    let tr = talus::train::trained::TrainedRun::load(&out).unwrap();
+    let tr = talus::trained::TrainedRun::load(&out).unwrap();
     assert!(tr.finished);
     // The field u evaluated through the run equals the network's raw output at the same points.
     let u = tr.model.graph.leaves(&[tr.model.equations[0].residual]);
@@ -327,7 +327,7 @@ fn a_finished_run_loads_back_and_evaluates_its_fields() {
     let ts = vec![0.0, 0.5, 1.0];
     let mut m2 = tr.model.clone();
     m2.graph = g;
-    let tr2 = talus::train::trained::TrainedRun { model: m2, ..tr };
+    let tr2 = talus::trained::TrainedRun { model: m2, ..tr };
     let vals = tr2.field_at("u", u_id, &[xs.clone(), ts.clone()]).unwrap();
     let mut ws = talus::exec::Workspace::new(faer::Par::Seq);
     let jets = talus::compile::JetSet::value();

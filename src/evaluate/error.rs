@@ -5,7 +5,7 @@ use crate::fv::FvError;
 use crate::fv::from_spec::SpecProblemError;
 use crate::train::atomic::WriteError;
 use crate::train::sample::SampleError;
-use crate::train::trained::RunLoadError;
+use crate::trained::RunLoadError;
 
 /// Why `talus eval` could not score a run. (A run that collapsed is not an error: it is
 /// scored, with a FAILED status.)

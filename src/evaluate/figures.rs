@@ -176,7 +176,7 @@ fn files(f: FigureFiles) -> Vec<PathBuf> {
 /// `truth_<field>.png/svg`, the network's profile against the exact one at each time.
 pub(super) fn truth(
     dir: &Path,
-    run: &crate::train::trained::TrainedRun,
+    run: &crate::trained::TrainedRun,
 ) -> Result<Vec<PathBuf>, EvalError> {
     let m = &run.model;
     let space: Vec<usize> = (0..m.coords.len()).filter(|&c| Some(c) != m.time).collect();
@@ -215,7 +215,7 @@ pub(super) fn truth(
 /// (`truth_<field>_error`).
 fn truth_maps(
     dir: &Path,
-    run: &crate::train::trained::TrainedRun,
+    run: &crate::trained::TrainedRun,
     space: usize,
 ) -> Result<Vec<PathBuf>, EvalError> {
     let m = &run.model;

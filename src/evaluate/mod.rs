@@ -28,7 +28,7 @@ use crate::expr::Id;
 use crate::spec::Model;
 use crate::spec::model::{PointSet, RowSelect};
 use crate::train::sample::selected_rows;
-use crate::train::trained::TrainedRun;
+use crate::trained::TrainedRun;
 
 /// Everything `talus eval` produces.
 pub struct Evaluation {

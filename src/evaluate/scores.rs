@@ -10,7 +10,7 @@ use crate::analysis::{
 use crate::expr::eval::{Point, PointEval};
 use crate::fv::Solution;
 use crate::spec::Model;
-use crate::train::trained::TrainedRun;
+use crate::trained::TrainedRun;
 
 /// Edge metrics at the held-out rows (none without rows).
 pub(super) fn held_out(

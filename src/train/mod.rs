@@ -42,6 +42,5 @@ pub mod schedule;
 pub mod settings;
 pub mod step;
 pub mod summary;
-pub mod trained;
 mod trainer;
 pub mod weights;

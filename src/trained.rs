@@ -6,14 +6,14 @@ use std::path::{Path, PathBuf};
 
 use faer::Par;
 
-use super::checkpoint::{self, CheckpointError};
-use super::run::{Precision, Settings};
 use crate::compile::{CompileError, TermProgram, net_config};
 use crate::exec::loss::{TermBatch, TermEngine};
 use crate::exec::{Float, Net, NetError};
 use crate::expr::Id;
 use crate::load::load_with_fields;
 use crate::spec::Model;
+use crate::train::checkpoint::{self, CheckpointError};
+use crate::train::run::{Precision, Settings};
 
 /// Why a run directory cannot be read back.
 #[derive(Debug, thiserror::Error)]
