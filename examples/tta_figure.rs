@@ -1,10 +1,13 @@
 //! A figure of time to accuracy: held-out track_err of each run's kept checkpoints against the
 //! global step, one line per CSV written by `examples/time_to_accuracy.rs --all`, with the
 //! success bound (0.1) and the accuracy target (0.02) as labelled levels. A line is named by
-//! its file's stem (`seed3.csv` → `seed3`).
+//! its file's stem (`seed3.csv` → `seed3`); `--column` picks another column (`ref_track_err`:
+//! against the reference solver), and given more than once draws each, named `stem: column`.
+//! `--marks RUN/history.csv` marks each phase start and each widening of the curriculum
+//! window (labelled with the window it widens to), since the fit waits on the window.
 //!
 //! ```sh
-//! cargo run --release --example tta_figure -- OUT_STEM "TITLE" a.csv b.csv … [--column ref_track_err]
+//! cargo run --release --example tta_figure -- OUT_STEM "TITLE" a.csv b.csv … [--column NAME]… [--marks HISTORY]
 //! # writes OUT_STEM.png and OUT_STEM.svg
 //! ```
 
@@ -30,8 +33,13 @@ fn read_column(path: &Path, column: &str) -> Result<Vec<(f64, f64)>, String> {
         .enumerate()
         .map(|(i, line)| {
             let f: Vec<&str> = line.split(',').collect();
+            // An empty field is a checkpoint without a value (a failed evaluation): a gap.
             let num = |k: usize| {
-                f.get(k).and_then(|v| v.parse::<f64>().ok()).ok_or(format!(
+                let v = f.get(k).map(|v| v.trim());
+                if v == Some("") {
+                    return Ok(f64::NAN);
+                }
+                v.and_then(|v| v.parse::<f64>().ok()).ok_or(format!(
                     "{}:{}: not a number in column {}",
                     path.display(),
                     i + 2,
@@ -43,33 +51,96 @@ fn read_column(path: &Path, column: &str) -> Result<Vec<(f64, f64)>, String> {
         .collect()
 }
 
+/// Phase starts and window widenings of a run's history.csv (step, phase, window, …): a
+/// widening is marked at its first step (a jump, or a ramp's start) with the window it
+/// settles at.
+fn marks(path: &Path) -> Result<Vec<(f64, String)>, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let rows: Vec<(f64, &str, f64)> = (text.lines().skip(1))
+        .filter_map(|l| {
+            let mut f = l.split(',');
+            let step = f.next()?.parse().ok()?;
+            let phase = f.next()?;
+            Some((step, phase, f.next()?.parse().ok()?))
+        })
+        .collect();
+    let mut out = vec![];
+    let mut i = 0;
+    while i < rows.len() {
+        let (step, phase, w) = rows[i];
+        if i == 0 || phase != rows[i - 1].1 {
+            out.push((step, phase.to_string()));
+        } else if w > rows[i - 1].2 {
+            // Follow a ramp to the window it settles at.
+            let mut j = i;
+            while j + 1 < rows.len() && rows[j + 1].2 > rows[j].2 && rows[j + 1].1 == phase {
+                j += 1;
+            }
+            // Windows are round numbers (0.5, 1, 14): print them so, not as 1.000.
+            let w = (rows[j].2 * 1e3).round() / 1e3;
+            out.push((step, format!("t≤{w}")));
+            i = j;
+        }
+        i += 1;
+    }
+    Ok(out)
+}
+
+/// A column's name as the figure says it.
+fn describe(column: &str) -> String {
+    match column {
+        "track_err" => "held-out track_err".into(),
+        "ref_track_err" => "track_err vs solver".into(),
+        c => c.into(),
+    }
+}
+
 fn main() -> Result<(), String> {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let column = match args.iter().position(|a| a == "--column") {
-        Some(i) if i + 1 < args.len() => {
-            let c = args.remove(i + 1);
-            args.remove(i);
-            c
+    let mut columns = vec![];
+    while let Some(i) = args.iter().position(|a| a == "--column") {
+        if i + 1 >= args.len() {
+            return Err("--column takes a column name".into());
         }
-        Some(_) => return Err("--column takes a column name".into()),
-        None => "track_err".into(),
+        columns.push(args.remove(i + 1));
+        args.remove(i);
+    }
+    if columns.is_empty() {
+        columns.push("track_err".into());
+    }
+    let phases = match args.iter().position(|a| a == "--marks") {
+        Some(i) if i + 1 < args.len() => {
+            let h = args.remove(i + 1);
+            args.remove(i);
+            marks(Path::new(&h))?
+        }
+        Some(_) => return Err("--marks takes a history.csv".into()),
+        None => vec![],
     };
     let [stem, title, csvs @ ..] = &args[..] else {
-        return Err("usage: tta_figure OUT_STEM TITLE CSV... [--column NAME]".into());
+        return Err(
+            "usage: tta_figure OUT_STEM TITLE CSV... [--column NAME]... [--marks HISTORY]".into(),
+        );
     };
     if csvs.is_empty() {
         return Err("no CSV given".into());
     }
-    let runs: Vec<(String, Vec<(f64, f64)>)> = csvs
-        .iter()
-        .map(|p| {
-            let p = PathBuf::from(p);
-            let name = p
-                .file_stem()
-                .map_or(String::new(), |s| s.to_string_lossy().into());
-            Ok((name, read_column(&p, &column)?))
-        })
-        .collect::<Result<_, String>>()?;
+    // One line per CSV and column; named by the file's stem, and the column when there are
+    // several.
+    let mut runs: Vec<(String, Vec<(f64, f64)>)> = vec![];
+    for p in csvs.iter().map(PathBuf::from) {
+        let stem = p
+            .file_stem()
+            .map_or(String::new(), |s| s.to_string_lossy().into());
+        for c in &columns {
+            let name = match columns.len() {
+                1 => stem.clone(),
+                _ => format!("{stem}: {}", describe(c)),
+            };
+            runs.push((name, read_column(&p, c)?));
+        }
+    }
     // The runs' steps on one axis; a run without a checkpoint at a step has a gap there.
     let steps: Vec<f64> = (runs.iter())
         .flat_map(|(_, r)| r.iter().map(|p| p.0 as u64))
@@ -84,16 +155,15 @@ fn main() -> Result<(), String> {
             (name, steps.iter().map(|&s| at(s)).collect())
         })
         .collect();
-    let what = if column == "track_err" {
-        "held-out track_err".to_string()
-    } else {
-        column.clone()
+    let what = match &columns[..] {
+        [c] => describe(c),
+        _ => "track_err".into(),
     };
     let data = LossHistory {
         steps,
         terms,
         total: None,
-        phases: vec![],
+        phases,
         y_label: format!("{what} (log)"),
         levels: vec![
             (0.1, "success: ≤ 0.1".into()),
