@@ -10,7 +10,7 @@ use plotters::prelude::*;
 
 use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Polyline, Scale, chart_frame,
-    no_data, padded_range, render, runs, star, star_points, thin,
+    no_data, padded_range, render, runs, star, star_points, strokes,
 };
 use crate::analysis::edges::Edges;
 use crate::analysis::error::AnalysisError;
@@ -160,8 +160,11 @@ impl Draw for Trajectories<'_> {
         if let Some((_, reference)) = &d.reference {
             let (front, rear) = edge_lines(reference);
             for (lines, color) in [(front, FRONT), (rear, REAR)] {
-                for l in lines {
-                    let l = thin(l, |p| chart.backend_coord(p));
+                for l in lines
+                    .into_iter()
+                    .flat_map(|l| strokes(l, |p| chart.backend_coord(p)))
+                    .collect::<Vec<_>>()
+                {
                     let dash = k.px(10.0);
                     chart.draw_series(DashedLineSeries::new(
                         l,
@@ -174,8 +177,11 @@ impl Draw for Trajectories<'_> {
         }
         let (front, rear) = edge_lines(&d.model);
         for (lines, color) in [(front, FRONT), (rear, REAR)] {
-            for l in lines {
-                let l = thin(l, |p| chart.backend_coord(p));
+            for l in lines
+                .into_iter()
+                .flat_map(|l| strokes(l, |p| chart.backend_coord(p)))
+                .collect::<Vec<_>>()
+            {
                 chart.draw_series(LineSeries::new(l, color.stroke_width(width)))?;
             }
         }

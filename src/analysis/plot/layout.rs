@@ -332,13 +332,45 @@ pub(super) fn no_data(figure: &'static str) -> AnalysisError {
     }
 }
 
+/// A line as the figures stroke it: thinned ([`thin`]) and cut at every hairpin turn (more
+/// than 120°) into pieces that share the turning point. plotters' bitmap backend joins the
+/// segments of a thick line with a miter, and at a near-reversal (a loss spike one pixel
+/// wide) the miter runs far past both segments: a spurious line across the whole figure.
+pub(super) fn strokes(
+    points: Vec<(f64, f64)>,
+    to_px: impl Fn(&(f64, f64)) -> (i32, i32),
+) -> Vec<Polyline> {
+    let points = thin(points, &to_px);
+    let px: Vec<(f64, f64)> = (points.iter())
+        .map(|p| {
+            let q = to_px(p);
+            (q.0 as f64, q.1 as f64)
+        })
+        .collect();
+    let mut out = vec![];
+    let mut piece = vec![];
+    for (i, p) in points.iter().enumerate() {
+        piece.push(*p);
+        if i > 0 && i + 1 < points.len() && hairpin(px[i - 1], px[i], px[i + 1]) {
+            out.push(std::mem::replace(&mut piece, vec![*p]));
+        }
+    }
+    out.push(piece);
+    out
+}
+
+/// Whether the path a → b → c turns by more than 120° at b.
+fn hairpin(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> bool {
+    let (u, v) = ((b.0 - a.0, b.1 - a.1), (c.0 - b.0, c.1 - b.1));
+    let dot = u.0 * v.0 + u.1 * v.1;
+    let norms = (u.0.hypot(u.1)) * (v.0.hypot(v.1));
+    norms > 0.0 && dot < -0.5 * norms
+}
+
 /// Drops points closer than 2 px to the last kept one (the last point is always kept).
 /// plotters' bitmap backend strokes thick lines segment by segment without anti-aliasing,
 /// so sub-pixel segments turn a smooth curve ragged; thinning keeps it smooth.
-pub(super) fn thin(
-    points: Vec<(f64, f64)>,
-    to_px: impl Fn(&(f64, f64)) -> (i32, i32),
-) -> Vec<(f64, f64)> {
+fn thin(points: Vec<(f64, f64)>, to_px: &impl Fn(&(f64, f64)) -> (i32, i32)) -> Vec<(f64, f64)> {
     let n = points.len();
     let mut out: Vec<(f64, f64)> = Vec::with_capacity(n);
     let mut last: Option<(i32, i32)> = None;
@@ -428,5 +460,44 @@ pub(super) fn trim_number(v: f64) -> String {
         "0".to_string()
     } else {
         s.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::strokes;
+
+    /// Pixel = data coordinates, so the test reads in pixels.
+    fn px(p: &(f64, f64)) -> (i32, i32) {
+        (p.0.round() as i32, p.1.round() as i32)
+    }
+
+    #[test]
+    fn a_one_pixel_spike_is_cut_at_its_tip_and_a_smooth_line_is_not() {
+        // A flat line with a spike 500 px tall and 2 px wide in the middle.
+        let spike = vec![(0.0, 0.0), (10.0, 0.0), (12.0, 500.0), (14.0, 0.0), (30.0, 0.0)];
+        let pieces = strokes(spike, px);
+        assert_eq!(
+            pieces,
+            vec![
+                vec![(0.0, 0.0), (10.0, 0.0), (12.0, 500.0)],
+                vec![(12.0, 500.0), (14.0, 0.0), (30.0, 0.0)],
+            ],
+            "cut at the tip only: the turns at its foot are about 90°, not hairpins"
+        );
+        // A quarter circle turns by 90° in all, a few degrees a vertex: one piece.
+        let arc: Vec<(f64, f64)> = (0..=40)
+            .map(|i| {
+                let a = i as f64 / 40.0 * std::f64::consts::FRAC_PI_2;
+                (200.0 * a.cos(), 200.0 * a.sin())
+            })
+            .collect();
+        let n = arc.len();
+        let pieces = strokes(arc, px);
+        assert_eq!(pieces.len(), 1);
+        assert_eq!(pieces[0].len(), n, "points 8 px apart are all kept");
+        // A line that doubles back on itself is cut where it turns.
+        let back = vec![(0.0, 0.0), (100.0, 0.0), (50.0, 3.0)];
+        assert_eq!(strokes(back, px).len(), 2);
     }
 }

@@ -11,7 +11,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, PALETTE, Polyline, Scale,
-    chart_frame, no_data, padded_range, render, runs, thin,
+    chart_frame, no_data, padded_range, render, runs, strokes,
 };
 use crate::analysis::error::{AnalysisError, check_len};
 
@@ -237,8 +237,11 @@ impl Draw for Losses<'_> {
             .collect()
         };
         for (i, (_, v)) in d.terms.iter().enumerate() {
-            for l in series(v) {
-                let l = thin(l, |p| chart.backend_coord(p));
+            for l in series(v)
+                .into_iter()
+                .flat_map(|l| strokes(l, |p| chart.backend_coord(p)))
+                .collect::<Vec<_>>()
+            {
                 chart.draw_series(LineSeries::new(
                     l,
                     PALETTE[i % PALETTE.len()].stroke_width(k.px(2.0)),
@@ -246,8 +249,11 @@ impl Draw for Losses<'_> {
             }
         }
         if let Some(v) = &d.total {
-            for l in series(v) {
-                let l = thin(l, |p| chart.backend_coord(p));
+            for l in series(v)
+                .into_iter()
+                .flat_map(|l| strokes(l, |p| chart.backend_coord(p)))
+                .collect::<Vec<_>>()
+            {
                 chart.draw_series(LineSeries::new(l, BLACK.stroke_width(k.px(3.0))))?;
             }
         }

@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Polyline, Scale, chart_frame,
-    no_data, padded_range, render, runs, thin, time_color, trim_number,
+    no_data, padded_range, render, runs, strokes, time_color, trim_number,
 };
 use crate::analysis::error::{AnalysisError, check_grid, check_len};
 use crate::analysis::mass::Snapshot;
@@ -202,13 +202,17 @@ impl Draw for Profiles<'_> {
             .bold_line_style(GRID)
             .draw()?;
         for (i, runs) in self.surfaces.iter().enumerate() {
-            for run in runs {
-                let run = thin(run.clone(), |p| chart.backend_coord(p));
+            for run in runs
+                .iter()
+                .flat_map(|r| strokes(r.clone(), |p| chart.backend_coord(p)))
+                .collect::<Vec<_>>()
+            {
                 chart.draw_series(LineSeries::new(run, self.color(i).stroke_width(k.px(2.5))))?;
             }
         }
-        let bed = thin(self.bed.clone(), |p| chart.backend_coord(p));
-        chart.draw_series(LineSeries::new(bed, BLACK.stroke_width(k.px(2.0))))?;
+        for bed in strokes(self.bed.clone(), |p| chart.backend_coord(p)) {
+            chart.draw_series(LineSeries::new(bed, BLACK.stroke_width(k.px(2.0))))?;
+        }
         Ok(())
     }
 }

@@ -10,7 +10,7 @@ use plotters::prelude::*;
 
 use super::layout::{
     Draw, DrawResult, Figure, FigureFiles, GRID, Glyph, LegendEntry, Scale, chart_frame, no_data,
-    padded_range, render, thin, time_color, trim_number,
+    padded_range, render, strokes, time_color, trim_number,
 };
 use crate::analysis::error::{AnalysisError, check_grid, check_len};
 
@@ -151,8 +151,9 @@ impl Draw for Profiles<'_> {
                 k.px(6.0),
                 style,
             ))?;
-            let net = thin(line(&p.predicted), |q| chart.backend_coord(q));
-            chart.draw_series(LineSeries::new(net, style))?;
+            for net in strokes(line(&p.predicted), |q| chart.backend_coord(q)) {
+                chart.draw_series(LineSeries::new(net, style))?;
+            }
         }
         Ok(())
     }
