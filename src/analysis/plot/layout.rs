@@ -332,15 +332,16 @@ pub(super) fn no_data(figure: &'static str) -> AnalysisError {
     }
 }
 
-/// A line as the figures stroke it: thinned ([`thin`]) and cut at every hairpin turn (more
-/// than 120°) into pieces that share the turning point. plotters' bitmap backend joins the
-/// segments of a thick line with a miter, and at a near-reversal (a loss spike one pixel
-/// wide) the miter runs far past both segments: a spurious line across the whole figure.
+/// A line as the figures stroke it: reduced to what each pixel column shows ([`per_column`]),
+/// thinned ([`thin`]) and cut at every hairpin turn (more than 120°) into pieces that share
+/// the turning point. plotters' bitmap backend joins the segments of a thick line with a
+/// miter, and at a near-reversal (a loss spike one pixel wide) the miter runs far past both
+/// segments: a spurious line across the whole figure.
 pub(super) fn strokes(
     points: Vec<(f64, f64)>,
     to_px: impl Fn(&(f64, f64)) -> (i32, i32),
 ) -> Vec<Polyline> {
-    let points = thin(points, &to_px);
+    let points = thin(per_column(points, &to_px), &to_px);
     let px: Vec<(f64, f64)> = (points.iter())
         .map(|p| {
             let q = to_px(p);
@@ -356,6 +357,39 @@ pub(super) fn strokes(
         }
     }
     out.push(piece);
+    out
+}
+
+/// Of each run of consecutive points in one pixel column, the first, the lowest, the highest
+/// and the last, in their order: the same picture from at most four points a column, so a
+/// history of 100,000 steps costs a few thousand (and the SVG stays small).
+fn per_column(
+    points: Vec<(f64, f64)>,
+    to_px: &impl Fn(&(f64, f64)) -> (i32, i32),
+) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(points.len().min(4096));
+    let mut i = 0;
+    while i < points.len() {
+        let column = to_px(&points[i]).0;
+        let mut j = i;
+        while j + 1 < points.len() && to_px(&points[j + 1]).0 == column {
+            j += 1;
+        }
+        let run = i..=j;
+        let by_y = |a: &usize, b: &usize| points[*a].1.total_cmp(&points[*b].1);
+        let lo = run.clone().min_by(by_y).unwrap_or(i);
+        let hi = run.clone().max_by(by_y).unwrap_or(i);
+        let mut keep = [i, lo, hi, j];
+        keep.sort_unstable();
+        let mut last = None;
+        for k in keep {
+            if last != Some(k) {
+                out.push(points[k]);
+                last = Some(k);
+            }
+        }
+        i = j + 1;
+    }
     out
 }
 
@@ -475,7 +509,13 @@ mod tests {
     #[test]
     fn a_one_pixel_spike_is_cut_at_its_tip_and_a_smooth_line_is_not() {
         // A flat line with a spike 500 px tall and 2 px wide in the middle.
-        let spike = vec![(0.0, 0.0), (10.0, 0.0), (12.0, 500.0), (14.0, 0.0), (30.0, 0.0)];
+        let spike = vec![
+            (0.0, 0.0),
+            (10.0, 0.0),
+            (12.0, 500.0),
+            (14.0, 0.0),
+            (30.0, 0.0),
+        ];
         let pieces = strokes(spike, px);
         assert_eq!(
             pieces,
@@ -499,5 +539,33 @@ mod tests {
         // A line that doubles back on itself is cut where it turns.
         let back = vec![(0.0, 0.0), (100.0, 0.0), (50.0, 3.0)];
         assert_eq!(strokes(back, px).len(), 2);
+    }
+
+    #[test]
+    fn a_dense_noisy_line_keeps_its_extremes_in_each_pixel_column() {
+        // 10,000 points over 100 pixel columns, each column's values between -c and c
+        // (c ≥ 10 px: beyond thinning's 2 px), with one outlier at 1,000 px in column 37.
+        let mut line: Vec<(f64, f64)> = (0..10_000)
+            .map(|i| {
+                let x = i as f64 / 100.0;
+                let c = 10.0 * (x.floor() + 1.0);
+                (x, if i % 2 == 0 { c } else { -c } * ((i % 7) as f64 / 6.0))
+            })
+            .collect();
+        line[3_750].1 = 1_000.0;
+        let pieces = strokes(line.clone(), |p| (p.0.floor() as i32, p.1.round() as i32));
+        let kept: Vec<(f64, f64)> = pieces.iter().flatten().copied().collect();
+        assert!(kept.len() <= 2 * 4 * 100, "{} points kept", kept.len());
+        for col in 0..100 {
+            let in_col = |p: &&(f64, f64)| p.0.floor() as i32 == col;
+            let ys = |v: &[(f64, f64)]| -> (f64, f64) {
+                let y: Vec<f64> = v.iter().filter(in_col).map(|p| p.1).collect();
+                (
+                    y.iter().copied().fold(f64::INFINITY, f64::min),
+                    y.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                )
+            };
+            assert_eq!(ys(&kept), ys(&line), "column {col}");
+        }
     }
 }
