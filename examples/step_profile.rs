@@ -34,7 +34,6 @@ fn main() {
     let overrides: Vec<Override> = (args[5..].iter())
         .map(|s| Override::parse(s).expect("NAME=VALUE"))
         .collect();
-    let points = 1.0;
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build_global()
@@ -67,7 +66,7 @@ fn main() {
     let window = m.time.map_or(0.0, |t| m.coords[t].hi);
     let mut uniform = talus::train::bench::bench_uniform();
     runner
-        .sample(&m, &terms, window, points, &mut uniform)
+        .sample(&m, &terms, window, 1.0, &mut uniform)
         .expect("sample points");
     let t0 = Instant::now();
     let mut n = 0;

@@ -160,11 +160,7 @@ impl Draw for Trajectories<'_> {
         if let Some((_, reference)) = &d.reference {
             let (front, rear) = edge_lines(reference);
             for (lines, color) in [(front, FRONT), (rear, REAR)] {
-                for l in lines
-                    .into_iter()
-                    .flat_map(|l| strokes(l, |p| chart.backend_coord(p)))
-                    .collect::<Vec<_>>()
-                {
+                for l in strokes(lines, |p| chart.backend_coord(p)) {
                     let dash = k.px(10.0);
                     chart.draw_series(DashedLineSeries::new(
                         l,
@@ -177,11 +173,7 @@ impl Draw for Trajectories<'_> {
         }
         let (front, rear) = edge_lines(&d.model);
         for (lines, color) in [(front, FRONT), (rear, REAR)] {
-            for l in lines
-                .into_iter()
-                .flat_map(|l| strokes(l, |p| chart.backend_coord(p)))
-                .collect::<Vec<_>>()
-            {
+            for l in strokes(lines, |p| chart.backend_coord(p)) {
                 chart.draw_series(LineSeries::new(l, color.stroke_width(width)))?;
             }
         }

@@ -332,53 +332,50 @@ pub(super) fn no_data(figure: &'static str) -> AnalysisError {
     }
 }
 
-/// A line as the figures stroke it: reduced to what each pixel column shows ([`per_column`]),
-/// thinned ([`thin`]) and cut at every hairpin turn (more than 120°) into pieces that share
-/// the turning point. plotters' bitmap backend joins the segments of a thick line with a
-/// miter, and at a near-reversal (a loss spike one pixel wide) the miter runs far past both
-/// segments: a spurious line across the whole figure.
+/// Lines as the figures stroke them: each reduced to what each pixel column shows
+/// ([`per_column`]), thinned ([`thin`]) and cut at every hairpin turn (more than 120°) into
+/// pieces that share the turning point. plotters' bitmap backend joins the segments of a
+/// thick line with a miter, and at a near-reversal (a loss spike one pixel wide) the miter
+/// runs far past both segments: a spurious line across the whole figure.
 pub(super) fn strokes(
-    points: Vec<(f64, f64)>,
+    lines: impl IntoIterator<Item = Polyline>,
     to_px: impl Fn(&(f64, f64)) -> (i32, i32),
 ) -> Vec<Polyline> {
-    let points = thin(per_column(points, &to_px), &to_px);
-    let px: Vec<(f64, f64)> = (points.iter())
-        .map(|p| {
-            let q = to_px(p);
-            (q.0 as f64, q.1 as f64)
-        })
-        .collect();
     let mut out = vec![];
-    let mut piece = vec![];
-    for (i, p) in points.iter().enumerate() {
-        piece.push(*p);
-        if i > 0 && i + 1 < points.len() && hairpin(px[i - 1], px[i], px[i + 1]) {
-            out.push(std::mem::replace(&mut piece, vec![*p]));
+    for line in lines {
+        // Pixel positions once per point; every stage below reads them.
+        let line: Vec<Pixel> = line.into_iter().map(|p| (p, to_px(&p))).collect();
+        let line = thin(per_column(line));
+        let mut piece = vec![];
+        for (i, (p, _)) in line.iter().enumerate() {
+            piece.push(*p);
+            if i > 0 && i + 1 < line.len() && hairpin(line[i - 1].1, line[i].1, line[i + 1].1) {
+                out.push(std::mem::replace(&mut piece, vec![*p]));
+            }
         }
+        out.push(piece);
     }
-    out.push(piece);
     out
 }
+
+/// A point of a line with its pixel position.
+type Pixel = ((f64, f64), (i32, i32));
 
 /// Of each run of consecutive points in one pixel column, the first, the lowest, the highest
 /// and the last, in their order: the same picture from at most four points a column, so a
 /// history of 100,000 steps costs a few thousand (and the SVG stays small).
-fn per_column(
-    points: Vec<(f64, f64)>,
-    to_px: &impl Fn(&(f64, f64)) -> (i32, i32),
-) -> Vec<(f64, f64)> {
+fn per_column(points: Vec<Pixel>) -> Vec<Pixel> {
     let mut out = Vec::with_capacity(points.len().min(4096));
     let mut i = 0;
     while i < points.len() {
-        let column = to_px(&points[i]).0;
+        let column = points[i].1.0;
         let mut j = i;
-        while j + 1 < points.len() && to_px(&points[j + 1]).0 == column {
+        while j + 1 < points.len() && points[j + 1].1.0 == column {
             j += 1;
         }
-        let run = i..=j;
-        let by_y = |a: &usize, b: &usize| points[*a].1.total_cmp(&points[*b].1);
-        let lo = run.clone().min_by(by_y).unwrap_or(i);
-        let hi = run.clone().max_by(by_y).unwrap_or(i);
+        let by_y = |a: &usize, b: &usize| points[*a].0.1.total_cmp(&points[*b].0.1);
+        let lo = (i..=j).min_by(by_y).unwrap_or(i);
+        let hi = (i..=j).max_by(by_y).unwrap_or(i);
         let mut keep = [i, lo, hi, j];
         keep.sort_unstable();
         let mut last = None;
@@ -393,9 +390,10 @@ fn per_column(
     out
 }
 
-/// Whether the path a → b → c turns by more than 120° at b.
-fn hairpin(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> bool {
+/// Whether the path a → b → c (pixels) turns by more than 120° at b.
+fn hairpin(a: (i32, i32), b: (i32, i32), c: (i32, i32)) -> bool {
     let (u, v) = ((b.0 - a.0, b.1 - a.1), (c.0 - b.0, c.1 - b.1));
+    let (u, v) = ((u.0 as f64, u.1 as f64), (v.0 as f64, v.1 as f64));
     let dot = u.0 * v.0 + u.1 * v.1;
     let norms = (u.0.hypot(u.1)) * (v.0.hypot(v.1));
     norms > 0.0 && dot < -0.5 * norms
@@ -404,15 +402,14 @@ fn hairpin(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> bool {
 /// Drops points closer than 2 px to the last kept one (the last point is always kept).
 /// plotters' bitmap backend strokes thick lines segment by segment without anti-aliasing,
 /// so sub-pixel segments turn a smooth curve ragged; thinning keeps it smooth.
-fn thin(points: Vec<(f64, f64)>, to_px: &impl Fn(&(f64, f64)) -> (i32, i32)) -> Vec<(f64, f64)> {
+fn thin(points: Vec<Pixel>) -> Vec<Pixel> {
     let n = points.len();
-    let mut out: Vec<(f64, f64)> = Vec::with_capacity(n);
+    let mut out: Vec<Pixel> = Vec::with_capacity(n);
     let mut last: Option<(i32, i32)> = None;
-    for (i, p) in points.into_iter().enumerate() {
-        let q = to_px(&p);
+    for (i, (p, q)) in points.into_iter().enumerate() {
         let far = last.is_none_or(|l| (q.0 - l.0).abs().max((q.1 - l.1).abs()) >= 2);
         if far || i + 1 == n {
-            out.push(p);
+            out.push((p, q));
             last = Some(q);
         }
     }
@@ -516,7 +513,7 @@ mod tests {
             (14.0, 0.0),
             (30.0, 0.0),
         ];
-        let pieces = strokes(spike, px);
+        let pieces = strokes([spike], px);
         assert_eq!(
             pieces,
             vec![
@@ -533,12 +530,12 @@ mod tests {
             })
             .collect();
         let n = arc.len();
-        let pieces = strokes(arc, px);
+        let pieces = strokes([arc], px);
         assert_eq!(pieces.len(), 1);
         assert_eq!(pieces[0].len(), n, "points 8 px apart are all kept");
         // A line that doubles back on itself is cut where it turns.
         let back = vec![(0.0, 0.0), (100.0, 0.0), (50.0, 3.0)];
-        assert_eq!(strokes(back, px).len(), 2);
+        assert_eq!(strokes([back], px).len(), 2);
     }
 
     #[test]
@@ -553,7 +550,7 @@ mod tests {
             })
             .collect();
         line[3_750].1 = 1_000.0;
-        let pieces = strokes(line.clone(), |p| (p.0.floor() as i32, p.1.round() as i32));
+        let pieces = strokes([line.clone()], |p| (p.0.floor() as i32, p.1.round() as i32));
         let kept: Vec<(f64, f64)> = pieces.iter().flatten().copied().collect();
         assert!(kept.len() <= 2 * 4 * 100, "{} points kept", kept.len());
         for col in 0..100 {

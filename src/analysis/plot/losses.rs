@@ -71,16 +71,9 @@ pub fn plot_losses(
         .iter()
         .map(|l| l.0)
         .filter(|v| v.is_finite() && *v > 0.0);
-    let lo = positive
-        .iter()
-        .copied()
-        .chain(levels.clone())
-        .fold(f64::INFINITY, f64::min);
-    let hi = positive
-        .iter()
-        .copied()
-        .chain(levels)
-        .fold(f64::NEG_INFINITY, f64::max);
+    let extent: Vec<f64> = positive.into_iter().chain(levels).collect();
+    let lo = extent.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = extent.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     // Pad by a fraction of a decade so the extreme curves do not sit on the frame.
     let y_range = lo / 10f64.powf(0.15)..hi * 10f64.powf(0.15);
     let steps: Vec<f64> = data
@@ -237,11 +230,7 @@ impl Draw for Losses<'_> {
             .collect()
         };
         for (i, (_, v)) in d.terms.iter().enumerate() {
-            for l in series(v)
-                .into_iter()
-                .flat_map(|l| strokes(l, |p| chart.backend_coord(p)))
-                .collect::<Vec<_>>()
-            {
+            for l in strokes(series(v), |p| chart.backend_coord(p)) {
                 chart.draw_series(LineSeries::new(
                     l,
                     PALETTE[i % PALETTE.len()].stroke_width(k.px(2.0)),
@@ -249,11 +238,7 @@ impl Draw for Losses<'_> {
             }
         }
         if let Some(v) = &d.total {
-            for l in series(v)
-                .into_iter()
-                .flat_map(|l| strokes(l, |p| chart.backend_coord(p)))
-                .collect::<Vec<_>>()
-            {
+            for l in strokes(series(v), |p| chart.backend_coord(p)) {
                 chart.draw_series(LineSeries::new(l, BLACK.stroke_width(k.px(3.0))))?;
             }
         }

@@ -202,15 +202,11 @@ impl Draw for Profiles<'_> {
             .bold_line_style(GRID)
             .draw()?;
         for (i, runs) in self.surfaces.iter().enumerate() {
-            for run in runs
-                .iter()
-                .flat_map(|r| strokes(r.clone(), |p| chart.backend_coord(p)))
-                .collect::<Vec<_>>()
-            {
+            for run in strokes(runs.iter().cloned(), |p| chart.backend_coord(p)) {
                 chart.draw_series(LineSeries::new(run, self.color(i).stroke_width(k.px(2.5))))?;
             }
         }
-        for bed in strokes(self.bed.clone(), |p| chart.backend_coord(p)) {
+        for bed in strokes([self.bed.clone()], |p| chart.backend_coord(p)) {
             chart.draw_series(LineSeries::new(bed, BLACK.stroke_width(k.px(2.0))))?;
         }
         Ok(())

@@ -151,7 +151,7 @@ impl Draw for Profiles<'_> {
                 k.px(6.0),
                 style,
             ))?;
-            for net in strokes(line(&p.predicted), |q| chart.backend_coord(q)) {
+            for net in strokes([line(&p.predicted)], |q| chart.backend_coord(q)) {
                 chart.draw_series(LineSeries::new(net, style))?;
             }
         }
