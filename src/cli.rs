@@ -377,10 +377,10 @@ fn exit_code(r: Result<(), String>) -> i32 {
 }
 
 fn train(a: TrainArgs) -> i32 {
-    crate::train::interrupt::install();
+    crate::interrupt::install();
     let code = exit_code(train_run(a));
     // Stopped by Ctrl-C or `kill` (with a checkpoint): the status a shell expects of it.
-    match crate::train::interrupt::requested() {
+    match crate::interrupt::requested() {
         Some(signal) if code != 0 => signal.exit_code(),
         _ => code,
     }

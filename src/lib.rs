@@ -14,7 +14,9 @@
 //! solver and the analysis together (`trained` reads a run back from its directory), and
 //! `study` runs and tabulates many runs. `load` is how the commands load a spec: `spec`'s
 //! checks, then those of the blocks it hands on (the reference solver's roles, which `fv`
-//! decodes).
+//! decodes). `interrupt` is the process's stop request: set by SIGINT/SIGTERM, read by the
+//! trainer between steps and by the engine between chunks, so a step of any size is left
+//! within a chunk's time.
 #![warn(missing_docs)]
 
 pub mod analysis;
@@ -24,6 +26,7 @@ pub mod evaluate;
 pub mod exec;
 pub mod expr;
 pub mod fv;
+pub mod interrupt;
 pub mod load;
 pub mod predict;
 pub mod snapshot;

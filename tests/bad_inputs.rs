@@ -28,11 +28,18 @@ fn run(args: &[&str], dir: &Path) -> (i32, String) {
         .args(args)
         .current_dir(dir)
         .env_remove("TALUS_MAX_MEMORY")
+        .env_remove("CLICOLOR_FORCE")
+        .env("NO_COLOR", "1")
         .output()
         .expect("run talus");
     let code = out.status.code().unwrap_or(-1);
     assert_ne!(code, 101, "{args:?} panicked");
-    let err = String::from_utf8_lossy(&out.stderr).replace(&dir.display().to_string(), "DIR");
+    // The directory, and the thread limit (four per core of the machine), are not the
+    // snapshot's to know.
+    let limit = format!("from 1 to {}", talus::exec::team::thread_limit());
+    let err = String::from_utf8_lossy(&out.stderr)
+        .replace(&dir.display().to_string(), "DIR")
+        .replace(&limit, "from 1 to LIMIT");
     (code, format!("exit {code}\n{err}"))
 }
 
@@ -109,7 +116,11 @@ fn bad_run_directories() {
     train("cut", &[]);
     std::fs::remove_file(dir.join("cut/summary.json")).unwrap();
     let ckpt = std::fs::read_to_string(dir.join("cut/checkpoint.json")).unwrap();
-    std::fs::write(dir.join("cut/checkpoint.json"), &ckpt[..ckpt.len() / 2]).unwrap();
+    // Cut a fixed number of bytes into the weights: the file's length varies with its
+    // wall_seconds and with the weights' last bits, so a cut at a fraction of it would move
+    // the parser's error column from run to run.
+    let cut = ckpt.find("\"params\": \"").unwrap() + 40;
+    std::fs::write(dir.join("cut/checkpoint.json"), &ckpt[..cut]).unwrap();
     case("a truncated checkpoint", &["train", "--resume", "cut"]);
     train("other", &["--seed", "9"]);
     std::fs::copy(
@@ -143,5 +154,52 @@ fn bad_run_directories() {
         &["train", "tiny.pinn", "--out", "file/run"],
     );
     insta::assert_snapshot!("run_directories", all);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A data path that is not a regular file, or is too large: refused from its metadata
+/// before anything is read (a device never ends, a FIFO blocks at open), by `check` and
+/// `compile` alike, within a deadline (a hang fails the test instead of stalling it).
+#[test]
+fn data_paths_that_are_not_regular_files() {
+    let dir = scratch("not-files");
+    std::fs::create_dir_all(dir.join("a_directory")).unwrap();
+    let fifo = dir.join("a_fifo");
+    let status = Command::new("mkfifo").arg(&fifo).status().expect("mkfifo");
+    assert!(status.success());
+    // Sparse: 300 MiB by its length, nothing on the disk.
+    let big = std::fs::File::create(dir.join("huge.csv")).unwrap();
+    big.set_len(300 << 20).unwrap();
+    let spec = std::fs::read_to_string(dir.join("tiny.pinn")).unwrap();
+    let mut all = String::new();
+    for path in ["/dev/zero", "a_directory", "a_fifo", "huge.csv"] {
+        let name = format!("{}.pinn", path.trim_start_matches("/dev/"));
+        std::fs::write(dir.join(&name), spec.replace("obs.csv", path)).unwrap();
+        for command in ["check", "compile"] {
+            let mut child = Command::new(env!("CARGO_BIN_EXE_talus"))
+                .args([command, &name])
+                .current_dir(&dir)
+                .env_remove("TALUS_MAX_MEMORY")
+                .env("NO_COLOR", "1")
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .expect("run talus");
+            let t0 = std::time::Instant::now();
+            while child.try_wait().unwrap().is_none() {
+                if t0.elapsed() > std::time::Duration::from_secs(20) {
+                    let _ = child.kill();
+                    panic!("talus {command} {name} gave no answer in 20 s");
+                }
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+            let out = child.wait_with_output().unwrap();
+            let code = out.status.code().unwrap_or(-1);
+            assert_eq!(code, 1, "{command} {name}");
+            let err = String::from_utf8_lossy(&out.stderr);
+            all.push_str(&format!("$ talus {command} {name}\nexit {code}\n{err}\n"));
+        }
+    }
+    insta::assert_snapshot!("data_paths_not_files", all);
     let _ = std::fs::remove_dir_all(&dir);
 }

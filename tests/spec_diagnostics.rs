@@ -213,6 +213,7 @@ cases! {
     cycle_fields => [(4, 9, "`a` is defined in terms of itself")],
     cycle_consts => [(4, 12, "`c1` is defined in terms of itself")],
     cycle_function => [(3, 15, "function `fact` calls itself")],
+    function_doubling => [(18, 1, "function `q15` would expand to about 1.31e5 expression nodes")],
     failed_const_used => [(3, 16, "undefined name `nn`")],
     const_not_finite => [(3, 11, "constant `c` is not finite")],
     data_missing_column => [(3, 50, "data column `x_mid` is not in obs.csv")],

@@ -448,6 +448,27 @@ fn function_chains_expand_once_per_argument() {
     assert!(start.elapsed().as_secs() < 5, "took {:?}", start.elapsed());
 }
 
+/// Functions that each call the next twice on different arguments really are 2^n nodes:
+/// refused from their syntax, at the first function over the limit, before any is built
+/// (forty levels never finished before).
+#[test]
+fn doubling_function_chains_are_refused_before_they_are_built() {
+    let mut text = MINIMAL.to_string();
+    text.push_str("q0(a) = a + 1\n");
+    for i in 1..=40 {
+        text.push_str(&format!("q{i}(a) = q{}(q{}(a))\n", i - 1, i - 1));
+    }
+    text.push_str("const c = q40(0)\n");
+    let start = std::time::Instant::now();
+    let out = rejected(&text);
+    assert!(start.elapsed().as_secs() < 5, "took {:?}", start.elapsed());
+    assert!(
+        out.contains("function `q15` would expand to about"),
+        "{out}"
+    );
+    assert_eq!(out.matches("would expand").count(), 1, "one report:\n{out}");
+}
+
 /// `[4; 1e12]` asked for a trillion-element list: an allocation failure aborts.
 #[test]
 fn huge_repeat_counts_are_an_error() {

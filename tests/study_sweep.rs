@@ -96,7 +96,7 @@ fn two_variants_by_two_seeds_then_a_second_sweep_retrains_nothing() {
     let dir = tmp("two");
     let s = study(&dir, TWO_BY_TWO);
     let runs = dir.join("runs");
-    let out = sweep(&s, &runs, &["--jobs", "2"]);
+    let out = sweep(&s, &runs, &["--jobs", "2", "--oversubscribe"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let root = runs.join("tiny");
     for f in [
@@ -133,7 +133,7 @@ fn two_variants_by_two_seeds_then_a_second_sweep_retrains_nothing() {
         .map(|d| (mtime(&d.join("summary.json")), mtime(&d.join("eval.json"))))
         .collect();
 
-    let again = sweep(&s, &runs, &["--jobs", "2"]);
+    let again = sweep(&s, &runs, &["--jobs", "2", "--oversubscribe"]);
     assert!(again.status.success(), "{}", text(&again.stderr));
     let err = text(&again.stderr);
     assert!(
@@ -270,7 +270,7 @@ fn failing_variants_are_recorded_with_their_reason_and_the_others_complete() {
          variant blowup \"non-finite loss\" {\n    pde.weight = 1e39\n}\n",
     );
     let runs = dir.join("runs");
-    let out = sweep(&s, &runs, &["--jobs", "2"]);
+    let out = sweep(&s, &runs, &["--jobs", "2", "--oversubscribe"]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let err = text(&out.stderr);
     assert!(err.contains("variant `typo` does not load"), "{err}");

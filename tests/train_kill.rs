@@ -94,24 +94,34 @@ fn a_run_killed_fifty_times_ends_as_if_never_killed() {
     let mut rng = 73;
     // Each attempt lives a random part of a fortieth of a run, so fifty kills land all
     // over it: in the claim of the directory, in steps, between a table and its
-    // checkpoint, in L-BFGS and the summary.
-    let span = (whole.as_micros() as u64 / 40).max(2_000);
+    // checkpoint, in L-BFGS and the summary. The reference may have been slowed by the
+    // file's other tests; if the run then ends before fifty kills, it starts over with
+    // attempts half as long.
+    let mut span = (whole.as_micros() as u64 / 40).max(2_000);
     let (mut kills, mut attempts) = (0, 0);
-    while kills < 50 && attempts < 1_000 && !out.join("summary.json").exists() {
-        attempts += 1;
-        let mut child = start(&out);
-        std::thread::sleep(Duration::from_micros(next(&mut rng) % span));
-        if child.try_wait().expect("poll").is_none() {
-            child.kill().expect("SIGKILL");
-            kills += 1;
+    for _ in 0..4 {
+        (kills, attempts) = (0, 0);
+        while kills < 50 && attempts < 1_000 && !out.join("summary.json").exists() {
+            attempts += 1;
+            let mut child = start(&out);
+            std::thread::sleep(Duration::from_micros(next(&mut rng) % span));
+            if child.try_wait().expect("poll").is_none() {
+                child.kill().expect("SIGKILL");
+                kills += 1;
+            }
+            let status = child.wait().expect("reap");
+            // A child that ended by itself must have succeeded.
+            if status.code().is_some() {
+                let mut err = String::new();
+                std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+                assert!(status.success(), "attempt {attempts}: {err}");
+            }
         }
-        let status = child.wait().expect("reap");
-        // A child that ended by itself must have succeeded.
-        if status.code().is_some() {
-            let mut err = String::new();
-            std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
-            assert!(status.success(), "attempt {attempts}: {err}");
+        if kills >= 50 {
+            break;
         }
+        let _ = std::fs::remove_dir_all(&out);
+        span = (span / 2).max(1_000);
     }
     assert!(
         kills >= 50,
@@ -208,5 +218,80 @@ fn a_directory_in_use_is_refused_to_a_second_process() {
     let status = first.wait().expect("wait");
     assert!(status.success());
     assert!(out.join("summary.json").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// SIGTERM in the middle of a step that takes about a minute: the engine leaves its passes
+/// at the next chunk, the step is dropped whole (no history row; the generator as before
+/// its draws) and the run exits 143 with a checkpoint of its last whole step, within
+/// seconds rather than at the step's end.
+#[test]
+fn a_stop_does_not_wait_for_a_long_step() {
+    const SLOW: &str = "tests/specs/slow_step.pinn";
+    let train = |out: &Path, extra: &[&str]| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_talus"));
+        cmd.args(["train", SLOW, "--threads", "1", "--seed", "0", "--out"])
+            .arg(out);
+        cmd.args(extra).stdout(Stdio::null()).stderr(Stdio::piped());
+        cmd.spawn().expect("start talus train")
+    };
+    // A step at a hundredth of the points, for the full step's length on this machine.
+    let small = scratch("slow-small");
+    let t0 = Instant::now();
+    let done = train(&small, &["--points", "0.01"])
+        .wait_with_output()
+        .unwrap();
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let step = t0.elapsed() * 100 / 2;
+
+    let out = scratch("slow");
+    let child = train(&out, &[]);
+    let t0 = Instant::now();
+    while !out.join("settings.json").exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no claim in a minute"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // Well into the first step: its points are drawn (a second's work) and passes run.
+    std::thread::sleep(Duration::from_secs(2));
+    // SAFETY: a plain kill(2) of our own child.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGTERM);
+    }
+    let sent = Instant::now();
+    let done = child.wait_with_output().expect("wait");
+    let latency = sent.elapsed();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(143), "{err}");
+    assert!(err.contains("interrupted by SIGTERM"), "{err}");
+    assert!(
+        latency < Duration::from_secs(10) && latency * 5 < step,
+        "the stop took {latency:?}; a step takes about {step:?}"
+    );
+    let history = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert_eq!(
+        history.lines().count(),
+        1,
+        "a row of the dropped step: {history}"
+    );
+    let ckpt: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("checkpoint.json")).unwrap()).unwrap();
+    let c = &ckpt["checkpoint"];
+    assert_eq!(c["position"]["step"], 0);
+    let words: Vec<u64> = (c["rng"]["words"].as_array().unwrap().iter())
+        .map(|w| w.as_u64().unwrap())
+        .collect();
+    let fresh = talus::train::rng::TrainRng::from_seed(0)
+        .state()
+        .words
+        .to_vec();
+    assert_eq!(words, fresh, "the dropped step's draws were kept");
+    let _ = std::fs::remove_dir_all(&small);
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -235,8 +235,11 @@ impl<F: Float> Workspace<F> {
 }
 
 /// The chunks of a thread's `np` points: (first point within the thread, number of points).
+/// They end early once a stop is [`requested`](crate::interrupt::requested): what the pass
+/// then returns is partial, and its caller must drop it (the trainer does).
 pub(crate) fn chunks(np: usize, chunk: usize) -> impl Iterator<Item = (usize, usize)> {
     (0..np)
         .step_by(chunk.max(1))
         .map(move |s| (s, chunk.min(np - s)))
+        .take_while(|_| crate::interrupt::requested().is_none())
 }

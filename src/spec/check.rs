@@ -41,6 +41,7 @@ mod definitions;
 mod domain;
 mod elaborate;
 mod evaluate;
+mod expansion;
 mod guard;
 mod losses;
 mod optimisers;
@@ -253,6 +254,8 @@ struct Checker<'a> {
     /// Inlined function calls by callee and argument ids: a chain of functions that each
     /// call the next twice would otherwise be expanded exponentially often.
     inlined: HashMap<(String, Vec<Id>), Id>,
+    /// Functions too large to inline (see `expansion`): reported once, calls poisoned.
+    oversized: std::collections::HashSet<String>,
     /// Current recursion depth of [`Checker::expr`], and the error for exceeding it. It is
     /// kept apart from `diags` until the end: it is found while a function is inlined, where
     /// the errors found again are dropped as duplicates, and it is not one of them.
@@ -285,6 +288,7 @@ impl<'a> Checker<'a> {
             unresolved: vec![],
             used_equations: vec![],
             inlined: HashMap::new(),
+            oversized: Default::default(),
             depth: 0,
             too_deep: None,
             poisons: 0,
@@ -339,6 +343,7 @@ impl<'a> Checker<'a> {
 
         self.declarations();
         self.function_cycles();
+        self.function_sizes();
         self.domain_bounds(coord_decls);
         let defs = self.definitions();
         let net = blocks

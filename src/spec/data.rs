@@ -45,19 +45,21 @@ impl std::error::Error for DataError {}
 impl Table {
     /// Reads and parses a CSV file.
     pub fn read(path: &Path) -> Result<Table, DataError> {
-        let text = super::diag::read_text(path).map_err(|e| match e {
-            super::diag::ReadError::NotUtf8 { line, col, byte } => DataError {
+        let text = super::diag::read_text(path).map_err(|e| {
+            let (line, col) = match e {
+                super::diag::ReadError::NotUtf8 { line, col, .. } => (line, col),
+                _ => (0, 0),
+            };
+            let message = match e {
+                super::diag::ReadError::NotUtf8 { .. } => e.reason(),
+                _ => format!("cannot read: {}", e.reason()),
+            };
+            DataError {
                 path: path.display().to_string(),
                 line,
                 col,
-                message: format!("not UTF-8 text (byte 0x{byte:02x}); save the file as UTF-8"),
-            },
-            super::diag::ReadError::Io(e) => DataError {
-                path: path.display().to_string(),
-                line: 0,
-                col: 0,
-                message: format!("cannot read: {e}"),
-            },
+                message,
+            }
         })?;
         Table::parse(&path.display().to_string(), &text)
     }

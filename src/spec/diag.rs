@@ -76,6 +76,17 @@ impl Source {
 pub enum ReadError {
     /// The system's reason.
     Io(std::io::Error),
+    /// The path names something that is not a regular file (a device, a pipe, a
+    /// directory): reading it could block or never end.
+    NotAFile {
+        /// What it is instead, in words.
+        kind: &'static str,
+    },
+    /// The file is larger than [`MAX_TEXT_BYTES`].
+    TooLarge {
+        /// Its size in bytes, or the limit plus one if it grew while read.
+        bytes: u64,
+    },
     /// The file is not UTF-8: the place of its first bad byte, and the byte.
     NotUtf8 {
         /// 1-based line.
@@ -92,17 +103,58 @@ impl ReadError {
     /// stray Latin-1 character is found without a hex editor.
     pub fn describe(&self, path: &str) -> String {
         match self {
-            ReadError::Io(e) => format!("cannot read {path}: {e}"),
-            ReadError::NotUtf8 { line, col, byte } => format!(
-                "{path}:{line}:{col}: not UTF-8 text (byte 0x{byte:02x}); save the file as UTF-8"
+            ReadError::NotUtf8 { line, col, .. } => {
+                format!("{path}:{line}:{col}: {}", self.reason())
+            }
+            _ => format!("cannot read {path}: {}", self.reason()),
+        }
+    }
+
+    /// What is wrong, without the file's name.
+    pub fn reason(&self) -> String {
+        match self {
+            ReadError::Io(e) => e.to_string(),
+            ReadError::NotAFile { kind } => format!("it is {kind}, not a regular file"),
+            ReadError::TooLarge { bytes } => format!(
+                "it is {} MiB, over the limit of {} MiB for a text input",
+                bytes.div_ceil(1 << 20),
+                MAX_TEXT_BYTES >> 20
             ),
+            ReadError::NotUtf8 { byte, .. } => {
+                format!("not UTF-8 text (byte 0x{byte:02x}); save the file as UTF-8")
+            }
         }
     }
 }
 
-/// A text file's contents.
+/// The largest spec, CSV or study file read (256 MiB): a CSV of observations is far
+/// smaller, and a larger file is a wrong path, not data.
+pub const MAX_TEXT_BYTES: u64 = 256 << 20;
+
+/// A text file's contents. Only a regular file of at most [`MAX_TEXT_BYTES`] is read: a
+/// device (`/dev/zero`) never ends and a FIFO blocks at open, so both are refused from their
+/// metadata before opening; the read itself stops one byte past the limit, for files whose
+/// size the metadata does not tell (`/proc`).
 pub fn read_text(path: &Path) -> Result<String, ReadError> {
-    let bytes = std::fs::read(path).map_err(ReadError::Io)?;
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(ReadError::Io)?;
+    if !meta.is_file() {
+        return Err(ReadError::NotAFile {
+            kind: file_kind(&meta.file_type()),
+        });
+    }
+    if meta.len() > MAX_TEXT_BYTES {
+        return Err(ReadError::TooLarge { bytes: meta.len() });
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_TEXT_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(ReadError::Io)?;
+    if bytes.len() as u64 > MAX_TEXT_BYTES {
+        return Err(ReadError::TooLarge {
+            bytes: bytes.len() as u64,
+        });
+    }
     String::from_utf8(bytes).map_err(|e| {
         let good = e.utf8_error().valid_up_to();
         let bytes = e.as_bytes();
@@ -113,6 +165,27 @@ pub fn read_text(path: &Path) -> Result<String, ReadError> {
             byte: bytes[good],
         }
     })
+}
+
+/// A file type in words, for [`ReadError::NotAFile`].
+fn file_kind(t: &std::fs::FileType) -> &'static str {
+    if t.is_dir() {
+        return "a directory";
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_char_device() {
+            return "a character device";
+        } else if t.is_block_device() {
+            return "a block device";
+        } else if t.is_fifo() {
+            return "a named pipe";
+        } else if t.is_socket() {
+            return "a socket";
+        }
+    }
+    "a special file"
 }
 
 fn floor_char(s: &str, mut i: usize) -> usize {

@@ -231,8 +231,8 @@ pub const MAX_SEEDS: u64 = 10_000;
 
 /// Reads and checks a study file.
 pub fn load(path: &Path) -> Result<Study, StudyError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| StudyError::Io(format!("cannot read {}: {e}", path.display())))?;
+    let text = crate::spec::diag::read_text(path)
+        .map_err(|e| StudyError::Io(e.describe(&path.display().to_string())))?;
     let source = Source::new(path.display().to_string(), text);
     let invalid = |ds: Vec<Diagnostic>| StudyError::Invalid(Box::new(source.clone()), ds);
     pest::set_error_detail(true);

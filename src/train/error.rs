@@ -180,7 +180,7 @@ pub enum TrainError {
     )]
     Interrupted {
         /// The signal.
-        signal: super::interrupt::Signal,
+        signal: crate::interrupt::Signal,
         /// The global step of the checkpoint the run resumes from (none yet: from step 0).
         resume_from: Option<u64>,
         /// The run's directory.

@@ -10,7 +10,6 @@
 //!   weights from gradient norms;
 //! - [`monitor`], [`guard`]: scalars of the fields between steps, and the rollback they drive;
 //! - [`memory`]: what a run will allocate, estimated before anything is;
-//! - [`interrupt`]: SIGINT/SIGTERM stop a run at a step, with a checkpoint;
 //! - [`rng`], [`checkpoint`], [`exact`], [`atomic`], [`export`]: reproducibility and outputs
 //!   (bit-exact float text, files that are whole or absent);
 //! - [`bench`]: step time against the GEMM floor.
@@ -26,7 +25,6 @@ pub mod exact;
 pub mod export;
 pub mod guard;
 mod history;
-pub mod interrupt;
 pub mod lbfgs;
 pub mod memory;
 pub mod monitor;

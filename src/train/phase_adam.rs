@@ -9,12 +9,12 @@ use super::checkpoint::{OptimiserState, Position};
 use super::error::TrainError;
 use super::guard::{GuardEvent, Snapshot, Verdict, fresh_stream, is_check};
 use super::guard::{describe_event, failed_conditions};
-use super::interrupt;
 use super::progress::term_message;
 use super::schedule::Schedule;
 use super::step::LossRunner;
 use super::trainer::Trainer;
 use crate::exec::{Float, Net};
+use crate::interrupt;
 use crate::spec::Model;
 use crate::spec::model::{Guard, LrSchedule, Optimizer};
 
@@ -96,7 +96,21 @@ impl<F: Float> Trainer<'_, F> {
             let rate = schedule.lr(step)
                 * pp.lr_factor(step)
                 * guard.map_or(1.0, |gd| self.guard_run.lr_factor(gd));
-            self.adam_step(pi, step, window, rate, *clip, &mut adam)?;
+            if !self.adam_step(pi, step, window, rate, *clip, &mut adam)? {
+                // A stop request left the step's passes early: nothing of it was kept, and
+                // the run stops after its last whole step.
+                let signal = interrupt::requested().expect("a step is dropped only on a stop");
+                if guard.is_none() {
+                    last_checkpoint = step;
+                    let opt = OptimiserState::Adam(adam.state().clone());
+                    self.save(Position { phase: pi, step }, opt)?;
+                }
+                let at = Position {
+                    phase: pi,
+                    step: last_checkpoint,
+                };
+                return Err(self.interrupted(signal, at));
+            }
             (interval.sums.iter_mut().zip(&self.values)).for_each(|(a, v)| *a += v);
             interval.steps += 1;
             let g = self.global(Position { phase: pi, step });
@@ -125,7 +139,9 @@ impl<F: Float> Trainer<'_, F> {
                         }
                         None => {
                             let since = done - last_checkpoint;
-                            checkpoint_due = done < n && since >= self.settings.checkpoint_every;
+                            checkpoint_due = done < n
+                                && since >= self.settings.checkpoint_every
+                                && interrupt::requested().is_none();
                         }
                     }
                 }
@@ -155,7 +171,9 @@ impl<F: Float> Trainer<'_, F> {
     }
 
     /// One Adam step of phase `pi` at `step`: fresh points, balance weights if due, loss
-    /// and gradient, diagnostics if due, clipping, the update, the history row.
+    /// and gradient, diagnostics if due, clipping, the update, the history row. False if a
+    /// stop request cut the step's passes short: the step is then dropped whole (its draws
+    /// from the generator too), so a checkpoint written next resumes exactly.
     fn adam_step(
         &mut self,
         pi: usize,
@@ -164,24 +182,38 @@ impl<F: Float> Trainer<'_, F> {
         rate: f64,
         clip: Option<f64>,
         adam: &mut Adam<F>,
-    ) -> Result<(), TrainError> {
+    ) -> Result<bool, TrainError> {
         let m = self.m;
+        let rng_before = self.rng.clone();
         let phase = &m.phases[self.phases[pi].phase];
         let active = &phase.losses;
         let g = self.global(Position { phase: pi, step });
         let rng = &mut self.rng;
         let mut uniform = || rng.uniform();
         (self.runner).sample(m, active, window, self.settings.points, &mut uniform)?;
+        let mut cut_short = || {
+            let cut = interrupt::requested().is_some();
+            if cut {
+                self.rng = rng_before.clone();
+            }
+            cut
+        };
         if let Some(b) = phase.balance
             && Balancer::due(b.every, step)
         {
             let norms =
                 (self.runner).term_gradient_norms(&self.net, active, window, &mut self.grad);
+            if cut_short() {
+                return Ok(false);
+            }
             self.balancer.update(active, &norms, b.alpha);
             self.runner.set_term_scales(&self.balancer.weights);
             (self.balance_rows).push_row(g, &phase.name, window, &self.balancer.weights);
         }
         let total = (self.runner).evaluate(&self.net, active, window, Some(&mut self.grad));
+        if cut_short() {
+            return Ok(false);
+        }
         for (v, r) in self.values.iter_mut().zip(&self.runner.values) {
             *v = r.to_f64();
         }
@@ -206,15 +238,21 @@ impl<F: Float> Trainer<'_, F> {
             let mut row = vec![rate];
             let (runner, net) = (&mut self.runner, &self.net);
             row.extend(gradient_norms(m, runner, net, active, window, &self.grad));
-            (row, self.net.params().to_vec())
+            (row, self.net.params().to_vec(), adam.state().clone())
         });
         if let Some(c) = clip {
             clip_norm(&mut self.grad, c);
         }
         adam.step(self.net.params_mut(), &self.grad, rate);
-        if let Some((mut row, params)) = before {
+        if let Some((mut row, params, state)) = before {
             row.extend(step_norms(&params, self.net.params()));
             row.extend(self.monitors.values(m, &self.net, window));
+            if cut_short() {
+                // The diagnostics' passes were left early: undo the update too.
+                self.net.params_mut().copy_from_slice(&params);
+                *adam = Adam::resume(*adam.config(), state).expect("the phase's own config");
+                return Ok(false);
+            }
             self.diagnostics.push_row(g, &phase.name, window, &row);
         }
         self.tally.adam_steps += 1;
@@ -238,7 +276,7 @@ impl<F: Float> Trainer<'_, F> {
             },
             false,
         );
-        Ok(())
+        Ok(true)
     }
 
     /// The guarded phase's start (or resume point) is its first good state if the monitors
@@ -284,6 +322,11 @@ impl<F: Float> Trainer<'_, F> {
         let phase = &m.phases[self.phases[pi].phase];
         // Watched values: the monitors, then each term's mean since the last check.
         let mut watched = self.monitors.values(m, &self.net, window);
+        if interrupt::requested().is_some() {
+            // The monitors' passes were left early: no verdict on partial values. The
+            // phase keeps its last checkpoint (see `adam_phase`).
+            return Ok(None);
+        }
         watched.extend(term_means);
         let good = self.guard_run.good_values();
         let failed = failed_conditions(gd, &watched, good, m.monitors.len(), &phase.losses);

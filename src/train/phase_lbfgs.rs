@@ -5,10 +5,10 @@ use std::cell::RefCell;
 
 use super::checkpoint::Position;
 use super::error::TrainError;
-use super::interrupt;
 use super::lbfgs::{Lbfgs, LbfgsConfig, StopReason};
 use super::trainer::Trainer;
 use crate::exec::{Float, Net};
+use crate::interrupt;
 use crate::spec::model::Optimizer;
 
 impl<F: Float> Trainer<'_, F> {
@@ -62,6 +62,10 @@ impl<F: Float> Trainer<'_, F> {
                 }
                 shadow.set_params(x).expect("same size");
                 let v = runner.evaluate(&shadow, active, window, Some(g));
+                if interrupt::requested().is_some() {
+                    // The passes were left early: the value is partial.
+                    return F::from_f64(f64::NAN);
+                }
                 let terms = runner.values.iter().map(|r| r.to_f64()).collect();
                 evaluated.borrow_mut().push((v.to_f64(), terms));
                 v

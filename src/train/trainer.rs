@@ -15,7 +15,6 @@ use super::checkpoint::{self, Checkpoint, OptimiserState, Position};
 use super::error::TrainError;
 use super::guard::{GuardCounters, GuardRun};
 use super::history::History;
-use super::interrupt::Signal;
 use super::monitor::Monitors;
 use super::plan::PlannedPhase;
 use super::progress::{Progress, term_message};
@@ -28,6 +27,7 @@ use super::weights::export_weights;
 use crate::compile::Program;
 use crate::exec::amx::LowPrecision;
 use crate::exec::{Float, Net};
+use crate::interrupt::Signal;
 use crate::spec::Model;
 use crate::spec::model::OperandPrecision;
 

@@ -336,8 +336,9 @@ impl<'a> Checker<'a> {
             );
             return self.poison();
         }
-        if self.stack.iter().any(|s| s == name) {
-            // Recursion; reported once by `function_cycles`.
+        if self.stack.iter().any(|s| s == name) || self.oversized.contains(name) {
+            // Recursion, reported once by `function_cycles`, or too large an expansion,
+            // reported once by `function_sizes`.
             return self.poison();
         }
         let vals: Vec<(String, Id)> = params

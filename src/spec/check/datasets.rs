@@ -107,9 +107,16 @@ impl<'a> Checker<'a> {
             }
             Err(e) => {
                 self.err(
+                    // A located reason reads as the CSV parser's do; the others say the
+                    // file could not be read at all.
                     Diagnostic::error(
                         path_span,
-                        format!("cannot read data: {}", e.describe(&path_text)),
+                        match e {
+                            ReadError::NotUtf8 { .. } => {
+                                format!("cannot read data: {}", e.describe(&path_text))
+                            }
+                            _ => e.describe(&path_text),
+                        },
                     )
                     .label("this file"),
                 );

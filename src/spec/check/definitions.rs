@@ -46,7 +46,9 @@ impl<'a> Checker<'a> {
                         name.text.clone(),
                         ps.iter().map(|p| p.text.clone()).collect(),
                     ));
-                    self.check_function_body(ps, body);
+                    if !self.oversized.contains(&name.text) {
+                        self.check_function_body(ps, body);
+                    }
                 }
                 Item::Def {
                     name, params: None, ..

@@ -1,5 +1,8 @@
-//! Ctrl-C and `kill`: SIGINT and SIGTERM ask a run to stop at its next step with a
-//! checkpoint, instead of ending it wherever it is. The handler only records the signal (an
+//! Ctrl-C and `kill`: SIGINT and SIGTERM ask a run to stop with a checkpoint of its last
+//! whole step, instead of ending it wherever it is. The engine polls [`requested`] between
+//! chunks of points and leaves a pass early when it is set, so a stop waits for one chunk,
+//! not for a whole step (200 s at a billion points); the trainer then drops the step it was
+//! in. The handler only records the signal (an
 //! atomic store is all a signal handler may safely do) and restores the default action, so
 //! a second Ctrl-C ends the process at once — which is safe too, since every file of a run
 //! is written atomically.
