@@ -616,10 +616,12 @@ fn bench(a: BenchArgs) -> i32 {
             a.threads,
             a.precision
         );
-        let label = if a.precision.low_precision().is_some() && !crate::exec::amx::available() {
-            format!("{label} (no AMX tiles here: the products run in f32)")
-        } else {
-            label
+        let label = match a.precision.low_precision() {
+            Some(_) if !crate::exec::bf16::available() => {
+                format!("{label} (no bfloat16 products here: they run in f32)")
+            }
+            Some(_) => format!("{label} on {}", crate::exec::bf16::tier().describe()),
+            None => label,
         };
         let r = if a.precision == Precision::F64 {
             crate::train::bench::bench::<f64>(&model, &cfg)

@@ -509,8 +509,9 @@ fn exit_codes_are_the_readmes() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `--precision bf16` runs the products on AMX tiles where the CPU has them, and falls back
-/// to float32 (saying so in summary.json) where it has none or `TALUS_AMX=off` says no; a
+/// `--precision bf16` runs the products on the best bfloat16 tier the CPU has (AMX tiles,
+/// else AVX-512 BF16) or the one `TALUS_BF16` caps it at, and falls back to float32 (saying
+/// so in summary.json) where it has none or `TALUS_BF16=off` says no; a
 /// phase's own `precision = f32` keeps that phase in float32 either way.
 #[test]
 fn bf16_precision_uses_tiles_or_says_it_fell_back() {
@@ -523,19 +524,23 @@ fn bf16_precision_uses_tiles_or_says_it_fell_back() {
         .replace("batch = fixed", "batch = fixed, precision = f32");
     std::fs::write(dir.join("tiny.pinn"), spec).unwrap();
     std::fs::copy("tests/specs/tiny_obs.csv", dir.join("tiny_obs.csv")).unwrap();
-    let tiles = talus::exec::amx::available();
-    for (off, label) in [
-        (
-            false,
-            if tiles {
-                "bf16 on AMX tiles"
-            } else {
-                "f32 (bf16 asked; no AMX tiles here)"
-            },
-        ),
-        (true, "f32 (bf16 asked; no AMX tiles here)"),
+    let fallback = "f32 (bf16 asked; no bfloat16 products here)";
+    let best = match talus::exec::bf16::tier() {
+        talus::exec::bf16::Tier::Amx => "bf16 on AMX tiles",
+        talus::exec::bf16::Tier::Avx512 => "bf16 on AVX-512 BF16 dot products",
+        talus::exec::bf16::Tier::Off => fallback,
+    };
+    let avx512 = if best == fallback {
+        fallback
+    } else {
+        "bf16 on AVX-512 BF16 dot products"
+    };
+    for (cap, label) in [
+        (None, best),
+        (Some("avx512"), avx512),
+        (Some("off"), fallback),
     ] {
-        let out = dir.join(format!("run-{off}"));
+        let out = dir.join(format!("run-{}", cap.unwrap_or("best")));
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_talus"));
         cmd.args([
             "train",
@@ -547,8 +552,9 @@ fn bf16_precision_uses_tiles_or_says_it_fell_back() {
         ])
         .args(["--out", &out.display().to_string()])
         .current_dir(&dir);
-        if off {
-            cmd.env("TALUS_AMX", "off");
+        cmd.env_remove("TALUS_AMX").env_remove("TALUS_BF16");
+        if let Some(cap) = cap {
+            cmd.env("TALUS_BF16", cap);
         }
         let done = cmd.output().unwrap();
         assert!(

@@ -5,7 +5,7 @@
 
 use faer::{Mat, Par};
 use talus::compile::{Activation, JetSet, NetConfig};
-use talus::exec::amx::{self, LowPrecision};
+use talus::exec::bf16::{self as amx, LowPrecision};
 use talus::exec::{Net, Workspace};
 use talus::expr::Deriv;
 

@@ -80,16 +80,16 @@ pub trait Float:
     fn min(self, o: Self) -> Self;
     /// Neither infinite nor NaN.
     fn is_finite(self) -> bool;
-    /// `dst (+)= lhs · rhs` with bfloat16 operands (rounded as `mode` says) on AMX tiles,
-    /// `rhs` packed once per `reuse` (see [`super::amx::Reuse`]); false, with `dst`
-    /// untouched, where that cannot run (float64, or no AMX).
+    /// `dst (+)= lhs · rhs` with bfloat16 operands (rounded as `mode` says) on the bfloat16 tier (AMX tiles or AVX-512 BF16),
+    /// `rhs` packed once per `reuse` (see [`super::bf16::Reuse`]); false, with `dst`
+    /// untouched, where that cannot run (float64, or no bfloat16 tier).
     fn low_precision_gemm(
         dst: faer::MatMut<'_, Self>,
         accum: faer::Accum,
         lhs: faer::MatRef<'_, Self>,
         rhs: faer::MatRef<'_, Self>,
-        mode: super::amx::LowPrecision,
-        reuse: Option<super::amx::Reuse>,
+        mode: super::bf16::LowPrecision,
+        reuse: Option<super::bf16::Reuse>,
     ) -> bool;
 }
 
@@ -99,8 +99,8 @@ fn no_low_precision(
     _: faer::Accum,
     _: faer::MatRef<'_, f64>,
     _: faer::MatRef<'_, f64>,
-    _: super::amx::LowPrecision,
-    _: Option<super::amx::Reuse>,
+    _: super::bf16::LowPrecision,
+    _: Option<super::bf16::Reuse>,
 ) -> bool {
     false
 }
@@ -190,8 +190,8 @@ macro_rules! impl_float {
                 accum: faer::Accum,
                 lhs: faer::MatRef<'_, Self>,
                 rhs: faer::MatRef<'_, Self>,
-                mode: super::amx::LowPrecision,
-                reuse: Option<super::amx::Reuse>,
+                mode: super::bf16::LowPrecision,
+                reuse: Option<super::bf16::Reuse>,
             ) -> bool {
                 $low_gemm(dst, accum, lhs, rhs, mode, reuse)
             }
@@ -204,7 +204,7 @@ impl_float!(
     super::simd::tanh_f32,
     super::simd::exp_f32,
     super::simd::ln_1p_unit_f32,
-    super::amx::gemm_reusing
+    super::bf16::gemm_reusing
 );
 impl_float!(
     f64,

@@ -88,7 +88,7 @@ impl<F: Float> GemmFloor<F> {
     }
 
     /// Runs the floor's GEMMs at a low operand precision (or the float type's).
-    pub fn set_low_precision(&mut self, mode: Option<super::amx::LowPrecision>) {
+    pub fn set_low_precision(&mut self, mode: Option<super::bf16::LowPrecision>) {
         self.net.set_low_precision(mode);
     }
 

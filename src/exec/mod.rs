@@ -7,7 +7,7 @@
 //! them, since it keeps activations in cache).
 
 pub mod activation;
-pub mod amx;
+pub mod bf16;
 pub mod float;
 mod flush;
 pub mod fused;

@@ -316,7 +316,7 @@ pub struct Phase {
 pub enum OperandPrecision {
     /// `f32`: the run's float type itself.
     Full,
-    /// `bf16`: bfloat16 operands, float32 accumulation (AMX tiles).
+    /// `bf16`: bfloat16 operands, float32 accumulation (AMX tiles or AVX-512 BF16).
     Bf16,
     /// `bf16x3`: each operand as two bfloat16 parts, three tile products.
     Bf16x3,

@@ -13,7 +13,7 @@ use super::adam::{Adam, AdamConfig};
 use super::sample::SampleError;
 use super::step::LossRunner;
 use crate::compile::{JetSet, Program};
-use crate::exec::amx::LowPrecision;
+use crate::exec::bf16::LowPrecision;
 use crate::exec::gemm_floor::{GemmFloor, WholeLayerFloor, gemm_flops};
 use crate::exec::workspace::DEFAULT_CHUNK_ROWS;
 use crate::exec::{Float, Net};

@@ -15,7 +15,7 @@ pub enum Precision {
     F32,
     /// float64.
     F64,
-    /// float32, with the network's GEMM operands in bfloat16 on AMX tiles (float32 where
+    /// float32, with the network's GEMM operands in bfloat16 on the bfloat16 tier (float32 where
     /// the CPU has none).
     Bf16,
     /// float32, with each GEMM operand split in two bfloat16 parts, three tile products.
@@ -24,8 +24,8 @@ pub enum Precision {
 
 impl Precision {
     /// The GEMM operand precision below the float type's, if any.
-    pub fn low_precision(self) -> Option<crate::exec::amx::LowPrecision> {
-        use crate::exec::amx::LowPrecision;
+    pub fn low_precision(self) -> Option<crate::exec::bf16::LowPrecision> {
+        use crate::exec::bf16::LowPrecision;
         match self {
             Precision::F32 | Precision::F64 => None,
             Precision::Bf16 => Some(LowPrecision::Bf16),

@@ -33,7 +33,7 @@ pub struct Summary {
     /// and stopped it (`exhausted = stop`); the phases after it did not run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stopped_by_guard: Option<u64>,
-    /// How each phase ran the network's matrix products (`f32`, `bf16 on AMX tiles`, or
+    /// How each phase ran the network's matrix products (`f32`, `bf16 on AMX tiles`, `bf16 on AVX-512 BF16 dot products`, or
     /// the float type's own where tiles were asked for and the CPU has none), by phase.
     #[serde(default)]
     pub gemm: BTreeMap<String, String>,

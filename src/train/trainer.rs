@@ -25,7 +25,7 @@ use super::step::LossRunner;
 use super::summary::Summary;
 use super::weights::export_weights;
 use crate::compile::Program;
-use crate::exec::amx::LowPrecision;
+use crate::exec::bf16::LowPrecision;
 use crate::exec::{Float, Net};
 use crate::interrupt::Signal;
 use crate::spec::Model;
@@ -52,10 +52,14 @@ const HISTORY_LABEL: &str = "history_rows";
 fn gemm_label<F: Float>(mode: Option<LowPrecision>) -> String {
     match mode {
         None => F::NAME.to_string(),
-        Some(m) if F::NAME == "f32" && crate::exec::amx::available() => {
-            format!("{} on AMX tiles", m.name())
+        Some(m) if F::NAME == "f32" && crate::exec::bf16::available() => {
+            format!("{} on {}", m.name(), crate::exec::bf16::tier().describe())
         }
-        Some(m) => format!("{} ({} asked; no AMX tiles here)", F::NAME, m.name()),
+        Some(m) => format!(
+            "{} ({} asked; no bfloat16 products here)",
+            F::NAME,
+            m.name()
+        ),
     }
 }
 

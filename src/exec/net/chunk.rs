@@ -6,7 +6,7 @@ use super::kernels::{FEW_OUTPUTS, FewOutputsAdjoint, FirstLayer, InputJets, Norm
 use super::{Mode, Net};
 use crate::exec::Float;
 use crate::exec::activation;
-use crate::exec::amx::Reuse;
+use crate::exec::bf16::Reuse;
 use crate::exec::flush::FlushNegligible;
 use crate::exec::jets::JetPlan;
 use crate::exec::simd::run_best;
@@ -319,7 +319,7 @@ fn block(k: usize, start: usize, len: usize, cols: usize) -> std::ops::Range<usi
 impl<F: Float> Net<F> {
     /// `dst = lhs · rhs` or `dst += lhs · rhs`, sequential: every GEMM of the network runs
     /// on one chunk inside one thread's share of the batch. In a low-precision mode the
-    /// products whose sides are all at least a tile (16) run on AMX tiles; the thin ones
+    /// products whose sides are all at least a tile (16) run on the bfloat16 tier (AMX tiles or AVX-512 BF16); the thin ones
     /// (a few outputs, a few inputs) stay in the float type, where tiles would be mostly
     /// padding.
     fn gemm(&self, dst: MatMut<'_, F>, accum: Accum, lhs: MatRef<'_, F>, rhs: MatRef<'_, F>) {

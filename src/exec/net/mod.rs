@@ -28,7 +28,7 @@ mod kernels;
 mod pass;
 
 use super::Float;
-use super::amx::LowPrecision;
+use super::bf16::LowPrecision;
 use super::workspace::Workspace;
 use crate::compile::{JetSet, NetConfig};
 use crate::expr::Deriv;
@@ -245,7 +245,7 @@ impl<F: Float> Net<F> {
         })
     }
 
-    /// Runs the hidden layers' GEMMs with bfloat16 operands (`Some`, on AMX tiles, where
+    /// Runs the hidden layers' GEMMs with bfloat16 operands (`Some`, on the bfloat16 tier, where
     /// the CPU has them) or at the float type's own precision (`None`). Master weights,
     /// accumulations and everything else stay in the float type.
     pub fn set_low_precision(&mut self, mode: Option<LowPrecision>) {

@@ -1,13 +1,15 @@
-//! `dst (+)= lhs · rhs` on AMX tiles for float32 matrices of any strides: operands rounded to
-//! bfloat16 (or split in two bfloat16 parts), products accumulated in float32 by the tiles,
-//! the float32 result written to (or added to) `dst`.
+//! `dst (+)= lhs · rhs` for float32 matrices of any strides with bfloat16 operands: rounded
+//! (or split in two bfloat16 parts) into the tiles' packs, the products accumulated in
+//! float32 on the process's [`Tier`] (AMX tiles, or AVX-512 BF16 dot products on the same
+//! packs), the float32 result written to (or added to) `dst`.
 
 use std::cell::RefCell;
 
-use super::bf16::Part;
 use super::pack;
+use super::round::Part;
 use super::tiles;
 use super::tiles::TILE;
+use super::{Tier, dot};
 use faer::{Accum, MatMut, MatRef};
 
 /// How a product's operands are rounded.
@@ -29,7 +31,7 @@ impl LowPrecision {
         }
     }
 
-    fn parts(self) -> (&'static [Part], &'static [Part]) {
+    pub(super) fn parts(self) -> (&'static [Part], &'static [Part]) {
         match self {
             LowPrecision::Bf16 => (&[Part::Hi], &[Part::Hi]),
             LowPrecision::Bf16x3 => (
@@ -102,8 +104,8 @@ thread_local! {
 }
 
 /// `dst = lhs · rhs` (`Accum::Replace`) or `dst += lhs · rhs` (`Accum::Add`) in `mode`;
-/// false, with `dst` untouched, if AMX is not [`available`](super::available) (the caller
-/// then runs its float32 product).
+/// false, with `dst` untouched, if no bfloat16 product runs here ([`super::tier`] is off;
+/// the caller then runs its float32 product).
 pub fn gemm(
     dst: MatMut<'_, f32>,
     accum: Accum,
@@ -123,7 +125,8 @@ pub fn gemm_reusing(
     mode: LowPrecision,
     reuse: Option<Reuse>,
 ) -> bool {
-    if !super::available() {
+    let tier = super::tier();
+    if tier == Tier::Off {
         return false;
     }
     assert_eq!(lhs.ncols(), rhs.nrows(), "inner dimensions");
@@ -147,27 +150,37 @@ pub fn gemm_reusing(
         // The caller's `rhs` is the tiles' left operand when the product runs transposed.
         let (left, right): (&[u16], &[u16]) = match (reuse, transposed) {
             (Some(r), true) => {
-                pack::right(rhs, rp, &mut s.right);
+                pack::right(rhs, rp, &mut s.right, true);
                 (
-                    kept(&mut s.kept, r, mode, true, |out| pack::left(lhs, lp, out)),
+                    kept(&mut s.kept, r, mode, true, |out| {
+                        pack::left(lhs, lp, out, true)
+                    }),
                     &s.right,
                 )
             }
             (Some(r), false) => {
-                pack::left(lhs, lp, &mut s.left);
+                pack::left(lhs, lp, &mut s.left, true);
                 (
                     &s.left,
-                    kept(&mut s.kept, r, mode, false, |out| pack::right(rhs, rp, out)),
+                    kept(&mut s.kept, r, mode, false, |out| {
+                        pack::right(rhs, rp, out, true)
+                    }),
                 )
             }
             (None, _) => {
-                pack::left(lhs, lp, &mut s.left);
-                pack::right(rhs, rp, &mut s.right);
+                pack::left(lhs, lp, &mut s.left, true);
+                pack::right(rhs, rp, &mut s.right, true);
                 (&s.left, &s.right)
             }
         };
-        // SAFETY: AMX is available (checked above); the packs hold whole tiles.
-        unsafe { tile_product(dst, accum, left, right, steps) };
+        // SAFETY: the tier's instructions are here (checked above; every tier but off has
+        // AVX-512 BF16, which the packers used); the packs hold whole tiles.
+        unsafe {
+            match tier {
+                Tier::Amx => tile_product(dst, accum, left, right, steps),
+                _ => dot::product(dst, accum, left, right, steps),
+            }
+        };
     });
     true
 }

@@ -1,12 +1,12 @@
 //! The packers' fast paths: AVX-512 BF16 rounding of 16 floats at a time
 //! (`vcvtneps2bf16`, round to nearest even) for the layouts the network's column-major
 //! buffers give, whole tiles only; [`super::pack`] handles everything else element by
-//! element. Safety, for every function: the CPU has AVX-512 F/BW/BF16 (implied by
-//! [`super::available`]) and the pointers address what the docs say.
+//! element. Safety, for every function: the CPU has AVX-512 F/BW/BF16 (implied by every
+//! [`super::Tier`] but off) and the pointers address what the docs say.
 
 use std::arch::x86_64::*;
 
-use super::bf16::Part;
+use super::round::Part;
 use super::tiles::TILE;
 
 /// 16 floats at `p` rounded to bfloat16 as `part` says.

@@ -11,8 +11,8 @@
 //! Each packer walks its source along the unit stride where there is one (the network's
 //! buffers are column-major), since packing, not the tiles, is what costs here.
 
-use super::bf16::Part;
 use super::pack_simd;
+use super::round::Part;
 use super::tiles::TILE;
 use faer::MatRef;
 
@@ -71,12 +71,14 @@ fn prepare(out: &mut Vec<u16>, len: usize, zero_from: usize) {
 
 /// Packs `a` (M × K) with depth segments `parts` into `out`: blocks(M) × steps tiles,
 /// tile (m, s) at `(m · steps + s) · TILE`. Row by row: a row's depths are one tile row.
-pub(super) fn left(a: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
+/// `simd`: the AVX-512 BF16 fast paths may run (false: element by element, on any CPU; the
+/// same bits).
+pub(super) fn left(a: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>, simd: bool) {
     let (m, k) = (a.nrows(), a.ncols());
     let s_n = steps(k, parts.len());
     let len = blocks(m) * s_n * TILE;
     let src = Src::of(a);
-    if a.col_stride() == 1 && k % 32 == 0 {
+    if simd && a.col_stride() == 1 && k % 32 == 0 {
         // Only a partial last block of rows has padding.
         prepare(
             out,
@@ -93,7 +95,7 @@ pub(super) fn left(a: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
                 for s in 0..k / 32 {
                     let at = row0 + (seg * k / 32 + s) * TILE;
                     // SAFETY: row i holds K = 32·(k/32) floats from column 0, and the
-                    // tile row at `at` 32 bfloat16; AVX-512 BF16 comes with AMX.
+                    // tile row at `at` 32 bfloat16; `simd` says AVX-512 BF16 is here.
                     unsafe {
                         pack_simd::left_row(src.ptr_at(i, 32 * s), part, out[at..].as_mut_ptr())
                     };
@@ -118,8 +120,8 @@ pub(super) fn left(a: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
 }
 
 /// Packs `b` (K × N) with depth segments `parts` into `out`: blocks(N) × steps tiles,
-/// tile (n, s) at `(n · steps + s) · TILE`.
-pub(super) fn right(b: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
+/// tile (n, s) at `(n · steps + s) · TILE`. `simd` as for [`left`].
+pub(super) fn right(b: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>, simd: bool) {
     let (k, n) = (b.nrows(), b.ncols());
     let s_n = steps(k, parts.len());
     let len = blocks(n) * s_n * TILE;
@@ -139,7 +141,7 @@ pub(super) fn right(b: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
             + depth % 2
     };
     let full = n / 16 * 16;
-    if b.row_stride() == 1 && k % 32 == 0 {
+    if simd && b.row_stride() == 1 && k % 32 == 0 {
         prepare(out, len, last_block);
         // Columns are contiguous: 32 depths of a column are one lane of a tile.
         for (seg, &part) in parts.iter().enumerate() {
@@ -147,7 +149,7 @@ pub(super) fn right(b: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
                 for s in 0..k / 32 {
                     let tile = ((j / 16) * s_n + seg * k / 32 + s) * TILE;
                     // SAFETY: column j holds K = 32·(k/32) floats from row 0, the tile is
-                    // whole; AVX-512 BF16 comes with AMX.
+                    // whole; `simd` says AVX-512 BF16 is here.
                     unsafe {
                         pack_simd::right_column(
                             src.ptr_at(32 * s, j),
@@ -164,7 +166,7 @@ pub(super) fn right(b: MatRef<'_, f32>, parts: &[Part], out: &mut Vec<u16>) {
     if b.col_stride() == 1 {
         // Rows are contiguous: two rows of b interleave into one tile row, 16 columns at a
         // time; the columns past the last whole 16 go element by element.
-        let vector = k % 2 == 0;
+        let vector = simd && k % 2 == 0;
         let whole_depth = (k * parts.len()) % 32 == 0;
         prepare(out, len, if vector && whole_depth { last_block } else { 0 });
         for (seg, &part) in parts.iter().enumerate() {
