@@ -119,19 +119,8 @@ fn product(mode: LowPrecision, bound: impl Fn(usize) -> f64) -> Vec<(f64, f64)> 
 }
 
 fn product_with(run: Product, mode: LowPrecision, bound: impl Fn(usize) -> f64) -> Vec<(f64, f64)> {
-    let mut seed = 73;
     let mut out = vec![];
-    for &(m, k, n, ta, tb, add) in SHAPES {
-        let a_store = if ta {
-            random(k, m, &mut seed)
-        } else {
-            random(m, k, &mut seed)
-        };
-        let b_store = if tb {
-            random(n, k, &mut seed)
-        } else {
-            random(k, n, &mut seed)
-        };
+    for (a_store, b_store, start, ta, tb, add) in cases() {
         let a = if ta {
             a_store.transpose()
         } else {
@@ -142,7 +131,7 @@ fn product_with(run: Product, mode: LowPrecision, bound: impl Fn(usize) -> f64) 
         } else {
             b_store.as_ref()
         };
-        let start = random(m, n, &mut seed);
+        let (m, k, n) = (a.nrows(), a.ncols(), b.ncols());
         let mut c = if add {
             start.clone()
         } else {

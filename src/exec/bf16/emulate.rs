@@ -23,12 +23,7 @@ pub fn gemm(
 ) {
     assert_eq!(lhs.ncols(), rhs.nrows(), "inner dimensions");
     let (lp, rp) = mode.parts();
-    let transposed = dst.row_stride() == 1 && dst.col_stride() != 1;
-    let (dst, lhs, rhs) = if transposed {
-        (dst.transpose_mut(), rhs.transpose(), lhs.transpose())
-    } else {
-        (dst, lhs, rhs)
-    };
+    let (_, dst, lhs, rhs) = super::gemm::oriented(dst, lhs, rhs);
     let steps = pack::steps(lhs.ncols(), lp.len());
     let (mut left, mut right) = (vec![], vec![]);
     pack::left(lhs, lp, &mut left, false);

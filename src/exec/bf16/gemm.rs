@@ -136,15 +136,7 @@ pub fn gemm_reusing(
         "result shape"
     );
     let (lp, rp) = mode.parts();
-    // A column-major result is computed as its transpose, dstᵀ = rhsᵀ · lhsᵀ: the tiles'
-    // result rows are then the result's contiguous columns, and the network's column-major
-    // operands are read along their unit strides by the packers.
-    let transposed = dst.row_stride() == 1 && dst.col_stride() != 1;
-    let (dst, lhs, rhs) = if transposed {
-        (dst.transpose_mut(), rhs.transpose(), lhs.transpose())
-    } else {
-        (dst, lhs, rhs)
-    };
+    let (transposed, dst, lhs, rhs) = oriented(dst, lhs, rhs);
     let steps = pack::steps(lhs.ncols(), lp.len());
     SCRATCH.with_borrow_mut(|s| {
         // The caller's `rhs` is the tiles' left operand when the product runs transposed.
@@ -183,6 +175,22 @@ pub fn gemm_reusing(
         };
     });
     true
+}
+
+/// The product as the packs take it: a column-major result is computed as its transpose,
+/// dstᵀ = rhsᵀ · lhsᵀ, so the result rows of the kernels are the result's contiguous columns
+/// and the network's column-major operands are read along their unit strides by the
+/// packers. True if so transposed.
+pub(super) fn oriented<'d, 'a>(
+    dst: MatMut<'d, f32>,
+    lhs: MatRef<'a, f32>,
+    rhs: MatRef<'a, f32>,
+) -> (bool, MatMut<'d, f32>, MatRef<'a, f32>, MatRef<'a, f32>) {
+    if dst.row_stride() == 1 && dst.col_stride() != 1 {
+        (true, dst.transpose_mut(), rhs.transpose(), lhs.transpose())
+    } else {
+        (false, dst, lhs, rhs)
+    }
 }
 
 /// The packed product, block of 2 × 2 tiles by block, single tiles at odd edges.
