@@ -57,8 +57,8 @@ fn main() {
     let mut net: Net<f32> = Net::new(program.net.clone(), 0).expect("network");
     // STEP_PRECISION=bf16 (or bf16x3): the hidden GEMMs on AMX tiles, as --precision does.
     net.set_low_precision(match std::env::var("STEP_PRECISION").as_deref() {
-        Ok("bf16") => Some(talus::exec::amx::LowPrecision::Bf16),
-        Ok("bf16x3") => Some(talus::exec::amx::LowPrecision::Bf16x3),
+        Ok("bf16") => Some(talus::exec::bf16::LowPrecision::Bf16),
+        Ok("bf16x3") => Some(talus::exec::bf16::LowPrecision::Bf16x3),
         _ => None,
     });
     let mut runner = LossRunner::<f32>::new(&m, &program, par);

@@ -9,7 +9,7 @@
 //! say so (on stderr) instead of passing in silence.
 
 use faer::{Accum, Mat, MatMut, MatRef};
-use talus::exec::bf16::{self as amx, LowPrecision, Tier, emulate};
+use talus::exec::bf16::{self, LowPrecision, Tier, emulate};
 
 /// Unit roundoff of bfloat16 (8 significant bits) and of float32.
 const U_BF16: f64 = 1.0 / 256.0;
@@ -80,7 +80,7 @@ fn hardware(
     b: MatRef<'_, f32>,
     mode: LowPrecision,
 ) -> bool {
-    amx::gemm(d, acc, a, b, mode)
+    bf16::gemm(d, acc, a, b, mode)
 }
 
 fn emulated(
@@ -139,7 +139,7 @@ fn product_with(run: Product, mode: LowPrecision, bound: impl Fn(usize) -> f64) 
         };
         let accum = if add { Accum::Add } else { Accum::Replace };
         if !run(c.as_mut(), accum, a, b, mode) {
-            assert!(!amx::available());
+            assert!(!bf16::available());
             eprintln!("skipped: no bfloat16 products on this CPU (the float32 fallback runs)");
             return vec![];
         }
@@ -201,11 +201,11 @@ fn inner_forced_off() {
     {
         return;
     }
-    assert_eq!(amx::tier(), Tier::Off);
-    assert!(!amx::available());
+    assert_eq!(bf16::tier(), Tier::Off);
+    assert!(!bf16::available());
     let a = Mat::<f32>::identity(4, 4);
     let mut c = Mat::<f32>::zeros(4, 4);
-    assert!(!amx::gemm(
+    assert!(!bf16::gemm(
         c.as_mut(),
         Accum::Replace,
         a.as_ref(),
@@ -246,7 +246,7 @@ fn forced_off_falls_back() {
 /// The tier the child runs, printed for [`the_environment_caps_the_tier`].
 #[test]
 fn inner_tier() {
-    eprintln!("tier={}", amx::tier().name());
+    eprintln!("tier={}", bf16::tier().name());
 }
 
 /// `TALUS_BF16` caps the tier at what it names, never raises it: each cap gives the lower
@@ -304,7 +304,7 @@ fn inner_avx512_matches_emulation() {
     if std::env::var("TALUS_BF16").as_deref() != Ok("avx512") {
         return;
     }
-    if amx::tier() != Tier::Avx512 {
+    if bf16::tier() != Tier::Avx512 {
         eprintln!("skipped: no AVX-512 BF16 on this CPU; the emulation is checked alone");
         return;
     }
@@ -323,7 +323,7 @@ fn inner_avx512_matches_emulation() {
         for mode in [LowPrecision::Bf16, LowPrecision::Bf16x3] {
             let accum = if add { Accum::Add } else { Accum::Replace };
             let (mut hw, mut em) = (start.clone(), start.clone());
-            assert!(amx::gemm(hw.as_mut(), accum, a, b, mode));
+            assert!(bf16::gemm(hw.as_mut(), accum, a, b, mode));
             emulate::gemm(em.as_mut(), accum, a, b, mode);
             for j in 0..hw.ncols() {
                 for i in 0..hw.nrows() {

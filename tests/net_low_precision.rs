@@ -5,7 +5,7 @@
 
 use faer::{Mat, Par};
 use talus::compile::{Activation, JetSet, NetConfig};
-use talus::exec::bf16::{self as amx, LowPrecision};
+use talus::exec::bf16::{self, LowPrecision};
 use talus::exec::{Net, Workspace};
 use talus::expr::Deriv;
 
@@ -95,7 +95,7 @@ fn gradients_against_float64(config: &NetConfig) {
     }
     for l in 0..f32_err.len() {
         assert!(f32_err[l] < 1e-5, "layer {l}: f32 {:.2e}", f32_err[l]);
-        if !amx::available() {
+        if !bf16::available() {
             // The fallback is float32 itself, bit for bit.
             assert_eq!((bf16[l], x3[l]), (f32_err[l], f32_err[l]), "layer {l}");
             continue;

@@ -1,11 +1,11 @@
-//! Times the AMX product against faer's float32 GEMM on the network's three product shapes
+//! Times the bfloat16 product (on the tier this CPU runs: AMX tiles or AVX-512 BF16) against faer's float32 GEMM on the network's three product shapes
 //! (forward, weight gradient, input adjoint) at one chunk's stacked rows:
-//! `cargo run --release --example amx_shapes [rows] [width]`.
+//! `cargo run --release --example bf16_shapes [rows] [width]`.
 
 use std::time::Instant;
 
 use faer::{Accum, Mat, Par};
-use talus::exec::amx::{self, LowPrecision};
+use talus::exec::bf16::{self, LowPrecision};
 
 fn median_us(mut f: impl FnMut()) -> f64 {
     f();
@@ -27,7 +27,7 @@ fn main() {
         .collect();
     let rows = args.first().copied().unwrap_or(1536);
     let w = args.get(1).copied().unwrap_or(128);
-    println!("AMX available: {}", amx::available());
+    println!("bfloat16 products: {}", bf16::tier().describe());
     let a = Mat::<f32>::from_fn(rows, w, |i, j| ((i * 7 + j * 3) % 11) as f32 / 11.0 - 0.5);
     let wt = Mat::<f32>::from_fn(w, w, |i, j| ((i * 5 + j) % 13) as f32 / 13.0 - 0.5);
     let a1 = Mat::<f32>::from_fn(rows, w + 1, |i, j| ((i + j) % 9) as f32 / 9.0 - 0.5);
@@ -50,7 +50,7 @@ fn main() {
                     1.0,
                     Par::Seq,
                 ),
-                (0, Some(m)) => assert!(amx::gemm(
+                (0, Some(m)) => assert!(bf16::gemm(
                     z.as_mut(),
                     Accum::Replace,
                     a.as_ref(),
@@ -65,7 +65,7 @@ fn main() {
                     1.0,
                     Par::Seq,
                 ),
-                (1, Some(m)) => assert!(amx::gemm(
+                (1, Some(m)) => assert!(bf16::gemm(
                     gw.as_mut(),
                     Accum::Add,
                     z.transpose(),
@@ -80,7 +80,7 @@ fn main() {
                     1.0,
                     Par::Seq,
                 ),
-                (_, Some(m)) => assert!(amx::gemm(
+                (_, Some(m)) => assert!(bf16::gemm(
                     z.as_mut(),
                     Accum::Replace,
                     a.as_ref(),
