@@ -72,6 +72,7 @@ pub fn train(spec: &str, tag: &str, seed: u32, args: &[&str]) -> std::path::Path
         .args(args)
         .arg("--out")
         .arg(&dir)
+        .env_remove("TALUS_MAX_MEMORY")
         .output()
         .expect("run talus");
     assert!(
