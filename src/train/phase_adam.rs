@@ -198,6 +198,10 @@ impl<F: Float> Trainer<'_, F> {
             }
             cut
         };
+        if cut_short() {
+            // The draws were left early (see `sample::stop_requested`).
+            return Ok(false);
+        }
         if let Some(b) = phase.balance
             && Balancer::due(b.every, step)
         {

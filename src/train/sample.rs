@@ -59,6 +59,13 @@ pub fn scaled(n: usize, points: f64) -> usize {
     ((n as f64 * points).round() as usize).max(1)
 }
 
+/// Whether to leave a draw at point `i` for a stop request, polled every 2^16 points: a
+/// billion points take seconds to draw, and a stop must not wait for them. The batch then
+/// holds the points drawn so far, and the trainer drops the step (see `phase_adam`).
+fn stop_requested(i: usize) -> bool {
+    i % (1 << 16) == 0 && crate::interrupt::requested().is_some()
+}
+
 /// Fills `batch` with the points of term `k` at `window`; `uniform` yields U[0, 1).
 pub fn sample_term<F: Float>(
     m: &Model,
@@ -93,7 +100,11 @@ pub fn sample_term<F: Float>(
                 c.clear();
             }
             // Point-major draws so a point's coordinates come from consecutive numbers.
-            for _ in 0..n {
+            for i in 0..n {
+                if stop_requested(i) {
+                    batch.n = i;
+                    break;
+                }
                 for c in 0..nc {
                     let v = draw(c);
                     batch.coords[c].push(v);
@@ -106,7 +117,11 @@ pub fn sample_term<F: Float>(
             for c in batch.coords.iter_mut() {
                 c.clear();
             }
-            for _ in 0..n {
+            for i in 0..n {
+                if stop_requested(i) {
+                    batch.n = i;
+                    break;
+                }
                 for c in 0..nc {
                     let v = if c == *coord {
                         F::from_f64(*at)
