@@ -342,8 +342,9 @@ impl<'a> Checker<'a> {
         debug_assert_eq!(self.g.sites[0].coords.len(), n_coords);
 
         self.declarations();
-        self.function_cycles();
-        self.function_sizes();
+        let functions = self.function_defs();
+        self.function_cycles(&functions);
+        self.function_sizes(&functions);
         self.domain_bounds(coord_decls);
         let defs = self.definitions();
         let net = blocks

@@ -18,6 +18,15 @@ pub(super) struct Definitions {
     pub(super) equations: Vec<Equation>,
 }
 
+/// A user function, as [`Checker::function_defs`] lists it.
+pub(super) struct FunctionDef<'a> {
+    pub(super) name: &'a Name,
+    pub(super) params: &'a [Name],
+    pub(super) body: &'a Expr,
+    /// The user functions its body calls, in source order (repeats kept).
+    pub(super) calls: Vec<&'a Name>,
+}
+
 impl<'a> Checker<'a> {
     /// Resolves every definition and data set in source order (a definition used earlier
     /// has been resolved already and is not reported twice).
@@ -80,26 +89,11 @@ impl<'a> Checker<'a> {
     /// Reports recursion among functions (`f` calling itself, or `f` -> `g` -> `f`), once per
     /// cycle, at the call that closes it. Function calls are inlined, so recursion has no
     /// meaning; calls met again while inlining are then silently poisoned.
-    pub(super) fn function_cycles(&mut self) {
-        // Edges: function -> the user functions its body calls (parameters shadow).
-        let mut edges: Vec<(&'a str, Vec<&'a Name>)> = vec![];
-        for item in &self.file.items {
-            if let Item::Def {
-                name,
-                params: Some(ps),
-                body,
-            } = item
-                && matches!(self.symbols.get(&name.text), Some((Symbol::Function(p, _), _)) if std::ptr::eq(*p, ps.as_slice()))
-            {
-                let mut calls = vec![];
-                calls_in(body, &mut calls);
-                calls.retain(|c| {
-                    !ps.iter().any(|p| p.text == c.text)
-                        && matches!(self.symbols.get(&c.text), Some((Symbol::Function(..), _)))
-                });
-                edges.push((name.text.as_str(), calls));
-            }
-        }
+    pub(super) fn function_cycles(&mut self, defs: &[FunctionDef<'a>]) {
+        // Edges: function -> the user functions its body calls.
+        let edges: Vec<(&'a str, &[&'a Name])> = (defs.iter())
+            .map(|f| (f.name.text.as_str(), f.calls.as_slice()))
+            .collect();
         let index: HashMap<&str, usize> = edges
             .iter()
             .enumerate()
@@ -146,6 +140,35 @@ impl<'a> Checker<'a> {
                 }
             }
         }
+    }
+
+    /// The spec's functions in source order, each with its parameters, body and the user
+    /// functions its body calls (parameters shadow), for the passes over the call graph.
+    pub(super) fn function_defs(&self) -> Vec<FunctionDef<'a>> {
+        let file = self.file;
+        let is_function =
+            |n: &Name| matches!(self.symbols.get(&n.text), Some((Symbol::Function(..), _)));
+        let mut out = vec![];
+        for item in &file.items {
+            if let Item::Def {
+                name,
+                params: Some(ps),
+                body,
+            } = item
+                && matches!(self.symbols.get(&name.text), Some((Symbol::Function(p, _), _)) if std::ptr::eq(*p, ps.as_slice()))
+            {
+                let mut calls = vec![];
+                calls_in(body, &mut calls);
+                calls.retain(|c| !ps.iter().any(|p| p.text == c.text) && is_function(c));
+                out.push(FunctionDef {
+                    name,
+                    params: ps,
+                    body,
+                    calls,
+                });
+            }
+        }
+        out
     }
 
     fn cycle(&mut self, name: &str, span: Span) {

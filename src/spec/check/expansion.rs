@@ -6,8 +6,9 @@
 
 use std::collections::{HashMap, HashSet};
 
-use super::{Checker, Symbol};
-use crate::spec::ast::{Expr, ExprKind, Item, Name};
+use super::Checker;
+use super::definitions::FunctionDef;
+use crate::spec::ast::{Expr, ExprKind, Name};
 use crate::spec::diag::Diagnostic;
 
 /// The most expression nodes one function may expand to: the reference spec's whole graph is
@@ -19,19 +20,19 @@ impl<'a> Checker<'a> {
     /// Sizes every function in dependency order (callees first; functions in a cycle, which
     /// `function_cycles` reports, count as one node) and refuses the smallest ones over the
     /// limit; the functions that call them fail with them, silently.
-    pub(super) fn function_sizes(&mut self) {
-        let defs = self.function_defs();
+    pub(super) fn function_sizes(&mut self, defs: &[FunctionDef<'a>]) {
         let index: HashMap<&str, usize> = defs
             .iter()
             .enumerate()
-            .map(|(i, (n, ..))| (n.text.as_str(), i))
+            .map(|(i, f)| (f.name.text.as_str(), i))
             .collect();
         // Kahn's order: a function is sized once every function it calls is.
         let callees: Vec<Vec<usize>> = defs
             .iter()
-            .map(|(_, ps, body)| {
-                let mut calls = vec![];
-                user_calls(body, ps, &index, &mut calls);
+            .map(|f| {
+                let mut calls: Vec<usize> = (f.calls.iter())
+                    .filter_map(|c| index.get(c.text.as_str()).copied())
+                    .collect();
                 calls.sort_unstable();
                 calls.dedup();
                 calls
@@ -47,9 +48,9 @@ impl<'a> Checker<'a> {
         let mut ready: Vec<usize> = (0..defs.len()).filter(|&f| waiting[f] == 0).collect();
         let mut sizes: HashMap<&str, f64> = HashMap::new();
         while let Some(f) = ready.pop() {
-            let (name, ps, body) = defs[f];
-            let size = expanded_size(body, ps, &sizes, &mut vec![]);
-            sizes.insert(name.text.as_str(), size);
+            let d = &defs[f];
+            let size = expanded_size(d.body, d.params, &sizes, &mut vec![]);
+            sizes.insert(d.name.text.as_str(), size);
             for &g in &callers[f] {
                 waiting[g] -= 1;
                 if waiting[g] == 0 {
@@ -58,7 +59,8 @@ impl<'a> Checker<'a> {
             }
         }
         let mut oversized = HashSet::new();
-        for (f, (name, ..)) in defs.iter().enumerate() {
+        for (f, d) in defs.iter().enumerate() {
+            let name = d.name;
             let Some(&size) = sizes.get(name.text.as_str()) else {
                 continue;
             };
@@ -68,7 +70,7 @@ impl<'a> Checker<'a> {
             oversized.insert(name.text.clone());
             let largest = callees[f]
                 .iter()
-                .map(|&c| defs[c].0)
+                .map(|&c| defs[c].name)
                 .max_by(|a, b| sizes[a.text.as_str()].total_cmp(&sizes[b.text.as_str()]));
             if largest.is_some_and(|c| sizes[c.text.as_str()] > MAX_EXPANDED_NODES) {
                 continue;
@@ -76,24 +78,6 @@ impl<'a> Checker<'a> {
             self.err(too_large(name, size, largest));
         }
         self.oversized = oversized;
-    }
-
-    /// The spec's functions, each with its parameters and body.
-    fn function_defs(&self) -> Vec<(&'a Name, &'a [Name], &'a Expr)> {
-        let file = self.file;
-        file.items
-            .iter()
-            .filter_map(|item| match item {
-                Item::Def {
-                    name,
-                    params: Some(ps),
-                    body,
-                } if matches!(self.symbols.get(&name.text), Some((Symbol::Function(p, _), _)) if std::ptr::eq(*p, ps.as_slice())) => {
-                    Some((name, ps.as_slice(), body))
-                }
-                _ => None,
-            })
-            .collect()
     }
 }
 
@@ -113,30 +97,6 @@ fn too_large(name: &Name, size: f64, largest: Option<&Name>) -> Diagnostic {
         ));
     }
     d
-}
-
-/// The user functions `e` calls (parameters shadow functions), as indices.
-fn user_calls(e: &Expr, params: &[Name], index: &HashMap<&str, usize>, out: &mut Vec<usize>) {
-    match &e.kind {
-        ExprKind::Num(_) | ExprKind::Name(_) => {}
-        ExprKind::Call(f, args) => {
-            if !params.iter().any(|p| p.text == f.text)
-                && let Some(&i) = index.get(f.text.as_str())
-            {
-                out.push(i);
-            }
-            for a in args {
-                user_calls(a, params, index, out);
-            }
-        }
-        ExprKind::Unit(a, ..) | ExprKind::Neg(a) | ExprKind::Not(a) | ExprKind::Indicator(a) => {
-            user_calls(a, params, index, out)
-        }
-        ExprKind::Bin(_, a, b) => {
-            user_calls(a, params, index, out);
-            user_calls(b, params, index, out);
-        }
-    }
 }
 
 /// Nodes `e` expands to, with the functions it calls at `sizes` (a function not there yet is
