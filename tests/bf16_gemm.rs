@@ -94,8 +94,33 @@ fn emulated(
     true
 }
 
-/// The operands and starting result of each of [`SHAPES`], seeded.
-fn cases() -> Vec<(Mat<f32>, Mat<f32>, Mat<f32>, bool, bool, bool)> {
+/// One of [`SHAPES`]: its operands as stored, the starting result, and whether the product
+/// adds to it.
+struct Case {
+    a: Mat<f32>,
+    b: Mat<f32>,
+    start: Mat<f32>,
+    ta: bool,
+    tb: bool,
+    add: bool,
+}
+
+impl Case {
+    /// The operands as the product takes them (transposed views where the shape says).
+    fn operands(&self) -> (MatRef<'_, f32>, MatRef<'_, f32>) {
+        fn view(m: &Mat<f32>, t: bool) -> MatRef<'_, f32> {
+            if t { m.transpose() } else { m.as_ref() }
+        }
+        (view(&self.a, self.ta), view(&self.b, self.tb))
+    }
+
+    fn accum(&self) -> Accum {
+        if self.add { Accum::Add } else { Accum::Replace }
+    }
+}
+
+/// Each of [`SHAPES`], seeded.
+fn cases() -> Vec<Case> {
     let mut seed = 73;
     let mut out = vec![];
     for &(m, k, n, ta, tb, add) in SHAPES {
@@ -109,7 +134,15 @@ fn cases() -> Vec<(Mat<f32>, Mat<f32>, Mat<f32>, bool, bool, bool)> {
         } else {
             random(k, n, &mut seed)
         };
-        out.push((a, b, random(m, n, &mut seed), ta, tb, add));
+        let start = random(m, n, &mut seed);
+        out.push(Case {
+            a,
+            b,
+            start,
+            ta,
+            tb,
+            add,
+        });
     }
     out
 }
@@ -120,25 +153,15 @@ fn product(mode: LowPrecision, bound: impl Fn(usize) -> f64) -> Vec<(f64, f64)> 
 
 fn product_with(run: Product, mode: LowPrecision, bound: impl Fn(usize) -> f64) -> Vec<(f64, f64)> {
     let mut out = vec![];
-    for (a_store, b_store, start, ta, tb, add) in cases() {
-        let a = if ta {
-            a_store.transpose()
-        } else {
-            a_store.as_ref()
-        };
-        let b = if tb {
-            b_store.transpose()
-        } else {
-            b_store.as_ref()
-        };
+    for case in cases() {
+        let ((a, b), start, add) = (case.operands(), &case.start, case.add);
         let (m, k, n) = (a.nrows(), a.ncols(), b.ncols());
         let mut c = if add {
             start.clone()
         } else {
             Mat::<f32>::zeros(m, n)
         };
-        let accum = if add { Accum::Add } else { Accum::Replace };
-        if !run(c.as_mut(), accum, a, b, mode) {
+        if !run(c.as_mut(), case.accum(), a, b, mode) {
             assert!(!bf16::available());
             eprintln!("skipped: no bfloat16 products on this CPU (the float32 fallback runs)");
             return vec![];
@@ -309,20 +332,11 @@ fn inner_avx512_matches_emulation() {
         return;
     }
     let mut compared = 0;
-    for (a_store, b_store, start, ta, tb, add) in cases() {
-        let a = if ta {
-            a_store.transpose()
-        } else {
-            a_store.as_ref()
-        };
-        let b = if tb {
-            b_store.transpose()
-        } else {
-            b_store.as_ref()
-        };
+    for case in cases() {
+        let (a, b) = case.operands();
         for mode in [LowPrecision::Bf16, LowPrecision::Bf16x3] {
-            let accum = if add { Accum::Add } else { Accum::Replace };
-            let (mut hw, mut em) = (start.clone(), start.clone());
+            let accum = case.accum();
+            let (mut hw, mut em) = (case.start.clone(), case.start.clone());
             assert!(bf16::gemm(hw.as_mut(), accum, a, b, mode));
             emulate::gemm(em.as_mut(), accum, a, b, mode);
             for j in 0..hw.ncols() {
