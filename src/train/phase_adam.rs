@@ -96,67 +96,59 @@ impl<F: Float> Trainer<'_, F> {
             let rate = schedule.lr(step)
                 * pp.lr_factor(step)
                 * guard.map_or(1.0, |gd| self.guard_run.lr_factor(gd));
-            if !self.adam_step(pi, step, window, rate, *clip, &mut adam)? {
-                // A stop request left the step's passes early: nothing of it was kept, and
-                // the run stops after its last whole step.
-                let signal = interrupt::requested().expect("a step is dropped only on a stop");
-                if guard.is_none() {
-                    last_checkpoint = step;
-                    let opt = OptimiserState::Adam(adam.state().clone());
-                    self.save(Position { phase: pi, step }, opt)?;
-                }
-                let at = Position {
-                    phase: pi,
-                    step: last_checkpoint,
-                };
-                return Err(self.interrupted(signal, at));
-            }
-            (interval.sums.iter_mut().zip(&self.values)).for_each(|(a, v)| *a += v);
-            interval.steps += 1;
-            let g = self.global(Position { phase: pi, step });
-            let done = step + 1;
-            step = done;
-            // A guarded phase checkpoints only states that passed a check, so a resumed
-            // run never starts from a state the guard would have rolled back.
-            let mut checkpoint_due = done < n && done % self.settings.checkpoint_every == 0;
-            if let Some(gd) = guard {
-                checkpoint_due = false;
-                if is_check(gd, &pp, done) {
-                    let watched = interval.take_means();
-                    match self.guard_check(gd, pi, done, window, watched, &mut adam)? {
-                        Some(Turn::Back(to)) => step = to,
-                        Some(Turn::Stop(at)) => {
-                            let opt = OptimiserState::Adam(adam.state().clone());
-                            self.save(
-                                Position {
-                                    phase: pi,
-                                    step: at,
-                                },
-                                opt,
-                            )?;
-                            // No phase follows: Adam's moments need not be carried on.
-                            return Ok(PhaseEnd::StoppedByGuard);
-                        }
-                        None => {
-                            let since = done - last_checkpoint;
-                            checkpoint_due = done < n
-                                && since >= self.settings.checkpoint_every
-                                && interrupt::requested().is_none();
+            // A step a stop request cut short was dropped whole: the state is that of the
+            // last whole step, which the stop below checkpoints.
+            let taken = self.adam_step(pi, step, window, rate, *clip, &mut adam)?;
+            let (checkpoint_due, stop_at) = if taken {
+                (interval.sums.iter_mut().zip(&self.values)).for_each(|(a, v)| *a += v);
+                interval.steps += 1;
+                let g = self.global(Position { phase: pi, step });
+                let done = step + 1;
+                step = done;
+                // A guarded phase checkpoints only states that passed a check, so a resumed
+                // run never starts from a state the guard would have rolled back.
+                let mut checkpoint_due = done < n && done % self.settings.checkpoint_every == 0;
+                if let Some(gd) = guard {
+                    checkpoint_due = false;
+                    if is_check(gd, &pp, done) {
+                        let watched = interval.take_means();
+                        match self.guard_check(gd, pi, done, window, watched, &mut adam)? {
+                            Some(Turn::Back(to)) => step = to,
+                            Some(Turn::Stop(at)) => {
+                                let opt = OptimiserState::Adam(adam.state().clone());
+                                self.save(
+                                    Position {
+                                        phase: pi,
+                                        step: at,
+                                    },
+                                    opt,
+                                )?;
+                                // No phase follows: Adam's moments need not be carried on.
+                                return Ok(PhaseEnd::StoppedByGuard);
+                            }
+                            None => {
+                                let since = done - last_checkpoint;
+                                checkpoint_due = done < n
+                                    && since >= self.settings.checkpoint_every
+                                    && interrupt::requested().is_none();
+                            }
                         }
                     }
                 }
-            }
+                (checkpoint_due, (stop_after == Some(g + 1)).then_some(g + 1))
+            } else {
+                (false, None)
+            };
             // Interrupted, a guarded phase keeps its last checkpoint: the state now has
             // not passed a check.
             let signal = interrupt::requested();
-            let stop = stop_after == Some(g + 1);
-            if stop || checkpoint_due || (signal.is_some() && guard.is_none()) {
+            if stop_at.is_some() || checkpoint_due || (signal.is_some() && guard.is_none()) {
                 last_checkpoint = step;
                 let opt = OptimiserState::Adam(adam.state().clone());
                 self.save(Position { phase: pi, step }, opt)?;
             }
-            if stop {
-                return Err(TrainError::Stopped(g + 1));
+            if let Some(at) = stop_at {
+                return Err(TrainError::Stopped(at));
             }
             if let Some(signal) = signal {
                 let at = Position {
