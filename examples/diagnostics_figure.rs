@@ -74,6 +74,7 @@ fn series(
         phases,
         y_label: y_label.into(),
         levels: vec![],
+        ..Default::default()
     }
 }
 

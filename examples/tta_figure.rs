@@ -169,6 +169,7 @@ fn main() -> Result<(), String> {
             (0.1, "success: ≤ 0.1".into()),
             (0.02, "target: ≤ 0.02".into()),
         ],
+        ..Default::default()
     };
     let fig = Figure::new(title.as_str()).with_caption(format!(
         "{what} of every kept checkpoint, by global Adam step"

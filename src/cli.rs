@@ -201,6 +201,11 @@ struct TrainArgs {
     /// as it trained, e.g. for the time to a given accuracy).
     #[arg(long)]
     keep_checkpoints: bool,
+    /// Every N Adam steps and at every phase's end, score the network as `talus eval` does
+    /// (held-out track_err, mass error, against the reference solver) into scores.csv, with
+    /// the training seconds so far (scoring's own time left out): time to accuracy.
+    #[arg(long, value_name = "N")]
+    score_every: Option<u64>,
 }
 
 #[derive(clap::Args)]
@@ -399,6 +404,9 @@ fn train_run(a: TrainArgs) -> Result<(), String> {
         if a.diagnostics == Some(0) {
             return Err("--diagnostics must be at least 1".into());
         }
+        if a.score_every == Some(0) {
+            return Err("--score-every must be at least 1".into());
+        }
         let (settings, out, resume) = match &a.resume {
             Some(dir) => (resumed_settings(&a, dir)?, dir.clone(), true),
             None => {
@@ -430,6 +438,7 @@ fn train_run(a: TrainArgs) -> Result<(), String> {
                     checkpoint_every: a.checkpoint_every.unwrap_or(1000),
                     diagnostics_every: a.diagnostics,
                     keep_checkpoints: a.keep_checkpoints,
+                    score_every: a.score_every,
                 };
                 (s, out, false)
             }
@@ -449,10 +458,22 @@ fn train_run(a: TrainArgs) -> Result<(), String> {
             resume,
             stop_after: None,
         };
+        let mut scorer = match settings.score_every {
+            Some(_) => crate::evaluate::LiveScorer::new(&model, &settings)
+                .map_err(|e| format!("--score-every: {e}"))?,
+            None => None,
+        };
+        let scorer = scorer
+            .as_mut()
+            .map(|s| s as &mut dyn crate::train::score::Scorer);
         let summary = if settings.precision == Precision::F64 {
-            crate::train::run::train::<f64>(&model, &settings, &original, &out, options)
+            crate::train::run::train_scored::<f64>(
+                &model, &settings, &original, &out, options, scorer,
+            )
         } else {
-            crate::train::run::train::<f32>(&model, &settings, &original, &out, options)
+            crate::train::run::train_scored::<f32>(
+                &model, &settings, &original, &out, options, scorer,
+            )
         }
         .map_err(|e| e.to_string())?;
         println!("trained: {}", out.display());
@@ -467,6 +488,15 @@ fn train_run(a: TrainArgs) -> Result<(), String> {
         println!("  total    {:.4e}", summary.final_total);
         for s in &summary.lbfgs_stops {
             println!("  {s}");
+        }
+        for (phase, stages) in &summary.paced {
+            let (ran, cap): (u64, u64) =
+                stages.iter().fold((0, 0), |a, s| (a.0 + s[0], a.1 + s[1]));
+            let each: Vec<String> = stages.iter().map(|s| s[0].to_string()).collect();
+            println!(
+                "  {phase}: {ran} of {cap} steps, paced by its plateau rule (stages {})",
+                each.join(", ")
+            );
         }
         println!("  wall time {:.1} s", summary.wall_seconds);
         Ok(())
@@ -566,6 +596,9 @@ fn resumed_settings(a: &TrainArgs, dir: &Path) -> Result<Settings, String> {
     s.keep_checkpoints |= a.keep_checkpoints;
     if a.diagnostics.is_some() {
         s.diagnostics_every = a.diagnostics;
+    }
+    if a.score_every.is_some() {
+        s.score_every = a.score_every;
     }
     Ok(s)
 }

@@ -58,7 +58,14 @@ pub struct TrainedRun {
     pub net: Net<f64>,
     /// Whether the run finished (has a summary).
     pub finished: bool,
+    /// Each field's compiled program, built on its first evaluation: scoring a run while it
+    /// trains evaluates the same fields hundreds of times.
+    pub programs: ProgramCache,
 }
+
+/// Compiled field programs by field id (see [`TrainedRun::programs`]).
+#[derive(Default)]
+pub struct ProgramCache(std::cell::RefCell<std::collections::HashMap<Id, TermProgram>>);
 
 fn read_params<F: Float>(path: &Path, m: &Model) -> Result<Net<f64>, RunLoadError> {
     let mut net: Net<F> = Net::new(net_config(m), 0)?;
@@ -109,6 +116,7 @@ impl TrainedRun {
             settings,
             net,
             finished: dir.join("summary.json").exists(),
+            programs: ProgramCache::default(),
         })
     }
 
@@ -123,8 +131,14 @@ impl TrainedRun {
     ) -> Result<Vec<f64>, CompileError> {
         const CHUNK: usize = 8192;
         let n = coords.first().map_or(0, Vec::len);
-        let program = TermProgram::for_field(&self.model, name, field)?;
-        let mut eng = TermEngine::<f64>::new(&program, Par::Seq);
+        let mut cache = self.programs.0.borrow_mut();
+        let program = match cache.entry(field) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(TermProgram::for_field(&self.model, name, field)?)
+            }
+        };
+        let mut eng = TermEngine::<f64>::new(program, Par::Seq);
         let mut out = Vec::with_capacity(n);
         for start in (0..n).step_by(CHUNK) {
             let len = CHUNK.min(n - start);

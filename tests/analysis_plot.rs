@@ -196,6 +196,7 @@ fn loss_figure() {
         phases,
         y_label: "loss".into(),
         levels: vec![(1e-8, "a bound below the data".into())],
+        ..Default::default()
     };
     let fig = Figure::new("Loss terms against step").with_caption("synthetic history");
     let dir = out_dir("losses");
@@ -252,6 +253,7 @@ fn figure_input_errors_are_values() {
         phases: vec![],
         y_label: "loss".into(),
         levels: vec![(0.1, "bound".into())],
+        ..Default::default()
     };
     let err = plot_losses(&dir.join("none"), &Figure::new("x"), &history).unwrap_err();
     assert!(
@@ -271,6 +273,7 @@ fn figure_input_errors_are_values() {
         phases: vec![],
         y_label: "loss".into(),
         levels: vec![],
+        ..Default::default()
     };
     assert!(plot_losses(&dir.join("short"), &Figure::new("x"), &bad).is_err());
     // Input is checked before anything is written.

@@ -464,3 +464,70 @@ fn training_processes_die_with_a_killed_sweep() {
     assert!(!run.join("summary.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// (train_seconds, track_err, mass_err) of every row of a run's scores.csv.
+fn score_rows(run: &Path) -> Vec<(f64, f64, f64)> {
+    let text = std::fs::read_to_string(run.join("scores.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let (s, t, m) = (col("train_seconds"), col("track_err"), col("mass_err"));
+    lines
+        .map(|l| {
+            let f: Vec<f64> = l
+                .split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect();
+            (f[s], f[t], f[m])
+        })
+        .collect()
+}
+
+#[test]
+fn time_to_success_is_the_first_scored_row_that_meets_the_criterion() {
+    let dir = tmp("tta");
+    // A bound between the run's first and last scores, so the first row meeting it is
+    // neither the first nor (necessarily) the last; chosen from a first sweep's rows.
+    let body = |bound: &str| {
+        format!(
+            "seeds = [2]\nbudget = 0.004\nscore_every = 20\nsuccess = status ok and track_err <= {bound} and mass_err <= 1000\nmetrics = [track_err, time_to_success]\nvariant reference {{}}\n"
+        )
+    };
+    let runs = dir.join("runs");
+    let s = study(&dir, &body("1000"));
+    let out = sweep(&s, &runs, &["--jobs", "1"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let run = runs.join("tiny/reference/seed2");
+    let rows = score_rows(&run);
+    assert!(rows.len() >= 3, "{rows:?}");
+    let tables = json(&runs.join("tiny/tables.json"));
+    let value = |t: &serde_json::Value| t["runs"][0]["values"]["time_to_success"].as_f64();
+    // The criterion judged here on each row, independently of the sweep's code.
+    let first = |bound: f64| {
+        rows.iter()
+            .find(|r| r.1 <= bound && r.2 <= 1000.0)
+            .map(|r| r.0)
+    };
+    assert_eq!(value(&tables), first(1000.0), "{rows:?}");
+    assert!(value(&tables).is_some());
+    assert!(runs.join("tiny/tta_track_err.png").exists());
+
+    // The median track_err as the bound: the answer is the first row at or below it.
+    let mut errs: Vec<f64> = rows.iter().map(|r| r.1).filter(|v| v.is_finite()).collect();
+    errs.sort_by(f64::total_cmp);
+    let bound = errs[errs.len() / 2];
+    std::fs::write(
+        &s,
+        std::fs::read_to_string(&s)
+            .unwrap()
+            .replace("track_err <= 1000", &format!("track_err <= {bound:e}")),
+    )
+    .unwrap();
+    let out = sweep(&s, &runs, &["--collect"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let tables = json(&runs.join("tiny/tables.json"));
+    let met = |r: &(f64, f64, f64)| r.1 <= bound && r.2 <= 1000.0;
+    let expected = rows.last().filter(|r| met(r)).and_then(|_| first(bound));
+    assert_eq!(value(&tables), expected, "bound {bound}: {rows:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

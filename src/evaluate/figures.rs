@@ -162,6 +162,7 @@ pub(super) fn losses(dir: &Path, m: &Model) -> Result<Vec<PathBuf>, EvalError> {
         phases,
         y_label: "loss".into(),
         levels: vec![],
+        ..Default::default()
     };
     let fig =
         Figure::new("Loss terms").with_caption("per step, log scale; lines mark phase starts");

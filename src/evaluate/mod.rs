@@ -13,15 +13,18 @@
 //! number that looks like a result.
 //!
 //! [`evaluate`] reads the pipeline: load the run, score it ([`scores`]), draw it
-//! ([`figures`]), write `eval.json`.
+//! ([`figures`]), write `eval.json`. [`LiveScorer`] gives `talus train --score-every` the
+//! same scores of the network while it trains.
 
 mod error;
 mod figures;
+mod live;
 mod scores;
 
 use std::path::Path;
 
 pub use error::EvalError;
+pub use live::LiveScorer;
 
 use crate::analysis::{Edges, Observation, Report, edges_from_samples, uniform_grid};
 use crate::expr::Id;
@@ -83,17 +86,11 @@ fn edges_and_mass(
 ) -> Result<Vec<std::path::PathBuf>, EvalError> {
     let m = &run.model;
     let grid = EvalGrid::new(run)?;
-    let holdout = match &m.evaluation.holdout {
-        Some(sel) => observations(m, sel)?,
-        None => vec![],
-    };
-    let mut training = vec![];
-    for t in &m.losses {
-        if let PointSet::Rows(sel) = &t.points {
-            training.extend(observations(m, sel)?);
-        }
-    }
-    let times = evaluation_times(&training, &holdout, &m.evaluation.snapshots);
+    let Rows {
+        training,
+        holdout,
+        times,
+    } = Rows::of(m)?;
 
     report.edges = scores::held_out(&grid, &holdout)?;
     let reference = scores::reference_solution(m, &times)?;
@@ -116,6 +113,37 @@ fn edges_and_mass(
     Ok(files)
 }
 
+/// The observations an edge field is scored at, and the evaluation times.
+struct Rows {
+    /// The rows of the loss terms.
+    training: Vec<Observation>,
+    /// The held-out rows.
+    holdout: Vec<Observation>,
+    /// Every observation and snapshot time, sorted, each once.
+    times: Vec<f64>,
+}
+
+impl Rows {
+    fn of(m: &Model) -> Result<Rows, EvalError> {
+        let holdout = match &m.evaluation.holdout {
+            Some(sel) => observations(m, sel)?,
+            None => vec![],
+        };
+        let mut training = vec![];
+        for t in &m.losses {
+            if let PointSet::Rows(sel) = &t.points {
+                training.extend(observations(m, sel)?);
+            }
+        }
+        let times = evaluation_times(&training, &holdout, &m.evaluation.snapshots);
+        Ok(Rows {
+            training,
+            holdout,
+            times,
+        })
+    }
+}
+
 /// A trained run with the grid its edge field is sampled on.
 struct EvalGrid<'r> {
     run: &'r TrainedRun,
@@ -127,6 +155,9 @@ struct EvalGrid<'r> {
     threshold: f64,
     /// The time coordinate's bounds.
     t_range: (f64, f64),
+    /// The edge field at each time asked for so far: edges, mass and the comparison all
+    /// sample it at the same times.
+    sampled: std::cell::RefCell<Vec<(f64, Vec<f64>)>>,
 }
 
 impl<'r> EvalGrid<'r> {
@@ -144,6 +175,7 @@ impl<'r> EvalGrid<'r> {
             xs: uniform_grid(m.coords[space].lo, m.coords[space].hi, ev.grid),
             threshold: ev.threshold,
             t_range: (m.coords[time].lo, m.coords[time].hi),
+            sampled: Default::default(),
         })
     }
 
@@ -153,9 +185,14 @@ impl<'r> EvalGrid<'r> {
 
     /// The edge field on the grid at time `t`.
     fn h(&self, t: f64) -> Result<Vec<f64>, EvalError> {
-        self.run
+        if let Some((_, h)) = self.sampled.borrow().iter().find(|(at, _)| *at == t) {
+            return Ok(h.clone());
+        }
+        let h = (self.run)
             .field_on_grid("the edge field", self.field, &self.xs, t)
-            .map_err(EvalError::Field)
+            .map_err(EvalError::Field)?;
+        self.sampled.borrow_mut().push((t, h.clone()));
+        Ok(h)
     }
 
     /// The edges of samples on the grid.

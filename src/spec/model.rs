@@ -303,6 +303,9 @@ pub struct Phase {
     pub ramp: u64,
     /// Term weights balanced by their gradient norms during the phase, if asked for.
     pub balance: Option<Balance>,
+    /// A stage that ends once its loss stops falling (`until = plateau(...)`), its planned
+    /// steps then a cap; `None`: every stage runs all its steps.
+    pub until: Option<Plateau>,
     /// The network's GEMM operand precision in this phase (`precision = bf16`); `None`:
     /// the run's (`--precision`).
     pub precision: Option<OperandPrecision>,
@@ -320,6 +323,19 @@ pub enum OperandPrecision {
     Bf16,
     /// `bf16x3`: each operand as two bfloat16 parts, three tile products.
     Bf16x3,
+}
+
+/// `until = plateau(every = n, drop = r)`: a stage of an Adam phase ends once, past its
+/// window ramp, the mean total loss of its last `every` steps is not below (1 − r) times the
+/// mean of the `every` steps before them. Checked every `every` steps; the stage's planned
+/// steps cap it. The last stage ending so ends the phase.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Plateau {
+    /// Steps per mean compared (not scaled by `--budget`, like `balance`'s `every`: a time
+    /// of the optimiser's dynamics and of the sampling noise).
+    pub every: u64,
+    /// The relative drop of the mean that counts as still learning, in (0, 1).
+    pub drop: f64,
 }
 
 /// Adaptive term weights from gradient norms (`balance = grad_norm(every = 100, alpha = 0.9)`;

@@ -322,6 +322,14 @@ fn apply_one(
                     *count = as_expr(value, "a point count", key_span)?;
                     return Ok(());
                 }
+                ("times", Points::Slices { times, .. }) => {
+                    *times = as_expr(value, "a number of times", key_span)?;
+                    return Ok(());
+                }
+                ("grid", Points::Slices { grid, .. } | Points::RowsGrid { grid, .. }) => {
+                    *grid = as_expr(value, "a number of grid points", key_span)?;
+                    return Ok(());
+                }
                 (col, Points::Object(o)) if o.name.text == "rows" && col != "count" => {
                     let first = o.args.first().cloned();
                     o.args = first.into_iter().collect();
@@ -337,7 +345,7 @@ fn apply_one(
                 _ => {
                     return Err(Diagnostic::error(key_span, format!("loss term `{head}` has no setting `{field}`"))
                         .label("not a setting of this term")
-                        .help("loss terms have `weight`, `causal`, `count` (interior and slice terms) and a row column (rows terms)"));
+                        .help("loss terms have `weight`, `causal`, `count` (interior and slice terms), `times` and `grid` (`times(n) x grid(m)` terms), `grid` (`rows(...) x grid(m)` terms) and a row column (rows terms)"));
                 }
             }
         }

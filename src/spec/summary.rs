@@ -124,7 +124,14 @@ pub fn summary(m: &Model) -> String {
                 } else {
                     String::new()
                 };
-                format!("adam {steps} steps, {lr}{clip}{warmup}{ramp}")
+                let until = p.until.map_or(String::new(), |u| {
+                    format!(
+                        ", a stage ends when its {}-step mean loss falls < {} %",
+                        u.every,
+                        fmt_num(u.drop * 100.0)
+                    )
+                });
+                format!("adam {steps} steps, {lr}{clip}{warmup}{ramp}{until}")
             }
             Optimizer::Lbfgs {
                 max_iter,

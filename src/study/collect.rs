@@ -137,6 +137,11 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
         })
         .map(String::from);
     judge(study, &eval, &mut r);
+    if r.outcome == Outcome::Success
+        && let Some(t) = time_to_success(study, &run.dir.join("scores.csv"), &r)
+    {
+        r.values.insert(Metric::TimeToSuccess.name().into(), t);
+    }
     // A run its guard ended saw a collapse it could not roll back, whatever its last good
     // state scores.
     let stopped = summary
@@ -148,6 +153,33 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
             format!("its guard ran out of retries and ended the run in the state of step {step}");
     }
     r
+}
+
+/// The training seconds of the first row of `scores` (a run's `scores.csv`) that meets the
+/// success criterion: each bound on a column of the table is judged on the row, the others
+/// on the finished run's values (`r`, which met them all). None without the table.
+fn time_to_success(study: &Study, scores: &std::path::Path, r: &Record) -> Option<f64> {
+    let text = std::fs::read_to_string(scores).ok()?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next()?.split(',').collect();
+    let seconds = header.iter().position(|h| *h == "train_seconds")?;
+    for line in lines {
+        let row: Vec<f64> = line
+            .split(',')
+            .map(|v| v.parse().unwrap_or(f64::NAN))
+            .collect();
+        let met = study.success.bounds.iter().all(|b| {
+            let v = match header.iter().position(|h| *h == b.metric.name()) {
+                Some(c) => row.get(c).copied().unwrap_or(f64::NAN),
+                None => r.value(b.metric).unwrap_or(f64::NAN),
+            };
+            b.holds(v)
+        });
+        if met {
+            return row.get(seconds).copied();
+        }
+    }
+    None
 }
 
 /// Sets the outcome of an evaluated run from its status and the success criterion.

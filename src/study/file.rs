@@ -56,6 +56,9 @@ pub struct Study {
     pub checkpoint_every: Option<u64>,
     /// `--keep-checkpoints` on every run (`keep_checkpoints = true`).
     pub keep_checkpoints: bool,
+    /// `--score-every` of every run, when the file sets it (`score_every = 250`): the runs'
+    /// `scores.csv` give the `time_to_success` metric.
+    pub score_every: Option<u64>,
     /// What a successful run is.
     pub success: Criterion,
     /// The metrics tabulated, in order.
@@ -222,6 +225,7 @@ const SETTINGS: &[&str] = &[
     "threads",
     "checkpoint_every",
     "keep_checkpoints",
+    "score_every",
     "success",
     "metrics",
 ];
@@ -281,6 +285,7 @@ struct Builder {
     threads: Option<usize>,
     checkpoint_every: Option<u64>,
     keep_checkpoints: bool,
+    score_every: Option<u64>,
     success: Option<Criterion>,
     metrics: Option<Vec<Metric>>,
     seen: Vec<(String, Span)>,
@@ -354,6 +359,7 @@ impl Builder {
             "checkpoint_every" => {
                 self.checkpoint_every = self.count(&value, "checkpoint_every", u64::MAX >> 11)
             }
+            "score_every" => self.score_every = self.count(&value, "score_every", u64::MAX >> 11),
             "keep_checkpoints" => match value.as_str() {
                 "true" => self.keep_checkpoints = true,
                 "false" => self.keep_checkpoints = false,
@@ -625,6 +631,7 @@ impl Builder {
             threads: self.threads.unwrap_or(1),
             checkpoint_every: self.checkpoint_every,
             keep_checkpoints: self.keep_checkpoints,
+            score_every: self.score_every,
             success: self.success.unwrap_or_default(),
             metrics: self.metrics.unwrap_or_else(|| {
                 vec![

@@ -27,10 +27,13 @@ pub enum Metric {
     Wall,
     /// Rollbacks of the spec's guard (failed checks it went back from).
     Rollbacks,
+    /// Training seconds to the first row of the run's `scores.csv` (`score_every`) that met
+    /// the study's success criterion, of a run that succeeded (none otherwise).
+    TimeToSuccess,
 }
 
 /// Every metric, in the order tables list them.
-pub const ALL: [Metric; 9] = [
+pub const ALL: [Metric; 10] = [
     Metric::TrackErr,
     Metric::RmseFront,
     Metric::RmseRear,
@@ -40,6 +43,7 @@ pub const ALL: [Metric; 9] = [
     Metric::RefL1H,
     Metric::Wall,
     Metric::Rollbacks,
+    Metric::TimeToSuccess,
 ];
 
 impl Metric {
@@ -55,6 +59,7 @@ impl Metric {
             Metric::RefL1H => "ref_l1_h",
             Metric::Wall => "wall",
             Metric::Rollbacks => "rollbacks",
+            Metric::TimeToSuccess => "time_to_success",
         }
     }
 
@@ -70,6 +75,7 @@ impl Metric {
             Metric::RefL1H => "L1(h) vs solver",
             Metric::Wall => "wall s",
             Metric::Rollbacks => "rollbacks",
+            Metric::TimeToSuccess => "s to success",
         }
     }
 
@@ -98,6 +104,8 @@ impl Metric {
                     .or_else(|| s.get("wall_seconds"))
                     .and_then(Value::as_f64);
             }
+            // From `scores.csv` and the criterion: see `collect::time_to_success`.
+            Metric::TimeToSuccess => return None,
             Metric::Rollbacks => {
                 let events = summary?.get("guard_events");
                 // Summaries from before the guard have no events: no rollbacks.

@@ -17,6 +17,7 @@
 //! - [`slurm`]: the manifest and job-array script for a cluster;
 //! - [`collect`]: one record per run, the same after a local or a cluster sweep;
 //! - [`tables`]: the records as tables; [`figure`]: the spread over seeds as a strip plot;
+//!   [`tta`]: track_err against training seconds, from runs scored while training;
 //! - [`report`]: writing every output file of a sweep.
 
 pub mod collect;
@@ -29,3 +30,4 @@ pub mod report;
 pub mod rundir;
 pub mod slurm;
 pub mod tables;
+pub mod tta;

@@ -275,6 +275,9 @@ impl Plan {
         if s.keep_checkpoints {
             a.push("--keep-checkpoints".into());
         }
+        if let Some(n) = s.score_every {
+            a.extend(["--score-every".into(), n.to_string()]);
+        }
         for o in &s.variants[run.variant].overrides {
             a.push("--set".into());
             a.push(format!("{}={}", o.key, o.value));

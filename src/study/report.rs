@@ -45,5 +45,13 @@ pub fn write(plan: &Plan) -> Result<(Tables, Vec<PathBuf>), String> {
         .map(|b| b.value);
     let f = super::figure::plot(&plan.root.join(metric.name()), &tables, metric, bound)?;
     files.extend([f.png, f.svg]);
+    if plan.study.score_every.is_some() {
+        let bound = (plan.study.success.bounds.iter())
+            .find(|b| b.metric == Metric::TrackErr)
+            .map(|b| b.value);
+        if let Some(f) = super::tta::plot(&plan.root.join("tta_track_err"), &tables, bound)? {
+            files.extend([f.png, f.svg]);
+        }
+    }
     Ok((tables, files))
 }

@@ -359,6 +359,7 @@ mod tests {
             lbfgs: false,
             warmup: 0,
             ramp: 0,
+            until: None,
         };
         let checks: Vec<u64> = (0..=12)
             .filter(|&d| is_check(&guard(3, 1), &pp, d))

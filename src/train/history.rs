@@ -48,6 +48,20 @@ impl History {
         values.filter(|v| v.len() == n_terms)
     }
 
+    /// The `total` column of `history.csv`'s last `count` rows (fewer if it has fewer),
+    /// oldest first; `n_terms` loss-term columns come before it.
+    pub(super) fn last_totals(&self, count: usize, n_terms: usize) -> Vec<f64> {
+        let from = self.rows.len().saturating_sub(count);
+        (self.rows[from..].iter())
+            .filter_map(|r| r.split(',').nth(3 + n_terms)?.parse().ok())
+            .collect()
+    }
+
+    /// The step of the last row, if there is one.
+    pub(super) fn last_step(&self) -> Option<u64> {
+        self.rows.last()?.split(',').next()?.parse().ok()
+    }
+
     /// Drops the rows of global steps at or after `upto`.
     pub(super) fn truncate_to_step(&mut self, upto: u64) {
         self.rows.retain(|r| {
@@ -56,6 +70,19 @@ impl History {
                 .and_then(|v| v.parse::<u64>().ok())
                 .is_some_and(|v| v < upto)
         });
+    }
+
+    /// An empty table with this header (comma-separated column names).
+    pub(super) fn plain(header: String) -> History {
+        History {
+            header,
+            rows: vec![],
+        }
+    }
+
+    /// The header line.
+    pub(super) fn header(&self) -> &str {
+        &self.header
     }
 
     /// An empty table whose header is `head`, a column per loss term (its name after

@@ -61,9 +61,9 @@ impl<F: Float> Trainer<'_, F> {
         first_step: u64,
         stop_after: Option<u64>,
     ) -> Result<PhaseEnd, TrainError> {
-        let (m, pp) = (self.m, self.phases[pi].clone());
+        let (m, mut pp) = (self.m, self.phases[pi].clone());
         let phase = &m.phases[pp.phase];
-        let n = pp.steps();
+        let mut n = pp.steps();
         let Optimizer::Adam { lr, clip, .. } = &phase.optimizer else {
             unreachable!("planned as Adam")
         };
@@ -113,7 +113,12 @@ impl<F: Float> Trainer<'_, F> {
                     if is_check(gd, &pp, done) {
                         let watched = interval.take_means();
                         match self.guard_check(gd, pi, done, window, watched, &mut adam)? {
-                            Some(Turn::Back(to)) => step = to,
+                            Some(Turn::Back(to)) => {
+                                // The rollback gave back the stages not finished there.
+                                step = to;
+                                pp = self.phases[pi].clone();
+                                n = pp.steps();
+                            }
                             Some(Turn::Stop(at)) => {
                                 let opt = OptimiserState::Adam(adam.state().clone());
                                 self.save(
@@ -133,6 +138,15 @@ impl<F: Float> Trainer<'_, F> {
                                     && interrupt::requested().is_none();
                             }
                         }
+                    }
+                }
+                // Scored only where the state stands (not one the guard just left).
+                if step == done {
+                    self.score(pi, done, false);
+                    if self.stage_learned(pi, done) {
+                        self.end_stage_at(pi, done);
+                        pp = self.phases[pi].clone();
+                        n = pp.steps();
                     }
                 }
                 (checkpoint_due, (stop_after == Some(g + 1)).then_some(g + 1))
@@ -275,6 +289,21 @@ impl<F: Float> Trainer<'_, F> {
         Ok(true)
     }
 
+    /// Whether the stage that `done` steps of phase `pi` fall in has stopped learning
+    /// before its end (the phase's `until`; see [`super::pace`]).
+    fn stage_learned(&self, pi: usize, done: u64) -> bool {
+        let pp = &self.phases[pi];
+        let (Some(rule), Some((i, start, end))) = (pp.until, pp.stage_span(done)) else {
+            return false;
+        };
+        let k = done - start;
+        if done >= end || !super::pace::due(&rule, pp.ramp_of(i), k) {
+            return false;
+        }
+        let totals = (self.history).last_totals(2 * rule.every as usize, self.m.losses.len());
+        super::pace::plateaued(&rule, &totals)
+    }
+
     /// The guarded phase's start (or resume point) is its first good state if the monitors
     /// hold there (term conditions need steps to average over and wait for the first check).
     fn guard_phase_start(&mut self, gd: &Guard, pi: usize, first_step: u64, adam: &Adam<F>) {
@@ -349,13 +378,13 @@ impl<F: Float> Trainer<'_, F> {
         let turn = match self.guard_run.failed(gd, event, base, stage) {
             Verdict::Retry(snap) => {
                 let snap = snap.clone();
-                self.go_back(&snap, base, adam)?;
+                self.go_back(pi, &snap, base, adam)?;
                 self.rng = fresh_stream(&snap.rng, n_events);
                 Some(Turn::Back(snap.step))
             }
             Verdict::Stop(Some(snap)) => {
                 let snap = snap.clone();
-                self.go_back(&snap, base, adam)?;
+                self.go_back(pi, &snap, base, adam)?;
                 Some(Turn::Stop(snap.step))
             }
             Verdict::Stop(None) => Some(Turn::Stop(done)),
@@ -367,18 +396,26 @@ impl<F: Float> Trainer<'_, F> {
         Ok(turn)
     }
 
-    /// Restores the state of `snap` (a good state of the phase starting at global step
-    /// `base`): parameters, Adam's moments, the sampler and the tables up to it.
+    /// Restores the state of `snap` (a good state of phase `pi`, which starts at global
+    /// step `base`): parameters, Adam's moments, the sampler, the stages not finished there
+    /// and the tables up to it.
     fn go_back(
         &mut self,
+        pi: usize,
         snap: &Snapshot<F>,
         base: u64,
         adam: &mut Adam<F>,
     ) -> Result<(), TrainError> {
         self.net.params_mut().copy_from_slice(&snap.params);
+        let planned = &self.planned[pi];
+        (self.phases[pi]).restore_stages_after(snap.step, planned);
+        self.sync_total();
         *adam = Adam::resume(AdamConfig::default(), snap.adam.clone())?;
         self.rng = super::rng::TrainRng::from_state(&snap.rng).expect("a state the run was in");
         self.history.rows.truncate(snap.history_len);
+        if let Some(log) = &mut self.scores {
+            log.table.truncate_to_step(base + snap.step + 1);
+        }
         self.diagnostics.rows.truncate(snap.diagnostics_len);
         if let Some(values) = self.history.last_terms(self.m.losses.len()) {
             self.last_values = values;

@@ -2,7 +2,7 @@
 //! curriculum stages, with every step count scaled by the run's budget.
 
 use crate::spec::Model;
-use crate::spec::model::{Optimizer, Windows};
+use crate::spec::model::{Optimizer, Plateau, Windows};
 
 /// One contiguous stretch of steps with one window.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -27,6 +27,9 @@ pub struct PlannedPhase {
     /// Steps over which the window widens from the previous stage's (scaled; 0: a jump).
     #[serde(default)]
     pub ramp: u64,
+    /// Stages that end on a plateau of the loss (`until`), their steps then a cap.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub until: Option<Plateau>,
 }
 
 impl PlannedPhase {
@@ -65,6 +68,33 @@ impl PlannedPhase {
             start = end;
         }
         None
+    }
+
+    /// The window ramp of stage `i` (the first stage has none).
+    pub fn ramp_of(&self, i: usize) -> u64 {
+        if i > 0 { self.ramp } else { 0 }
+    }
+
+    /// Ends the stage that `done` steps of the phase fall in at `done` (past its start;
+    /// `done` at its end changes nothing): the phase is then that much shorter.
+    pub fn end_stage_at(&mut self, done: u64) {
+        if let Some((i, start, _)) = self.stage_span(done)
+            && done > start
+        {
+            self.stages[i].steps = done - start;
+        }
+    }
+
+    /// Undoes [`end_stage_at`](Self::end_stage_at) for every stage not finished after
+    /// `done` steps (a rollback to there): they get their steps of `planned` back.
+    pub fn restore_stages_after(&mut self, done: u64, planned: &PlannedPhase) {
+        let mut start = 0;
+        for (s, p) in self.stages.iter_mut().zip(&planned.stages) {
+            if start + s.steps > done {
+                s.steps = p.steps;
+            }
+            start += s.steps;
+        }
     }
 
     /// The index of [`stage_span`](Self::stage_span)'s stage (the last stage past the end).
@@ -150,6 +180,7 @@ pub fn plan(m: &Model, budget: f64) -> Vec<PlannedPhase> {
                 } else {
                     scale(p.ramp, budget)
                 },
+                until: if lbfgs { None } else { p.until },
             }
         })
         .collect()
@@ -168,6 +199,7 @@ mod warmup_tests {
             lbfgs: false,
             warmup,
             ramp,
+            until: None,
         }
     }
 
@@ -198,5 +230,25 @@ mod warmup_tests {
         assert_eq!(w, [1.0, 1.0, 1.0, 1.5, 2.0, 2.5, 3.0, 3.0, 3.0]);
         let jump = PlannedPhase { ramp: 0, ..p };
         assert_eq!(jump.window_at(3), 3.0);
+    }
+
+    #[test]
+    fn a_stage_ended_early_shortens_the_phase_and_a_rollback_before_it_undoes_that() {
+        let planned = two_stages((1.0, 5), (3.0, 6), 0, 2);
+        let mut p = planned.clone();
+        p.end_stage_at(3);
+        assert_eq!(
+            (p.steps(), p.window_at(3)),
+            (9, 2.0),
+            "stage 2 starts at step 3"
+        );
+        let mut kept = p.clone();
+        kept.restore_stages_after(3, &planned);
+        assert_eq!(kept, p, "a rollback to the stage's end keeps it");
+        p.restore_stages_after(2, &planned);
+        assert_eq!(p, planned);
+        let mut at_end = planned.clone();
+        at_end.end_stage_at(5);
+        assert_eq!(at_end, planned, "ending a stage at its end changes nothing");
     }
 }

@@ -35,6 +35,14 @@ impl Progress {
         }
     }
 
+    /// The run's steps in all, after a stage ended early.
+    pub(super) fn set_total(&mut self, total: u64) {
+        self.total = total;
+        if let Some(b) = &self.bar {
+            b.set_length(total);
+        }
+    }
+
     /// Moves the display to `done` steps (a resumed run), without a message.
     pub(super) fn resume_at(&mut self, done: u64) {
         if let Some(b) = &self.bar {

@@ -8,7 +8,7 @@
 //! `weights.safetensors` (portable weights) and, only when the run finished, `summary.json`.
 //! A run that stopped on a non-finite loss leaves `failed.json` instead of a summary.
 //! Optional: `diagnostics.csv` (`--diagnostics N`), `balance.csv` (phases that balance their
-//! terms), `checkpoints/` (`--keep-checkpoints`).
+//! terms), `checkpoints/` (`--keep-checkpoints`), `scores.csv` (`--score-every N`).
 //!
 //! The run itself is a `Trainer` (its state: `trainer.rs`) going through the planned
 //! phases, each an Adam phase (`phase_adam.rs`) or an L-BFGS phase (`phase_lbfgs.rs`), in a
@@ -48,6 +48,19 @@ pub fn train<F: Float>(
     out: &Path,
     options: TrainOptions,
 ) -> Result<Summary, TrainError> {
+    train_scored::<F>(m, settings, spec_text, out, options, None)
+}
+
+/// [`train`], with `scorer` judging the network every `settings.score_every` steps and at
+/// every phase's end into `scores.csv` (see [`super::score`]).
+pub fn train_scored<'a, F: Float>(
+    m: &'a Model,
+    settings: &'a Settings,
+    spec_text: &str,
+    out: &Path,
+    options: TrainOptions,
+    scorer: Option<&'a mut dyn super::score::Scorer>,
+) -> Result<Summary, TrainError> {
     // Everything that can fail on bad input is checked before the directory is touched.
     let phases = plan(m, settings.budget);
     if phases.is_empty() {
@@ -85,7 +98,7 @@ pub fn train<F: Float>(
         }
     };
     let identity = settings.identity(spec_text);
-    let mut t = Trainer::<F>::new(m, settings, out, phases, &program, identity, start)?;
+    let mut t = Trainer::<F>::new(m, settings, out, phases, &program, identity, start, scorer)?;
     t.dir.clear_failed();
     let start = t.start;
     // A run its guard ended (`exhausted = stop`) and that was killed before its summary

@@ -106,6 +106,11 @@ impl RunDir {
         self.root.join("balance.csv")
     }
 
+    /// `scores.csv` (`--score-every N`).
+    pub fn scores(&self) -> PathBuf {
+        self.root.join("scores.csv")
+    }
+
     /// `weights.safetensors`.
     pub fn weights(&self) -> PathBuf {
         self.root.join("weights.safetensors")

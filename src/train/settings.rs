@@ -82,6 +82,10 @@ pub struct Settings {
     /// Keep every checkpoint as `checkpoints/<global step>.json` besides the latest.
     #[serde(default)]
     pub keep_checkpoints: bool,
+    /// Adam steps between rows of `scores.csv` (none when absent): the network scored while
+    /// it trains, as `talus eval` scores it. Changes nothing of the run.
+    #[serde(default)]
+    pub score_every: Option<u64>,
 }
 
 impl Settings {

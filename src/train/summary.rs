@@ -37,6 +37,13 @@ pub struct Summary {
     /// the float type's own where tiles were asked for and the CPU has none), by phase.
     #[serde(default)]
     pub gemm: BTreeMap<String, String>,
+    /// The steps each stage of a phase that paces itself (`until`) ran, against its cap,
+    /// by phase: `[[ran, planned], ...]` in stage order.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub paced: BTreeMap<String, Vec<[u64; 2]>>,
+    /// Seconds spent scoring while training (`--score-every`), included in the wall times.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scoring_seconds: Option<f64>,
     /// The run's settings.
     pub settings: Settings,
 }

@@ -20,6 +20,7 @@ use super::plan::PlannedPhase;
 use super::progress::{Progress, term_message};
 use super::rng::TrainRng;
 use super::run_dir::RunDir;
+use super::score::{ScoreLog, Scorer};
 use super::settings::Settings;
 use super::step::LossRunner;
 use super::summary::Summary;
@@ -43,6 +44,12 @@ const TALLY_LABEL: &str = "tally";
 /// Checkpoint label of the run's identity ([`Settings::identity`]): a checkpoint from
 /// another run (another seed, spec or budget) is refused, not continued.
 const IDENTITY_LABEL: &str = "identity";
+/// Checkpoint label of the seconds spent scoring so far (`--score-every`), which the
+/// training time of `scores.csv` leaves out.
+const SCORING_LABEL: &str = "scoring_seconds";
+/// Checkpoint label of every phase's stage lengths as they run (stages that ended on a
+/// plateau are shorter than planned: `until`).
+const STAGES_LABEL: &str = "stages";
 /// Checkpoint label of the number of history rows at the checkpoint: the history is
 /// written before the checkpoint, so on resume it holds at least these rows, or it was
 /// lost or edited.
@@ -92,6 +99,8 @@ pub(super) struct Trainer<'a, F: Float> {
     pub settings: &'a Settings,
     pub dir: RunDir,
     pub phases: Vec<PlannedPhase>,
+    /// The phases as planned, before any stage ended early.
+    pub planned: Vec<PlannedPhase>,
     /// Where the run starts (a fresh run: phase 0, step 0).
     pub start: Position,
     pub net: Net<F>,
@@ -114,9 +123,13 @@ pub(super) struct Trainer<'a, F: Float> {
     /// Adam's moments, carried from one Adam phase to the next.
     pub adam_state: Option<AdamState<F>>,
     pub tally: Tally,
+    /// The scores while training (`--score-every`), if asked for and a scorer given.
+    pub scores: Option<ScoreLog<'a>>,
     started: Instant,
     /// Wall time spent on this run by the processes before this one (resumed runs).
     earlier_seconds: f64,
+    /// Of those, the seconds spent scoring.
+    earlier_scoring: f64,
     /// [`Settings::identity`] of this run.
     identity: String,
 }
@@ -133,6 +146,7 @@ impl<'a, F: Float> Trainer<'a, F> {
         program: &Program,
         identity: String,
         start: RunStart<'_>,
+        scorer: Option<&'a mut dyn Scorer>,
     ) -> Result<Trainer<'a, F>, TrainError> {
         let par = if settings.threads > 1 {
             Par::rayon(settings.threads)
@@ -156,6 +170,7 @@ impl<'a, F: Float> Trainer<'a, F> {
             m,
             settings,
             dir,
+            planned: phases.clone(),
             phases,
             start: Position { phase: 0, step: 0 },
             net,
@@ -174,8 +189,12 @@ impl<'a, F: Float> Trainer<'a, F> {
             progress: Progress::new(total, 0),
             adam_state: None,
             tally: Tally::default(),
+            scores: scorer
+                .zip(settings.score_every)
+                .map(|(s, every)| ScoreLog::new(s, every)),
             started: Instant::now(),
             earlier_seconds: 0.0,
+            earlier_scoring: 0.0,
             identity,
         };
         if resume {
@@ -215,6 +234,9 @@ impl<'a, F: Float> Trainer<'a, F> {
         }
         self.net.set_params(&c.params)?;
         self.rng = TrainRng::from_state(&c.rng)?;
+        if let Some(text) = c.labels.get(STAGES_LABEL) {
+            self.restore_stages(text)?;
+        }
         self.start = self.checked_position(c.position)?;
         if let OptimiserState::Adam(s) = c.optimiser {
             self.adam_state = Some(s);
@@ -240,10 +262,14 @@ impl<'a, F: Float> Trainer<'a, F> {
                 detail: format!(": {e}"),
             })?;
         }
-        self.earlier_seconds = (c.labels.get(WALL_LABEL))
-            .and_then(|v| v.parse::<f64>().ok())
-            .filter(|v| v.is_finite() && *v >= 0.0)
-            .unwrap_or(0.0);
+        let seconds = |label| {
+            (c.labels.get(label))
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .unwrap_or(0.0)
+        };
+        self.earlier_seconds = seconds(WALL_LABEL);
+        self.earlier_scoring = seconds(SCORING_LABEL);
         let upto = self.global(self.start);
         self.history = History::read(History::new(m), &self.dir.history(), upto)?;
         let expected = c
@@ -267,7 +293,49 @@ impl<'a, F: Float> Trainer<'a, F> {
             let diag = History::diagnostics(m);
             self.diagnostics = History::read(diag, &self.dir.diagnostics(), upto)?;
         }
+        if let Some(log) = &mut self.scores
+            && self.dir.scores().exists()
+        {
+            log.read(&self.dir.scores(), upto)?;
+        }
         Ok(())
+    }
+
+    /// The stage lengths a checkpoint ran with: as many phases and stages as planned, each
+    /// stage at least one step and at most its planned steps.
+    fn restore_stages(&mut self, text: &str) -> Result<(), TrainError> {
+        let bad = || TrainError::SavedState {
+            what: "stages",
+            detail: String::new(),
+        };
+        let lengths: Vec<Vec<u64>> = serde_json::from_str(text).map_err(|_| bad())?;
+        if lengths.len() != self.planned.len() {
+            return Err(bad());
+        }
+        for ((p, plan), ls) in self.phases.iter_mut().zip(&self.planned).zip(&lengths) {
+            if ls.len() != plan.stages.len() {
+                return Err(bad());
+            }
+            for ((s, planned), &l) in p.stages.iter_mut().zip(&plan.stages).zip(ls) {
+                if l == 0 || l > planned.steps {
+                    return Err(bad());
+                }
+                s.steps = l;
+            }
+        }
+        self.sync_total();
+        Ok(())
+    }
+
+    /// Ends the stage of phase `pi` that `done` steps fall in, there (`until`).
+    pub fn end_stage_at(&mut self, pi: usize, done: u64) {
+        self.phases[pi].end_stage_at(done);
+        self.sync_total();
+    }
+
+    /// The progress display's total after the stages changed length.
+    pub fn sync_total(&mut self) {
+        self.progress.set_total(phases_total(&self.phases));
     }
 
     /// A checkpoint's position, if it lies in this run's plan: within a phase, or at the
@@ -299,10 +367,17 @@ impl<'a, F: Float> Trainer<'a, F> {
         if self.balanced {
             self.balance_rows.write(&self.dir.balance())?;
         }
+        if let Some(log) = &self.scores {
+            log.table.write(&self.dir.scores())?;
+        }
         self.history.write(&self.dir.history())?;
         let wall = self.earlier_seconds + self.started.elapsed().as_secs_f64();
         let mut labels = BTreeMap::from([
             (WALL_LABEL.to_string(), wall.to_string()),
+            (
+                SCORING_LABEL.to_string(),
+                self.scoring_seconds().to_string(),
+            ),
             (IDENTITY_LABEL.to_string(), self.identity.clone()),
             (
                 HISTORY_LABEL.to_string(),
@@ -316,6 +391,13 @@ impl<'a, F: Float> Trainer<'a, F> {
         if self.balanced {
             let json = serde_json::to_string(&self.balancer).expect("plain data");
             labels.insert(BALANCE_LABEL.to_string(), json);
+        }
+        if self.phases.iter().any(|p| p.until.is_some()) {
+            let lengths: Vec<Vec<u64>> = (self.phases.iter())
+                .map(|p| p.stages.iter().map(|s| s.steps).collect())
+                .collect();
+            let json = serde_json::to_string(&lengths).expect("plain data");
+            labels.insert(STAGES_LABEL.to_string(), json);
         }
         let tally = serde_json::to_string(&self.tally).expect("plain data");
         labels.insert(TALLY_LABEL.to_string(), tally);
@@ -333,10 +415,36 @@ impl<'a, F: Float> Trainer<'a, F> {
         Ok(())
     }
 
+    /// Seconds spent scoring over the whole run (every process of it).
+    fn scoring_seconds(&self) -> f64 {
+        self.earlier_scoring + self.scores.as_ref().map_or(0.0, |s| s.seconds)
+    }
+
+    /// Seconds of training so far over the whole run, scoring's own time left out.
+    fn train_seconds(&self) -> f64 {
+        self.earlier_seconds + self.started.elapsed().as_secs_f64() - self.scoring_seconds()
+    }
+
+    /// A row of `scores.csv` for the state after step `step` of phase `pi`, if the run
+    /// scores and (unless `always`) a row is due there; at most one row per global step.
+    pub fn score(&mut self, pi: usize, step: u64, always: bool) {
+        let done = self.global(Position { phase: pi, step });
+        let seconds = self.train_seconds();
+        let pp = &self.phases[pi];
+        let (name, window) = (&self.m.phases[pp.phase].name, pp.window_at(step));
+        let Some(log) = &mut self.scores else {
+            return;
+        };
+        if (always || log.due(done)) && log.table.last_step() != Some(done) {
+            log.record(&self.net, done, name, window, seconds);
+        }
+    }
+
     /// The end of phase `pi`: its last values shown, and a checkpoint at the next phase's
     /// start carrying Adam's moments (none after L-BFGS).
     pub fn phase_done(&mut self, pi: usize) -> Result<(), TrainError> {
         let m = self.m;
+        self.score(pi, self.phases[pi].steps(), true);
         let phase = &m.phases[self.phases[pi].phase];
         let end = self.global(Position {
             phase: pi,
@@ -421,7 +529,19 @@ impl<'a, F: Float> Trainer<'a, F> {
                 (self.m.phases[p.phase].name.clone(), gemm_label::<F>(mode))
             })
             .collect();
+        let paced = (self.phases.iter().zip(&self.planned))
+            .filter(|(p, _)| p.until.is_some())
+            .map(|(p, plan)| {
+                let steps = (p.stages.iter().zip(&plan.stages))
+                    .map(|(s, c)| [s.steps, c.steps])
+                    .collect();
+                (self.m.phases[p.phase].name.clone(), steps)
+            })
+            .collect();
+        let scoring_seconds = self.scores.is_some().then(|| self.scoring_seconds());
         let summary = Summary {
+            paced,
+            scoring_seconds,
             final_total: self.last_values.iter().sum(),
             final_terms,
             adam_steps: self.tally.adam_steps,

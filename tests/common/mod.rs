@@ -58,6 +58,7 @@ pub fn tiny_settings(spec: &str, seed: u64, sets: &[(&str, &str)]) -> talus::tra
         checkpoint_every: 25,
         diagnostics_every: None,
         keep_checkpoints: false,
+        score_every: None,
     }
 }
 

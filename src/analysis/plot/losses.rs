@@ -16,7 +16,7 @@ use super::layout::{
 use crate::analysis::error::{AnalysisError, check_len};
 
 /// Loss history for figure (c).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct LossHistory {
     /// Optimiser step of each record.
     pub steps: Vec<f64>,
@@ -31,6 +31,11 @@ pub struct LossHistory {
     /// Horizontal reference lines as (value, label), e.g. an accuracy bound: dashed, labelled
     /// at the plot's right end, and always inside the y range.
     pub levels: Vec<(f64, String)>,
+    /// Each term's own x values, when the terms are not sampled at `steps` (runs scored at
+    /// their own wall seconds); empty: every term at `steps`.
+    pub term_x: Vec<Vec<f64>>,
+    /// The x axis's name (empty: "step").
+    pub x_label: String,
 }
 
 /// Figure (c): each loss term against step on a log axis; non-positive or non-finite values
@@ -41,7 +46,18 @@ pub fn plot_losses(
     data: &LossHistory,
 ) -> Result<FigureFiles, AnalysisError> {
     let n = data.steps.len();
-    for (name, v) in &data.terms {
+    if !data.term_x.is_empty() && data.term_x.len() != data.terms.len() {
+        return Err(AnalysisError::PlotInput {
+            figure: "losses",
+            message: format!(
+                "{} x series for {} terms",
+                data.term_x.len(),
+                data.terms.len()
+            ),
+        });
+    }
+    for (i, (name, v)) in data.terms.iter().enumerate() {
+        let n = data.term_x.get(i).map_or(n, Vec::len);
         if v.len() != n {
             return Err(AnalysisError::PlotInput {
                 figure: "losses",
@@ -80,6 +96,7 @@ pub fn plot_losses(
         .steps
         .iter()
         .copied()
+        .chain(data.term_x.iter().flatten().copied())
         .chain(data.phases.iter().map(|p| p.0))
         .collect();
     let s_range = padded_range(&steps, 0.01).ok_or_else(|| no_data("losses"))?;
@@ -180,7 +197,11 @@ impl Draw for Losses<'_> {
             .build_cartesian_2d(self.s_range.clone(), self.y_range.clone().log_scale())?;
         chart
             .configure_mesh()
-            .x_desc("step")
+            .x_desc(if d.x_label.is_empty() {
+                "step"
+            } else {
+                &d.x_label
+            })
             .y_desc(d.y_label.clone())
             .x_label_formatter(&|v| format!("{v:.0}"))
             .y_label_formatter(&|v| format!("{v:.0e}"))
@@ -221,16 +242,17 @@ impl Draw for Losses<'_> {
             ))?;
         }
 
-        let series = |v: &[f64]| -> Vec<Polyline> {
+        let series = |xs: &[f64], v: &[f64]| -> Vec<Polyline> {
             runs(v.len(), |i| {
-                v[i].is_finite() && v[i] > 0.0 && d.steps[i].is_finite()
+                v[i].is_finite() && v[i] > 0.0 && xs[i].is_finite()
             })
             .into_iter()
-            .map(|r| r.map(|i| (d.steps[i], v[i])).collect())
+            .map(|r| r.map(|i| (xs[i], v[i])).collect())
             .collect()
         };
         for (i, (_, v)) in d.terms.iter().enumerate() {
-            for l in strokes(series(v), |p| chart.backend_coord(p)) {
+            let xs = d.term_x.get(i).unwrap_or(&d.steps);
+            for l in strokes(series(xs, v), |p| chart.backend_coord(p)) {
                 chart.draw_series(LineSeries::new(
                     l,
                     PALETTE[i % PALETTE.len()].stroke_width(k.px(2.0)),
@@ -238,7 +260,7 @@ impl Draw for Losses<'_> {
             }
         }
         if let Some(v) = &d.total {
-            for l in strokes(series(v), |p| chart.backend_coord(p)) {
+            for l in strokes(series(&d.steps, v), |p| chart.backend_coord(p)) {
                 chart.draw_series(LineSeries::new(l, BLACK.stroke_width(k.px(3.0))))?;
             }
         }

@@ -4,9 +4,9 @@
 
 use super::Checker;
 use super::settings::{Block, Key, Kind, Positional};
-use crate::spec::ast::{Object, SValue, Span};
+use crate::spec::ast::{Expr, ExprKind, Object, SValue, Span};
 use crate::spec::diag::Diagnostic;
-use crate::spec::model::{Balance, Causal, LossTerm, PointSet};
+use crate::spec::model::{Balance, Causal, LossTerm, Plateau, PointSet};
 
 /// `grad_norm(every = 100, alpha = 0.9)`, all numbers (checked first, see `named_numbers`):
 /// the first mistake ends it.
@@ -17,6 +17,17 @@ const GRAD_NORM: Block = Block::new(
         Key::new("alpha", Kind::Number("`alpha`")).stop(),
     ],
     // `named_numbers` has reported a keyless value before the decoder runs.
+    Positional::Ignored,
+)
+.unknown_stops();
+
+/// `plateau(every = 200, drop = 0.05)`, read like [`GRAD_NORM`].
+const PLATEAU: Block = Block::new(
+    "plateau(...)",
+    &[
+        Key::new("every", Kind::Count("the steps per mean")).stop(),
+        Key::new("drop", Kind::Number("`drop`")).stop(),
+    ],
     Positional::Ignored,
 )
 .unknown_stops();
@@ -174,5 +185,54 @@ impl Checker<'_> {
             return None;
         }
         Some((Balance { every, alpha }, o.span))
+    }
+
+    /// A phase's `until = plateau(every = n, drop = r)`, or `until = end` (every stage
+    /// runs all its steps, as without the setting: how `--set` takes a spec's rule away).
+    pub(super) fn plateau(&mut self, v: &SValue) -> Option<(Plateau, Span)> {
+        let o = match v {
+            SValue::Expr(Expr {
+                kind: ExprKind::Name(n),
+                ..
+            }) if n.text == "end" => return None,
+            SValue::Object(o) if o.name.text == "plateau" => o,
+            other => {
+                self.err(
+                    Diagnostic::error(other.span(), "unknown stopping rule")
+                        .label("expected plateau(every = n, drop = r) or end")
+                        .help("plateau ends a stage once its mean loss over `every` steps falls by less than the fraction `drop`"),
+                );
+                return None;
+            }
+        };
+        self.named_numbers(o, "plateau(every = 200, drop = 0.05)")?;
+        let s = self.settings(&PLATEAU, &o.args);
+        if s.stopped() {
+            return None;
+        }
+        let drop = s.number("drop").zip(s.span("drop"));
+        let (Some(every), Some((drop, drop_span))) = (s.count("every"), drop) else {
+            self.err(
+                Diagnostic::error(o.span, "plateau(...) needs `every` and `drop`")
+                    .label("e.g. plateau(every = 200, drop = 0.05)"),
+            );
+            return None;
+        };
+        if every == 0 {
+            self.err(
+                Diagnostic::error(o.span, "plateau(every = 0)")
+                    .label("a mean needs at least one step"),
+            );
+            return None;
+        }
+        if !(drop > 0.0 && drop < 1.0) {
+            self.err(
+                Diagnostic::error(drop_span, format!("drop = {drop}"))
+                    .label("expected a number in (0, 1)")
+                    .help("drop is the fraction the mean loss must fall by per `every` steps for the stage to go on"),
+            );
+            return None;
+        }
+        Some((Plateau { every, drop }, o.span))
     }
 }

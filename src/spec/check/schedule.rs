@@ -9,7 +9,7 @@ use super::settings::{Block, Entry, Key, Kind, Positional, Settings};
 use super::values::item_spans;
 use crate::spec::ast::{self, SValue, Span};
 use crate::spec::diag::{Diagnostic, suggest};
-use crate::spec::model::{Balance, OperandPrecision, Optimizer, Phase, Windows};
+use crate::spec::model::{Balance, OperandPrecision, Optimizer, Phase, Plateau, Windows};
 
 /// A phase's entries: its optimiser is the one value without a key.
 const PHASE: Block = Block::new(
@@ -23,6 +23,7 @@ const PHASE: Block = Block::new(
         Key::new("warmup", Kind::Steps("the warm-up")),
         Key::new("ramp", Kind::Steps("the window ramp")),
         Key::new("balance", Kind::Custom),
+        Key::new("until", Kind::Custom),
         Key::new("precision", Kind::Word(&["f32", "bf16", "bf16x3"])),
     ],
     Positional::Custom,
@@ -57,6 +58,7 @@ impl<'a> Checker<'a> {
         let mut optimizer_given = false;
         let mut losses: Option<Vec<usize>> = None;
         let mut balance: Option<(Balance, Span)> = None;
+        let mut until: Option<(Plateau, Span)> = None;
         let s = self.settings_with(&PHASE, &p.entries, |this, entry| {
             match entry {
                 Entry::Positional(SValue::Object(o)) => {
@@ -84,7 +86,8 @@ impl<'a> Checker<'a> {
                         losses = Some(idx);
                     }
                 }
-                // `balance`, the other custom key.
+                Entry::Key(k, v) if k.text == "until" => until = this.plateau(v),
+                // `balance`, the last custom key.
                 Entry::Key(_, v) => balance = this.balance(v),
             }
             ControlFlow::Continue(())
@@ -127,6 +130,13 @@ impl<'a> Checker<'a> {
                     .help("the weights an Adam phase balanced carry over to the phases after it"),
             );
         }
+        if let (true, Some((_, sp))) = (lbfgs, until) {
+            self.err(
+                Diagnostic::error(sp, "L-BFGS stops by its own tolerances")
+                    .label("only Adam phases take `until`")
+                    .help("lbfgs(tolerance_grad = ..., tolerance_change = ...) end it early"),
+            );
+        }
         if let (Windows::Fixed(_), Some((n, sp))) = (&windows, ramp)
             && n > 0
         {
@@ -145,6 +155,7 @@ impl<'a> Checker<'a> {
             warmup: warmup.map_or(0, |w| w.0),
             ramp: ramp.map_or(0, |w| w.0),
             balance: balance.map(|b| b.0),
+            until: until.map(|u| u.0),
             precision: s.word("precision").map(|w| match w {
                 "bf16" => OperandPrecision::Bf16,
                 "bf16x3" => OperandPrecision::Bf16x3,

@@ -1,0 +1,65 @@
+//! The sweep's time-to-accuracy figure (`score_every` in a study): each run's held-out
+//! track_err against its training seconds, from its `scores.csv`, one line per run, with
+//! the success bound on track_err drawn across.
+
+use std::path::Path;
+
+use super::tables::Tables;
+use crate::analysis::plot::{Figure, FigureFiles, LossHistory, plot_losses};
+
+/// (training seconds, track_err) of every row of a run's `scores.csv`; none without one.
+fn curve(scores: &Path) -> Option<(Vec<f64>, Vec<f64>)> {
+    let text = std::fs::read_to_string(scores).ok()?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next()?.split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n);
+    let (s, e) = (col("train_seconds")?, col("track_err")?);
+    let mut xs = vec![];
+    let mut ys = vec![];
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |k: usize| f.get(k).and_then(|v| v.parse::<f64>().ok());
+        xs.push(num(s).unwrap_or(f64::NAN));
+        ys.push(num(e).unwrap_or(f64::NAN));
+    }
+    Some((xs, ys))
+}
+
+/// Draws every run that has a `scores.csv` into `<stem>.png/.svg`; `None` if none has.
+pub fn plot(stem: &Path, t: &Tables, bound: Option<f64>) -> Result<Option<FigureFiles>, String> {
+    let one_variant = t.runs.iter().all(|r| r.variant == t.runs[0].variant);
+    let mut data = LossHistory {
+        y_label: "held-out track_err (log)".into(),
+        x_label: "training seconds".into(),
+        levels: bound
+            .map(|b| (b, format!("success: ≤ {b}")))
+            .into_iter()
+            .collect(),
+        ..LossHistory::default()
+    };
+    for r in &t.runs {
+        let Some((xs, ys)) = r
+            .dir
+            .as_ref()
+            .and_then(|d| curve(&Path::new(d).join("scores.csv")))
+        else {
+            continue;
+        };
+        let name = match one_variant {
+            true => format!("seed {}", r.seed),
+            false => format!("{} seed {}", r.variant, r.seed),
+        };
+        data.terms.push((name, ys));
+        data.term_x.push(xs);
+    }
+    if data.terms.is_empty() {
+        return Ok(None);
+    }
+    let fig = Figure::new(format!("Time to accuracy: study `{}`", t.study)).with_caption(format!(
+        "held-out track_err while training (scores.csv) against training seconds, scoring left out; budget {}, {} thread(s) a run",
+        t.budget, t.threads
+    ));
+    plot_losses(stem, &fig, &data)
+        .map(Some)
+        .map_err(|e| e.to_string())
+}
