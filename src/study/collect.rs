@@ -159,17 +159,11 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
 /// success criterion: each bound on a column of the table is judged on the row, the others
 /// on the finished run's values (`r`, which met them all). None without the table.
 fn time_to_success(study: &Study, scores: &std::path::Path, r: &Record) -> Option<f64> {
-    let text = std::fs::read_to_string(scores).ok()?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next()?.split(',').collect();
-    let seconds = header.iter().position(|h| *h == "train_seconds")?;
-    for line in lines {
-        let row: Vec<f64> = line
-            .split(',')
-            .map(|v| v.parse().unwrap_or(f64::NAN))
-            .collect();
+    let (header, rows) = super::tta::scores_table(scores)?;
+    let seconds = header.iter().position(|h| h == "train_seconds")?;
+    for row in rows {
         let met = study.success.bounds.iter().all(|b| {
-            let v = match header.iter().position(|h| *h == b.metric.name()) {
+            let v = match header.iter().position(|h| h == b.metric.name()) {
                 Some(c) => row.get(c).copied().unwrap_or(f64::NAN),
                 None => r.value(b.metric).unwrap_or(f64::NAN),
             };

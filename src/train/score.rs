@@ -27,6 +27,8 @@ pub trait Scorer {
 /// The scorer of a run, its table and its cost.
 pub(super) struct ScoreLog<'s> {
     scorer: &'s mut dyn Scorer,
+    /// How many scores a row has.
+    columns: usize,
     /// Adam steps between rows.
     pub every: u64,
     pub table: History,
@@ -37,11 +39,13 @@ pub(super) struct ScoreLog<'s> {
 impl<'s> ScoreLog<'s> {
     pub fn new(scorer: &'s mut dyn Scorer, every: u64) -> ScoreLog<'s> {
         let mut header = "steps,phase,window,train_seconds".to_string();
-        for name in scorer.names() {
+        let names = scorer.names();
+        for name in &names {
             header.push(',');
-            header.push_str(&name);
+            header.push_str(name);
         }
         ScoreLog {
+            columns: names.len(),
             scorer,
             every: every.max(1),
             table: History::plain(header),
@@ -64,7 +68,7 @@ impl<'s> ScoreLog<'s> {
         train_seconds: f64,
     ) {
         let started = Instant::now();
-        let n = self.scorer.names().len();
+        let n = self.columns;
         let values = match self.scorer.score(&net.cast()) {
             Ok(v) if v.len() == n => v,
             _ => vec![f64::NAN; n],

@@ -429,13 +429,15 @@ impl<'a, F: Float> Trainer<'a, F> {
     /// scores and (unless `always`) a row is due there; at most one row per global step.
     pub fn score(&mut self, pi: usize, step: u64, always: bool) {
         let done = self.global(Position { phase: pi, step });
+        let due = (self.scores.as_ref())
+            .is_some_and(|log| (always || log.due(done)) && log.table.last_step() != Some(done));
+        if !due {
+            return;
+        }
         let seconds = self.train_seconds();
         let pp = &self.phases[pi];
         let (name, window) = (&self.m.phases[pp.phase].name, pp.window_at(step));
-        let Some(log) = &mut self.scores else {
-            return;
-        };
-        if (always || log.due(done)) && log.table.last_step() != Some(done) {
+        if let Some(log) = &mut self.scores {
             log.record(&self.net, done, name, window, seconds);
         }
     }
