@@ -159,7 +159,7 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
 /// success criterion: each bound on a column of the table is judged on the row, the others
 /// on the finished run's values (`r`, which met them all). None without the table.
 fn time_to_success(study: &Study, scores: &std::path::Path, r: &Record) -> Option<f64> {
-    let (header, rows) = super::tta::scores_table(scores)?;
+    let (header, rows) = super::rundir::scores_table(scores)?;
     let seconds = header.iter().position(|h| h == "train_seconds")?;
     for row in rows {
         let met = study.success.bounds.iter().all(|b| {

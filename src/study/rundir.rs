@@ -187,3 +187,19 @@ mod tests {
         let _ = std::fs::remove_file(&d);
     }
 }
+
+/// A run's `scores.csv` as its header and rows of numbers (NaN where a cell is empty or not
+/// a number); none without the file.
+pub fn scores_table(scores: &Path) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
+    let text = std::fs::read_to_string(scores).ok()?;
+    let mut lines = text.lines();
+    let header = lines.next()?.split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    Some((header, rows))
+}

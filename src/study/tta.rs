@@ -7,25 +7,9 @@ use std::path::Path;
 use super::tables::Tables;
 use crate::analysis::plot::{Figure, FigureFiles, LossHistory, plot_losses};
 
-/// A run's `scores.csv` as its header and rows of numbers (NaN where a cell is empty or not
-/// a number); none without the file.
-pub(super) fn scores_table(scores: &Path) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(scores).ok()?;
-    let mut lines = text.lines();
-    let header = lines.next()?.split(',').map(String::from).collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|v| v.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    Some((header, rows))
-}
-
 /// (training seconds, track_err) of every row of a run's `scores.csv`; none without one.
 fn curve(scores: &Path) -> Option<(Vec<f64>, Vec<f64>)> {
-    let (header, rows) = scores_table(scores)?;
+    let (header, rows) = super::rundir::scores_table(scores)?;
     let col = |n: &str| header.iter().position(|h| h == n);
     let (s, e) = (col("train_seconds")?, col("track_err")?);
     let cell = |r: &Vec<f64>, k: usize| r.get(k).copied().unwrap_or(f64::NAN);
