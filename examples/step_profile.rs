@@ -18,8 +18,9 @@ use std::path::Path;
 use std::time::Instant;
 use talus::compile::Program;
 use talus::exec::Net;
-use talus::spec::overrides::{Override, load_with_base};
-use talus::train::step::LossRunner;
+use talus::lang::overrides::Override;
+use talus::load::load_with_base;
+use talus::train::phases::step::LossRunner;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

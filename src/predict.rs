@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 
 use crate::analysis::{tensor_grid, uniform_grid};
 use crate::compile::CompileError;
-use crate::spec::data::{DataError, Table};
-use crate::spec::overrides::extra_field_name;
+use crate::lang::data::{DataError, Table};
+use crate::lang::overrides::extra_field_name;
 use crate::trained::{RunLoadError, TrainedRun};
 
 /// Most points one prediction evaluates: a CSV of this many rows is already hundreds of MB.
@@ -202,7 +202,7 @@ pub fn predict(dir: &Path, points: &Points, fields: &[String]) -> Result<Predict
 }
 
 /// The points as one column per coordinate of the model, in the model's order.
-fn coordinates(m: &crate::spec::Model, points: &Points) -> Result<Vec<Vec<f64>>, PredictError> {
+fn coordinates(m: &crate::lang::Model, points: &Points) -> Result<Vec<Vec<f64>>, PredictError> {
     let all = m
         .coords
         .iter()

@@ -10,9 +10,11 @@ use crate::compile::{CompileError, TermProgram, net_config};
 use crate::exec::loss::{TermBatch, TermEngine};
 use crate::exec::{Float, Net, NetError};
 use crate::expr::Id;
+use crate::lang::Model;
+use crate::lang::model::DomainShapeError;
 use crate::load::load_with_fields;
-use crate::spec::Model;
-use crate::train::checkpoint::{self, CheckpointError};
+use crate::train::record::checkpoint::{self, CheckpointError};
+use crate::train::record::run_dir::RunDir;
 use crate::train::run::{Precision, Settings};
 
 /// Why a run directory cannot be read back.
@@ -48,6 +50,17 @@ pub enum RunLoadError {
     Net(#[from] NetError),
 }
 
+/// Why a field of a run cannot be sampled.
+#[derive(Debug, thiserror::Error)]
+pub enum FieldError {
+    /// The domain is not one space coordinate and time (sampling on a grid of x at a time).
+    #[error("cannot evaluate: {0}")]
+    Domain(#[from] DomainShapeError),
+    /// The field does not compile.
+    #[error("cannot evaluate: {0}")]
+    Compile(#[from] CompileError),
+}
+
 /// A run directory, loaded.
 pub struct TrainedRun {
     /// The model as run (the run's own copy of the spec, with its overrides).
@@ -81,31 +94,26 @@ impl TrainedRun {
     }
 
     /// [`TrainedRun::load`], with the model given one more field per expression of `fields`
-    /// (named by `spec::overrides::extra_field_name`).
+    /// (named by `lang::overrides::extra_field_name`).
     pub fn load_with_fields(dir: &Path, fields: &[String]) -> Result<TrainedRun, RunLoadError> {
-        let text = std::fs::read_to_string(dir.join("settings.json")).map_err(|source| {
-            RunLoadError::NotARun {
+        let files = RunDir::existing(dir);
+        let text =
+            std::fs::read_to_string(files.settings()).map_err(|source| RunLoadError::NotARun {
                 dir: dir.to_path_buf(),
                 source,
-            }
-        })?;
+            })?;
         let settings: Settings =
             serde_json::from_str(&text).map_err(|source| RunLoadError::BadSettings {
                 dir: dir.to_path_buf(),
                 source,
             })?;
         let overrides = settings.overrides();
-        let (model, _, _) = load_with_fields(
-            &dir.join("spec.pinn"),
-            &settings.spec_dir,
-            &overrides,
-            fields,
-        )
-        .map_err(|e| match fields {
-            [] => RunLoadError::Spec(e.render()),
-            _ => RunLoadError::Fields(e.render()),
-        })?;
-        let ck = dir.join("checkpoint.json");
+        let (model, _, _) = load_with_fields(&files.spec(), &settings.spec_dir, &overrides, fields)
+            .map_err(|e| match fields {
+                [] => RunLoadError::Spec(e.render()),
+                _ => RunLoadError::Fields(e.render()),
+            })?;
+        let ck = files.checkpoint();
         let net = if settings.precision == Precision::F64 {
             read_params::<f64>(&ck, &model)?
         } else {
@@ -115,7 +123,7 @@ impl TrainedRun {
             model,
             settings,
             net,
-            finished: dir.join("summary.json").exists(),
+            finished: files.summary().exists(),
             programs: ProgramCache::default(),
         })
     }
@@ -166,12 +174,11 @@ impl TrainedRun {
         field: Id,
         xs: &[f64],
         t: f64,
-    ) -> Result<Vec<f64>, String> {
+    ) -> Result<Vec<f64>, FieldError> {
         let (space, time) = self.model.space_time()?;
         let mut coords = vec![vec![]; 2];
         coords[space] = xs.to_vec();
         coords[time] = vec![t; xs.len()];
-        self.field_at(name, field, &coords)
-            .map_err(|e| format!("cannot evaluate: {e}"))
+        Ok(self.field_at(name, field, &coords)?)
     }
 }

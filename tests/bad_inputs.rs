@@ -36,10 +36,10 @@ fn run(args: &[&str], dir: &Path) -> (i32, String) {
     assert_ne!(code, 101, "{args:?} panicked");
     // The directory, and the thread limit (four per core of the machine), are not the
     // snapshot's to know.
-    let limit = format!("from 1 to {}", talus::exec::team::thread_limit());
+    let limit = format!("at most {} ", talus::exec::team::thread_limit());
     let err = String::from_utf8_lossy(&out.stderr)
         .replace(&dir.display().to_string(), "DIR")
-        .replace(&limit, "from 1 to LIMIT");
+        .replace(&limit, "at most LIMIT ");
     (code, format!("exit {code}\n{err}"))
 }
 

@@ -391,7 +391,10 @@ fn an_absurd_thread_count_is_refused_before_the_run() {
         dir.to_str().unwrap(),
     ]);
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("--threads must be from 1 to"), "{err}");
+    assert!(
+        err.contains("--threads 100000000 is more than a run may start here"),
+        "{err}"
+    );
     assert!(!dir.exists());
 }
 

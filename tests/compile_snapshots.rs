@@ -7,8 +7,8 @@ use talus::compile::jets_read;
 use talus::compile::report::{Format, compile_report};
 use talus::expr::Deriv;
 
-fn reference() -> talus::spec::Model {
-    let (m, _, _) = talus::spec::load(Path::new("specs/savage_hutter_curved.pinn"))
+fn reference() -> talus::lang::Model {
+    let (m, _, _) = talus::load::load(Path::new("specs/savage_hutter_curved.pinn"))
         .map_err(|e| e.render())
         .expect("the reference spec checks");
     m
@@ -48,7 +48,7 @@ fn savage_hutter_needs_first_order_jets_only() {
 
 #[test]
 fn savage_hutter_check_summary() {
-    insta::assert_snapshot!(talus::spec::summary::summary(&reference()));
+    insta::assert_snapshot!(talus::lang::summary::summary(&reference()));
 }
 
 /// The program the engine runs, read against the spec: every term's sites and the jets

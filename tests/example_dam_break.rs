@@ -18,9 +18,9 @@ use std::path::PathBuf;
 mod common;
 
 use talus::fv::{SolverConfig, simulate};
+use talus::lang::Source;
+use talus::lang::diag::render_all;
 use talus::load::check_source;
-use talus::spec::Source;
-use talus::spec::diag::render_all;
 
 const SPEC: &str = "specs/examples/dam_break.pinn";
 const SMOOTH_DAM: &str = "h0(x) = 1 - sigmoid(40 * (x - 5))";
@@ -70,7 +70,7 @@ fn stoker(hr: f64) -> impl Fn(f64, f64) -> f64 {
 }
 
 /// The example spec with its dam replaced by `dam`, loaded and checked.
-fn spec_with(dam: &str) -> talus::spec::Model {
+fn spec_with(dam: &str) -> talus::lang::Model {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(root.join(SPEC)).unwrap();
     assert!(text.contains(SMOOTH_DAM));

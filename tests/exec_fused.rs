@@ -11,8 +11,8 @@ use faer::Par;
 use talus::compile::{TermProgram, net_config};
 use talus::exec::loss::{FusedTerms, TermBatch, TermEngine};
 use talus::exec::{Float, Net};
-use talus::spec::Model;
-use talus::train::sample::sample_term;
+use talus::lang::Model;
+use talus::train::phases::sample::sample_term;
 
 /// A small deterministic generator for test points (independent of the crate's RNG).
 fn lcg(seed: u64) -> impl FnMut() -> f64 {

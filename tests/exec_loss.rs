@@ -8,7 +8,8 @@ use faer::Par;
 use talus::compile::{TermProgram, net_config};
 use talus::exec::loss::{TermBatch, TermEngine};
 use talus::exec::{Float, Net};
-use talus::spec::{Model, Source, check_source};
+use talus::lang::{Model, Source};
+use talus::load::check_source;
 
 const T_MAX: f64 = 14.0;
 
@@ -33,7 +34,7 @@ fn small_model_edited(edit: impl Fn(String) -> String) -> Model {
         .replace("t = [1.7, 5.1, 8.5, 11.8]", "t = [1.7]");
     let src = Source::new("small.pinn", text);
     let (m, d) = check_source(&src, Path::new("specs"));
-    m.unwrap_or_else(|| panic!("{}", talus::spec::diag::render_all(&d, &src)))
+    m.unwrap_or_else(|| panic!("{}", talus::lang::diag::render_all(&d, &src)))
 }
 
 fn term(m: &Model, name: &str) -> usize {

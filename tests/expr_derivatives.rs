@@ -79,7 +79,7 @@ const LEAF_TABLE: &[(&str, &str)] = &[
     ),
 ];
 
-fn lowered(expr: &str) -> (talus::spec::Model, talus::expr::Id, talus::expr::Id) {
+fn lowered(expr: &str) -> (talus::lang::Model, talus::expr::Id, talus::expr::Id) {
     let m = common::model_with(&format!("f = {expr}\ndf = dx(f)"));
     let f = m.field("f").expect("f");
     let df = m.field("df").expect("df");

@@ -5,7 +5,7 @@ use std::path::Path;
 
 #[test]
 fn shipped_twin_record_is_reproduced_by_the_reference_solver() {
-    let (m, _, _) = talus::spec::load(Path::new("specs/savage_hutter_curved.pinn"))
+    let (m, _, _) = talus::load::load(Path::new("specs/savage_hutter_curved.pinn"))
         .map_err(|e| e.render())
         .unwrap();
     let shipped = std::fs::read_to_string("data/exp73_twin.csv").unwrap();

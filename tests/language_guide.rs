@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use talus::spec::Source;
+use talus::lang::Source;
 
 const GUIDE: &str = include_str!("../docs/language.md");
 
@@ -32,12 +32,12 @@ fn every_example_parses() {
     let blocks = pinn_blocks();
     assert!(blocks.len() >= 18, "only {} examples found", blocks.len());
     for (line, text) in &blocks {
-        if let Err(d) = talus::spec::parse::parse(text) {
+        if let Err(d) = talus::lang::parse::parse(text) {
             let src = Source::new(
                 format!("docs/language.md block at line {line}"),
                 text.clone(),
             );
-            panic!("{}", talus::spec::diag::render_all(&[d], &src));
+            panic!("{}", talus::lang::diag::render_all(&[d], &src));
         }
     }
 }
@@ -59,7 +59,7 @@ fn the_complete_specs_check_and_compile() {
     for (line, text) in complete {
         let src = Source::new(format!("docs/language.md:{line}"), text);
         let (model, diags) = talus::load::check_source(&src, Path::new("specs"));
-        let rendered = talus::spec::diag::render_all(&diags, &src);
+        let rendered = talus::lang::diag::render_all(&diags, &src);
         let model = model.unwrap_or_else(|| panic!("{rendered}"));
         assert!(diags.is_empty(), "warnings in a guide example:\n{rendered}");
         talus::compile::Program::from_model(&model).expect("compiles");

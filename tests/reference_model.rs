@@ -4,9 +4,9 @@
 
 use std::path::PathBuf;
 
+use talus::lang::Source;
+use talus::lang::diag::render_all;
 use talus::load::check_source;
-use talus::spec::Source;
-use talus::spec::diag::render_all;
 
 const SPEC: &str = "specs/savage_hutter_curved.pinn";
 const MASS: &str = "equation mass:     dt(h) + dx(h * u) = 0";
@@ -18,7 +18,7 @@ fn root() -> PathBuf {
 }
 
 /// The reference spec with `from` replaced by `to` (which must occur), checked.
-fn edited(from: &str, to: &str) -> (Option<talus::spec::Model>, String) {
+fn edited(from: &str, to: &str) -> (Option<talus::lang::Model>, String) {
     let text = std::fs::read_to_string(root().join(SPEC)).unwrap();
     assert!(
         text.contains(from),
@@ -172,7 +172,7 @@ evaluate {
 }
 
 /// The dam-break example with `from` replaced by `to`, checked.
-fn dam_break_edited(from: &str, to: &str) -> (Option<talus::spec::Model>, String) {
+fn dam_break_edited(from: &str, to: &str) -> (Option<talus::lang::Model>, String) {
     let path = "specs/examples/dam_break.pinn";
     let text = std::fs::read_to_string(root().join(path)).unwrap();
     assert!(text.contains(from), "the example no longer says {from:?}");

@@ -7,9 +7,9 @@
 
 use std::path::PathBuf;
 
+use talus::lang::Source;
+use talus::lang::diag::render_all;
 use talus::load::check_source;
-use talus::spec::Source;
-use talus::spec::diag::render_all;
 
 const DIR: &str = "tests/bad_specs";
 
@@ -472,7 +472,7 @@ fn suggestions_keep_arity_and_kind() {
         let src = Source::new("s.pinn", text);
         let (model, diags) = check_source(&src, std::path::Path::new("."));
         assert!(model.is_none());
-        let rendered = talus::spec::diag::render_all(&diags, &src);
+        let rendered = talus::lang::diag::render_all(&diags, &src);
         assert!(rendered.contains(help), "{line}: {rendered}");
     }
 }
@@ -509,7 +509,7 @@ fn newcomer_mistakes_point_at_themselves() {
         let src = Source::new("s.pinn", format!("{head}{rest}"));
         let (model, diags) = check_source(&src, std::path::Path::new("."));
         assert!(model.is_none());
-        let rendered = talus::spec::diag::render_all(&diags, &src);
+        let rendered = talus::lang::diag::render_all(&diags, &src);
         assert!(
             rendered.contains(at) && rendered.contains(message),
             "{rest}: {rendered}"
@@ -527,9 +527,9 @@ fn a_byte_order_mark_is_accepted() {
     assert!(
         model.is_some(),
         "{}",
-        talus::spec::diag::render_all(&diags, &src)
+        talus::lang::diag::render_all(&diags, &src)
     );
-    let table = talus::spec::data::Table::parse("bom.csv", "\u{feff}t,x_front\n1,2\n").unwrap();
+    let table = talus::lang::data::Table::parse("bom.csv", "\u{feff}t,x_front\n1,2\n").unwrap();
     assert_eq!(table.columns, ["t", "x_front"]);
     assert_eq!(table.rows, [vec![1.0, 2.0]]);
 }

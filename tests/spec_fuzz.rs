@@ -12,9 +12,9 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
+use talus::lang::Source;
+use talus::lang::diag::render_all;
 use talus::load::check_source;
-use talus::spec::Source;
-use talus::spec::diag::render_all;
 
 fn specs_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("specs")
@@ -289,7 +289,7 @@ fn mutations_of_the_reference_spec_never_panic() {
         for m in &ms {
             text = apply(&text, m);
         }
-        if talus::spec::parse::parse(&text).is_ok() {
+        if talus::lang::parse::parse(&text).is_ok() {
             PARSED.fetch_add(1, Relaxed);
         }
         if front_end_holds(&text) {

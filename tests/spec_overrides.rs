@@ -3,10 +3,11 @@
 use std::path::Path;
 
 use talus::expr::print::plain;
-use talus::spec::model::{LrSchedule, Optimizer, PointSet, Windows};
-use talus::spec::overrides::{Override, load_with};
+use talus::lang::model::{LrSchedule, Optimiser, PointSet, Windows};
+use talus::lang::overrides::Override;
+use talus::load::load_with;
 
-fn load(sets: &[&str]) -> Result<talus::spec::Model, String> {
+fn load(sets: &[&str]) -> Result<talus::lang::Model, String> {
     let o: Vec<Override> = sets.iter().map(|s| Override::parse(s).unwrap()).collect();
     load_with(Path::new("specs/savage_hutter_curved.pinn"), &o)
         .map(|(m, _, _)| m)
@@ -35,7 +36,7 @@ fn overrides_reach_every_kind_of_setting() {
     assert_eq!(cur.windows, Windows::Stages(vec![(1.0, 5), (14.0, 5)]));
     let anneal = m.phases.iter().find(|p| p.name == "anneal").unwrap();
     assert!(
-        matches!(anneal.optimizer, Optimizer::Adam { lr: LrSchedule::Cosine { from, to }, .. } if from == 1e-2 && to == 1e-4)
+        matches!(anneal.optimiser, Optimiser::Adam { lr: LrSchedule::Cosine { from, to }, .. } if from == 1e-2 && to == 1e-4)
     );
     assert_eq!(m.network.hidden, vec![16, 16]);
     let data = m.losses.iter().find(|t| t.name == "data").unwrap();
@@ -90,8 +91,8 @@ fn a_warm_up_is_a_step_count_of_an_adam_phase() {
 fn gradient_clipping_is_a_positive_norm_of_an_adam_optimiser() {
     let m = load(&["curriculum.clip=10"]).unwrap();
     let p = m.phases.iter().find(|p| p.name == "curriculum").unwrap();
-    assert!(matches!(p.optimizer, Optimizer::Adam { clip: Some(c), .. } if c == 10.0));
-    let summary = talus::spec::summary::summary(&m);
+    assert!(matches!(p.optimiser, Optimiser::Adam { clip: Some(c), .. } if c == 10.0));
+    let summary = talus::lang::summary::summary(&m);
     assert!(summary.contains("clip 10"), "{summary}");
     for bad in ["curriculum.clip=0", "curriculum.clip=-1"] {
         let err = load(&[bad]).unwrap_err();

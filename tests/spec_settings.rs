@@ -13,9 +13,9 @@
 
 use std::path::PathBuf;
 
+use talus::lang::Source;
+use talus::lang::diag::render_all;
 use talus::load::check_source;
-use talus::spec::Source;
-use talus::spec::diag::render_all;
 
 const HEAD: &str = "domain x in [0, 1], time t in [0, 1]\n";
 const NET: &str = "network (x, t) -> (u): mlp(hidden = [4])\n";

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use talus::spec::diag::{Source, render_all};
+use talus::lang::diag::{Source, render_all};
 use talus::study::file::{Study, StudyError, load};
 use talus::study::metric::Metric;
 use talus::study::plan::{VariantPlan, plan};
@@ -181,7 +181,7 @@ fn only_selects_variants_but_directories_keep_their_owner() {
     let p = plan(s.clone(), Path::new("/r"), &["same".into()]).unwrap();
     assert!(p.runs.iter().all(|r| r.dir.starts_with("/r/ok/reference")));
     let e = plan(s, Path::new("/r"), &["nope".into()]).unwrap_err();
-    assert!(e.contains("no variant `nope`"), "{e}");
+    assert!(e.to_string().contains("no variant `nope`"), "{e}");
 }
 
 #[test]

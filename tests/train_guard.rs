@@ -21,9 +21,8 @@ fn settings(spec: &str, sets: &[(&str, &str)]) -> Settings {
 }
 
 fn run(s: &Settings, out: &Path) -> Result<Summary, TrainError> {
-    let (m, _, _) =
-        talus::spec::overrides::load_with_base(Path::new(&s.spec), &s.spec_dir, &s.overrides())
-            .unwrap_or_else(|e| panic!("{}", e.render()));
+    let (m, _, _) = talus::load::load_with_base(Path::new(&s.spec), &s.spec_dir, &s.overrides())
+        .unwrap_or_else(|e| panic!("{}", e.render()));
     let text = std::fs::read_to_string(&s.spec).unwrap();
     train::<f64>(&m, s, &text, out, opts(false))
 }
@@ -153,12 +152,9 @@ fn an_exhausted_guard_told_to_stop_ends_the_run_in_its_last_good_state() {
     // with a guard that holds, stopped after step 20.
     let at20 = tmp("stops-at-20");
     let holds = settings("tiny_guard.pinn", &[]);
-    let (m, _, _) = talus::spec::overrides::load_with_base(
-        Path::new(&holds.spec),
-        &holds.spec_dir,
-        &holds.overrides(),
-    )
-    .unwrap_or_else(|e| panic!("{}", e.render()));
+    let (m, _, _) =
+        talus::load::load_with_base(Path::new(&holds.spec), &holds.spec_dir, &holds.overrides())
+            .unwrap_or_else(|e| panic!("{}", e.render()));
     let text = std::fs::read_to_string(&holds.spec).unwrap();
     let stop = TrainOptions {
         resume: false,
@@ -177,9 +173,8 @@ fn an_exhausted_guard_told_to_stop_ends_the_run_in_its_last_good_state() {
     assert_eq!(params(&out), params(&at20));
     // Killed before its summary, the run resumes straight to the same summary.
     std::fs::remove_file(out.join("summary.json")).unwrap();
-    let (m, _, _) =
-        talus::spec::overrides::load_with_base(Path::new(&s.spec), &s.spec_dir, &s.overrides())
-            .unwrap_or_else(|e| panic!("{}", e.render()));
+    let (m, _, _) = talus::load::load_with_base(Path::new(&s.spec), &s.spec_dir, &s.overrides())
+        .unwrap_or_else(|e| panic!("{}", e.render()));
     let text = std::fs::read_to_string(&s.spec).unwrap();
     let again = train::<f64>(&m, &s, &text, &out, opts(true)).unwrap();
     assert_eq!(again.stopped_by_guard, Some(20));

@@ -6,12 +6,14 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use talus::train::adam::{Adam, AdamConfig, AdamState};
-use talus::train::atomic::{write_atomic, write_atomic_with};
-use talus::train::checkpoint::{self, Checkpoint, CheckpointError, OptimiserState, Position};
-use talus::train::export::{Tensor, write_safetensors};
-use talus::train::lbfgs::{Lbfgs, LbfgsConfig};
-use talus::train::rng::{RngState, TrainRng};
+use talus::atomic::{write_atomic, write_atomic_with};
+use talus::train::optim::adam::{Adam, AdamConfig, AdamState};
+use talus::train::optim::lbfgs::{Lbfgs, LbfgsConfig};
+use talus::train::record::checkpoint::{
+    self, Checkpoint, CheckpointError, OptimiserState, Position,
+};
+use talus::train::record::export::{Tensor, write_safetensors};
+use talus::train::record::rng::{RngState, TrainRng};
 
 fn scratch(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("train_io-{name}"));
@@ -452,19 +454,28 @@ fn safetensors_export_parses_back_by_hand() {
     assert_eq!(header["__metadata__"]["activation"], "tanh");
     assert_eq!(header["__metadata__"]["format"], "pt");
     assert_eq!(header.as_object().unwrap().len(), 4);
-    let mut end = 0;
-    for (name, shape, values) in [
+    let expected = [
         ("layers.0.weight", vec![3, 2], &w),
         ("layers.0.bias", vec![3], &b),
         ("scale", vec![], &out),
-    ] {
+    ];
+    // The file orders tensors as the writer likes (the safetensors crate: by dtype, then
+    // name); they must tile the data bytes with no gap, in the order of their offsets.
+    let offsets = |name: &str| {
         let t = &header[name];
-        assert_eq!(t["dtype"], "F32");
-        assert_eq!(t["shape"], serde_json::json!(shape));
-        let (lo, hi) = (
+        (
             t["data_offsets"][0].as_u64().unwrap() as usize,
             t["data_offsets"][1].as_u64().unwrap() as usize,
-        );
+        )
+    };
+    let mut in_file: Vec<_> = expected.iter().collect();
+    in_file.sort_by_key(|(name, _, _)| offsets(name).0);
+    let mut end = 0;
+    for (name, shape, values) in in_file {
+        let t = &header[*name];
+        assert_eq!(t["dtype"], "F32");
+        assert_eq!(t["shape"], serde_json::json!(shape));
+        let (lo, hi) = offsets(name);
         assert_eq!(lo, end, "tensors are contiguous");
         assert_eq!(hi - lo, 4 * values.len());
         let got: Vec<u32> = data[lo..hi]
@@ -473,6 +484,22 @@ fn safetensors_export_parses_back_by_hand() {
             .collect();
         assert_eq!(got, values.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
         end = hi;
+    }
+    // The safetensors project's own reader agrees.
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    for (name, shape, values) in &expected {
+        let v = st.tensor(name).unwrap();
+        assert_eq!(v.dtype(), safetensors::Dtype::F32);
+        assert_eq!(v.shape(), &shape[..]);
+        let got: Vec<f32> = (v.data().chunks(4))
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        assert_eq!(got.len(), values.len());
+        assert!(
+            got.iter()
+                .zip(values.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
     }
     assert_eq!(end, data.len(), "no bytes after the last tensor");
 

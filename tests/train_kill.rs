@@ -287,7 +287,7 @@ fn a_stop_does_not_wait_for_a_long_step() {
     let words: Vec<u64> = (c["rng"]["words"].as_array().unwrap().iter())
         .map(|w| w.as_u64().unwrap())
         .collect();
-    let fresh = talus::train::rng::TrainRng::from_seed(0)
+    let fresh = talus::train::record::rng::TrainRng::from_seed(0)
         .state()
         .words
         .to_vec();

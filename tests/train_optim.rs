@@ -4,9 +4,10 @@
 //! reason provoked on purpose.
 
 use talus::exec::Float;
-use talus::train::adam::{Adam, AdamConfig};
-use talus::train::lbfgs::{Lbfgs, LbfgsConfig, LbfgsState, StopReason};
-use talus::train::schedule::Schedule;
+use talus::lang::model::LrSchedule;
+use talus::train::optim::adam::{Adam, AdamConfig};
+use talus::train::optim::lbfgs::{Lbfgs, LbfgsConfig, LbfgsState, StopReason};
+use talus::train::optim::schedule::lr_at;
 
 // ---------------------------------------------------------------- Adam
 
@@ -122,29 +123,53 @@ fn adam_rejects_out_of_range_settings() {
 
 #[test]
 fn cosine_annealing_at_endpoints_midpoint_and_quarter() {
-    let s = Schedule::cosine(1e-2, 1e-4, 8000).unwrap();
-    assert_eq!(s.lr(0), 1e-2);
-    assert!((s.lr(8000) - 1e-4).abs() < 1e-18);
-    assert!((s.lr(4000) - 0.5 * (1e-2 + 1e-4)).abs() < 1e-17);
+    let s = LrSchedule::Cosine {
+        from: 1e-2,
+        to: 1e-4,
+    };
+    let lr = |t| lr_at(&s, t, 8000);
+    assert_eq!(lr(0), 1e-2);
+    assert!((lr(8000) - 1e-4).abs() < 1e-18);
+    assert!((lr(4000) - 0.5 * (1e-2 + 1e-4)).abs() < 1e-17);
     // cos(π/4) = √2/2.
     let quarter = 1e-4 + 0.5 * (1e-2 - 1e-4) * (1.0 + 0.5f64.sqrt());
-    assert!((s.lr(2000) - quarter).abs() < 1e-17);
+    assert!((lr(2000) - quarter).abs() < 1e-17);
     // Monotone on [0, T]; the last step of a T-step phase is just above lr_min.
-    assert!((0..8000).all(|t| s.lr(t + 1) < s.lr(t)));
-    assert!(s.lr(7999) > 1e-4 && s.lr(7999) < 1e-4 + 1e-9);
+    assert!((0..8000).all(|t| lr(t + 1) < lr(t)));
+    assert!(lr(7999) > 1e-4 && lr(7999) < 1e-4 + 1e-9);
     // PyTorch's closed form is periodic: at 2T it is back at lr0.
-    assert!((s.lr(16000) - 1e-2).abs() < 1e-17);
+    assert!((lr(16000) - 1e-2).abs() < 1e-17);
     // Annealing to zero reaches exactly zero, since cos π is exactly −1 in f64.
-    assert_eq!(Schedule::cosine(1e-3, 0.0, 10).unwrap().lr(10), 0.0);
+    let to_zero = LrSchedule::Cosine {
+        from: 1e-3,
+        to: 0.0,
+    };
+    assert_eq!(lr_at(&to_zero, 10, 10), 0.0);
 }
 
 #[test]
 fn constant_schedule_and_invalid_schedules() {
-    let s = Schedule::constant(3e-4).unwrap();
-    assert!([0, 1, 1_000_000].iter().all(|&t| s.lr(t) == 3e-4));
-    assert!(Schedule::cosine(1e-3, 0.0, 0).is_err());
-    assert!(Schedule::constant(-1.0).is_err());
-    assert!(Schedule::cosine(f64::INFINITY, 0.0, 5).is_err());
+    let s = LrSchedule::Constant(3e-4);
+    assert!([0, 1, 1_000_000].iter().all(|&t| lr_at(&s, t, 10) == 3e-4));
+    // Rates outside their domain are the spec check's to refuse.
+    let check = |lr: &str| {
+        let src = talus::lang::Source::new(
+            "t.pinn",
+            format!(
+                "domain x in [0, 1]\nnetwork (x) -> (u): mlp(hidden = [4])\nloss fit on interior(10): u^2\ntrain {{ phase a: adam(steps = 10, lr = {lr}) }}\n"
+            ),
+        );
+        talus::load::check_source(&src, std::path::Path::new("."))
+    };
+    assert!(check("cosine(1e-3, 0)").0.is_some());
+    for bad in ["-1", "cosine(-1e-3, 0)", "cosine(1e-3, -1)", "0"] {
+        let (model, diags) = check(bad);
+        assert!(model.is_none(), "lr = {bad} accepted");
+        assert!(
+            diags.iter().any(|d| d.message.contains("learning rate")),
+            "lr = {bad}: {diags:?}"
+        );
+    }
 }
 
 // ---------------------------------------------------------------- L-BFGS problems

@@ -29,7 +29,7 @@ fn run(s: &Settings, out: &Path, opts: TrainOptions) -> Summary {
     } else {
         PathBuf::from(&s.spec)
     };
-    let (m, _, _) = talus::spec::overrides::load_with_base(&spec, &s.spec_dir, &o)
+    let (m, _, _) = talus::load::load_with_base(&spec, &s.spec_dir, &o)
         .unwrap_or_else(|e| panic!("{}", e.render()));
     let text = std::fs::read_to_string(&spec).unwrap();
     train::<f64>(&m, s, &text, out, opts).unwrap()
@@ -117,7 +117,7 @@ fn a_paced_run_resumed_ends_as_the_uninterrupted_one() {
         stop_after: Some(20 + a.paced["stages"][0][0] + 3),
     };
     let o = s.overrides();
-    let (m, _, _) = talus::spec::overrides::load_with(Path::new(&s.spec), &o).unwrap();
+    let (m, _, _) = talus::load::load_with(Path::new(&s.spec), &o).unwrap();
     let text = std::fs::read_to_string(&s.spec).unwrap();
     assert!(train::<f64>(&m, &s, &text, &split, stop).is_err());
     let resume = TrainOptions {

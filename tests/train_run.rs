@@ -6,7 +6,8 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use talus::spec::overrides::{Override, load_with};
+use talus::lang::overrides::Override;
+use talus::load::load_with;
 use talus::train::run::{Settings, TrainError, TrainOptions, train};
 
 fn tmp(name: &str) -> PathBuf {
@@ -26,7 +27,7 @@ fn run(s: &Settings, out: &Path, resume: bool) -> Result<talus::train::run::Summ
     } else {
         PathBuf::from(&s.spec)
     };
-    let (m, _, _) = talus::spec::overrides::load_with_base(&spec, &s.spec_dir, &o)
+    let (m, _, _) = talus::load::load_with_base(&spec, &s.spec_dir, &o)
         .unwrap_or_else(|e| panic!("{}", e.render()));
     let text = std::fs::read_to_string(&spec).unwrap();
     train::<f64>(&m, s, &text, out, opts(resume))
@@ -184,7 +185,7 @@ fn a_checkpoint_of_another_run_or_not_finite_is_refused() {
     run(&s, &mine, true).unwrap();
 }
 
-fn load(s: &Settings) -> talus::spec::Model {
+fn load(s: &Settings) -> talus::lang::Model {
     let o = s.overrides();
     load_with(Path::new(&s.spec), &o)
         .map_err(|e| e.render())
@@ -229,8 +230,7 @@ fn bad_input_leaves_no_output_directory() {
     // Data path resolves against a directory without the CSV: the checker warns, the
     // trainer refuses before creating anything.
     let o: Vec<Override> = vec![];
-    let (m, _, _) =
-        talus::spec::overrides::load_with_base(Path::new(&s.spec), &s.spec_dir, &o).unwrap();
+    let (m, _, _) = talus::load::load_with_base(Path::new(&s.spec), &s.spec_dir, &o).unwrap();
     let r = train::<f64>(&m, &s, &spec_text(), &out, opts(false));
     match r {
         Err(e @ TrainError::Sample(_)) => {
@@ -429,8 +429,8 @@ fn diagnostics_record_gradient_norms_and_change_nothing_of_the_run() {
 fn term_gradient_norms_match_finite_differences_of_each_term() {
     use talus::compile::net_config;
     use talus::exec::Net;
-    use talus::train::rng::TrainRng;
-    use talus::train::step::LossRunner;
+    use talus::train::phases::step::LossRunner;
+    use talus::train::record::rng::TrainRng;
     let m = load(&settings(0, &[]));
     let net: Net<f64> = Net::new(net_config(&m), 4).unwrap();
     let mut runner = LossRunner::<f64>::new(

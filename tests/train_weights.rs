@@ -7,9 +7,9 @@ use faer::Par;
 use talus::compile::{TermProgram, net_config};
 use talus::exec::Net;
 use talus::exec::loss::{TermBatch, TermEngine};
-use talus::train::rng::TrainRng;
-use talus::train::sample::sample_term;
-use talus::train::step::LossRunner;
+use talus::train::phases::sample::sample_term;
+use talus::train::phases::step::LossRunner;
+use talus::train::record::rng::TrainRng;
 
 const SPEC: &str = "domain x in [0, 2], time t in [0, 1]\n\
     network (x, t) -> (u): mlp(hidden = [6, 6], activation = tanh, init = xavier)\n\
@@ -144,7 +144,7 @@ use talus::train::run::{Settings, TrainError, TrainOptions, train};
 #[test]
 fn balanced_total_and_gradient_are_the_weighted_sums_of_the_terms() {
     // tiny.pinn: pde and wall run in the fused pass, data (explicit coordinates) alone.
-    let (m, _, _) = talus::spec::load(Path::new("tests/specs/tiny.pinn")).unwrap();
+    let (m, _, _) = talus::load::load(Path::new("tests/specs/tiny.pinn")).unwrap();
     let net: Net<f64> = Net::new(net_config(&m), 2).unwrap();
     let mut runner = LossRunner::<f64>::new(
         &m,
@@ -195,8 +195,8 @@ fn tmp(name: &str) -> PathBuf {
 
 const BALANCE: (&str, &str) = ("stages.balance", "grad_norm(every = 10, alpha = 0.5)");
 
-fn load(s: &Settings, spec: &Path) -> talus::spec::Model {
-    talus::spec::overrides::load_with_base(spec, &s.spec_dir, &s.overrides())
+fn load(s: &Settings, spec: &Path) -> talus::lang::Model {
+    talus::load::load_with_base(spec, &s.spec_dir, &s.overrides())
         .map_err(|e| e.render())
         .unwrap()
         .0
@@ -306,7 +306,7 @@ fn a_grid_at_data_rows_equals_the_same_points_written_as_explicit_coordinates() 
         sites.join(" + ")
     ));
     let net: Net<f64> = Net::new(net_config(&grid), 8).unwrap();
-    let eval = |m: &talus::spec::Model| {
+    let eval = |m: &talus::lang::Model| {
         let mut runner = LossRunner::<f64>::new(
             m,
             &talus::compile::Program::from_model(m).unwrap(),

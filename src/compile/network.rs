@@ -4,8 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::spec::Model;
-use crate::spec::model::Activation as SpecActivation;
+use crate::lang::Model;
+use crate::lang::model::Activation as SpecActivation;
 
 /// The hidden-layer nonlinearity.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]

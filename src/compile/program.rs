@@ -12,8 +12,8 @@ use super::network::{NetConfig, net_config};
 use super::tape::{Tape, lower_term};
 use crate::expr::Id;
 use crate::expr::eval::PointEval;
-use crate::spec::Model;
-use crate::spec::model::PointSet;
+use crate::lang::Model;
+use crate::lang::model::PointSet;
 
 /// What the engine runs: the network and every loss term of a model, in the model's order.
 #[derive(Clone, Debug)]

@@ -9,7 +9,7 @@ use std::fmt::Write;
 use super::jets::jets_read;
 use crate::expr::print::{component_name, jets_text, latex, plain, plain_exact};
 use crate::expr::{Graph, Id, Node};
-use crate::spec::Model;
+use crate::lang::Model;
 
 /// Output flavour of the report.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -148,7 +148,19 @@ struct ReportJson {
     equations: Vec<Named>,
     losses: Vec<TermJson>,
     /// Per network output, the jet components it must compute (or why it cannot).
-    jet_set: Result<Vec<(String, Vec<String>)>, String>,
+    jet_set: JetSet,
+}
+
+/// Per network output, the jet components it must compute, or why there is no such set
+/// (serialised as `{"Ok": [...]}` / `{"Err": "..."}`).
+#[derive(serde::Serialize)]
+enum JetSet {
+    /// (output, component names).
+    #[serde(rename = "Ok")]
+    Components(Vec<(String, Vec<String>)>),
+    /// Why the jets cannot be read off the terms.
+    #[serde(rename = "Err")]
+    Unavailable(String),
 }
 
 /// [`Format::Json`]: what the text report says, constants in full, as one object whose
@@ -178,16 +190,17 @@ fn compile_json(m: &Model) -> String {
         })
         .collect();
     let all: Vec<Id> = m.losses.iter().map(|t| t.body).collect();
-    let jet_set = jets_read(g, &all)
-        .map(|jets| {
+    let jet_set = match jets_read(g, &all) {
+        Ok(jets) => JetSet::Components(
             (jets.iter())
                 .map(|(o, js)| {
                     let comps = js.comps().iter().map(|&d| component_name(g, d)).collect();
                     (g.output_names[*o].clone(), comps)
                 })
-                .collect()
-        })
-        .map_err(|e| e.to_string());
+                .collect(),
+        ),
+        Err(e) => JetSet::Unavailable(e.to_string()),
+    };
     let report = ReportJson {
         fields: m.fields.iter().map(|(n, id)| named(n, *id)).collect(),
         equations: m

@@ -1,11 +1,13 @@
 //! Why a run cannot be evaluated.
 
 use crate::analysis::AnalysisError;
+use crate::atomic::WriteError;
+use crate::exec::NetError;
 use crate::fv::FvError;
 use crate::fv::from_spec::SpecProblemError;
-use crate::train::atomic::WriteError;
-use crate::train::sample::SampleError;
-use crate::trained::RunLoadError;
+use crate::lang::model::DomainShapeError;
+use crate::train::phases::sample::SampleError;
+use crate::trained::{FieldError, RunLoadError};
 
 /// Why `talus eval` could not score a run. (A run that collapsed is not an error: it is
 /// scored, with a FAILED status.)
@@ -31,7 +33,7 @@ pub enum EvalError {
     EdgeGrid,
     /// The domain is not one space coordinate and time.
     #[error("cannot evaluate: {0}")]
-    Domain(String),
+    Domain(#[from] DomainShapeError),
     /// The held-out or training rows cannot be read.
     #[error("{0}")]
     Rows(#[from] SampleError),
@@ -44,8 +46,14 @@ pub enum EvalError {
         column: &'static str,
     },
     /// A field could not be sampled with the trained network.
-    #[error("{0}")]
-    Field(String),
+    #[error(transparent)]
+    Field(#[from] FieldError),
+    /// The scorer's network could not be built.
+    #[error("cannot build the network to score: {0}")]
+    Net(#[from] NetError),
+    /// An exact solution reads the network (it must be a function of the coordinates).
+    #[error("an exact solution uses the network")]
+    ExactUsesNetwork,
     /// The bed angle is not a pointwise function.
     #[error("the reference solver's bed angle is not a pointwise function")]
     BedAngle,

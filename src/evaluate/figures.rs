@@ -13,7 +13,7 @@ use crate::analysis::plot::{
 };
 use crate::analysis::{Edges, Observation};
 use crate::expr::eval::{Point, PointEval};
-use crate::spec::Model;
+use crate::lang::Model;
 
 /// Points of a truth figure's profiles.
 const TRUTH_PROFILE_POINTS: usize = 401;
@@ -123,7 +123,9 @@ pub(super) fn heights(dir: &Path, grid: &EvalGrid, label: &str) -> Result<Vec<Pa
 /// The losses figure, from the run's history.csv: each loss term of the spec and the total
 /// against step, with the phase starts marked.
 pub(super) fn losses(dir: &Path, m: &Model) -> Result<Vec<PathBuf>, EvalError> {
-    let hist = std::fs::read_to_string(dir.join("history.csv")).map_err(EvalError::History)?;
+    let hist =
+        std::fs::read_to_string(crate::train::record::run_dir::RunDir::existing(dir).history())
+            .map_err(EvalError::History)?;
     let mut lines = hist.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();

@@ -7,9 +7,9 @@ use super::{EvalError, EvalGrid, Rows, scores};
 use crate::analysis::Observation;
 use crate::exec::Net;
 use crate::fv::Solution;
-use crate::spec::Model;
-use crate::train::score::Scorer;
-use crate::train::settings::Settings;
+use crate::lang::Model;
+use crate::train::phases::score::Scorer;
+use crate::train::record::settings::Settings;
 use crate::trained::TrainedRun;
 
 /// Scores a network of `model` as `talus eval` scores a finished run of it.
@@ -28,8 +28,7 @@ impl LiveScorer {
         if model.evaluation.edge_field.is_none() {
             return Ok(None);
         }
-        let net = Net::new(crate::compile::net_config(model), 0)
-            .map_err(|e| EvalError::Field(e.to_string()))?;
+        let net = Net::new(crate::compile::net_config(model), 0)?;
         let run = TrainedRun {
             model: model.clone(),
             settings: settings.clone(),
@@ -83,10 +82,10 @@ impl Scorer for LiveScorer {
         names
     }
 
-    fn score(&mut self, net: &Net<f64>) -> Result<Vec<f64>, String> {
+    fn score(&mut self, net: &Net<f64>) -> Result<Vec<f64>, Box<dyn std::error::Error>> {
         // The network whole, not only its parameters: an f32 run's input scaling is
         // f32-rounded, and `talus eval` scores it so.
         self.run.net = net.clone();
-        self.scores().map_err(|e| e.to_string())
+        Ok(self.scores()?)
     }
 }

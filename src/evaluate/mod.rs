@@ -28,9 +28,9 @@ pub use live::LiveScorer;
 
 use crate::analysis::{Edges, Observation, Report, edges_from_samples, uniform_grid};
 use crate::expr::Id;
-use crate::spec::Model;
-use crate::spec::model::{PointSet, RowSelect};
-use crate::train::sample::selected_rows;
+use crate::lang::Model;
+use crate::lang::model::{PointSet, RowSelect};
+use crate::train::phases::sample::selected_rows;
 use crate::trained::TrainedRun;
 
 /// Everything `talus eval` produces.
@@ -45,7 +45,7 @@ pub struct Evaluation {
 /// mass and reference comparison if the evaluate block names an edge field, the fields
 /// against their exact solutions if it gives any, and the loss history always.
 pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
-    let failed = crate::train::run_dir::RunDir::existing(dir).failed();
+    let failed = crate::train::record::run_dir::RunDir::existing(dir).failed();
     if let Ok(text) = std::fs::read_to_string(&failed) {
         let why = serde_json::from_str::<serde_json::Value>(&text)
             .ok()
@@ -72,8 +72,9 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
     files.extend(figures::losses(dir, m)?);
 
     let json = report.to_json()?;
-    crate::train::atomic::write_atomic(&dir.join("eval.json"), json.as_bytes())?;
-    files.push(dir.join("eval.json"));
+    let path = crate::train::record::run_dir::RunDir::existing(dir).eval();
+    crate::atomic::write_atomic(&path, json.as_bytes())?;
+    files.push(path);
     Ok(Evaluation { report, files })
 }
 
@@ -165,7 +166,7 @@ impl<'r> EvalGrid<'r> {
         let m = &run.model;
         let ev = &m.evaluation;
         let field = ev.edge_field.ok_or(EvalError::NoEdgeField)?;
-        let (space, time) = m.space_time().map_err(EvalError::Domain)?;
+        let (space, time) = m.space_time()?;
         if ev.grid < 2 {
             return Err(EvalError::EdgeGrid);
         }
@@ -188,9 +189,7 @@ impl<'r> EvalGrid<'r> {
         if let Some((_, h)) = self.sampled.borrow().iter().find(|(at, _)| *at == t) {
             return Ok(h.clone());
         }
-        let h = (self.run)
-            .field_on_grid("the edge field", self.field, &self.xs, t)
-            .map_err(EvalError::Field)?;
+        let h = (self.run).field_on_grid("the edge field", self.field, &self.xs, t)?;
         self.sampled.borrow_mut().push((t, h.clone()));
         Ok(h)
     }

@@ -9,8 +9,8 @@ use crate::analysis::{
 };
 use crate::expr::eval::{Point, PointEval};
 use crate::fv::Solution;
-use crate::spec::Model;
-use crate::trained::TrainedRun;
+use crate::lang::Model;
+use crate::trained::{FieldError, TrainedRun};
 
 /// Edge metrics at the held-out rows (none without rows).
 pub(super) fn held_out(
@@ -83,10 +83,9 @@ pub(super) fn comparison(
             continue;
         };
         let u = match u_field {
-            Some(id) if id.index() < m.graph.len() => grid
-                .run
-                .field_on_grid("u", id, &grid.xs, t)
-                .map_err(EvalError::Field)?,
+            Some(id) if id.index() < m.graph.len() => {
+                grid.run.field_on_grid("u", id, &grid.xs, t)?
+            }
             _ => vec![0.0; grid.xs.len()],
         };
         model_snaps.push(FieldSnapshot {
@@ -165,8 +164,8 @@ pub(super) fn truth_values_at<'r>(
     for &t in times {
         let coords = tensor_points(m.coords.len(), &space, &axes, m.time.zip(t));
         for truth in &ev.truth {
-            let predicted = (run.field_at(&truth.field, truth.model, &coords))
-                .map_err(|e| EvalError::Field(e.to_string()))?;
+            let predicted =
+                (run.field_at(&truth.field, truth.model, &coords)).map_err(FieldError::from)?;
             let exact = pointwise(m, truth.exact, &coords)?;
             values.push((truth.field.as_str(), t, predicted, exact));
         }
@@ -196,12 +195,11 @@ fn tensor_points(
 
 /// An expression without network leaves at every point of `coords`.
 fn pointwise(
-    m: &crate::spec::Model,
+    m: &crate::lang::Model,
     id: crate::expr::Id,
     coords: &[Vec<f64>],
 ) -> Result<Vec<f64>, EvalError> {
-    let mut eval = PointEval::new(&m.graph, &[id])
-        .map_err(|_| EvalError::Field("an exact solution uses the network".into()))?;
+    let mut eval = PointEval::new(&m.graph, &[id]).map_err(|_| EvalError::ExactUsesNetwork)?;
     let n = coords.first().map_or(0, Vec::len);
     let inputs = vec![0.0; m.graph.input_names.len()];
     let mut at = vec![0.0; coords.len()];

@@ -33,6 +33,18 @@ pub trait Float:
     const EPSILON: Self;
     /// Smallest positive normal value (below it, floats are subnormal).
     const MIN_POSITIVE: Self;
+    /// Bytes of one value in memory and in files.
+    const BYTES: usize;
+    /// Whether the network's products of this type can take bfloat16 operands (float32's
+    /// do, on the bfloat16 tier; float64's stay float64).
+    const BF16_OPERANDS: bool;
+    /// Appends the value's little-endian bytes ([`Float::BYTES`] of them).
+    fn push_le_bytes(self, out: &mut Vec<u8>);
+    /// Appends the shortest decimal that parses back to this very value of this type: an
+    /// f32 widened to f64 would print with f64's longer digits.
+    fn push_shortest(self, out: &mut String);
+    /// Parses a decimal to the nearest value of this type (correctly rounded).
+    fn parse_nearest(s: &str) -> Option<Self>;
     /// Converts from f64 (rounding for f32).
     fn from_f64(v: f64) -> Self;
     /// Widens to f64.
@@ -106,11 +118,24 @@ fn no_low_precision(
 }
 
 macro_rules! impl_float {
-    ($t:ty, $name:literal, $tanh_fast:path, $exp_fast:path, $ln_1p_unit:path, $low_gemm:path) => {
+    ($t:ty, $name:literal, $bf16:literal, $tanh_fast:path, $exp_fast:path, $ln_1p_unit:path, $low_gemm:path) => {
         impl Float for $t {
             const NAME: &'static str = $name;
             const EPSILON: Self = <$t>::EPSILON;
             const MIN_POSITIVE: Self = <$t>::MIN_POSITIVE;
+            const BYTES: usize = std::mem::size_of::<$t>();
+            const BF16_OPERANDS: bool = $bf16;
+            #[inline(always)]
+            fn push_le_bytes(self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+            fn push_shortest(self, out: &mut String) {
+                use std::fmt::Write as _;
+                write!(out, "{self:e}").expect("write to String");
+            }
+            fn parse_nearest(s: &str) -> Option<Self> {
+                s.parse::<$t>().ok()
+            }
             #[inline(always)]
             fn from_f64(v: f64) -> Self {
                 v as $t
@@ -201,6 +226,7 @@ macro_rules! impl_float {
 impl_float!(
     f32,
     "f32",
+    true,
     super::simd::tanh_f32,
     super::simd::exp_f32,
     super::simd::ln_1p_unit_f32,
@@ -209,6 +235,7 @@ impl_float!(
 impl_float!(
     f64,
     "f64",
+    false,
     super::simd::tanh_f64,
     super::simd::exp_f64,
     super::simd::ln_1p_unit_f64,

@@ -8,6 +8,7 @@
 
 pub mod activation;
 pub mod bf16;
+pub mod exact;
 pub mod float;
 mod flush;
 pub mod fused;

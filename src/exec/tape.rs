@@ -328,14 +328,10 @@ impl<F: Float> TapeRun<F> {
         });
     }
 
+    /// Zeroes every adjoint and seeds the body's with gate · weight · `inv`; false when the
+    /// body carries no gradient (nothing to propagate).
     #[inline(always)]
-    fn reverse_body(
-        &mut self,
-        tape: &Tape,
-        inp: &TapeInputs<'_, F>,
-        leaf_adj: &mut [&mut [F]],
-        inv: F,
-    ) {
+    fn seed_adjoints(&mut self, tape: &Tape, inv: F) -> bool {
         for (k, ins) in tape.instrs.iter().enumerate() {
             if ins.grad {
                 let n = self.len(ins.level);
@@ -343,7 +339,7 @@ impl<F: Float> TapeRun<F> {
             }
         }
         if !tape.instrs[tape.body as usize].grad {
-            return;
+            return false;
         }
         {
             let nb = self.len(tape.instrs[tape.body as usize].level);
@@ -359,6 +355,20 @@ impl<F: Float> TapeRun<F> {
                     <F as Float>::zero()
                 };
             }
+        }
+        true
+    }
+
+    #[inline(always)]
+    fn reverse_body(
+        &mut self,
+        tape: &Tape,
+        inp: &TapeInputs<'_, F>,
+        leaf_adj: &mut [&mut [F]],
+        inv: F,
+    ) {
+        if !self.seed_adjoints(tape, inv) {
+            return;
         }
         for k in (0..tape.instrs.len()).rev() {
             let ins = tape.instrs[k];

@@ -323,15 +323,32 @@ pub fn thread_limit() -> usize {
     (4 * cores).max(64)
 }
 
+/// A `--threads` count this process refuses.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ThreadsError {
+    /// No threads at all.
+    #[error("--threads must be at least 1")]
+    Zero,
+    /// More than [`thread_limit`].
+    #[error(
+        "--threads {asked} is more than a run may start here: at most {limit} (four per core of this machine, and at least 64)"
+    )]
+    TooMany {
+        /// The count asked for.
+        asked: usize,
+        /// [`thread_limit`].
+        limit: usize,
+    },
+}
+
 /// `--threads n` checked against [`thread_limit`].
-pub fn check_threads(n: usize) -> Result<(), String> {
+pub fn check_threads(n: usize) -> Result<(), ThreadsError> {
     let limit = thread_limit();
-    if n == 0 || n > limit {
-        return Err(format!(
-            "--threads must be from 1 to {limit} (four per core of this machine, at least 64), got {n}"
-        ));
+    match n {
+        0 => Err(ThreadsError::Zero),
+        n if n > limit => Err(ThreadsError::TooMany { asked: n, limit }),
+        _ => Ok(()),
     }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -272,17 +272,7 @@ impl Printer<'_> {
         let g = self.g;
         let latex = self.style == Style::Latex;
         match g.node(id) {
-            Node::Const(bits) => {
-                let v = f64::from_bits(bits);
-                let s = if self.exact { fmt_exact(v) } else { fmt_num(v) };
-                let s = if latex && s.contains('e') {
-                    let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
-                    format!("{m} \\cdot 10^{{{e}}}")
-                } else {
-                    s
-                };
-                (s, if v < 0.0 { P_NEG } else { P_ATOM })
-            }
+            Node::Const(bits) => self.constant(f64::from_bits(bits)),
             Node::Coord(c) => (self.coord_name(c as usize), P_ATOM),
             Node::Window => (
                 if latex {
@@ -335,39 +325,8 @@ impl Printer<'_> {
                     (format!("{base}^{e}"), P_POW)
                 }
             }
-            Node::Call1(f, a) => {
-                let arg = self.expr(a).0;
-                let s = if latex {
-                    match f {
-                        Fun::Sqrt => format!("\\sqrt{{{arg}}}"),
-                        Fun::Abs => format!("\\left|{arg}\\right|"),
-                        Fun::Sigmoid => format!("\\sigma\\left({arg}\\right)"),
-                        Fun::Log => format!("\\ln\\left({arg}\\right)"),
-                        _ => format!("\\{}\\left({arg}\\right)", f.name()),
-                    }
-                } else {
-                    format!("{}({arg})", f.name())
-                };
-                (s, P_ATOM)
-            }
-            Node::Call2(f, a, b) => {
-                let x = self.expr(a).0;
-                let y = self.expr(b).0;
-                let s = if latex {
-                    match f {
-                        Fun::Softplus if g.as_const(b).is_some() => {
-                            format!("\\operatorname{{softplus}}_{{{y}}}\\left({x}\\right)")
-                        }
-                        Fun::Max | Fun::Min => {
-                            format!("\\{}\\left({x}, {y}\\right)", f.name())
-                        }
-                        _ => format!("\\operatorname{{{}}}\\left({x}, {y}\\right)", f.name()),
-                    }
-                } else {
-                    format!("{}({x}, {y})", f.name())
-                };
-                (s, P_ATOM)
-            }
+            Node::Call1(f, a) => (self.call1(f, a), P_ATOM),
+            Node::Call2(f, a, b) => (self.call2(f, a, b), P_ATOM),
             Node::Cmp(..) | Node::And(..) | Node::Or(..) | Node::Not(_) => {
                 let inner = self.cond(id).0;
                 let s = if latex {
@@ -387,6 +346,49 @@ impl Printer<'_> {
                 };
                 (s, P_ATOM)
             }
+        }
+    }
+
+    /// A number, in exact or short form; LaTeX writes its exponent as `\cdot 10^{e}`.
+    fn constant(&self, v: f64) -> (String, u8) {
+        let s = if self.exact { fmt_exact(v) } else { fmt_num(v) };
+        let s = if self.style == Style::Latex && s.contains('e') {
+            let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+            format!("{m} \\cdot 10^{{{e}}}")
+        } else {
+            s
+        };
+        (s, if v < 0.0 { P_NEG } else { P_ATOM })
+    }
+
+    /// `f(a)`, with LaTeX's own notation for roots, absolute values and the named functions.
+    fn call1(&self, f: Fun, a: Id) -> String {
+        let arg = self.expr(a).0;
+        if self.style != Style::Latex {
+            return format!("{}({arg})", f.name());
+        }
+        match f {
+            Fun::Sqrt => format!("\\sqrt{{{arg}}}"),
+            Fun::Abs => format!("\\left|{arg}\\right|"),
+            Fun::Sigmoid => format!("\\sigma\\left({arg}\\right)"),
+            Fun::Log => format!("\\ln\\left({arg}\\right)"),
+            _ => format!("\\{}\\left({arg}\\right)", f.name()),
+        }
+    }
+
+    /// `f(a, b)`; LaTeX writes a softplus's constant sharpness as a subscript.
+    fn call2(&self, f: Fun, a: Id, b: Id) -> String {
+        let x = self.expr(a).0;
+        let y = self.expr(b).0;
+        if self.style != Style::Latex {
+            return format!("{}({x}, {y})", f.name());
+        }
+        match f {
+            Fun::Softplus if self.g.as_const(b).is_some() => {
+                format!("\\operatorname{{softplus}}_{{{y}}}\\left({x}\\right)")
+            }
+            Fun::Max | Fun::Min => format!("\\{}\\left({x}, {y}\\right)", f.name()),
+            _ => format!("\\operatorname{{{}}}\\left({x}, {y}\\right)", f.name()),
         }
     }
 }

@@ -15,9 +15,9 @@ use super::config::SolverConfig;
 use super::problem::{FrictionLaw, Problem, Profile};
 use crate::expr::Id;
 use crate::expr::eval::{Point, PointEval};
-use crate::spec::Model;
-use crate::spec::diag::{Diagnostic, suggest};
-use crate::spec::model::{SolverArg, SolverCall, SolverValue};
+use crate::lang::Model;
+use crate::lang::diag::{Diagnostic, suggest};
+use crate::lang::model::{SolverArg, SolverCall, SolverValue};
 
 /// Why a spec gives no reference problem.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -375,7 +375,7 @@ fn count_problem(
     x: f64,
     what: &str,
     (min, max): (usize, usize),
-    at: crate::spec::ast::Span,
+    at: crate::lang::ast::Span,
 ) -> Option<Diagnostic> {
     if x < 0.0 || x.fract() != 0.0 || x > 1e12 {
         return Some(

@@ -79,6 +79,7 @@ pub mod from_spec;
 mod hll;
 mod limiter;
 pub mod model_check;
+pub mod outputs;
 mod problem;
 mod solution;
 mod solver;

@@ -13,16 +13,16 @@
 //! equal ones agree to rounding. Independent jet values are stricter than a network would be
 //! (a network's jets are tied to one function), so this is an identity in the jets.
 
-use rand::rand_core::{Rng, SeedableRng};
+use rand_core::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::from_spec::{Physics, Reference, decode};
 use super::problem::FrictionLaw;
 use crate::expr::eval::{Point, PointEval};
 use crate::expr::{CmpOp, Deriv, Fun, Graph, Id, Node};
-use crate::spec::Model;
-use crate::spec::diag::Diagnostic;
-use crate::spec::model::SolverCall;
+use crate::lang::Model;
+use crate::lang::diag::Diagnostic;
+use crate::lang::model::SolverCall;
 
 /// Random points the residuals are compared at.
 const SAMPLES: usize = 48;
@@ -78,7 +78,7 @@ pub fn compare(m: &Model, call: &SolverCall, r: &Reference) -> Result<Agreement,
                     call.solver
                 ),
             )
-            .label(e)
+            .label(e.to_string())
             .help("leave `reference` out of a spec it does not fit; `talus eval` scores the rest"),
         ]
     })?;

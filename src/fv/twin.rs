@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use super::edges::{EdgeSampling, Edges, edge_trajectory};
 use super::error::FvError;
 use super::from_spec::{SpecProblemError, problem};
-use crate::spec::Model;
+use crate::lang::Model;
 
 /// Why no twin record could be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -4,10 +4,11 @@
 use serde::Serialize;
 use serde_json::Value;
 
+use super::action::last_error;
 use super::file::Study;
 use super::metric::Metric;
 use super::plan::{Plan, Run, VariantPlan};
-use super::rundir::{RunState, last_error};
+use crate::train::record::run_dir::{RunDir, RunState};
 
 /// How a run ended, as tables count it.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize)]
@@ -115,8 +116,8 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
         }
     }
     let (Some(eval), summary) = (
-        read_json(&run.dir.join("eval.json")),
-        read_json(&run.dir.join("summary.json")),
+        read_json(&RunDir::existing(&run.dir).eval()),
+        read_json(&RunDir::existing(&run.dir).summary()),
     ) else {
         r.outcome = Outcome::Failed;
         r.reason = "eval.json is unreadable".into();
@@ -138,7 +139,7 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
         .map(String::from);
     judge(study, &eval, &mut r);
     if r.outcome == Outcome::Success
-        && let Some(t) = time_to_success(study, &run.dir.join("scores.csv"), &r)
+        && let Some(t) = time_to_success(study, &RunDir::existing(&run.dir).scores(), &r)
     {
         r.values.insert(Metric::TimeToSuccess.name().into(), t);
     }
@@ -159,7 +160,7 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
 /// success criterion: each bound on a column of the table is judged on the row, the others
 /// on the finished run's values (`r`, which met them all). None without the table.
 fn time_to_success(study: &Study, scores: &std::path::Path, r: &Record) -> Option<f64> {
-    let (header, rows) = super::rundir::scores_table(scores)?;
+    let (header, rows) = crate::train::phases::score::scores_table(scores)?;
     let seconds = header.iter().position(|h| h == "train_seconds")?;
     for row in rows {
         let met = study.success.bounds.iter().all(|b| {

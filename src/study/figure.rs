@@ -6,6 +6,7 @@ use std::path::Path;
 use super::collect::Outcome;
 use super::metric::Metric;
 use super::tables::Tables;
+use crate::analysis::AnalysisError;
 use crate::analysis::plot::{Figure, FigureFiles, Strip, StripPoint, plot_strip};
 
 /// Outcomes drawn, with their colours: green fits, orange misses, red collapses, grey errors.
@@ -22,7 +23,7 @@ pub fn plot(
     t: &Tables,
     metric: Metric,
     bound: Option<f64>,
-) -> Result<FigureFiles, String> {
+) -> Result<FigureFiles, AnalysisError> {
     let mut data = Strip {
         columns: vec![],
         groups: vec![],
@@ -74,5 +75,5 @@ pub fn plot(
     let fig = Figure::new(format!("{} per seed and variant", metric.heading()))
         .with_caption(caption)
         .with_size(width, 800);
-    plot_strip(stem, &fig, &data).map_err(|e| e.to_string())
+    plot_strip(stem, &fig, &data)
 }

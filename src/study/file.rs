@@ -16,15 +16,16 @@
 //! table curriculum "Curriculum": reference, no_staging
 //! ```
 
+use super::error::SweepError;
 use std::path::{Path, PathBuf};
 
 use pest::Parser;
 use pest::iterators::Pair;
 
 use super::metric::{self, Metric};
-use crate::spec::ast::Span;
-use crate::spec::diag::{Diagnostic, Source, render_all, suggest};
-use crate::spec::overrides::Override;
+use crate::lang::ast::Span;
+use crate::lang::diag::{Diagnostic, Source, render_all, suggest};
+use crate::lang::overrides::Override;
 
 #[allow(missing_docs)]
 mod grammar {
@@ -170,23 +171,27 @@ pub struct Adjust {
 
 impl Study {
     /// Replaces the settings the command line gives, checking each.
-    pub fn adjust(&mut self, a: &Adjust) -> Result<(), String> {
+    pub fn adjust(&mut self, a: &Adjust) -> Result<(), SweepError> {
         let positive = |v: f64| v > 0.0 && v.is_finite();
+        let flag = |flag, expected: &str| SweepError::Flag {
+            flag,
+            expected: expected.to_string(),
+        };
         if let Some(b) = a.budget {
             if !positive(b) {
-                return Err("--budget must be a positive number".into());
+                return Err(flag("budget", "a positive number"));
             }
             self.budget = b;
         }
         if let Some(p) = a.points {
             if !positive(p) {
-                return Err("--points must be a positive number".into());
+                return Err(flag("points", "a positive number"));
             }
             self.points = p;
         }
         if let Some(k) = a.seeds {
             if k == 0 || k > MAX_SEEDS {
-                return Err(format!("--seeds must be from 1 to {MAX_SEEDS}"));
+                return Err(flag("seeds", &format!("from 1 to {MAX_SEEDS}")));
             }
             self.seeds = (0..k).collect();
         }
@@ -235,7 +240,7 @@ pub const MAX_SEEDS: u64 = 10_000;
 
 /// Reads and checks a study file.
 pub fn load(path: &Path) -> Result<Study, StudyError> {
-    let text = crate::spec::diag::read_text(path)
+    let text = crate::lang::diag::read_text(path)
         .map_err(|e| StudyError::Io(e.describe(&path.display().to_string())))?;
     let source = Source::new(path.display().to_string(), text);
     let invalid = |ds: Vec<Diagnostic>| StudyError::Invalid(Box::new(source.clone()), ds);
@@ -691,12 +696,8 @@ fn syntax_error(text: &str, e: &pest::error::Error<Rule>) -> Diagnostic {
         .chain(tokens.iter().map(String::as_str))
         .collect();
     let rest = &text[pos..];
-    let len = rest
-        .chars()
-        .take_while(|c| !c.is_whitespace())
-        .map(char::len_utf8)
-        .sum::<usize>()
-        .max(usize::from(!rest.is_empty()));
+    // The token as the spec language's syntax errors cut it (a word, a number, an operator).
+    let len = crate::lang::parse::syntax_error::token_len(rest);
     let found = if rest.is_empty() {
         "the end of the file".to_string()
     } else if rest.starts_with('\n') {
@@ -706,8 +707,7 @@ fn syntax_error(text: &str, e: &pest::error::Error<Rule>) -> Diagnostic {
     };
     let expected = match wanted.len() {
         0 => "something else".to_string(),
-        1 => wanted[0].to_string(),
-        n => format!("{} or {}", wanted[..n - 1].join(", "), wanted[n - 1]),
+        _ => crate::lang::diag::one_of(&wanted),
     };
     Diagnostic::error(
         Span {

@@ -3,6 +3,7 @@
 //! to the run's log. What each run needs is read from its directory, so a second sweep skips
 //! finished runs, resumes interrupted ones and restarts runs killed before a checkpoint.
 
+use super::error::SweepError;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -11,9 +12,10 @@ use std::time::Instant;
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use super::action::{Action, COMMAND_MARK, action};
 use super::collect::{Outcome, record};
 use super::plan::{Plan, Run, shell_line};
-use super::rundir::{Action, COMMAND_MARK, RunState, action, clear_started};
+use crate::train::record::run_dir::{RunDir, RunState};
 
 /// What a sweep does on this machine.
 pub struct LocalOptions {
@@ -108,14 +110,13 @@ impl Display {
 }
 
 /// Runs every run of the plan that needs it; returns what was done.
-pub fn run(plan: &Plan, opts: &LocalOptions) -> Result<Tally, String> {
+pub fn run(plan: &Plan, opts: &LocalOptions) -> Result<Tally, SweepError> {
     std::fs::create_dir_all(plan.root.join("logs"))
-        .map_err(|e| format!("cannot create {}: {e}", plan.root.display()))?;
+        .map_err(SweepError::io("create", &plan.root))?;
     let _lock = Lock::take(&plan.root.join(".sweep.lock"))?;
     // The command lines of every run, as a cluster would get them: any run can be redone by
     // hand from here.
-    crate::train::atomic::write_atomic(&plan.root.join("manifest.tsv"), plan.manifest().as_bytes())
-        .map_err(|e| e.to_string())?;
+    crate::atomic::write_atomic(&plan.root.join("manifest.tsv"), plan.manifest().as_bytes())?;
     let display = Display::new(plan.runs.len());
     let queue = Mutex::new(plan.runs.iter().collect::<std::collections::VecDeque<_>>());
     let tally = Mutex::new(Tally::default());
@@ -157,7 +158,7 @@ fn one(plan: &Plan, run: &Run, opts: &LocalOptions, display: &Display) -> Result
         return Ok(Action::Skip);
     }
     if st == RunState::Started
-        && let Err(e) = clear_started(&run.dir)
+        && let Err(e) = RunDir::existing(&run.dir).clear_started()
     {
         display.say(format!(
             "fail  {name}: cannot restart {}: {e}",
@@ -220,25 +221,21 @@ fn one(plan: &Plan, run: &Run, opts: &LocalOptions, display: &Display) -> Result
 
 /// Runs `exe args`, appending its output to `log` and showing its progress on `bar`;
 /// returns the exit code (a signal counts as failure, -1).
-fn spawn(exe: &Path, args: &[String], log: &Path, bar: &ProgressBar) -> Result<i32, String> {
+fn spawn(exe: &Path, args: &[String], log: &Path, bar: &ProgressBar) -> Result<i32, SweepError> {
     let mut file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(log)
-        .map_err(|e| format!("cannot open {}: {e}", log.display()))?;
+        .map_err(SweepError::io("open", log))?;
     let _ = writeln!(file, "{COMMAND_MARK}{}", shell_line("talus", args));
-    let stdout = file
-        .try_clone()
-        .map_err(|e| format!("cannot write {}: {e}", log.display()))?;
+    let stdout = file.try_clone().map_err(SweepError::io("write", log))?;
     let mut cmd = Command::new(exe);
     cmd.args(args)
         .stdin(Stdio::null())
         .stdout(stdout)
         .stderr(Stdio::piped());
     die_with_parent(&mut cmd);
-    let mut child = cmd
-        .spawn()
-        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    let mut child = cmd.spawn().map_err(SweepError::io("start", exe))?;
     let phase = match (args[0].as_str(), args.get(1).map(String::as_str)) {
         ("eval", _) => "evaluating",
         (_, Some("--resume")) => "resuming",
@@ -260,7 +257,7 @@ fn spawn(exe: &Path, args: &[String], log: &Path, bar: &ProgressBar) -> Result<i
             }
         }
     }
-    let status = child.wait().map_err(|e| e.to_string())?;
+    let status = child.wait().map_err(SweepError::Wait)?;
     Ok(status.code().unwrap_or(-1))
 }
 
@@ -304,7 +301,7 @@ pub fn progress_line(line: &str) -> Option<(u64, u64, String)> {
 struct Lock(PathBuf);
 
 impl Lock {
-    fn take(path: &Path) -> Result<Lock, String> {
+    fn take(path: &Path) -> Result<Lock, SweepError> {
         for _ in 0..2 {
             match std::fs::OpenOptions::new()
                 .write(true)
@@ -320,19 +317,18 @@ impl Lock {
                     let alive = !pid.trim().is_empty()
                         && Path::new(&format!("/proc/{}", pid.trim())).exists();
                     if alive {
-                        return Err(format!(
-                            "another sweep (pid {}) is running this study; its lock is {}",
-                            pid.trim(),
-                            path.display()
-                        ));
+                        return Err(SweepError::Locked {
+                            pid: pid.trim().to_string(),
+                            lock: path.to_path_buf(),
+                        });
                     }
                     // The sweep that took it is gone (killed): the lock is stale.
                     let _ = std::fs::remove_file(path);
                 }
-                Err(e) => return Err(format!("cannot create {}: {e}", path.display())),
+                Err(e) => return Err(SweepError::io("create", path)(e)),
             }
         }
-        Err(format!("cannot take the lock {}", path.display()))
+        Err(SweepError::Lock(path.to_path_buf()))
     }
 }
 

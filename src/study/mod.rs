@@ -12,22 +12,24 @@
 //! - [`file`]: the study file (grammar `grammar/study.pest`) and its checks;
 //! - [`metric`]: the numbers tabulated and where a run directory holds them;
 //! - [`plan`]: variants checked against the base, identical ones folded, command lines;
-//! - [`rundir`]: what a run directory says (missing, interrupted, failed, finished);
+//! - [`action`]: what a run needs next, from its directory's state (`train::run_dir`), and
+//!   what its log says;
 //! - [`local`]: runs on this machine, `jobs` at a time, with progress;
 //! - [`slurm`]: the manifest and job-array script for a cluster;
 //! - [`collect`]: one record per run, the same after a local or a cluster sweep;
 //! - [`tables`]: the records as tables; [`figure`]: the spread over seeds as a strip plot;
 //!   [`tta`]: track_err against training seconds, from runs scored while training;
-//! - [`report`]: writing every output file of a sweep.
+//! - [`report`]: writing every output file of a sweep; [`error`]: why a sweep stopped.
 
+pub mod action;
 pub mod collect;
+pub mod error;
 pub mod figure;
 pub mod file;
 pub mod local;
 pub mod metric;
 pub mod plan;
 pub mod report;
-pub mod rundir;
 pub mod slurm;
 pub mod tables;
 pub mod tta;

@@ -6,12 +6,13 @@
 //! file with that spec (after overrides); later identical variants read the same directory.
 //! Which variant owns a directory never depends on `--only`, so directories stay put.
 
+use super::error::SweepError;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use super::file::Study;
-use super::rundir::{RunState, state};
 use crate::load::identity;
+use crate::train::record::run_dir::{RunDir, RunState};
 
 /// What became of one variant of the study.
 #[derive(Clone, Debug, PartialEq)]
@@ -60,14 +61,14 @@ pub struct Plan {
 }
 
 /// Builds the plan of `study` with its runs under `runs_dir/<study name>/`.
-pub fn plan(study: Study, runs_dir: &Path, only: &[String]) -> Result<Plan, String> {
+pub fn plan(study: Study, runs_dir: &Path, only: &[String]) -> Result<Plan, SweepError> {
     for name in only {
         if !study.variants.iter().any(|v| &v.name == name) {
             let names: Vec<&str> = study.variants.iter().map(|v| v.name.as_str()).collect();
-            return Err(format!(
-                "--only: the study has no variant `{name}` (it has {})",
-                names.join(", ")
-            ));
+            return Err(SweepError::NoVariant {
+                name: name.clone(),
+                known: names.join(", "),
+            });
         }
     }
     let base_dir = match study.base.parent() {
@@ -171,7 +172,7 @@ impl Plan {
     /// an edited spec: the directory's name does not say) is foreign: its numbers would be tabulated under
     /// the wrong settings, and resuming it would mix two runs.
     pub fn run_state(&self, run: &Run) -> RunState {
-        let st = state(&run.dir);
+        let st = RunDir::existing(&run.dir).state();
         if matches!(st, RunState::Missing | RunState::Foreign(_)) {
             return st;
         }
@@ -185,7 +186,7 @@ impl Plan {
     }
 
     fn settings_mismatch(&self, run: &Run) -> Option<String> {
-        let path = run.dir.join("settings.json");
+        let path = RunDir::existing(&run.dir).settings();
         let text = std::fs::read_to_string(&path).ok()?;
         let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
             return Some("settings.json is unreadable".into());
@@ -228,7 +229,7 @@ impl Plan {
     /// was made would tabulate the old model's numbers under the new one.
     fn spec_mismatch(&self, run: &Run, settings: &serde_json::Value) -> Option<String> {
         let want = self.identities[run.variant].as_deref()?;
-        let copy = run.dir.join("spec.pinn");
+        let copy = RunDir::existing(&run.dir).spec();
         if !copy.exists() {
             return None;
         }
@@ -321,7 +322,7 @@ impl Plan {
     /// What `talus sweep --dry-run` prints: the variants (which read another's runs, which do
     /// not load), each run, what it needs next, and its command lines.
     pub fn describe(&self) -> String {
-        use super::rundir::{Action, action};
+        use super::action::{Action, action};
         let mut o = String::new();
         let s = &self.study;
         let _ = writeln!(

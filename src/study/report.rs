@@ -5,19 +5,19 @@
 use std::path::PathBuf;
 
 use super::collect::collect;
+use super::error::SweepError;
 use super::metric::Metric;
 use super::plan::Plan;
 use super::tables::{Tables, build};
-use crate::train::atomic::write_atomic;
+use crate::atomic::write_atomic;
 
 /// Collects the plan's runs and writes every report file; returns the tables and the files.
-pub fn write(plan: &Plan) -> Result<(Tables, Vec<PathBuf>), String> {
+pub fn write(plan: &Plan) -> Result<(Tables, Vec<PathBuf>), SweepError> {
     let records = collect(plan);
     let tables = build(plan, &records);
-    std::fs::create_dir_all(&plan.root)
-        .map_err(|e| format!("cannot create {}: {e}", plan.root.display()))?;
+    std::fs::create_dir_all(&plan.root).map_err(SweepError::io("create", &plan.root))?;
     let mut files = vec![];
-    let json = serde_json::to_string_pretty(&tables).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(&tables)?;
     for (name, text) in [
         ("tables.md", tables.markdown()),
         ("summary.csv", tables.summary_csv()),
@@ -25,7 +25,7 @@ pub fn write(plan: &Plan) -> Result<(Tables, Vec<PathBuf>), String> {
         ("tables.json", json),
     ] {
         let p = plan.root.join(name);
-        write_atomic(&p, text.as_bytes()).map_err(|e| e.to_string())?;
+        write_atomic(&p, text.as_bytes())?;
         files.push(p);
     }
     // The first tabulated edge metric, with its success bound if the criterion has one.

@@ -4,10 +4,11 @@
 //! does not change what the submitted array runs. `talus sweep STUDY --collect` reads the
 //! run directories afterwards with the same code as a local sweep.
 //!
-//! The script decides what a task needs exactly as `rundir::state` does for a local sweep:
+//! The script decides what a task needs exactly as `RunDir::state` does for a local sweep:
 //! finished (summary.json) → evaluate only if needed; failed.json → nothing; a checkpoint →
 //! resume; only the opening files → remove them and train afresh.
 
+use super::error::SweepError;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
@@ -30,7 +31,7 @@ pub struct SlurmOptions {
 }
 
 /// Checks HH:MM:SS (or D-HH:MM:SS, Slurm's form with days).
-pub fn check_time(t: &str) -> Result<(), String> {
+pub fn check_time(t: &str) -> Result<(), SweepError> {
     let (days, hms) = match t.split_once('-') {
         Some((d, rest)) => (Some(d), rest),
         None => (None, t),
@@ -45,9 +46,10 @@ pub fn check_time(t: &str) -> Result<(), String> {
     if ok {
         Ok(())
     } else {
-        Err(format!(
-            "--time must be HH:MM:SS (or D-HH:MM:SS), got `{t}`"
-        ))
+        Err(SweepError::Flag {
+            flag: "time",
+            expected: format!("HH:MM:SS (or D-HH:MM:SS), got `{t}`"),
+        })
     }
 }
 
@@ -123,17 +125,16 @@ echo "task $task: $variant seed $seed done"
 "#;
 
 /// Writes `runs/<study>/slurm/manifest.tsv` and `sweep.sbatch`; returns their paths.
-pub fn write(plan: &Plan, opts: &SlurmOptions) -> Result<(PathBuf, PathBuf), String> {
-    use crate::train::atomic::write_atomic;
+pub fn write(plan: &Plan, opts: &SlurmOptions) -> Result<(PathBuf, PathBuf), SweepError> {
+    use crate::atomic::write_atomic;
     let dir = plan.root.join("slurm");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(SweepError::io("create", &dir))?;
     if plan.runs.is_empty() {
-        return Err("the study has no runs to submit".into());
+        return Err(SweepError::NoRuns);
     }
     let manifest_path = dir.join("manifest.tsv");
     let script_path = dir.join("sweep.sbatch");
-    write_atomic(&manifest_path, plan.manifest().as_bytes()).map_err(|e| e.to_string())?;
-    write_atomic(&script_path, script(plan, opts, &manifest_path).as_bytes())
-        .map_err(|e| e.to_string())?;
+    write_atomic(&manifest_path, plan.manifest().as_bytes())?;
+    write_atomic(&script_path, script(plan, opts, &manifest_path).as_bytes())?;
     Ok((script_path, manifest_path))
 }

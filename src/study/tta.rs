@@ -5,11 +5,13 @@
 use std::path::Path;
 
 use super::tables::Tables;
+use crate::analysis::AnalysisError;
 use crate::analysis::plot::{Figure, FigureFiles, LossHistory, plot_losses};
+use crate::train::record::run_dir::RunDir;
 
 /// (training seconds, track_err) of every row of a run's `scores.csv`; none without one.
 fn curve(scores: &Path) -> Option<(Vec<f64>, Vec<f64>)> {
-    let (header, rows) = super::rundir::scores_table(scores)?;
+    let (header, rows) = crate::train::phases::score::scores_table(scores)?;
     let col = |n: &str| header.iter().position(|h| h == n);
     let (s, e) = (col("train_seconds")?, col("track_err")?);
     let cell = |r: &Vec<f64>, k: usize| r.get(k).copied().unwrap_or(f64::NAN);
@@ -17,7 +19,11 @@ fn curve(scores: &Path) -> Option<(Vec<f64>, Vec<f64>)> {
 }
 
 /// Draws every run that has a `scores.csv` into `<stem>.png/.svg`; `None` if none has.
-pub fn plot(stem: &Path, t: &Tables, bound: Option<f64>) -> Result<Option<FigureFiles>, String> {
+pub fn plot(
+    stem: &Path,
+    t: &Tables,
+    bound: Option<f64>,
+) -> Result<Option<FigureFiles>, AnalysisError> {
     let one_variant = t.runs.iter().all(|r| r.variant == t.runs[0].variant);
     let mut data = LossHistory {
         y_label: "held-out track_err (log)".into(),
@@ -32,7 +38,7 @@ pub fn plot(stem: &Path, t: &Tables, bound: Option<f64>) -> Result<Option<Figure
         let Some((xs, ys)) = r
             .dir
             .as_ref()
-            .and_then(|d| curve(&Path::new(d).join("scores.csv")))
+            .and_then(|d| curve(&RunDir::existing(Path::new(d)).scores()))
         else {
             continue;
         };
@@ -50,7 +56,5 @@ pub fn plot(stem: &Path, t: &Tables, bound: Option<f64>) -> Result<Option<Figure
         "held-out track_err while training (scores.csv) against training seconds, scoring left out; budget {}, {} thread(s) a run",
         t.budget, t.threads
     ));
-    plot_losses(stem, &fig, &data)
-        .map(Some)
-        .map_err(|e| e.to_string())
+    plot_losses(stem, &fig, &data).map(Some)
 }

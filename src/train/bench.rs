@@ -9,15 +9,15 @@ use std::time::Instant;
 
 use faer::Par;
 
-use super::adam::{Adam, AdamConfig};
-use super::sample::SampleError;
-use super::step::LossRunner;
 use crate::compile::{JetSet, Program};
 use crate::exec::bf16::LowPrecision;
 use crate::exec::gemm_floor::{GemmFloor, WholeLayerFloor, gemm_flops};
 use crate::exec::workspace::DEFAULT_CHUNK_ROWS;
 use crate::exec::{Float, Net};
-use crate::spec::Model;
+use crate::lang::Model;
+use crate::train::optim::adam::{Adam, AdamConfig};
+use crate::train::phases::sample::SampleError;
+use crate::train::phases::step::LossRunner;
 
 /// What to measure.
 #[derive(Clone, Debug)]

@@ -3,16 +3,15 @@
 
 use std::path::PathBuf;
 
-use super::adam::AdamConfigError;
-use super::atomic::WriteError;
-use super::checkpoint::CheckpointError;
-use super::export::ExportError;
-use super::lbfgs::LbfgsConfigError;
-use super::rng::InvalidRngState;
-use super::sample::SampleError;
-use super::schedule::ScheduleError;
+use crate::atomic::WriteError;
 use crate::compile::CompileError;
 use crate::exec::NetError;
+use crate::train::optim::adam::AdamConfigError;
+use crate::train::optim::lbfgs::LbfgsConfigError;
+use crate::train::phases::sample::SampleError;
+use crate::train::record::checkpoint::CheckpointError;
+use crate::train::record::export::ExportError;
+use crate::train::record::rng::InvalidRngState;
 
 /// Why a run stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -25,7 +24,7 @@ pub enum TrainError {
         "--budget {} makes phase `{phase}` {} steps long, more than the limit of {} steps a phase",
         crate::expr::print::fmt_num(*budget),
         crate::expr::print::fmt_num(*steps as f64),
-        crate::expr::print::fmt_num(super::plan::MAX_PHASE_STEPS as f64)
+        crate::expr::print::fmt_num(crate::train::phases::plan::MAX_PHASE_STEPS as f64)
     )]
     TooLong {
         /// The phase.
@@ -59,9 +58,6 @@ pub enum TrainError {
     /// A term's points cannot be drawn (e.g. its data rows are missing).
     #[error(transparent)]
     Sample(#[from] SampleError),
-    /// A phase's learning-rate schedule is outside its domain.
-    #[error(transparent)]
-    Schedule(#[from] ScheduleError),
     /// An Adam setting is outside its domain.
     #[error(transparent)]
     Adam(#[from] AdamConfigError),

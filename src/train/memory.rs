@@ -8,8 +8,8 @@
 
 use crate::compile::Program;
 use crate::exec::fused::FUSED_CHUNK_ROWS;
-use crate::spec::Model;
-use crate::spec::model::{Optimizer, PointSet};
+use crate::lang::Model;
+use crate::lang::model::{Optimiser, PointSet};
 
 /// The estimate, by part.
 #[derive(Clone, Debug, PartialEq)]
@@ -56,8 +56,8 @@ pub fn bytes_text(b: f64) -> String {
 
 /// Points a term draws per step at point scale `points` (data terms: their rows, at most).
 fn term_points(m: &Model, points: &PointSet, scale: f64) -> f64 {
-    let scaled = |n: usize| super::sample::scaled(n, scale) as f64;
-    let rows = |sel: &crate::spec::model::RowSelect| {
+    let scaled = |n: usize| crate::train::phases::sample::scaled(n, scale) as f64;
+    let rows = |sel: &crate::lang::model::RowSelect| {
         (m.datasets[sel.dataset].table.as_ref()).map_or(0.0, |t| t.rows.len() as f64)
     };
     match points {
@@ -90,8 +90,8 @@ pub fn estimate(
     let n_params: f64 = dims.windows(2).map(|w| (w[0] + 1.0) * w[1]).sum();
     let columns: f64 = p.net.hidden.iter().map(|&w| w as f64 + 1.0).sum();
     let history = (m.phases.iter())
-        .filter_map(|ph| match ph.optimizer {
-            Optimizer::Lbfgs { history, .. } => Some(history as f64),
+        .filter_map(|ph| match ph.optimiser {
+            Optimiser::Lbfgs { history, .. } => Some(history as f64),
             _ => None,
         })
         .fold(0.0, f64::max);

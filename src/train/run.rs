@@ -17,18 +17,18 @@
 
 use std::path::Path;
 
-pub use super::error::TrainError;
-use super::memory;
-use super::phase_adam::PhaseEnd;
-use super::plan::{MAX_PHASE_STEPS, PlannedPhase, plan};
-pub use super::settings::{Precision, Settings};
-pub use super::summary::Summary;
-use super::trainer::{RunStart, Trainer};
-pub use super::weights::export_weights;
 use crate::compile::Program;
 use crate::exec::Float;
-use crate::spec::Model;
-use crate::spec::model::PointSet;
+use crate::lang::Model;
+use crate::lang::model::PointSet;
+pub use crate::train::error::TrainError;
+use crate::train::memory;
+use crate::train::phases::phase_adam::PhaseEnd;
+use crate::train::phases::plan::{MAX_PHASE_STEPS, PlannedPhase, plan};
+use crate::train::phases::trainer::{RunStart, Trainer};
+pub use crate::train::record::settings::{Precision, Settings};
+pub use crate::train::record::weights::export_weights;
+pub use crate::train::summary::Summary;
 
 /// How a run starts and ends, beyond its settings.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -48,18 +48,22 @@ pub fn train<F: Float>(
     out: &Path,
     options: TrainOptions,
 ) -> Result<Summary, TrainError> {
-    train_scored::<F>(m, settings, spec_text, out, options, None)
+    train_scored::<F>(m, None, settings, spec_text, out, options, None)
 }
 
 /// [`train`], with `scorer` judging the network every `settings.score_every` steps and at
-/// every phase's end into `scores.csv` (see [`super::score`]).
+/// every phase's end into `scores.csv` (see [`crate::train::phases::score`]).
+///
+/// `program` is `m`'s compiled program when the caller has it (`load::load_for_run`); it is
+/// compiled here otherwise.
 pub fn train_scored<'a, F: Float>(
     m: &'a Model,
+    program: Option<&Program>,
     settings: &'a Settings,
     spec_text: &str,
     out: &Path,
     options: TrainOptions,
-    scorer: Option<&'a mut dyn super::score::Scorer>,
+    scorer: Option<&'a mut dyn crate::train::phases::score::Scorer>,
 ) -> Result<Summary, TrainError> {
     // Everything that can fail on bad input is checked before the directory is touched.
     let phases = plan(m, settings.budget);
@@ -77,13 +81,20 @@ pub fn train_scored<'a, F: Float>(
     for p in &m.phases {
         for &k in &p.losses {
             if let PointSet::Rows(sel) | PointSet::RowsGrid { sel, .. } = &m.losses[k].points {
-                super::sample::selected_rows(m, sel)?;
+                crate::train::phases::sample::selected_rows(m, sel)?;
             }
         }
     }
-    let program = Program::from_model(m)?;
+    let compiled;
+    let program = match program {
+        Some(p) => p,
+        None => {
+            compiled = Program::from_model(m)?;
+            &compiled
+        }
+    };
     let float_bytes = settings.precision.float_bytes();
-    let est = memory::estimate(m, &program, settings.points, float_bytes, settings.threads);
+    let est = memory::estimate(m, program, settings.points, float_bytes, settings.threads);
     if let Some(why) = memory::refusal(&est) {
         return Err(TrainError::TooBig(why));
     }
@@ -98,7 +109,7 @@ pub fn train_scored<'a, F: Float>(
         }
     };
     let identity = settings.identity(spec_text);
-    let mut t = Trainer::<F>::new(m, settings, out, phases, &program, identity, start, scorer)?;
+    let mut t = Trainer::<F>::new(m, settings, out, phases, program, identity, start, scorer)?;
     t.dir.clear_failed();
     let start = t.start;
     // A run its guard ended (`exhausted = stop`) and that was killed before its summary
@@ -132,8 +143,8 @@ fn resolved_plan(m: &Model, phases: &[PlannedPhase], settings: &Settings) -> ser
             "terms": m.phases[p.phase].losses.iter().map(|&k| m.losses[k].name.clone()).collect::<Vec<_>>(),
         })
     };
-    let scaled = |n: usize| super::sample::scaled(n, settings.points);
-    let term = |t: &crate::spec::model::LossTerm| {
+    let scaled = |n: usize| crate::train::phases::sample::scaled(n, settings.points);
+    let term = |t: &crate::lang::model::LossTerm| {
         let per_step = match &t.points {
             PointSet::Interior { n } | PointSet::Slice { n, .. } => Some(scaled(*n)),
             PointSet::Slices { times, grid, .. } => Some(scaled(*times) * grid),

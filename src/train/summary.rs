@@ -4,8 +4,8 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use super::guard::GuardEvent;
-use super::settings::Settings;
+use crate::train::phases::guard::GuardEvent;
+use crate::train::record::settings::Settings;
 
 /// The outcome written to `summary.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]

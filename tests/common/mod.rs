@@ -5,7 +5,8 @@ pub mod promises;
 
 use std::path::Path;
 
-use talus::spec::{Model, Source, check_source};
+use talus::lang::{Model, Source};
+use talus::load::check_source;
 
 /// Checks spec text (data paths relative to `specs/`); panics with the rendered diagnostics
 /// if it has errors, since a test fixture must be valid.
@@ -14,7 +15,7 @@ pub fn model(text: &str) -> Model {
     let (m, diags) = check_source(&src, Path::new("specs"));
     match m {
         Some(m) => m,
-        None => panic!("{}", talus::spec::diag::render_all(&diags, &src)),
+        None => panic!("{}", talus::lang::diag::render_all(&diags, &src)),
     }
 }
 
@@ -32,7 +33,7 @@ pub fn model_with(defs: &str) -> Model {
 /// The paper's curved chute for the reference solver, built from the reference spec itself
 /// (its evaluate block names ζ, h0, k(u_x), δ, ε), with the friction law chosen by the test.
 pub fn chute(friction: talus::fv::FrictionLaw) -> talus::fv::Problem {
-    let (m, _, _) = talus::spec::load(Path::new("specs/savage_hutter_curved.pinn"))
+    let (m, _, _) = talus::load::load(Path::new("specs/savage_hutter_curved.pinn"))
         .map_err(|e| e.render())
         .expect("the reference spec checks");
     let (mut p, _) = talus::fv::from_spec::problem(&m).expect("the spec names the solver's roles");

@@ -5,10 +5,10 @@
 
 use std::path::Path;
 
+use talus::lang::Source;
+use talus::lang::data::Table;
+use talus::lang::diag::render_all;
 use talus::load::check_source;
-use talus::spec::Source;
-use talus::spec::data::Table;
-use talus::spec::diag::render_all;
 
 /// Checks `text` and asserts the front end's promise (a model exactly when there is no
 /// error; spans within the text; rendering works and is the same on a second run); returns

@@ -154,11 +154,9 @@ impl Draw for Losses<'_> {
         let (m, xl, yl) = chart_frame(k);
         let d = self.data;
 
-        // Phase names go in a strip above the plot, each centred on its line (shifted inwards
-        // at the figure's edges). A name that would run into one already placed moves up a
-        // row, so names never overlap each other or the data.
-        // The plot's horizontal extent does not depend on the top margin, so the names can be
-        // placed before the chart is built and the strip sized to the rows they need.
+        // Phase names go in a strip above the plot, each centred on its line; the plot's
+        // horizontal extent does not depend on the top margin, so the names can be placed
+        // before the chart is built and the strip sized to the rows they need.
         let style = k
             .font(16.0)
             .color(&RGBColor(60, 60, 60))
@@ -166,28 +164,9 @@ impl Draw for Losses<'_> {
         let (w, _) = area.dim_in_pixel();
         let (px0, px1) = ((m + yl) as f64, w.saturating_sub(m) as f64);
         let (s0, s1) = (self.s_range.start, self.s_range.end);
-        let gap = k.px(8.0) as i32;
-        let mut placed: Vec<(i32, usize, &str)> = Vec::new();
-        let mut row_ends: Vec<i32> = Vec::new();
-        for (step, name) in &d.phases {
-            if !(*step >= s0 && *step <= s1) {
-                continue;
-            }
-            let tw = area.estimate_text_size(name, &style)?.0 as i32;
-            let line_x = px0 + (step - s0) / (s1 - s0) * (px1 - px0);
-            let x = (line_x as i32 - tw / 2).min(w as i32 - tw - 2).max(2);
-            let row = match row_ends.iter().position(|&end| x > end + gap) {
-                Some(r) => r,
-                None => {
-                    row_ends.push(i32::MIN);
-                    row_ends.len() - 1
-                }
-            };
-            row_ends[row] = x + tw;
-            placed.push((x, row, name));
-        }
+        let (placed, rows) = self.place_phase_names(area, k, &style, px0..px1)?;
         let row_h = k.px(22.0);
-        let strip = row_h * row_ends.len() as u32;
+        let strip = row_h * rows as u32;
 
         let mut chart = ChartBuilder::on(area)
             .margin(m)
@@ -272,5 +251,47 @@ impl Draw for Losses<'_> {
             area.draw(&Text::new(name.to_string(), (x, y), style.clone()))?;
         }
         Ok(())
+    }
+}
+
+/// Phase names placed in the strip: (x pixel, row, name) each, and the number of rows.
+type PlacedNames<'a> = (Vec<(i32, usize, &'a str)>, usize);
+
+impl<'a> Losses<'a> {
+    /// Where each phase name goes in the strip above the plot: (x pixel, row, name), and the
+    /// number of rows. A name is centred on its line (shifted inwards at the figure's edges);
+    /// one that would run into a name already placed moves up a row, so names never overlap
+    /// each other or the data. `plot_px` is the plot's horizontal extent in pixels.
+    fn place_phase_names<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        k: &Scale,
+        style: &TextStyle,
+        plot_px: Range<f64>,
+    ) -> Result<PlacedNames<'a>, DrawingAreaErrorKind<DB::ErrorType>> {
+        let (w, _) = area.dim_in_pixel();
+        let (px0, px1) = (plot_px.start, plot_px.end);
+        let (s0, s1) = (self.s_range.start, self.s_range.end);
+        let gap = k.px(8.0) as i32;
+        let mut placed = Vec::new();
+        let mut row_ends: Vec<i32> = Vec::new();
+        for (step, name) in &self.data.phases {
+            if !(*step >= s0 && *step <= s1) {
+                continue;
+            }
+            let tw = area.estimate_text_size(name, style)?.0 as i32;
+            let line_x = px0 + (step - s0) / (s1 - s0) * (px1 - px0);
+            let x = (line_x as i32 - tw / 2).min(w as i32 - tw - 2).max(2);
+            let row = match row_ends.iter().position(|&end| x > end + gap) {
+                Some(r) => r,
+                None => {
+                    row_ends.push(i32::MIN);
+                    row_ends.len() - 1
+                }
+            };
+            row_ends[row] = x + tw;
+            placed.push((x, row, name.as_str()));
+        }
+        Ok((placed, row_ends.len()))
     }
 }

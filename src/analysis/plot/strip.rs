@@ -233,23 +233,44 @@ impl Draw for StripChart<'_> {
         }
         // backend_coord is in the whole figure's pixels; `area` starts below the title band.
         let (bx, by) = area.get_base_pixel();
-        let to_area = |(x, y): (i32, i32)| (x - bx, y - by);
-        let plot_bottom = to_area(chart.backend_coord(&(0.0, y0))).1;
+        let px = |x: f64, y: f64| {
+            let (px, py) = chart.backend_coord(&(x, y));
+            (px - bx, py - by)
+        };
+        self.draw_labels(area, k, label_rows, &px)?;
+        Ok(())
+    }
+}
+
+impl StripChart<'_> {
+    /// The column labels below the plot (alternating two rows when `label_rows` is 2) and the
+    /// group titles above it; `px` maps a data point to `area`'s pixels.
+    fn draw_labels<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        k: &Scale,
+        label_rows: u32,
+        px: &dyn Fn(f64, f64) -> (i32, i32),
+    ) -> DrawResult<DB> {
+        let d = self.data;
+        let n = d.columns.len();
+        let (y0, y1) = (self.y_range.start, self.y_range.end);
+        let plot_bottom = px(0.0, y0).1;
         let style = k.font(16.0).pos(Pos::new(HPos::Center, VPos::Top));
         for (c, label) in d.columns.iter().enumerate() {
-            let (x, _) = to_area(chart.backend_coord(&(c as f64, y0)));
+            let (x, _) = px(c as f64, y0);
             let row = if label_rows == 2 { c % 2 } else { 0 } as i32;
             let y = plot_bottom + k.px(8.0) as i32 + row * k.px(24.0) as i32;
             area.draw(&Text::new(label.clone(), (x, y), style.clone()))?;
         }
         let gstyle = k.font(18.0).pos(Pos::new(HPos::Left, VPos::Bottom));
-        let top = to_area(chart.backend_coord(&(0.0, y1))).1;
+        let top = px(0.0, y1).1;
         for (i, (first, name)) in d.groups.iter().enumerate() {
-            let (x, _) = to_area(chart.backend_coord(&(*first as f64 - 0.45, y1)));
+            let (x, _) = px(*first as f64 - 0.45, y1);
             // A title as wide as its group at most (about 0.55 em a character), so the titles
             // of narrow groups do not run into each other.
             let end = d.groups.get(i + 1).map_or(n, |g| g.0) as f64 - 0.55;
-            let (x_end, _) = to_area(chart.backend_coord(&(end, y1)));
+            let (x_end, _) = px(end, y1);
             let fits = ((x_end - x).max(0) as f64 / (0.55 * k.px(18.0) as f64)) as usize;
             let shown = if name.chars().count() <= fits {
                 name.clone()

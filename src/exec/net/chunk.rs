@@ -148,48 +148,8 @@ impl<F: Float> Net<F> {
                 x: &mut o[..rows * n_out],
             });
         }
-        let oc = &o[..rows * n_out];
-        // [W̄ | b̄] += z̄ᵀ·[A | 1] (the stored activations carry the ones column; in GEMM-only
-        // mode it is never written, and what this adds is not read).
         let ap = &a[l - 1][block(k, start, len, wi + 1)];
-        let om = MatRef::from_column_major_slice(oc, rows, n_out);
-        let am = MatRef::from_column_major_slice(ap, rows, wi + 1);
-        let mut gwm = MatMut::from_column_major_slice_mut(
-            &mut grad[lay.weight..lay.bias + n_out],
-            n_out,
-            wi + 1,
-        );
-        if n_out <= FEW_OUTPUTS {
-            // With few rows: one GEMV per output is faster than faer's GEMM of that shape
-            // (measured, 384 rows, 2 × 32: 1.9 µs for the two GEMVs vs 5.5 µs).
-            for j in 0..n_out {
-                self.gemm(
-                    gwm.as_mut().row_mut(j).transpose_mut().as_mat_mut(),
-                    Accum::Add,
-                    am.transpose(),
-                    om.col(j).as_mat(),
-                );
-            }
-        } else {
-            self.gemm(gwm, Accum::Add, om.transpose(), am);
-        }
-        if n_out <= FEW_OUTPUTS {
-            // Ā = z̄·W with an inner dimension of a few outputs: a rank-few update, faster
-            // as axpys than through faer (1.8 µs per 384-row chunk of the smoke net).
-            run_best(FewOutputsAdjoint {
-                o: oc,
-                w: &self.params[lay.weight..lay.bias],
-                n_out,
-                out: &mut g1[..rows * wi],
-            });
-        } else {
-            self.gemm(
-                MatMut::from_column_major_slice_mut(&mut g1[..rows * wi], rows, wi),
-                Accum::Replace,
-                om,
-                self.weight(l),
-            );
-        }
+        self.output_backward(ap, &o[..rows * n_out], rows, grad, &mut g1[..rows * wi]);
         let (mut cur, mut other) = (g1, g2);
         for h in (0..n_hidden).rev() {
             let lay = self.layers[h];
@@ -252,6 +212,51 @@ impl<F: Float> Net<F> {
                 false,
             );
             std::mem::swap(&mut cur, &mut other);
+        }
+    }
+
+    /// The output layer's part of [`Net::chunk_backward`]: ADDS `[W̄ | b̄] += ōᵀ·[A | 1]` to
+    /// `grad` (the stored activations `ap` carry the ones column; in GEMM-only mode it is never
+    /// written, and what this adds is not read) and writes the last hidden layer's adjoint
+    /// `ā = ō·W` to `out`.
+    fn output_backward(&self, ap: &[F], oc: &[F], rows: usize, grad: &mut [F], out: &mut [F]) {
+        let l = self.layers.len() - 1;
+        let lay = self.layers[l];
+        let (wi, n_out) = (lay.fan_in, lay.fan_out);
+        let om = MatRef::from_column_major_slice(oc, rows, n_out);
+        let am = MatRef::from_column_major_slice(ap, rows, wi + 1);
+        let mut gwm = MatMut::from_column_major_slice_mut(
+            &mut grad[lay.weight..lay.bias + n_out],
+            n_out,
+            wi + 1,
+        );
+        if n_out <= FEW_OUTPUTS {
+            // With few rows: one GEMV per output is faster than faer's GEMM of that shape
+            // (measured, 384 rows, 2 × 32: 1.9 µs for the two GEMVs vs 5.5 µs).
+            for j in 0..n_out {
+                self.gemm(
+                    gwm.as_mut().row_mut(j).transpose_mut().as_mat_mut(),
+                    Accum::Add,
+                    am.transpose(),
+                    om.col(j).as_mat(),
+                );
+            }
+            // Ā = ō·W with an inner dimension of a few outputs: a rank-few update, faster
+            // as axpys than through faer (1.8 µs per 384-row chunk of the smoke net).
+            run_best(FewOutputsAdjoint {
+                o: oc,
+                w: &self.params[lay.weight..lay.bias],
+                n_out,
+                out,
+            });
+        } else {
+            self.gemm(gwm, Accum::Add, om.transpose(), am);
+            self.gemm(
+                MatMut::from_column_major_slice_mut(out, rows, wi),
+                Accum::Replace,
+                om,
+                self.weight(l),
+            );
         }
     }
 }

@@ -1,0 +1,145 @@
+//! What `talus simulate` writes: the spec's reference problem solved to its snapshot times
+//! (or the times asked for) with `snapshots.csv`, `edges.csv` and `mass.csv` in a directory,
+//! or the synthetic twin edge record in one file. Each file is written atomically.
+
+use std::path::{Path, PathBuf};
+
+use super::config::{MAX_CELLS, MIN_CELLS};
+use super::csv::{write_edges_csv, write_mass_csv, write_snapshots_csv};
+use super::edges::EdgeSampling;
+use super::error::FvError;
+use super::from_spec::{SpecProblemError, problem};
+use super::twin::{TwinError, twin_record};
+use crate::atomic::{WriteError, write_atomic};
+use crate::lang::Model;
+
+/// Why `talus simulate` wrote nothing (or, past the first file, not everything).
+#[derive(Debug, thiserror::Error)]
+pub enum SimulateError {
+    /// `--cells` outside the solver's range.
+    #[error("--cells must be at least {MIN_CELLS} and at most {MAX_CELLS}, got {0}")]
+    Cells(usize),
+    /// `--twin` without observation times.
+    #[error("--twin needs the observation --times")]
+    TwinTimes,
+    /// `--twin` would replace a record that may be a real one.
+    #[error(
+        "{} exists: --twin does not overwrite an observation record (it may be a real one); pass --force to replace it",
+        .0.display()
+    )]
+    TwinExists(PathBuf),
+    /// No twin record could be made.
+    #[error(transparent)]
+    Twin(#[from] TwinError),
+    /// The spec gives no reference problem.
+    #[error(transparent)]
+    Problem(#[from] SpecProblemError),
+    /// The solver refused the problem or failed.
+    #[error(transparent)]
+    Solver(#[from] FvError),
+    /// The output directory cannot be made.
+    #[error("cannot create {}: {source}", path.display())]
+    CreateDir {
+        /// The directory.
+        path: PathBuf,
+        /// Why not.
+        source: std::io::Error,
+    },
+    /// An output file cannot be written.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+}
+
+/// What a simulation wrote.
+#[derive(Clone, Debug)]
+pub struct Simulated {
+    /// The final time reached.
+    pub t_final: f64,
+    /// Cells of the grid.
+    pub cells: usize,
+    /// Snapshots written.
+    pub snapshots: usize,
+    /// The largest relative mass budget error over the run.
+    pub mass_budget_error: f64,
+}
+
+/// `--cells` checked against the solver's range.
+pub fn check_cells(cells: Option<usize>) -> Result<(), SimulateError> {
+    match cells {
+        Some(c) if !(MIN_CELLS..=MAX_CELLS).contains(&c) => Err(SimulateError::Cells(c)),
+        _ => Ok(()),
+    }
+}
+
+/// Solves `m`'s reference problem and writes its snapshots, edges and mass budget into `out`.
+/// `times` empty: the spec's snapshot times; given: these times only, stopping at the last.
+pub fn simulate_into(
+    m: &Model,
+    cells: Option<usize>,
+    times: &[f64],
+    out: &Path,
+) -> Result<Simulated, SimulateError> {
+    check_cells(cells)?;
+    let (problem, mut config) = problem(m)?;
+    if let Some(c) = cells {
+        config.cells = c;
+    }
+    let times = if times.is_empty() {
+        m.evaluation.snapshots.clone()
+    } else {
+        // Asked for these times only: stop at the last (the end of the domain otherwise
+        // adds a snapshot nobody asked for).
+        let last = times.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        config.t_final = config.t_final.min(last);
+        times.to_vec()
+    };
+    let config = config.with_output_times(&times);
+    let solution = super::simulate(&problem, &config)?;
+    std::fs::create_dir_all(out).map_err(|source| SimulateError::CreateDir {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let sampling = EdgeSampling {
+        n_points: m.evaluation.grid.max(2),
+        threshold: m.evaluation.threshold,
+    };
+    let rows = solution.edge_rows(&sampling)?;
+    // Writing CSV into memory cannot fail.
+    let mut buf = vec![];
+    write_snapshots_csv(&mut buf, &solution.snapshots).expect("write to memory");
+    write_atomic(&out.join("snapshots.csv"), &buf)?;
+    let mut buf = vec![];
+    write_edges_csv(&mut buf, &rows).expect("write to memory");
+    write_atomic(&out.join("edges.csv"), &buf)?;
+    let mut buf = vec![];
+    write_mass_csv(&mut buf, &solution.mass).expect("write to memory");
+    write_atomic(&out.join("mass.csv"), &buf)?;
+    Ok(Simulated {
+        t_final: config.t_final,
+        cells: config.cells,
+        snapshots: solution.snapshots.len(),
+        mass_budget_error: solution.max_mass_budget_error(),
+    })
+}
+
+/// Writes the synthetic twin edge record of `m` at `times` to `path` (never over an existing
+/// file unless `force`); returns the solver's warnings. `command` is recorded in the file.
+pub fn write_twin(
+    m: &Model,
+    times: &[f64],
+    cells: Option<usize>,
+    command: &str,
+    path: &Path,
+    force: bool,
+) -> Result<Vec<String>, SimulateError> {
+    check_cells(cells)?;
+    if times.is_empty() {
+        return Err(SimulateError::TwinTimes);
+    }
+    if path.exists() && !force {
+        return Err(SimulateError::TwinExists(path.to_path_buf()));
+    }
+    let (text, warnings) = twin_record(m, times, cells, command)?;
+    write_atomic(path, text.as_bytes())?;
+    Ok(warnings)
+}

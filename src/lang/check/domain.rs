@@ -1,0 +1,180 @@
+//! The domain and the network: the coordinates (with the time coordinate), their bounds, and
+//! the network that maps them to its outputs.
+
+use super::settings::{Block, Key, Kind, Positional};
+use super::{Checker, Symbol};
+use crate::expr::{MAX_COORDS, MAX_OUTPUTS};
+use crate::lang::ast::{self, Name, Object, Span};
+use crate::lang::diag::Diagnostic;
+use crate::lang::model::{Activation, Coord, Init, NetworkSpec};
+
+/// `mlp(hidden = [128; 6], activation = tanh, init = xavier)`.
+const MLP: Block = Block::new(
+    "mlp",
+    &[
+        Key::new("hidden", Kind::Counts("a layer width")),
+        Key::new("activation", Kind::Word(&["tanh", "sin", "softplus"])).keep(),
+        Key::new("init", Kind::Word(&["xavier"])).keep(),
+    ],
+    Positional::Error(
+        "expected `name = value`",
+        "mlp settings are named: hidden, activation, init",
+    ),
+);
+
+impl<'a> Checker<'a> {
+    pub(super) fn domain(&mut self, decls: &'a [ast::CoordDecl], span: Span) {
+        let mut seen = vec![];
+        if decls.len() > MAX_COORDS {
+            let extra = &decls[MAX_COORDS..];
+            let names: Vec<&str> = extra.iter().map(|d| d.name.text.as_str()).collect();
+            self.err(
+                Diagnostic::error(
+                    extra[0].name.span,
+                    format!("at most {MAX_COORDS} coordinates are supported"),
+                )
+                .label(format!("{} more", names.len()))
+                .note(span, "in this domain")
+                .help(format!(
+                    "the engine takes the first {MAX_COORDS}; remove {}",
+                    names.join(", ")
+                )),
+            );
+        }
+        for (i, d) in decls.iter().take(MAX_COORDS).enumerate() {
+            self.unique_in(&mut seen, &d.name, "coordinate");
+            if d.is_time {
+                if let Some(prev) = self.time {
+                    self.err(
+                        Diagnostic::error(d.name.span, "two coordinates are marked `time`")
+                            .note(decls[prev].name.span, "the first one"),
+                    );
+                } else {
+                    self.time = Some(i);
+                }
+            }
+            // The bounds may use constants, which are declared later: see `domain_bounds`.
+            self.coords.push(Coord {
+                name: d.name.text.clone(),
+                lo: 0.0,
+                hi: 1.0,
+            });
+            self.declare(&d.name, Symbol::Coord(i));
+        }
+        if self.time.is_none() {
+            self.time = self.coords.iter().position(|c| c.name == "t");
+        }
+    }
+
+    pub(super) fn domain_bounds(&mut self, decls: &'a [ast::CoordDecl]) {
+        // The bounds are plain numbers: lower them on a scratch graph, so the problem's graph
+        // holds only what its terms use (and ids from the scratch graph cannot leak through
+        // the inlining memo).
+        let graph = std::mem::take(&mut self.g);
+        self.domain_bounds_on_scratch(decls);
+        self.g = graph;
+        self.inlined.clear();
+    }
+
+    fn domain_bounds_on_scratch(&mut self, decls: &'a [ast::CoordDecl]) {
+        for (i, d) in decls.iter().take(MAX_COORDS).enumerate() {
+            let lo = self.setting_number(&d.lo, "a domain bound");
+            let hi = self.setting_number(&d.hi, "a domain bound");
+            let (Some(lo), Some(hi)) = (lo, hi) else {
+                continue;
+            };
+            if !(lo < hi) {
+                self.err(
+                    Diagnostic::error(
+                        d.lo.span.to(d.hi.span),
+                        format!("empty interval for `{}`", d.name.text),
+                    )
+                    .label(format!("lower bound {lo} is not below upper bound {hi}")),
+                );
+                continue;
+            }
+            self.coords[i].lo = lo;
+            self.coords[i].hi = hi;
+        }
+    }
+
+    pub(super) fn network_names(&mut self, inputs: &'a [Name], outputs: &'a [Name], span: Span) {
+        let coord_names: Vec<&str> = self.coords.iter().map(|c| c.name.as_str()).collect();
+        let input_names: Vec<&str> = inputs.iter().map(|n| n.text.as_str()).collect();
+        if input_names != coord_names {
+            let sp = inputs[0].span.to(inputs[inputs.len() - 1].span);
+            self.err(
+                Diagnostic::error(
+                    sp,
+                    "the network's inputs must be the domain's coordinates, in order",
+                )
+                .label(format!("expected ({})", coord_names.join(", ")))
+                .note(span, "in this network"),
+            );
+        }
+        if outputs.len() > MAX_OUTPUTS {
+            let extra = &outputs[MAX_OUTPUTS..];
+            self.err(
+                Diagnostic::error(
+                    extra[0].span.to(extra[extra.len() - 1].span),
+                    format!("at most {MAX_OUTPUTS} network outputs are supported"),
+                )
+                .label(format!("{} more", extra.len()))
+                .note(span, "in this network"),
+            );
+            return;
+        }
+        let mut seen = vec![];
+        for (j, o) in outputs.iter().enumerate() {
+            self.unique_in(&mut seen, o, "network output");
+            self.outputs.push(o.text.clone());
+            self.declare(o, Symbol::Output(j));
+        }
+    }
+
+    pub(super) fn network_arch(&mut self, inputs: &[Name], arch: &Object) -> Option<NetworkSpec> {
+        if arch.name.text != "mlp" {
+            self.err(
+                Diagnostic::error(
+                    arch.name.span,
+                    format!("unknown network kind `{}`", arch.name.text),
+                )
+                .label("expected `mlp(...)`"),
+            );
+            return None;
+        }
+        let s = self.settings(&MLP, &arch.args);
+        let activation = match s.word("activation") {
+            Some("sin") => Activation::Sin,
+            Some("softplus") => Activation::Softplus,
+            _ => Activation::Tanh,
+        };
+        let Some(hidden) = s.counts("hidden") else {
+            // A `hidden` that is given but wrong has been reported already.
+            if s.given("hidden") {
+                return None;
+            }
+            self.err(
+                Diagnostic::error(arch.span, "the network has no `hidden` layers")
+                    .label("add e.g. hidden = [128; 6]"),
+            );
+            return None;
+        };
+        if hidden.is_empty() {
+            let at = s.span("hidden").unwrap_or(arch.span);
+            self.err(
+                Diagnostic::error(at, "the network needs at least one hidden layer")
+                    .label("no layers: the network would be a linear map of the coordinates")
+                    .help("e.g. hidden = [128; 6]"),
+            );
+            return None;
+        }
+        Some(NetworkSpec {
+            inputs: (0..inputs.len().min(self.coords.len())).collect(),
+            outputs: self.outputs.clone(),
+            hidden,
+            activation,
+            init: Init::Xavier,
+        })
+    }
+}
