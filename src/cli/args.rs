@@ -97,6 +97,18 @@ pub(super) struct SimulateArgs {
     /// it may be a real one).
     #[arg(long)]
     pub(super) force: bool,
+    /// With --twin: add seeded Gaussian noise of this standard deviation to every edge (the
+    /// file says so).
+    #[arg(
+        long,
+        value_name = "SIGMA",
+        requires = "twin",
+        allow_negative_numbers = true
+    )]
+    pub(super) noise: Option<f64>,
+    /// The seed of --noise [default: 0].
+    #[arg(long, requires = "noise")]
+    pub(super) seed: Option<u64>,
     /// Override a named setting (repeatable).
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub(super) sets: Vec<String>,

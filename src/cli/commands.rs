@@ -106,13 +106,27 @@ pub(super) fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     if let Some(path) = &a.twin {
         let command: Vec<String> = std::env::args().collect();
         let command = format!("talus {}", command[1..].join(" "));
-        let warnings =
-            crate::fv::outputs::write_twin(&model, &a.times, a.cells, &command, path, a.force)?;
+        let noise = a.noise.map(|sigma| crate::fv::twin::EdgeNoise {
+            sigma,
+            seed: a.seed.unwrap_or(0),
+        });
+        let request = crate::fv::outputs::TwinRequest {
+            path,
+            times: &a.times,
+            cells: a.cells,
+            noise,
+            force: a.force,
+            command: &command,
+        };
+        let warnings = crate::fv::outputs::write_twin(&model, &request)?;
         for w in warnings {
             eprintln!("warning: {w}");
         }
+        let noisy = noise.map_or(String::new(), |n| {
+            format!(", NOISY: sigma {}, seed {}", n.sigma, n.seed)
+        });
         println!(
-            "wrote {} ({} rows, SYNTHETIC)",
+            "wrote {} ({} rows, SYNTHETIC{noisy})",
             path.display(),
             a.times.len()
         );

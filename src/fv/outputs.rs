@@ -9,7 +9,7 @@ use super::csv::{write_edges_csv, write_mass_csv, write_snapshots_csv};
 use super::edges::EdgeSampling;
 use super::error::FvError;
 use super::from_spec::{SpecProblemError, problem};
-use super::twin::{TwinError, twin_record};
+use super::twin::{EdgeNoise, TwinError, twin_record_with_noise};
 use crate::atomic::{WriteError, write_atomic};
 use crate::lang::Model;
 
@@ -22,6 +22,9 @@ pub enum SimulateError {
     /// `--twin` without observation times.
     #[error("--twin needs the observation --times")]
     TwinTimes,
+    /// `--noise` that is not a standard deviation.
+    #[error("--noise must be a finite number >= 0, got {0}")]
+    Noise(f64),
     /// `--twin` would replace a record that may be a real one.
     #[error(
         "{} exists: --twin does not overwrite an observation record (it may be a real one); pass --force to replace it",
@@ -122,24 +125,47 @@ pub fn simulate_into(
     })
 }
 
-/// Writes the synthetic twin edge record of `m` at `times` to `path` (never over an existing
-/// file unless `force`); returns the solver's warnings. `command` is recorded in the file.
-pub fn write_twin(
-    m: &Model,
-    times: &[f64],
-    cells: Option<usize>,
-    command: &str,
-    path: &Path,
-    force: bool,
-) -> Result<Vec<String>, SimulateError> {
+/// The twin record asked for: where it goes, at which times, with which noise.
+#[derive(Clone, Debug)]
+pub struct TwinRequest<'a> {
+    /// The file.
+    pub path: &'a Path,
+    /// The observation times.
+    pub times: &'a [f64],
+    /// Grid cells (the spec's when `None`).
+    pub cells: Option<usize>,
+    /// Noise on the edges, if any.
+    pub noise: Option<EdgeNoise>,
+    /// Replace an existing file.
+    pub force: bool,
+    /// The command line, recorded in the file.
+    pub command: &'a str,
+}
+
+/// Writes the synthetic twin edge record of `m` (never over an existing file unless
+/// `force`); returns the solver's warnings.
+pub fn write_twin(m: &Model, r: &TwinRequest<'_>) -> Result<Vec<String>, SimulateError> {
+    let TwinRequest {
+        path,
+        times,
+        cells,
+        noise,
+        force,
+        command,
+    } = *r;
     check_cells(cells)?;
     if times.is_empty() {
         return Err(SimulateError::TwinTimes);
     }
+    if let Some(n) = noise
+        && !(n.sigma >= 0.0 && n.sigma.is_finite())
+    {
+        return Err(SimulateError::Noise(n.sigma));
+    }
     if path.exists() && !force {
         return Err(SimulateError::TwinExists(path.to_path_buf()));
     }
-    let (text, warnings) = twin_record(m, times, cells, command)?;
+    let (text, warnings) = twin_record_with_noise(m, times, cells, command, noise)?;
     write_atomic(path, text.as_bytes())?;
     Ok(warnings)
 }

@@ -29,6 +29,33 @@ pub enum TwinError {
     Dry(f64),
 }
 
+/// Seeded Gaussian noise added to a record's edges, as a measured record would carry it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeNoise {
+    /// The standard deviation, in the spec's length unit.
+    pub sigma: f64,
+    /// The seed of the noise's random stream.
+    pub seed: u64,
+}
+
+impl EdgeNoise {
+    /// `n` independent N(0, σ²) draws (Box–Muller on xoshiro256++ seeded from `seed`).
+    pub fn draws(&self, n: usize) -> Vec<f64> {
+        use rand_core::{Rng, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(self.seed);
+        // A uniform in (0, 1]: 53 random bits, never 0 (its logarithm is taken).
+        let mut unit = || 1.0 - (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+        let mut out = Vec::with_capacity(n + 1);
+        while out.len() < n {
+            let (r, a) = ((-2.0 * unit().ln()).sqrt(), std::f64::consts::TAU * unit());
+            out.push(self.sigma * r * a.cos());
+            out.push(self.sigma * r * a.sin());
+        }
+        out.truncate(n);
+        out
+    }
+}
+
 /// The record as CSV text, with header comments saying how it was made. `command` is the
 /// command line that produced it; `cells` overrides the spec's cell count when given.
 pub fn twin_record(
@@ -36,6 +63,18 @@ pub fn twin_record(
     times: &[f64],
     cells: Option<usize>,
     command: &str,
+) -> Result<(String, Vec<String>), TwinError> {
+    twin_record_with_noise(m, times, cells, command, None)
+}
+
+/// [`twin_record`], with `noise` added to every front and rear (rows in time order, each
+/// row's front then rear drawn in turn) and said so in the header.
+pub fn twin_record_with_noise(
+    m: &Model,
+    times: &[f64],
+    cells: Option<usize>,
+    command: &str,
+    noise: Option<EdgeNoise>,
 ) -> Result<(String, Vec<String>), TwinError> {
     let (problem, mut config) = problem(m)?;
     if let Some(c) = cells {
@@ -79,24 +118,37 @@ pub fn twin_record(
         "# mass budget error of the run: {:.1e}",
         solution.max_mass_budget_error()
     );
+    if let Some(n) = noise {
+        let _ = writeln!(
+            out,
+            "# NOISY: seeded Gaussian noise (sigma = {}, seed = {}) added to every x_front and x_rear",
+            n.sigma, n.seed
+        );
+    }
     let _ = writeln!(out, "t,x_front,x_rear");
-    for row in &rows {
-        match &row.edges {
+    let noise = noise.map_or_else(|| vec![0.0; 2 * rows.len()], |n| n.draws(2 * rows.len()));
+    for (i, row) in rows.iter().enumerate() {
+        let (rear, front) = match &row.edges {
             Edges::NonFinite { .. } => return Err(TwinError::NotFinite(row.t)),
             Edges::Dry => return Err(TwinError::Dry(row.t)),
-            Edges::Single { rear, front } => {
-                let _ = writeln!(out, "{},{front:.4},{rear:.4}", row.t);
-            }
+            Edges::Single { rear, front } => (*rear, *front),
             e @ Edges::Split { .. } => {
-                let (rear, front) = e.outermost().expect("wet");
                 warnings.push(format!(
                     "t = {}: the flow is split into {} wet segments; recording the outermost edges",
                     row.t,
                     e.segment_count()
                 ));
-                let _ = writeln!(out, "{},{front:.4},{rear:.4}", row.t);
+                e.outermost().expect("wet")
             }
+        };
+        let (front, rear) = (front + noise[2 * i], rear + noise[2 * i + 1]);
+        if front < rear {
+            warnings.push(format!(
+                "t = {}: with the noise the front ({front:.4}) is behind the rear ({rear:.4})",
+                row.t
+            ));
         }
+        let _ = writeln!(out, "{},{front:.4},{rear:.4}", row.t);
     }
     Ok((out, warnings))
 }
