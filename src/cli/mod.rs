@@ -159,26 +159,23 @@ fn load_spec(
     base: &Path,
     overrides: &[Override],
 ) -> Result<crate::lang::Model, CliError> {
-    shown(crate::load::load_with_base(spec, base, overrides))
+    crate::load::load_with_base(spec, base, overrides)
+        .map(warned)
+        .map_err(refused)
 }
 
-/// The model of a load, its warnings printed; or its diagnostics printed, as
-/// [`CliError::Shown`].
-fn shown(
-    loaded: Result<crate::load::Loaded, crate::lang::LoadError>,
-) -> Result<crate::lang::Model, CliError> {
-    match loaded {
-        Ok((model, src, warnings)) => {
-            if !warnings.is_empty() {
-                eprint!("{}", render_all(&warnings, &src));
-            }
-            Ok(model)
-        }
-        Err(e) => {
-            eprint!("{}", e.render());
-            Err(CliError::Shown)
-        }
+/// The model of a load, its warnings printed.
+fn warned((model, src, warnings): crate::load::Loaded) -> crate::lang::Model {
+    if !warnings.is_empty() {
+        eprint!("{}", render_all(&warnings, &src));
     }
+    model
+}
+
+/// A spec that does not load: its diagnostics printed, the error [`CliError::Shown`].
+fn refused(e: crate::lang::LoadError) -> CliError {
+    eprint!("{}", e.render());
+    CliError::Shown
 }
 
 /// The spec's own directory, absolute: a run records it, so relative data paths resolve

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use super::args::TrainArgs;
 use super::error::{CliError, exit_code};
-use super::{init_threads, parse_sets, shown, spec_dir};
+use super::{init_threads, parse_sets, refused, spec_dir, warned};
 use crate::train::record::resume::ResumeFlags;
 use crate::train::record::run_dir::RunDir;
 use crate::train::run::{Precision, Settings, TrainOptions, train_scored};
@@ -42,11 +42,10 @@ fn train_run(a: TrainArgs) -> Result<(), CliError> {
         PathBuf::from(&settings.spec)
     };
     // The program the load's memory check compiled is the one the run trains.
-    let (model, program) =
-        match crate::load::load_for_run(&spec_path, &settings.spec_dir, &settings.overrides()) {
-            Ok((loaded, program)) => (shown(Ok(loaded))?, program),
-            Err(e) => (shown(Err(e))?, None),
-        };
+    let (loaded, program) =
+        crate::load::load_for_run(&spec_path, &settings.spec_dir, &settings.overrides())
+            .map_err(refused)?;
+    let model = warned(loaded);
     let original = std::fs::read_to_string(&spec_path).map_err(|source| CliError::Read {
         path: spec_path.clone(),
         source,

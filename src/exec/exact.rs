@@ -9,23 +9,13 @@ use serde::ser::{SerializeSeq, Serializer};
 
 use crate::exec::Float;
 
-/// Appends the exact text of `x`.
-pub fn push_text<F: Float>(x: F, out: &mut String) {
-    x.push_shortest(out);
-}
-
-/// Parses text written by [`push_text`] (or any decimal) to the nearest `F`.
-pub fn parse<F: Float>(s: &str) -> Option<F> {
-    F::parse_nearest(s)
-}
-
 fn join<F: Float>(v: &[F]) -> String {
     let mut s = String::with_capacity(v.len() * 16);
     for (i, &x) in v.iter().enumerate() {
         if i > 0 {
             s.push(' ');
         }
-        push_text(x, &mut s);
+        x.push_shortest(&mut s);
     }
     s
 }
@@ -34,7 +24,8 @@ fn split<F: Float, E: de::Error>(s: &str) -> Result<Vec<F>, E> {
     s.split_ascii_whitespace()
         .enumerate()
         .map(|(i, tok)| {
-            parse(tok).ok_or_else(|| E::custom(format!("number {i} is {tok:?}, not a float")))
+            F::parse_nearest(tok)
+                .ok_or_else(|| E::custom(format!("number {i} is {tok:?}, not a float")))
         })
         .collect()
 }
@@ -113,7 +104,7 @@ pub mod scalar {
     /// Serialises as a string.
     pub fn serialize<F: Float, S: Serializer>(x: &F, s: S) -> Result<S::Ok, S::Error> {
         let mut t = String::new();
-        push_text(*x, &mut t);
+        x.push_shortest(&mut t);
         s.serialize_str(&t)
     }
 

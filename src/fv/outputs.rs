@@ -107,16 +107,17 @@ pub fn simulate_into(
         threshold: m.evaluation.threshold,
     };
     let rows = solution.edge_rows(&sampling)?;
-    // Writing CSV into memory cannot fail.
-    let mut buf = vec![];
-    write_snapshots_csv(&mut buf, &solution.snapshots).expect("write to memory");
-    write_atomic(&out.join("snapshots.csv"), &buf)?;
-    let mut buf = vec![];
-    write_edges_csv(&mut buf, &rows).expect("write to memory");
-    write_atomic(&out.join("edges.csv"), &buf)?;
-    let mut buf = vec![];
-    write_mass_csv(&mut buf, &solution.mass).expect("write to memory");
-    write_atomic(&out.join("mass.csv"), &buf)?;
+    // Each file whole or not at all; writing CSV into memory cannot fail.
+    let csv = |name: &str, fill: &dyn Fn(&mut Vec<u8>) -> std::io::Result<()>| {
+        let mut buf = vec![];
+        fill(&mut buf).expect("write to memory");
+        write_atomic(&out.join(name), &buf)
+    };
+    csv("snapshots.csv", &|b| {
+        write_snapshots_csv(b, &solution.snapshots)
+    })?;
+    csv("edges.csv", &|b| write_edges_csv(b, &rows))?;
+    csv("mass.csv", &|b| write_mass_csv(b, &solution.mass))?;
     Ok(Simulated {
         t_final: config.t_final,
         cells: config.cells,

@@ -130,20 +130,31 @@ impl RunDir {
                 conflicts.push(format!("{flag} {given} (the run's: {run})"));
             }
         };
-        let text = |v: &dyn ToString| v.to_string();
-        differs("--seed", flags.seed.map(|v| text(&v)), text(&s.seed));
+        differs(
+            "--seed",
+            flags.seed.map(|v| v.to_string()),
+            s.seed.to_string(),
+        );
         differs(
             "--threads",
-            flags.threads.map(|v| text(&v)),
-            text(&s.threads),
+            flags.threads.map(|v| v.to_string()),
+            s.threads.to_string(),
         );
         differs(
             "--precision",
-            flags.precision.map(|v| text(&v)),
-            text(&s.precision),
+            flags.precision.map(|v| v.to_string()),
+            s.precision.to_string(),
         );
-        differs("--budget", flags.budget.map(|v| text(&v)), text(&s.budget));
-        differs("--points", flags.points.map(|v| text(&v)), text(&s.points));
+        differs(
+            "--budget",
+            flags.budget.map(|v| v.to_string()),
+            s.budget.to_string(),
+        );
+        differs(
+            "--points",
+            flags.points.map(|v| v.to_string()),
+            s.points.to_string(),
+        );
         let sets: Vec<String> = (s.overrides.iter())
             .map(|(k, v)| format!("{k}={v}"))
             .collect();

@@ -171,8 +171,7 @@ impl RunDir {
         if self.checkpoint().is_file() {
             return RunState::Interrupted;
         }
-        let opening = |n: &String| Self::is_opening_file(n);
-        if entries.iter().all(opening) {
+        if entries.iter().all(|n| Self::is_opening_file(n)) {
             RunState::Started
         } else {
             RunState::Foreign(format!(
