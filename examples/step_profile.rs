@@ -72,7 +72,7 @@ fn main() {
     let t0 = Instant::now();
     let mut n = 0;
     while t0.elapsed().as_secs_f64() < seconds {
-        runner.evaluate(&net, &terms, window, Some(&mut grad));
+        runner.evaluate(&net, &[], &terms, window, Some(&mut grad));
         n += 1;
     }
     let ms = t0.elapsed().as_secs_f64() * 1e3 / n as f64;

@@ -12,7 +12,8 @@
 //! `fv` (a finite-volume reference solver) and `analysis` (edges, errors, figures, from plain
 //! samples) sit beside the pipeline; `evaluate` (`talus eval`) brings a trained run, the
 //! solver and the analysis together (`trained` reads a run back from its directory), and
-//! `study` runs and tabulates many runs. `lang` is the spec language's front end (parse,
+//! `study` runs and tabulates many runs; `calibrate` fits a spec's params with the solver
+//! alone (the classical baseline of an inverse problem). `lang` is the spec language's front end (parse,
 //! check, the model); `load` is how the commands load a spec: `lang`'s checks, then those of
 //! the blocks it hands on (the reference solver's roles, which `fv` decodes). `atomic` is how
 //! every file is written (whole or not at all). `interrupt` is the process's stop request:
@@ -22,6 +23,7 @@
 
 pub mod analysis;
 pub mod atomic;
+pub mod calibrate;
 pub mod cli;
 pub mod compile;
 pub mod evaluate;

@@ -13,6 +13,7 @@ use crate::expr::Id;
 use crate::lang::Model;
 use crate::lang::model::DomainShapeError;
 use crate::load::load_with_fields;
+use crate::train::params::Params;
 use crate::train::record::checkpoint::{self, CheckpointError};
 use crate::train::record::run_dir::RunDir;
 use crate::train::run::{Precision, Settings};
@@ -63,7 +64,8 @@ pub enum FieldError {
 
 /// A run directory, loaded.
 pub struct TrainedRun {
-    /// The model as run (the run's own copy of the spec, with its overrides).
+    /// The model as run (the run's own copy of the spec, with its overrides), its params at
+    /// their values in the checkpoint.
     pub model: Model,
     /// The run's settings.
     pub settings: Settings,
@@ -80,11 +82,16 @@ pub struct TrainedRun {
 #[derive(Default)]
 pub struct ProgramCache(std::cell::RefCell<std::collections::HashMap<Id, TermProgram>>);
 
-fn read_params<F: Float>(path: &Path, m: &Model) -> Result<Net<f64>, RunLoadError> {
+/// The network and the params' values at the checkpoint `path` (its vector is the weights,
+/// then the params' unconstrained numbers: [`crate::train::params`]).
+fn read_params<F: Float>(path: &Path, m: &Model) -> Result<(Net<f64>, Vec<f64>), RunLoadError> {
     let mut net: Net<F> = Net::new(net_config(m), 0)?;
-    let c = checkpoint::load::<F>(path, net.n_params())?;
-    net.set_params(&c.params)?;
-    Ok(net.cast())
+    let n_net = net.n_params();
+    let c = checkpoint::load::<F>(path, n_net + m.params.len())?;
+    net.set_params(&c.params[..n_net])?;
+    let mut params = Params::<F>::new(m);
+    params.set_raw(&c.params[n_net..]);
+    Ok((net.cast(), params.values_f64()))
 }
 
 impl TrainedRun {
@@ -108,17 +115,20 @@ impl TrainedRun {
                 source,
             })?;
         let overrides = settings.overrides();
-        let (model, _, _) = load_with_fields(&files.spec(), &settings.spec_dir, &overrides, fields)
-            .map_err(|e| match fields {
-                [] => RunLoadError::Spec(e.render()),
-                _ => RunLoadError::Fields(e.render()),
-            })?;
+        let (mut model, _, _) =
+            load_with_fields(&files.spec(), &settings.spec_dir, &overrides, fields).map_err(
+                |e| match fields {
+                    [] => RunLoadError::Spec(e.render()),
+                    _ => RunLoadError::Fields(e.render()),
+                },
+            )?;
         let ck = files.checkpoint();
-        let net = if settings.precision == Precision::F64 {
+        let (net, values) = if settings.precision == Precision::F64 {
             read_params::<f64>(&ck, &model)?
         } else {
             read_params::<f32>(&ck, &model)?
         };
+        model.set_param_values(&values);
         Ok(TrainedRun {
             model,
             settings,
@@ -147,6 +157,7 @@ impl TrainedRun {
             }
         };
         let mut eng = TermEngine::<f64>::new(program, Par::Seq);
+        let params = self.model.param_values();
         let mut out = Vec::with_capacity(n);
         for start in (0..n).step_by(CHUNK) {
             let len = CHUNK.min(n - start);
@@ -158,7 +169,7 @@ impl TrainedRun {
                     .collect(),
                 ..TermBatch::default()
             };
-            eng.evaluate(&self.net, &batch, 0.0, None);
+            eng.evaluate(&self.net, &params, &batch, 0.0, None);
             match eng.body_values() {
                 [v] => out.extend(std::iter::repeat_n(*v, len)),
                 vs => out.extend_from_slice(vs),

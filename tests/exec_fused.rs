@@ -67,6 +67,7 @@ fn batched(
         .map(|&k| {
             TermEngine::<f64>::new(&TermProgram::for_term(m, k).unwrap(), Par::Seq).evaluate(
                 net,
+                &[],
                 &b[k],
                 w,
                 Some(&mut g),
@@ -110,12 +111,12 @@ fn check_model(m: &Model, window: f64, points: f64) -> usize {
             for _ in 0..2 {
                 let mut v = vec![0.0; fused.len()];
                 let mut g = vec![0.0; net.n_params()];
-                ft.evaluate(&net, &terms, window, Some(&mut g), &mut v);
+                ft.evaluate(&net, &[], &terms, window, Some(&mut g), &mut v);
                 let tag = format!("{par:?}, {rows} rows");
                 assert_same(&format!("values ({tag})"), &v, &want_v);
                 assert_same(&format!("gradient ({tag})"), &g, &want_g);
                 let mut v2 = vec![0.0; fused.len()];
-                ft.evaluate(&net, &terms, window, None, &mut v2);
+                ft.evaluate(&net, &[], &terms, window, None, &mut v2);
                 assert_eq!(v, v2, "values without the gradient ({tag})");
             }
         }
@@ -156,7 +157,7 @@ fn a_gate_that_passes_nothing_gives_zero() {
     let e = TermEngine::<f64>::new(&TermProgram::for_term(&m, 0).unwrap(), Par::Seq);
     let mut ft = FusedTerms::<f64>::new(Par::rayon(2)).with_chunk_rows(5);
     let (mut v, mut g) = (vec![1.0], vec![0.0; net.n_params()]);
-    ft.evaluate(&net, &[(&e, &b[0])], 1.0, Some(&mut g), &mut v);
+    ft.evaluate(&net, &[], &[(&e, &b[0])], 1.0, Some(&mut g), &mut v);
     assert_eq!(v, [0.0]);
     assert!(g.iter().all(|&x| x == 0.0));
 }
@@ -196,8 +197,8 @@ fn f32_fused_agrees_with_f64() {
     let t32: Vec<_> = (0..3).map(|i| (&e32[i], &b32[i])).collect();
     let (mut v64, mut g64) = (vec![0.0; 3], vec![0.0; net64.n_params()]);
     let (mut v32, mut g32) = (vec![0.0f32; 3], vec![0.0f32; net64.n_params()]);
-    FusedTerms::new(Par::rayon(2)).evaluate(&net64, &t64, 6.0, Some(&mut g64), &mut v64);
-    FusedTerms::new(Par::rayon(2)).evaluate(&net32, &t32, 6.0f32, Some(&mut g32), &mut v32);
+    FusedTerms::new(Par::rayon(2)).evaluate(&net64, &[], &t64, 6.0, Some(&mut g64), &mut v64);
+    FusedTerms::new(Par::rayon(2)).evaluate(&net32, &[], &t32, 6.0f32, Some(&mut g32), &mut v32);
     for (a, b) in v32.iter().zip(&v64) {
         assert!((a.to_f64() - b).abs() <= 1e-4 * b.abs(), "value {a} vs {b}");
     }

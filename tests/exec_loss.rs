@@ -210,7 +210,7 @@ fn term_values_match_a_scalar_implementation() {
             &TermProgram::for_term(&m, term(&m, name)).unwrap(),
             Par::Seq,
         )
-        .evaluate(&net, batch, window, None)
+        .evaluate(&net, &[], batch, window, None)
     };
     let close = |a: f64, b: f64, what: &str| {
         assert!(
@@ -289,7 +289,7 @@ fn term_values_match_a_scalar_implementation() {
         &TermProgram::for_term(&m, term(&m, "data")).unwrap(),
         Par::Seq,
     )
-    .evaluate(&net, &b.data, 0.5, Some(&mut g));
+    .evaluate(&net, &[], &b.data, 0.5, Some(&mut g));
     assert_eq!(v, 0.0);
     assert!(g.iter().all(|&x| x == 0.0));
 }
@@ -302,7 +302,7 @@ fn total(m: &Model, net: &Net<f64>, b: &Batches, window: f64, grad: Option<&mut 
     for (n, batch) in names.iter().zip(batches) {
         let mut e =
             TermEngine::<f64>::new(&TermProgram::for_term(m, term(m, n)).unwrap(), Par::Seq);
-        sum += e.evaluate(net, batch, window, g.as_deref_mut());
+        sum += e.evaluate(net, &[], batch, window, g.as_deref_mut());
     }
     sum
 }
@@ -382,9 +382,9 @@ fn f32_and_f64_agree_to_f32_precision() {
         let mut g64 = vec![0.0f64; net64.n_params()];
         let mut g32 = vec![0.0f32; net32.n_params()];
         let v64 = TermEngine::<f64>::new(&TermProgram::for_term(&m, k).unwrap(), Par::Seq)
-            .evaluate(&net64, batch, window, Some(&mut g64));
+            .evaluate(&net64, &[], batch, window, Some(&mut g64));
         let v32 = TermEngine::<f32>::new(&TermProgram::for_term(&m, k).unwrap(), Par::Seq)
-            .evaluate(&net32, &to32(batch), window as f32, Some(&mut g32));
+            .evaluate(&net32, &[], &to32(batch), window as f32, Some(&mut g32));
         assert!(
             ((v32 as f64) - v64).abs() <= 1e-4 * v64.abs().max(1e-6),
             "{name}: f32 {v32} vs f64 {v64}"
@@ -422,7 +422,7 @@ fn scalar_operands_broadcast_in_integral_terms() {
             &TermProgram::for_term(m, term(m, "mass")).unwrap(),
             Par::Seq,
         )
-        .evaluate(&net, &b.mass, window, Some(&mut g));
+        .evaluate(&net, &[], &b.mass, window, Some(&mut g));
         (v, g)
     };
     let ((v1, g1), (v2, g2)) = (run(&m), run(&m2));

@@ -113,6 +113,7 @@ fn derivative_table_matches_central_differences() {
                         coords: &[x, t],
                         window: 0.0,
                         inputs: &[],
+                        params: &[],
                     },
                 )
                 .unwrap()
@@ -126,6 +127,7 @@ fn derivative_table_matches_central_differences() {
                     coords: &[x, t],
                     window: 0.0,
                     inputs: &[],
+                    params: &[],
                 },
             )
             .unwrap();
@@ -150,6 +152,7 @@ fn mixed_derivatives_commute() {
             coords: &[x, t],
             window: 0.0,
             inputs: &[],
+            params: &[],
         };
         let va = eval_at(&m.graph, a, p).unwrap();
         let vb = eval_at(&m.graph, b, p).unwrap();
@@ -164,6 +167,7 @@ fn mixed_derivatives_commute() {
                     coords: &[x, t],
                     window: 0.0,
                     inputs: &[],
+                    params: &[],
                 },
             )
             .unwrap()

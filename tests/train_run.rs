@@ -445,7 +445,7 @@ fn term_gradient_norms_match_finite_differences_of_each_term() {
         .sample(&m, &active, window, 1.0, &mut || rng.uniform())
         .unwrap();
     let mut scratch = vec![0.0; net.n_params()];
-    let norms = runner.term_gradient_norms(&net, &active, window, &mut scratch);
+    let norms = runner.term_gradient_norms(&net, &[], &active, window, &mut scratch);
     for (i, &k) in active.iter().enumerate() {
         let mut fd = 0.0;
         for p in 0..net.n_params() {
@@ -453,7 +453,7 @@ fn term_gradient_norms_match_finite_differences_of_each_term() {
             let mut at = |d: f64| {
                 let mut n2 = net.clone();
                 n2.params_mut()[p] += d;
-                runner.evaluate(&n2, &[k], window, None)
+                runner.evaluate(&n2, &[], &[k], window, None)
             };
             let g = (at(h) - at(-h)) / (2.0 * h);
             fd += g * g;

@@ -29,7 +29,7 @@ fn by_hand(
 ) -> (Vec<(f64, f64)>, Vec<Vec<f64>>) {
     let m = common::model(&spec(""));
     let mut eng = TermEngine::<f64>::new(&TermProgram::for_term(&m, 0).unwrap(), Par::Seq);
-    eng.evaluate(net, batch, window, None);
+    eng.evaluate(net, &[], batch, window, None);
     let body = eng.body_values().to_vec();
     let mut sums = vec![(0.0, 0.0); slabs];
     let mut parts: Vec<TermBatch<f64>> = (0..slabs)
@@ -53,7 +53,7 @@ fn by_hand(
             let mut g = vec![0.0; net.n_params()];
             if p.n > 0 {
                 // The engine adds the gradient of the slab's mean; times its count: of the sum.
-                eng.evaluate(net, p, window, Some(&mut g));
+                eng.evaluate(net, &[], p, window, Some(&mut g));
                 g.iter_mut().for_each(|v| *v *= p.n as f64);
             }
             g
@@ -75,7 +75,7 @@ fn run_causal(option: &str, window: f64) -> (Net<f64>, TermBatch<f64>, f64, Vec<
         .sample(&m, &[0], window, 1.0, &mut || rng.uniform())
         .unwrap();
     let mut grad = vec![0.0; net.n_params()];
-    let value = runner.evaluate(&net, &[0], window, Some(&mut grad));
+    let value = runner.evaluate(&net, &[], &[0], window, Some(&mut grad));
     // The same points, drawn again from the same stream.
     let mut rng = TrainRng::from_seed(5);
     let mut batch = TermBatch::default();
@@ -161,7 +161,7 @@ fn balanced_total_and_gradient_are_the_weighted_sums_of_the_terms() {
     let (mut values, mut want_grad) = ([0.0; 3], vec![0.0; n]);
     for k in active {
         let mut g = vec![0.0; n];
-        values[k] = runner.evaluate(&net, &[k], 1.0, Some(&mut g));
+        values[k] = runner.evaluate(&net, &[], &[k], 1.0, Some(&mut g));
         for (d, v) in want_grad.iter_mut().zip(&g) {
             *d += lambda[k] * v;
         }
@@ -169,7 +169,7 @@ fn balanced_total_and_gradient_are_the_weighted_sums_of_the_terms() {
     assert!(values.iter().all(|&v| v > 0.0), "{values:?}");
     runner.set_term_scales(&lambda);
     let mut grad = vec![0.0; n];
-    let total = runner.evaluate(&net, &active, 1.0, Some(&mut grad));
+    let total = runner.evaluate(&net, &[], &active, 1.0, Some(&mut grad));
     let want: f64 = (0..3).map(|k| lambda[k] * values[k]).sum();
     assert!((total - want).abs() <= 1e-13 * want, "{total} vs {want}");
     for k in active {
@@ -181,9 +181,9 @@ fn balanced_total_and_gradient_are_the_weighted_sums_of_the_terms() {
     }
     // Gradient norms for the balance are the terms' own, whatever their weights.
     let mut scratch = vec![0.0; n];
-    let norms = runner.term_gradient_norms(&net, &active, 1.0, &mut scratch);
+    let norms = runner.term_gradient_norms(&net, &[], &active, 1.0, &mut scratch);
     runner.set_term_scales(&[1.0; 3]);
-    let plain = runner.term_gradient_norms(&net, &active, 1.0, &mut scratch);
+    let plain = runner.term_gradient_norms(&net, &[], &active, 1.0, &mut scratch);
     assert_eq!(norms, plain);
 }
 
@@ -314,7 +314,7 @@ fn a_grid_at_data_rows_equals_the_same_points_written_as_explicit_coordinates() 
         );
         runner.sample(m, &[0], 1.0, 1.0, &mut || 0.5).unwrap();
         let mut g = vec![0.0; net.n_params()];
-        let v = runner.evaluate(&net, &[0], 1.0, Some(&mut g));
+        let v = runner.evaluate(&net, &[], &[0], 1.0, Some(&mut g));
         (v, g, runner.batch_len(0))
     };
     let (vg, gg, ng) = eval(&grid);

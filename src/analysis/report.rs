@@ -31,6 +31,21 @@ pub struct Report {
     pub comparison: Option<Comparison>,
     /// Fields against their exact solutions, if the spec gives any.
     pub truth: Option<TruthMetrics>,
+    /// The trained params, in their spec's units.
+    pub params: Vec<ParamValue>,
+}
+
+/// A trained param as a report shows it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamValue {
+    /// Name.
+    pub name: String,
+    /// The value reached, in the spec's unit.
+    pub value: f64,
+    /// The value training started from.
+    pub init: f64,
+    /// The unit's suffix (`" deg"` or empty).
+    pub unit: &'static str,
 }
 
 /// The JSON form: the report plus its overall status, so a reader need not re-derive it.
@@ -45,6 +60,8 @@ struct ReportJson<'a> {
     mass: &'a Option<MassMetrics>,
     comparison: &'a Option<Comparison>,
     truth: &'a Option<TruthMetrics>,
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    params: std::collections::BTreeMap<&'a str, f64>,
 }
 
 impl Serialize for Report {
@@ -59,6 +76,9 @@ impl Serialize for Report {
             mass: &self.mass,
             comparison: &self.comparison,
             truth: &self.truth,
+            params: (self.params.iter())
+                .map(|p| (p.name.as_str(), p.value))
+                .collect(),
         }
         .serialize(s)
     }
@@ -140,6 +160,22 @@ impl Report {
         }
         for w in self.warnings() {
             line(o, format!("  warning: {w}"));
+        }
+        if !self.params.is_empty() {
+            line(o, String::new());
+            line(o, "params (trained)".into());
+            for p in &self.params {
+                line(
+                    o,
+                    format!(
+                        "  {:<18} {}{u}  (from {}{u})",
+                        p.name,
+                        sig4(p.value),
+                        sig4(p.init),
+                        u = p.unit
+                    ),
+                );
+            }
         }
         if let Some(e) = &self.edges {
             render_edges(o, e);

@@ -77,6 +77,29 @@ pub(super) struct PredictArgs {
     pub(super) out: Option<PathBuf>,
 }
 
+/// `talus calibrate`.
+#[derive(clap::Args)]
+pub(super) struct CalibrateArgs {
+    /// The .pinn file: its params, its observation rows, its reference solver.
+    pub(super) spec: PathBuf,
+    /// Points per param in each round of the grid search (at least 3).
+    #[arg(long, default_value_t = 9)]
+    pub(super) grid: usize,
+    /// Rounds after the first, each narrowing the grid to the best cell and its neighbours.
+    #[arg(long, default_value_t = 4)]
+    pub(super) rounds: usize,
+    /// The solver's cells (default: the spec's).
+    #[arg(long)]
+    pub(super) cells: Option<usize>,
+    /// Write every solve (the params, the misfit) to this CSV file.
+    #[arg(long, value_name = "FILE")]
+    pub(super) out: Option<PathBuf>,
+    /// Override a named setting (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub(super) sets: Vec<String>,
+}
+
+/// `talus simulate`.
 #[derive(clap::Args)]
 pub(super) struct SimulateArgs {
     /// The .pinn file (its evaluate block names the reference solver's roles).

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::args::{BenchArgs, PredictArgs, SimulateArgs};
+use super::args::{BenchArgs, CalibrateArgs, PredictArgs, SimulateArgs};
 use super::error::CliError;
 use super::{init_threads, load_spec, parse_sets, spec_dir, spec_dir_or_dot};
 use crate::compile::report::{Format, compile_report};
@@ -99,7 +99,47 @@ pub(super) fn bench(a: BenchArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// `talus simulate`: the reference solver's fields and edges, or the twin record.
+/// `talus calibrate`: the spec's params fitted with the reference solver (the baseline of
+/// an inverse problem).
+pub(super) fn calibrate(a: CalibrateArgs) -> Result<(), CliError> {
+    let overrides = parse_sets(&a.sets)?;
+    let model = load_spec(&a.spec, &spec_dir(&a.spec)?, &overrides)?;
+    if let Some(c) = a.cells {
+        crate::fv::outputs::check_cells(Some(c))?;
+    }
+    let request = crate::calibrate::CalibrationRequest {
+        grid: a.grid,
+        rounds: a.rounds,
+        cells: a.cells,
+    };
+    let total = a.grid.pow(model.params.len().min(2) as u32) * (a.rounds + 1);
+    let mut done = 0;
+    let started = std::time::Instant::now();
+    // Progress on a terminal only: a log gets the result, not a line per solve.
+    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let c = crate::calibrate::calibrate(&model, &request, |e| {
+        done += 1;
+        if tty {
+            let at: Vec<String> = e.shown.iter().map(|v| format!("{v:.4}")).collect();
+            eprint!(
+                "\r  solve {done}/{total}: ({}) misfit {:.3e}   ",
+                at.join(", "),
+                e.misfit
+            );
+        }
+    })?;
+    if tty {
+        eprintln!();
+    }
+    if let Some(path) = &a.out {
+        crate::atomic::write_atomic(path, c.csv().as_bytes())?;
+        println!("wrote {} ({} solves)", path.display(), c.evaluations.len());
+    }
+    println!("calibrated: {}", c.describe());
+    println!("  wall time {:.1} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
 pub(super) fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     let overrides = parse_sets(&a.sets)?;
     let model = load_spec(&a.spec, &spec_dir(&a.spec)?, &overrides)?;

@@ -83,6 +83,9 @@ pub(super) enum CliError {
     /// `talus simulate`.
     #[error(transparent)]
     Simulate(#[from] SimulateError),
+    /// `talus calibrate`.
+    #[error(transparent)]
+    Calibrate(#[from] crate::calibrate::CalibrateError),
     /// `talus predict`.
     #[error(transparent)]
     Predict(#[from] PredictError),

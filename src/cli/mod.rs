@@ -16,7 +16,7 @@ use clap::{Parser, Subcommand};
 use crate::compile::report::Format;
 use crate::lang::diag::render_all;
 use crate::lang::overrides::Override;
-use args::{BenchArgs, PredictArgs, SimulateArgs, SweepArgs, TrainArgs};
+use args::{BenchArgs, CalibrateArgs, PredictArgs, SimulateArgs, SweepArgs, TrainArgs};
 use error::{CliError, exit_code};
 
 #[derive(Parser)]
@@ -60,6 +60,9 @@ enum Command {
     Bench(BenchArgs),
     /// Solve the spec's model with the finite-volume reference solver.
     Simulate(SimulateArgs),
+    /// Fit the spec's params with the reference solver alone: the classical baseline of an
+    /// inverse problem, against the observation rows its loss terms train on.
+    Calibrate(CalibrateArgs),
     /// Score a trained run: held-out edges, mass, the reference solver; figures.
     Eval {
         /// The run directory written by `talus train`.
@@ -102,6 +105,7 @@ pub fn main() -> i32 {
         Command::Train(a) => train::train(a),
         Command::Bench(a) => exit_code(commands::bench(a)),
         Command::Simulate(a) => exit_code(commands::simulate(a)),
+        Command::Calibrate(a) => exit_code(commands::calibrate(a)),
         Command::Eval { run } => commands::eval(&run),
         Command::Predict(a) => exit_code(commands::predict(a)),
         Command::Sweep(a) => exit_code(sweep::sweep(a)),

@@ -83,7 +83,7 @@ fn train_run(a: TrainArgs) -> Result<(), CliError> {
         )?
     };
     println!("trained: {}", out.display());
-    print_summary(&summary);
+    print_summary(&summary, &model);
     Ok(())
 }
 
@@ -157,8 +157,8 @@ fn fresh_settings(a: &TrainArgs) -> Result<(Settings, PathBuf), CliError> {
     Ok((s, out))
 }
 
-/// The final loss terms, the L-BFGS stops, the paced stages and the wall time.
-fn print_summary(summary: &Summary) {
+/// The final loss terms, the params, the L-BFGS stops, the paced stages and the wall time.
+fn print_summary(summary: &Summary, model: &crate::lang::Model) {
     if let Some(step) = summary.stopped_by_guard {
         println!(
             "  stopped by its guard in the state of step {step}: no retries left, the phases after it did not run"
@@ -168,6 +168,17 @@ fn print_summary(summary: &Summary) {
         println!("  {name:<8} {v:.4e}");
     }
     println!("  total    {:.4e}", summary.final_total);
+    for p in &model.params {
+        if let Some(v) = summary.params.get(&p.name) {
+            println!(
+                "  param {} = {v:.6}{} (from {}{})",
+                p.name,
+                p.unit.suffix(),
+                p.unit.show(p.init),
+                p.unit.suffix()
+            );
+        }
+    }
     for s in &summary.lbfgs_stops {
         println!("  {s}");
     }

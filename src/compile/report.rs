@@ -7,7 +7,7 @@
 use std::fmt::Write;
 
 use super::jets::jets_read;
-use crate::expr::print::{component_name, jets_text, latex, plain, plain_exact};
+use crate::expr::print::{component_name, fmt_num, jets_text, latex, plain, plain_exact};
 use crate::expr::{Graph, Id, Node};
 use crate::lang::Model;
 
@@ -54,6 +54,21 @@ pub fn compile_report(m: &Model, f: Format) -> String {
     }
     let g = &m.graph;
     let mut out = String::new();
+    if !m.params.is_empty() {
+        // Trained values: a residual names them, their numbers are here.
+        let _ = writeln!(out, "params (trained; values in the graph's units)");
+        for p in &m.params {
+            let (init, lo, hi) = match f {
+                Format::Exact | Format::Json => {
+                    let n = |v: f64| v.to_string();
+                    (n(p.init), n(p.lo), n(p.hi))
+                }
+                Format::Plain | Format::Latex => (fmt_num(p.init), fmt_num(p.lo), fmt_num(p.hi)),
+            };
+            let _ = writeln!(out, "  {} = {init} in ({lo}, {hi})", p.name);
+        }
+        out.push('\n');
+    }
     let _ = writeln!(out, "fields");
     for (name, id) in &m.fields {
         let _ = writeln!(out, "  {name} = {}", show(g, *id, f));
@@ -144,11 +159,22 @@ struct TermJson {
 /// The JSON report.
 #[derive(serde::Serialize)]
 struct ReportJson {
+    /// The trainable constants: name, initial value and bounds in the graph's units.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    params: Vec<ParamJson>,
     fields: Vec<Named>,
     equations: Vec<Named>,
     losses: Vec<TermJson>,
     /// Per network output, the jet components it must compute (or why it cannot).
     jet_set: JetSet,
+}
+
+#[derive(serde::Serialize)]
+struct ParamJson {
+    name: String,
+    init: String,
+    lo: String,
+    hi: String,
 }
 
 /// Per network output, the jet components it must compute, or why there is no such set
@@ -201,7 +227,17 @@ fn compile_json(m: &Model) -> String {
         ),
         Err(e) => JetSet::Unavailable(e.to_string()),
     };
+    let num = |v: f64| v.to_string();
+    let params = (m.params.iter())
+        .map(|p| ParamJson {
+            name: p.name.clone(),
+            init: num(p.init),
+            lo: num(p.lo),
+            hi: num(p.hi),
+        })
+        .collect();
     let report = ReportJson {
+        params,
         fields: m.fields.iter().map(|(n, id)| named(n, *id)).collect(),
         equations: m
             .equations

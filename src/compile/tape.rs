@@ -1,7 +1,7 @@
 //! Lowering a loss term's graph to a flat SSA tape of batched operations.
 //!
-//! Each instruction produces one slot: a scalar (constants and `window` arithmetic, computed
-//! once per run), a column over the term's points, or — in `times(n) x grid(m)` terms — a
+//! Each instruction produces one slot: a scalar (constants, `window` and param arithmetic,
+//! computed once per run), a column over the term's points, or — in `times(n) x grid(m)` terms — a
 //! column over the sampled times ("groups"), produced from point columns by `Integral`.
 //! Instructions come in dependency order, so forward is one loop and reverse the same loop
 //! backwards. Hash-consing already shared every common sub-expression; the tape keeps that
@@ -29,6 +29,8 @@ pub enum Op {
     Const(f64),
     /// The curriculum window.
     Window,
+    /// Trainable constant `k`: a scalar that carries a gradient.
+    Param(u16),
     /// Coordinate column (at the slot's level: points, or the groups' times).
     Coord(u8),
     /// Data column.
@@ -72,7 +74,8 @@ pub struct Instr {
     pub op: Op,
     /// What the result holds.
     pub level: Level,
-    /// Whether the result depends on a network leaf (only those slots get adjoints).
+    /// Whether the result depends on a network leaf or a param (only those slots get
+    /// adjoints).
     pub grad: bool,
 }
 
@@ -129,6 +132,7 @@ impl Lowerer<'_> {
         let s = match self.g.node(id) {
             Node::Const(bits) => self.push(Op::Const(f64::from_bits(bits)), Level::Scalar, false),
             Node::Window => self.push(Op::Window, Level::Scalar, false),
+            Node::Param(k) => self.push(Op::Param(k), Level::Scalar, true),
             Node::Coord(c) => self.push(Op::Coord(c), ctx, false),
             Node::Input(k) => self.push(Op::Input(k), ctx, false),
             Node::Leaf(l) => {

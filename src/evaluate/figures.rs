@@ -85,6 +85,7 @@ pub(super) fn heights(dir: &Path, grid: &EvalGrid, label: &str) -> Result<Vec<Pa
         Some(angle) => {
             let mut bed = PointEval::new(&m.graph, &[angle]).map_err(|_| EvalError::BedAngle)?;
             let mut inputs = vec![0.0; m.graph.input_names.len()];
+            let params = m.param_values();
             grid.xs
                 .iter()
                 .map(|&x| {
@@ -93,6 +94,7 @@ pub(super) fn heights(dir: &Path, grid: &EvalGrid, label: &str) -> Result<Vec<Pa
                         coords: &[],
                         window: 0.0,
                         inputs: &inputs,
+                        params: &params,
                     })
                 })
                 .collect()

@@ -82,10 +82,20 @@ impl Scorer for LiveScorer {
         names
     }
 
-    fn score(&mut self, net: &Net<f64>) -> Result<Vec<f64>, Box<dyn std::error::Error>> {
+    fn score(
+        &mut self,
+        net: &Net<f64>,
+        params: &[f64],
+    ) -> Result<Vec<f64>, Box<dyn std::error::Error>> {
         // The network whole, not only its parameters: an f32 run's input scaling is
         // f32-rounded, and `talus eval` scores it so.
         self.run.net = net.clone();
+        if !params.is_empty() {
+            // The reference solves the model with the params as they are now, as
+            // `talus eval` would with the run's state.
+            self.run.model.set_param_values(params);
+            self.reference = scores::reference_solution(&self.run.model, &self.times)?;
+        }
         Ok(self.scores()?)
     }
 }

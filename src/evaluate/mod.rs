@@ -61,6 +61,14 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
     let synthetic = synthetic_data(m);
     let mut report = Report::new(format!("talus eval {}", dir.display()));
     report.notes = notes(&run, synthetic);
+    report.params = (m.params.iter())
+        .map(|p| crate::analysis::report::ParamValue {
+            name: p.name.clone(),
+            value: p.shown(),
+            init: p.unit.show(p.init),
+            unit: p.unit.suffix(),
+        })
+        .collect();
     let mut files = vec![];
     if m.evaluation.edge_field.is_some() {
         files = edges_and_mass(dir, &run, synthetic, &mut report)?;
@@ -112,6 +120,12 @@ fn edges_and_mass(
         files.extend(figures::heights(dir, &grid, label)?);
     }
     Ok(files)
+}
+
+/// The observation rows the spec's loss terms train on (every rows term's selection, in
+/// term order): what a calibration fits.
+pub fn training_observations(m: &Model) -> Result<Vec<Observation>, EvalError> {
+    Ok(Rows::of(m)?.training)
 }
 
 /// The observations an edge field is scored at, and the evaluation times.

@@ -203,6 +203,7 @@ fn pointwise(
     let n = coords.first().map_or(0, Vec::len);
     let inputs = vec![0.0; m.graph.input_names.len()];
     let mut at = vec![0.0; coords.len()];
+    let params = m.param_values();
     Ok((0..n)
         .map(|i| {
             for (a, c) in at.iter_mut().zip(coords) {
@@ -212,6 +213,7 @@ fn pointwise(
                 coords: &at,
                 window: 0.0,
                 inputs: &inputs,
+                params: &params,
             })
         })
         .collect())

@@ -3,7 +3,11 @@
 //! For each evaluation site of a term (its own points, or explicit coordinates such as
 //! `h(x_front, t)`), the network runs once over the batch with exactly the jets the tape reads
 //! there; the tape turns the leaf columns into the term value; reverse gives the leaf
-//! adjoints, which go back through the network into the parameter gradient.
+//! adjoints, which go back through the network into the weights' gradient, and the params'
+//! adjoints, which are their gradient.
+//!
+//! A gradient is one flat vector over everything trained: the network's weights in
+//! [`Net::params`] order, then the spec's params (`param`), in the order of their values.
 //!
 //! Pointwise terms evaluated at their own points (PDE residuals, initial and boundary
 //! conditions) can instead run together in one fused pass ([`FusedTerms`]): the tape runs on
@@ -88,16 +92,17 @@ impl<F: Float> TermEngine<F> {
         self.run.slot(self.tape.body)
     }
 
-    /// The term value at `window`; with `grad`, also ADDS its gradient w.r.t. the network
-    /// parameters to `grad`.
+    /// The term value at `window` with the params at `params`; with `grad` (the network's
+    /// weights, then the params), also ADDS its gradient to `grad`.
     pub fn evaluate(
         &mut self,
         net: &Net<F>,
+        params: &[F],
         batch: &TermBatch<F>,
         window: F,
         grad: Option<&mut [F]>,
     ) -> F {
-        self.evaluate_scaled(net, batch, window, grad, <F as Float>::one())
+        self.evaluate_scaled(net, params, batch, window, grad, <F as Float>::one())
     }
 
     /// As [`TermEngine::evaluate`], but the gradient added is `scale` times the term's (the
@@ -105,12 +110,14 @@ impl<F: Float> TermEngine<F> {
     pub fn evaluate_scaled(
         &mut self,
         net: &Net<F>,
+        params: &[F],
         batch: &TermBatch<F>,
         window: F,
         grad: Option<&mut [F]>,
         scale: F,
     ) -> F {
         let n = batch.n;
+        let params64: Vec<f64> = params.iter().map(|p| p.to_f64()).collect();
         // Network passes, one per site.
         for s in &mut self.sites {
             let cols: Vec<&[F]> = if s.site == 0 {
@@ -135,6 +142,7 @@ impl<F: Float> TermEngine<F> {
                         coords: &pc,
                         window: window.to_f64(),
                         inputs: &pi,
+                        params: &params64,
                     });
                     for (c, v) in s.coords.iter_mut().zip(vals) {
                         c[i] = F::from_f64(v);
@@ -163,17 +171,19 @@ impl<F: Float> TermEngine<F> {
             inputs: &inputs,
             leaves: &leaves,
             window,
+            params,
             groups,
         };
         let value = self.run.forward(&self.tape, &inp);
         let Some(grad) = grad else { return value };
+        let (grad, param_grad) = grad.split_at_mut(net.n_params());
         for a in self.leaf_adj.iter_mut() {
             a.clear();
             a.resize(n, <F as Float>::zero());
         }
         {
             let mut adj: Vec<&mut [F]> = self.leaf_adj.iter_mut().map(Vec::as_mut_slice).collect();
-            self.run.reverse_weighted(&self.tape, &inp, &mut adj, scale);
+            (self.run).reverse_weighted(&self.tape, &inp, &mut adj, param_grad, scale);
         }
         drop(leaves);
         for (si, s) in self.sites.iter_mut().enumerate() {
@@ -210,6 +220,8 @@ impl<F: Float> TermEngine<F> {
 pub struct ChunkTape<F> {
     run: TapeRun<F>,
     leaf_adj: Vec<Vec<F>>,
+    /// The params' adjoints summed over this thread's chunks (unnormalised, as the sums).
+    param_adj: Vec<F>,
     total: F,
     count: F,
 }
@@ -219,6 +231,7 @@ impl<F: Float> Default for ChunkTape<F> {
         ChunkTape {
             run: TapeRun::default(),
             leaf_adj: vec![],
+            param_adj: vec![],
             total: <F as Float>::zero(),
             count: <F as Float>::zero(),
         }
@@ -247,10 +260,11 @@ impl<F: Float> TermEngine<F> {
         &self,
         st: &mut ChunkTape<F>,
         batch: &TermBatch<F>,
-        window: F,
+        at: (F, &[F]),
         chunk: Chunk<'_, F>,
         grad: bool,
     ) -> bool {
+        let (window, params) = at;
         let (start, len) = (chunk.start, chunk.len);
         let rows = chunk.comps * len;
         fn slice<F>(c: &[F], start: usize, len: usize) -> &[F] {
@@ -277,6 +291,7 @@ impl<F: Float> TermEngine<F> {
                 inputs: &inputs,
                 leaves: &leaves,
                 window,
+                params,
                 groups: None,
             };
             let (total, count) = st.run.forward_sums(&self.tape, &inp);
@@ -291,8 +306,8 @@ impl<F: Float> TermEngine<F> {
                 a.resize(len, <F as Float>::zero());
             }
             let mut adj: Vec<&mut [F]> = st.leaf_adj.iter_mut().map(Vec::as_mut_slice).collect();
-            st.run
-                .reverse_scaled(&self.tape, &inp, &mut adj, <F as Float>::one());
+            let one = <F as Float>::one();
+            (st.run).reverse_scaled(&self.tape, &inp, &mut adj, &mut st.param_adj, one);
         }
         out.fill(<F as Float>::zero());
         for (l, a) in self.leaf_map.iter().zip(&st.leaf_adj) {
@@ -313,6 +328,8 @@ pub struct FusedTerms<F: Float> {
     pass: FusedPass<F>,
     /// `states[t][i]`: thread t's state of the i-th term of the pass.
     states: Vec<Vec<ChunkTape<F>>>,
+    /// The network's weight count at the last pass (where the params' gradient starts).
+    n_net: usize,
 }
 
 impl<F: Float> FusedTerms<F> {
@@ -321,6 +338,7 @@ impl<F: Float> FusedTerms<F> {
         FusedTerms {
             pass: FusedPass::new(par),
             states: vec![],
+            n_net: 0,
         }
     }
 
@@ -340,18 +358,20 @@ impl<F: Float> FusedTerms<F> {
             .collect()
     }
 
-    /// The value of each of `terms` (each a fusable engine with its batch) at `window`,
-    /// written to `values`; with `grad`, ADDS the gradient of their sum to `grad`.
+    /// The value of each of `terms` (each a fusable engine with its batch) at `window` and
+    /// `params`, written to `values`; with `grad` (weights, then params), ADDS the gradient
+    /// of their sum to `grad`.
     pub fn evaluate(
         &mut self,
         net: &Net<F>,
+        params: &[F],
         terms: &[(&TermEngine<F>, &TermBatch<F>)],
         window: F,
         grad: Option<&mut [F]>,
         values: &mut [F],
     ) {
         let zero = <F as Float>::zero();
-        let sums = self.sums(net, terms, window, grad.is_some());
+        let sums = self.sums(net, params, terms, window, grad.is_some());
         let mut scales = vec![zero; terms.len()];
         for ((v, sc), (total, count)) in values.iter_mut().zip(&mut scales).zip(sums) {
             if count != zero {
@@ -372,17 +392,21 @@ impl<F: Float> FusedTerms<F> {
     pub fn sums(
         &mut self,
         net: &Net<F>,
+        params: &[F],
         terms: &[(&TermEngine<F>, &TermBatch<F>)],
         window: F,
         grad: bool,
     ) -> Vec<(F, F)> {
         let zero = <F as Float>::zero();
+        self.n_net = net.n_params();
         self.states.resize_with(self.pass.threads(), Vec::new);
         for st in &mut self.states {
             st.resize_with(terms.len(), ChunkTape::default);
             for c in st.iter_mut() {
                 c.total = zero;
                 c.count = zero;
+                c.param_adj.clear();
+                c.param_adj.resize(params.len(), zero);
             }
         }
         let batches = Self::batches(terms);
@@ -393,7 +417,7 @@ impl<F: Float> FusedTerms<F> {
             |st, chunk: Chunk<'_, F>| {
                 let i = chunk.batch;
                 let (e, b) = terms[i];
-                e.run_chunk(&mut st[i], b, window, chunk, grad)
+                e.run_chunk(&mut st[i], b, (window, params), chunk, grad)
             },
         );
         (0..terms.len())
@@ -409,9 +433,17 @@ impl<F: Float> FusedTerms<F> {
     }
 
     /// After [`FusedTerms::sums`] with `grad`, ADDS Σ_b scales[b] · ∇(sum of batch b) to
-    /// `grad`.
+    /// `grad` (the weights, then the params).
     pub fn add_gradient(&self, scales: &[F], grad: &mut [F]) {
-        self.pass.add_gradient(scales, grad);
+        let (weights, params) = grad.split_at_mut(self.n_net);
+        self.pass.add_gradient(scales, weights);
+        for (b, &sc) in scales.iter().enumerate() {
+            for st in &self.states {
+                for (g, &a) in params.iter_mut().zip(&st[b].param_adj) {
+                    *g += sc * a;
+                }
+            }
+        }
     }
 
     /// The GEMMs alone of the fused pass over `terms`, run exactly as

@@ -1,6 +1,6 @@
 //! Running a [`Tape`] on column buffers: forward stores every slot, reverse walks the same
 //! instructions backwards and accumulates adjoints, ending in the adjoint of each network
-//! leaf column. Buffers are sized on the first run for a batch size and reused afterwards,
+//! leaf column and of each param (a scalar: the adjoints its uses leave, summed). Buffers are sized on the first run for a batch size and reused afterwards,
 //! so a training loop allocates nothing here.
 //!
 //! The term value is `Σ_i gate_i · weight_i · body_i / count`, where `count` is the number
@@ -27,6 +27,8 @@ pub struct TapeInputs<'a, F> {
     pub leaves: &'a [&'a [F]],
     /// The curriculum window.
     pub window: F,
+    /// Values of the trainable constants, by param index.
+    pub params: &'a [F],
     /// Integral terms: the time of each group, and the trapezoid weights of the grid
     /// (points are laid out group-major: point `g * m + k` is grid node `k` at time `g`).
     pub groups: Option<Groups<'a, F>>,
@@ -52,9 +54,10 @@ pub struct TapeRun<F> {
     /// Level of each slot.
     levels: Vec<Level>,
     count: F,
-    /// Points and groups of the current run.
+    /// Points and groups of the current run, and the length scalar slots are splatted to.
     n_points: usize,
     n_groups: usize,
+    width: usize,
 }
 
 // Built-ins run through their table kernels (`expr::builtins`) with the engine's elementary
@@ -106,6 +109,7 @@ impl<F: Float> Default for TapeRun<F> {
             count: <F as Float>::zero(),
             n_points: 0,
             n_groups: 0,
+            width: 1,
         }
     }
 }
@@ -133,6 +137,7 @@ impl<F: Float> TapeRun<F> {
         // reads every operand as a column of its own length: no per-element "scalar or
         // column" test, and the loops vectorise.
         let width = n_points.max(n_groups).max(1);
+        self.width = width;
         for (k, ins) in tape.instrs.iter().enumerate() {
             let n = match ins.level {
                 Level::Scalar => width,
@@ -210,6 +215,7 @@ impl<F: Float> TapeRun<F> {
             match ins.op {
                 Op::Const(c) => out[0] = F::from_f64(c),
                 Op::Window => out[0] = inp.window,
+                Op::Param(p) => out[0] = inp.params[p as usize],
                 Op::Coord(c) => match ins.level {
                     Level::Group => {
                         out.copy_from_slice(inp.groups.expect("groups").coords[c as usize])
@@ -290,9 +296,16 @@ impl<F: Float> TapeRun<F> {
     }
 
     /// After `forward`, accumulates d(term value)/d(leaf column) into `leaf_adj` (one
-    /// column per tape leaf, each `n_points` long; added to, not overwritten).
-    pub fn reverse(&mut self, tape: &Tape, inp: &TapeInputs<'_, F>, leaf_adj: &mut [&mut [F]]) {
-        self.reverse_weighted(tape, inp, leaf_adj, <F as Float>::one());
+    /// column per tape leaf, each `n_points` long) and d(term value)/d(param) into
+    /// `param_adj` (one entry per param of the problem); both are added to, not overwritten.
+    pub fn reverse(
+        &mut self,
+        tape: &Tape,
+        inp: &TapeInputs<'_, F>,
+        leaf_adj: &mut [&mut [F]],
+        param_adj: &mut [F],
+    ) {
+        self.reverse_weighted(tape, inp, leaf_adj, param_adj, <F as Float>::one());
     }
 
     /// As [`TapeRun::reverse`], for `factor` times the term value.
@@ -301,22 +314,24 @@ impl<F: Float> TapeRun<F> {
         tape: &Tape,
         inp: &TapeInputs<'_, F>,
         leaf_adj: &mut [&mut [F]],
+        param_adj: &mut [F],
         factor: F,
     ) {
         if self.count == <F as Float>::zero() {
             return;
         }
         let inv = factor / self.count;
-        self.reverse_scaled(tape, inp, leaf_adj, inv);
+        self.reverse_scaled(tape, inp, leaf_adj, param_adj, inv);
     }
 
     /// After `forward_sums`, accumulates d(`scale` · Σ gate·weight·body)/d(leaf column) into
-    /// `leaf_adj` (added to, not overwritten).
+    /// `leaf_adj` and d(the same)/d(param) into `param_adj` (added to, not overwritten).
     pub fn reverse_scaled(
         &mut self,
         tape: &Tape,
         inp: &TapeInputs<'_, F>,
         leaf_adj: &mut [&mut [F]],
+        param_adj: &mut [F],
         scale: F,
     ) {
         run_best(ReverseKernel {
@@ -324,6 +339,7 @@ impl<F: Float> TapeRun<F> {
             tape,
             inp,
             leaf_adj,
+            param_adj,
             scale,
         });
     }
@@ -334,7 +350,12 @@ impl<F: Float> TapeRun<F> {
     fn seed_adjoints(&mut self, tape: &Tape, inv: F) -> bool {
         for (k, ins) in tape.instrs.iter().enumerate() {
             if ins.grad {
-                let n = self.len(ins.level);
+                // A scalar slot's adjoint is collected over the splatted width: each use adds
+                // at the indices of its own level, and the sum is taken where it is reached.
+                let n = match ins.level {
+                    Level::Scalar => self.width,
+                    l => self.len(l),
+                };
                 self.adj[k][..n].fill(<F as Float>::zero());
             }
         }
@@ -342,7 +363,12 @@ impl<F: Float> TapeRun<F> {
             return false;
         }
         {
-            let nb = self.len(tape.instrs[tape.body as usize].level);
+            // A body that is one scalar for every point (a term on params alone) is seeded
+            // at each of the term's points; the scalar's reduction sums them.
+            let nb = match tape.instrs[tape.body as usize].level {
+                Level::Scalar => self.len(tape.level),
+                l => self.len(l),
+            };
             let (vals, n) = (&self.vals, |x: u32| self.len(tape.instrs[x as usize].level));
             let weight = &vals[tape.weight as usize][..n(tape.weight)];
             let gate = tape.gate.map(|g| &vals[g as usize][..n(g)]);
@@ -365,6 +391,7 @@ impl<F: Float> TapeRun<F> {
         tape: &Tape,
         inp: &TapeInputs<'_, F>,
         leaf_adj: &mut [&mut [F]],
+        param_adj: &mut [F],
         inv: F,
     ) {
         if !self.seed_adjoints(tape, inv) {
@@ -375,7 +402,14 @@ impl<F: Float> TapeRun<F> {
             if !ins.grad {
                 continue;
             }
-            let akbuf = std::mem::take(&mut self.adj[k]);
+            let mut akbuf = std::mem::take(&mut self.adj[k]);
+            if ins.level == Level::Scalar {
+                // Every use is below this slot, so its adjoint is complete: collect it.
+                let total = akbuf[..self.width]
+                    .iter()
+                    .fold(<F as Float>::zero(), |a, &b| a + b);
+                akbuf[0] = total;
+            }
             let n = self.len(ins.level);
             let ak = &akbuf[..n];
             // Operand values as columns of this op's length (scalars are splatted).
@@ -383,9 +417,10 @@ impl<F: Float> TapeRun<F> {
             let out = v(k as u32);
             let adj = &mut self.adj;
             // Accumulate into operand slot `x` (skipped when it carries no gradient). An
-            // operand that carries a gradient depends on the network, so it is of this op's
-            // level and has n entries; every slice in `$e` has n entries too, which lets the
-            // compiler drop the bounds checks and vectorise.
+            // operand that carries a gradient is of this op's level, or a scalar (a param's
+            // arithmetic) whose adjoint buffer spans the splatted width: either way it has n
+            // entries; every slice in `$e` has n entries too, which lets the compiler drop
+            // the bounds checks and vectorise.
             macro_rules! acc {
                 ($x:expr, |$i:ident| $e:expr) => {{
                     let x = $x as usize;
@@ -399,6 +434,7 @@ impl<F: Float> TapeRun<F> {
             }
             match ins.op {
                 Op::Const(_) | Op::Window | Op::Coord(_) | Op::Input(_) => {}
+                Op::Param(p) => param_adj[p as usize] += ak[0],
                 Op::Cmp(..) | Op::And(..) | Op::Or(..) | Op::Not(_) => {}
                 Op::Leaf(l) => {
                     for (d, &a) in leaf_adj[l as usize].iter_mut().zip(ak) {
@@ -491,11 +527,13 @@ struct ReverseKernel<'r, 'i, 'l, F> {
     tape: &'r Tape,
     inp: &'r TapeInputs<'i, F>,
     leaf_adj: &'r mut [&'l mut [F]],
+    param_adj: &'r mut [F],
     scale: F,
 }
 impl<F: Float> Kernel for ReverseKernel<'_, '_, '_, F> {
     #[inline(always)]
     fn run(self) {
-        (self.run).reverse_body(self.tape, self.inp, self.leaf_adj, self.scale);
+        let (leaves, params) = (self.leaf_adj, self.param_adj);
+        (self.run).reverse_body(self.tape, self.inp, leaves, params, self.scale);
     }
 }

@@ -43,7 +43,7 @@ pub fn derivative(g: &mut Graph, root: Id, c: usize) -> Result<Id, DiffError> {
         let node = g.node(id);
         let dd = |x: Id| d[&x];
         let r = match node {
-            Node::Const(_) | Node::Window => zero,
+            Node::Const(_) | Node::Window | Node::Param(_) => zero,
             // An indicator is piecewise constant; by design a mask passes no gradient.
             Node::Cmp(..) | Node::And(..) | Node::Or(..) | Node::Not(_) => zero,
             Node::Coord(k) => g.constant(if k as usize == c { 1.0 } else { 0.0 }),

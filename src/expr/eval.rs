@@ -14,6 +14,8 @@ pub struct Point<'a> {
     pub window: f64,
     /// Per-point inputs (data columns), by input index.
     pub inputs: &'a [f64],
+    /// Values of the trainable constants, by param index.
+    pub params: &'a [f64],
 }
 
 /// A compiled pointwise evaluator for a few roots.
@@ -77,6 +79,7 @@ impl PointEval {
                 Node::Const(bits) => f64::from_bits(bits),
                 Node::Coord(c) => p.coords[c as usize],
                 Node::Window => p.window,
+                Node::Param(k) => p.params[k as usize],
                 Node::Input(i) => p.inputs[i as usize],
                 Node::Leaf(_) | Node::Integral(..) => unreachable!("rejected in new"),
                 Node::Neg(a) => -s[slot(a)],

@@ -27,6 +27,10 @@ impl Id {
 /// Most network outputs a problem may have: a [`Leaf`] holds the output's index in a byte.
 pub const MAX_OUTPUTS: usize = u8::MAX as usize + 1;
 
+/// Most trainable constants (`param`s) a problem may have: a [`Node::Param`] holds the index
+/// in two bytes.
+pub const MAX_PARAMS: usize = u16::MAX as usize + 1;
+
 /// Most evaluation sites a problem may have (its own points count as one): a [`Leaf`] holds
 /// the site's index in a byte.
 pub const MAX_SITES: usize = u8::MAX as usize + 1;
@@ -53,6 +57,9 @@ pub enum Node {
     Coord(u8),
     /// The training variable `window` (the current curriculum window).
     Window,
+    /// Trainable constant `k` (a `param` of the spec): one value for every point, which the
+    /// trainer changes and the loss is differentiated by.
+    Param(u16),
     /// A per-point input that is not a coordinate: data column `k` of a rows term.
     Input(u32),
     /// A network output jet.
@@ -105,6 +112,8 @@ pub struct Graph {
     pub output_names: Vec<String>,
     /// Per-point input names, by index (data columns).
     pub input_names: Vec<String>,
+    /// Trainable constant names, by index (the spec's `param`s).
+    pub param_names: Vec<String>,
     /// Evaluation sites; index 0 is the term's own points.
     pub sites: Vec<Site>,
 }
@@ -188,6 +197,20 @@ impl Graph {
     /// The curriculum window.
     pub fn window(&mut self) -> Id {
         self.intern(Node::Window)
+    }
+
+    /// Trainable constant by name; registers the name on first use.
+    pub fn param(&mut self, name: &str) -> Id {
+        let k = match self.param_names.iter().position(|n| n == name) {
+            Some(k) => k,
+            None => {
+                self.param_names.push(name.to_string());
+                self.param_names.len() - 1
+            }
+        };
+        self.intern(Node::Param(
+            u16::try_from(k).expect("at most MAX_PARAMS params (the checker refuses more)"),
+        ))
     }
 
     /// Per-point input (data column) by name; registers the name on first use.
@@ -462,9 +485,12 @@ impl Graph {
     /// Children of a node, in order.
     pub fn children(&self, id: Id) -> Vec<Id> {
         match self.node(id) {
-            Node::Const(_) | Node::Coord(_) | Node::Window | Node::Input(_) | Node::Leaf(_) => {
-                vec![]
-            }
+            Node::Const(_)
+            | Node::Coord(_)
+            | Node::Window
+            | Node::Param(_)
+            | Node::Input(_)
+            | Node::Leaf(_) => vec![],
             Node::Neg(a) | Node::Call1(_, a) | Node::Not(a) | Node::Integral(a, _) => vec![a],
             Node::Add(a, b)
             | Node::Sub(a, b)
@@ -532,6 +558,7 @@ impl Graph {
                         Node::Const(_)
                         | Node::Coord(_)
                         | Node::Window
+                        | Node::Param(_)
                         | Node::Input(_)
                         | Node::Leaf(_) => id,
                         Node::Neg(a) => self.neg(m(a)),

@@ -22,5 +22,5 @@ pub mod scalar;
 
 pub use builtins::Fun;
 pub use deriv::{Deriv, MAX_COORDS};
-pub use graph::{Graph, Id, Leaf, MAX_OUTPUTS, MAX_SITES, Node, Site};
+pub use graph::{Graph, Id, Leaf, MAX_OUTPUTS, MAX_PARAMS, MAX_SITES, Node, Site};
 pub use scalar::CmpOp;

@@ -282,6 +282,10 @@ impl Printer<'_> {
                 },
                 P_ATOM,
             ),
+            Node::Param(k) => {
+                let n = &g.param_names[k as usize];
+                (if latex { latex_name(n) } else { n.clone() }, P_ATOM)
+            }
             Node::Input(k) => {
                 let n = &g.input_names[k as usize];
                 (if latex { latex_name(n) } else { n.clone() }, P_ATOM)

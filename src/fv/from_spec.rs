@@ -199,7 +199,7 @@ const DEFAULT_CELLS: usize = 2200;
 /// decode). Whether the solver solves the spec's equations is [`super::model_check`]'s.
 pub fn check(m: &Model) -> Vec<Diagnostic> {
     match &m.evaluation.reference {
-        Some(call) => decode(call).err().unwrap_or_default(),
+        Some(call) => decode(call, &m.param_values()).err().unwrap_or_default(),
         None => vec![],
     }
 }
@@ -211,7 +211,7 @@ pub fn reference(m: &Model) -> Result<Reference, SpecProblemError> {
         .reference
         .as_ref()
         .ok_or(SpecProblemError::NoReference)?;
-    decode(call).map_err(|ds| {
+    decode(call, &m.param_values()).map_err(|ds| {
         SpecProblemError::Invalid(
             ds.iter()
                 .map(|d| d.message.clone())
@@ -223,8 +223,9 @@ pub fn reference(m: &Model) -> Result<Reference, SpecProblemError> {
 
 /// A solver call into its solver's roles; every problem is reported, in source order,
 /// then the required roles not written at all. A role written twice: the later good value
-/// decides (a bad value is reported and leaves the earlier one).
-pub fn decode(call: &SolverCall) -> Result<Reference, Vec<Diagnostic>> {
+/// decides (a bad value is reported and leaves the earlier one). A param's role takes its
+/// value in `params` (by graph index).
+pub fn decode(call: &SolverCall, params: &[f64]) -> Result<Reference, Vec<Diagnostic>> {
     let Some(solver) = SOLVERS.iter().find(|s| s.name == call.solver) else {
         let names: Vec<&str> = SOLVERS.iter().map(|s| s.name).collect();
         let mut d = Diagnostic::error(
@@ -282,6 +283,7 @@ pub fn decode(call: &SolverCall) -> Result<Reference, Vec<Diagnostic>> {
     };
     let number = |name| match get(name) {
         Some(SolverValue::Number(x)) => Some(*x),
+        Some(SolverValue::Param(k)) => Some(params[*k]),
         _ => None,
     };
     let required = "checked above";
@@ -339,7 +341,7 @@ fn role_problem(r: &Role, a: &SolverArg, functions: &[String]) -> Option<Diagnos
             }
             Some(d)
         }
-        (RoleKind::Function(of, example), SolverValue::Number(_)) => {
+        (RoleKind::Function(of, example), SolverValue::Number(_) | SolverValue::Param(_)) => {
             let what = match &a.written_name {
                 Some(n) => format!("`{n}` is a number, not a function of {of}"),
                 None => format!("expected the name of a function of {of}"),
@@ -351,6 +353,12 @@ fn role_problem(r: &Role, a: &SolverArg, functions: &[String]) -> Option<Diagnos
             )
         }
         (RoleKind::Number(_), SolverValue::Number(x)) if x.is_finite() => None,
+        (RoleKind::Number(_), SolverValue::Param(_)) => None,
+        (RoleKind::Count(what, ..), SolverValue::Param(_)) => Some(
+            Diagnostic::error(at, format!("{what} cannot be a param"))
+                .label("a trained value")
+                .help("the solver's counts are fixed before it runs"),
+        ),
         (RoleKind::Count(what, min, max), SolverValue::Number(x)) => {
             count_problem(*x, what, (min, max), at)
         }
@@ -399,6 +407,7 @@ fn profile(m: &Model, id: Id, arg: u32) -> Profile {
     let eval =
         PointEval::new(&m.graph, &[id]).expect("reference roles are coordinate-free functions");
     let n_inputs = m.graph.input_names.len();
+    let params = m.param_values();
     let cell = Mutex::new((eval, vec![0.0; n_inputs]));
     Box::new(move |x| {
         let mut guard = cell.lock().unwrap_or_else(|p| p.into_inner());
@@ -408,6 +417,7 @@ fn profile(m: &Model, id: Id, arg: u32) -> Profile {
             coords: &[],
             window: 0.0,
             inputs,
+            params: &params,
         })
     })
 }

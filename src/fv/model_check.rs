@@ -54,7 +54,7 @@ pub fn check(m: &Model) -> Vec<Diagnostic> {
     let Some(call) = &m.evaluation.reference else {
         return vec![];
     };
-    match decode(call) {
+    match decode(call, &m.param_values()) {
         Ok(r) => compare(m, call, &r).err().unwrap_or_default(),
         Err(_) => vec![],
     }
@@ -64,7 +64,7 @@ pub fn check(m: &Model) -> Vec<Diagnostic> {
 /// without a reference block).
 pub fn agreement(m: &Model) -> Option<Agreement> {
     let call = m.evaluation.reference.as_ref()?;
-    compare(m, call, &decode(call).ok()?).ok()
+    compare(m, call, &decode(call, &m.param_values()).ok()?).ok()
 }
 
 /// The diagnostics of a solver that does not solve the spec's equations, or what agreed.
@@ -284,6 +284,7 @@ impl Sampler {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x7a15);
         let mut unit = move || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
         let n_inputs = g.input_names.len();
+        let params = m.param_values();
         let mut evals: Vec<Option<PointEval>> =
             free.iter().map(|&r| PointEval::new(g, &[r]).ok()).collect();
         let mut values: Vec<Option<Vec<f64>>> = evals
@@ -301,6 +302,7 @@ impl Sampler {
                 coords: &coords,
                 window: unit(),
                 inputs: &inputs,
+                params: &params,
             };
             for (v, e) in values.iter_mut().zip(&mut evals) {
                 if let (Some(v), Some(e)) = (v, e) {

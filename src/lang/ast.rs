@@ -245,6 +245,19 @@ pub enum Item {
         /// Value.
         value: Expr,
     },
+    /// `param name = initial in [low, high]`
+    Param {
+        /// Name.
+        name: Name,
+        /// Initial value.
+        init: Expr,
+        /// Lower bound.
+        lo: Expr,
+        /// Upper bound.
+        hi: Expr,
+        /// Where.
+        span: Span,
+    },
     /// `network (x, t) -> (zh, u): mlp(...)`
     Network {
         /// Input names.

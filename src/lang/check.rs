@@ -13,6 +13,7 @@
 //!
 //! - `scope.rs`: declaring names and resolving a name where it is used;
 //! - `definitions.rs`: constants, fields and equations lowered on first use, and cycles;
+//! - `params.rs`: trainable constants, their bounds, and where they may stand;
 //! - `elaborate.rs`: expressions (literals, units, arithmetic, conditions);
 //! - `calls.rs`: derivatives, `integral`, built-ins, user functions, fields at coordinates;
 //! - `domain.rs`: coordinates, their bounds, and the network;
@@ -46,6 +47,7 @@ mod guard;
 mod losses;
 mod optimisers;
 mod options;
+mod params;
 mod points;
 mod schedule;
 mod scope;
@@ -108,6 +110,8 @@ pub fn check_file(file: &SpecFile, base_dir: &Path) -> (Option<Model>, Vec<Diagn
 enum Symbol<'a> {
     Coord(usize),
     Const(&'a Expr),
+    /// A trainable constant, by graph index.
+    Param(usize),
     Function(&'a [Name], &'a Expr),
     Field(&'a Expr),
     Output(usize),
@@ -119,6 +123,7 @@ impl Symbol<'_> {
         match self {
             Symbol::Coord(_) => "a coordinate",
             Symbol::Const(_) => "a constant",
+            Symbol::Param(_) => "a param",
             Symbol::Function(..) => "a function",
             Symbol::Field(_) => "a field",
             Symbol::Output(_) => "a network output",
@@ -342,6 +347,7 @@ impl<'a> Checker<'a> {
         debug_assert_eq!(self.g.sites[0].coords.len(), n_coords);
 
         self.declarations();
+        let params = self.params();
         let functions = self.function_defs();
         self.function_cycles(&functions);
         self.function_sizes(&functions);
@@ -371,6 +377,7 @@ impl<'a> Checker<'a> {
             coords: self.coords.clone(),
             time: self.time,
             constants: defs.constants,
+            params,
             functions: defs.functions,
             network,
             fields: defs.fields,

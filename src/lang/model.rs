@@ -241,6 +241,16 @@ pub enum LrSchedule {
     },
 }
 
+impl LrSchedule {
+    /// The rate at a phase's first step.
+    pub fn initial(&self) -> f64 {
+        match *self {
+            LrSchedule::Constant(lr) => lr,
+            LrSchedule::Cosine { from, .. } => from,
+        }
+    }
+}
+
 /// The optimiser of a phase.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Optimiser {
@@ -309,8 +319,18 @@ pub struct Phase {
     /// The network's GEMM operand precision in this phase (`precision = bf16`); `None`:
     /// the run's (`--precision`).
     pub precision: Option<OperandPrecision>,
+    /// The params' learning rate as a multiple of the weights' at every step (1 unless the
+    /// phase says `param_lr = r`: then r over the weights' initial rate; 0: `params = frozen`).
+    pub param_rate: f64,
     /// Where it was defined.
     pub span: Span,
+}
+
+impl Phase {
+    /// Whether the params stay as they are in this phase (`params = frozen`).
+    pub fn params_frozen(&self) -> bool {
+        self.param_rate == 0.0
+    }
 }
 
 /// How a phase rounds the operands of the network's matrix products (`precision = ...`);
@@ -428,6 +448,8 @@ pub enum SolverValue {
     Word(String),
     /// A function of one argument of the spec, lowered at the call's placeholder input.
     Function(Id),
+    /// A param of the spec, by graph index: the solver uses its current value.
+    Param(usize),
 }
 
 /// How a monitor reduces its values over its points.
@@ -592,6 +614,8 @@ pub struct Model {
     pub time: Option<usize>,
     /// Constants, in source order.
     pub constants: Vec<(String, f64)>,
+    /// Trainable constants, in the order of their graph index (source order).
+    pub params: Vec<Param>,
     /// User functions (names and parameter lists), in source order.
     pub functions: Vec<(String, Vec<String>)>,
     /// The network.
@@ -614,6 +638,61 @@ pub struct Model {
     pub evaluation: Evaluation,
 }
 
+/// A trainable constant (`param NAME = INITIAL in [LOW, HIGH]`). Values are in the graph's
+/// units (a `deg` param's in radians); `unit` is how the spec wrote it, for reports.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Param {
+    /// Name.
+    pub name: String,
+    /// The value training starts from.
+    pub init: f64,
+    /// Lower bound (exclusive: the value map never reaches it).
+    pub lo: f64,
+    /// Upper bound (exclusive).
+    pub hi: f64,
+    /// The unit the spec wrote its initial value in.
+    pub unit: ParamUnit,
+    /// The value the rest of the pipeline uses: `init` when checked, the trained value once
+    /// a run's state is loaded (see [`Model::set_param_values`]).
+    pub value: f64,
+    /// Where it was declared.
+    pub span: Span,
+}
+
+/// How a param is reported: as the graph holds it, or in degrees.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum ParamUnit {
+    /// A plain number (or radians written `rad`).
+    Plain,
+    /// Written in `deg`: held in radians, reported in degrees.
+    Deg,
+}
+
+impl ParamUnit {
+    /// A value of the graph in the unit the spec wrote.
+    pub fn show(self, v: f64) -> f64 {
+        match self {
+            ParamUnit::Plain => v,
+            ParamUnit::Deg => v.to_degrees(),
+        }
+    }
+
+    /// The unit's suffix in reports (`" deg"` or nothing).
+    pub fn suffix(self) -> &'static str {
+        match self {
+            ParamUnit::Plain => "",
+            ParamUnit::Deg => " deg",
+        }
+    }
+}
+
+impl Param {
+    /// The current value in the spec's unit.
+    pub fn shown(&self) -> f64 {
+        self.unit.show(self.value)
+    }
+}
+
 /// Why a model is not a problem in one space coordinate and time.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum DomainShapeError {
@@ -632,6 +711,19 @@ pub enum DomainShapeError {
 }
 
 impl Model {
+    /// The params' current values, by graph index.
+    pub fn param_values(&self) -> Vec<f64> {
+        self.params.iter().map(|p| p.value).collect()
+    }
+
+    /// Sets the params' current values (a trained run's), by graph index.
+    pub fn set_param_values(&mut self, values: &[f64]) {
+        debug_assert_eq!(values.len(), self.params.len());
+        for (p, &v) in self.params.iter_mut().zip(values) {
+            p.value = v;
+        }
+    }
+
     /// The indices (space, time) of a problem in one space coordinate plus time, or what it
     /// has instead: the evaluation, grid sampling and the reference solver need exactly that.
     pub fn space_time(&self) -> Result<(usize, usize), DomainShapeError> {

@@ -32,6 +32,19 @@ fn item(it: &mut Item, f: &mut impl FnMut(&mut Span)) {
             name(n, f);
             expr(value, f);
         }
+        Item::Param {
+            name: n,
+            init,
+            lo,
+            hi,
+            span,
+        } => {
+            f(span);
+            name(n, f);
+            expr(init, f);
+            expr(lo, f);
+            expr(hi, f);
+        }
         Item::Network {
             inputs,
             outputs,

@@ -40,6 +40,21 @@ fn write_declarations(out: &mut String, m: &Model) {
         .map(|(n, v)| format!("{n} = {}", fmt_num(*v)))
         .collect();
     let _ = writeln!(out, "  constants  {}", consts.join(", "));
+    if !m.params.is_empty() {
+        let params: Vec<String> = (m.params.iter())
+            .map(|p| {
+                let (u, s) = (p.unit, p.unit.suffix());
+                format!(
+                    "{} = {}{s} in ({}{s}, {}{s})",
+                    p.name,
+                    fmt_num(u.show(p.init)),
+                    fmt_num(u.show(p.lo)),
+                    fmt_num(u.show(p.hi))
+                )
+            })
+            .collect();
+        let _ = writeln!(out, "  params     {} (trained)", params.join(", "));
+    }
     let funcs: Vec<String> = m
         .functions
         .iter()
@@ -144,9 +159,15 @@ fn write_schedule(out: &mut String, m: &Model) {
             .map(|&i| m.losses[i].name.as_str())
             .collect();
         let batch = if p.resample { "" } else { ", fixed batch" };
+        let params = match p.param_rate {
+            _ if m.params.is_empty() => String::new(),
+            0.0 => "; params frozen".to_string(),
+            1.0 => String::new(),
+            r => format!("; params at {} x the rate", fmt_num(r)),
+        };
         let _ = writeln!(
             out,
-            "             {:<11} {}; {win}; terms {}{batch}",
+            "             {:<11} {}; {win}; terms {}{batch}{params}",
             p.name,
             optimiser_text(p),
             losses.join(", ")

@@ -141,7 +141,10 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
     let mut runner = LossRunner::<F>::new(m, &program, cfg.par);
     let mut adam =
         Adam::new(net.n_params(), AdamConfig::default()).map_err(|e| SampleError(e.to_string()))?;
-    let mut grad = vec![<F as Float>::zero(); net.n_params()];
+    // The params are held at their initial values: the step of the network is measured.
+    let params = crate::train::params::Params::<F>::new(m);
+    let n_net = net.n_params();
+    let mut grad = vec![<F as Float>::zero(); n_net + params.len()];
     let window = m.time.map_or(0.0, |t| m.coords[t].hi);
     let mut uniform = bench_uniform();
     let mut step =
@@ -149,9 +152,9 @@ pub fn bench<F: Float>(m: &Model, cfg: &BenchConfig) -> Result<BenchResult, Samp
             let t0 = Instant::now();
             runner.sample(m, &cfg.terms, window, cfg.points, &mut uniform)?;
             let t1 = Instant::now();
-            runner.evaluate(net, &cfg.terms, window, Some(&mut grad));
+            runner.evaluate(net, params.values(), &cfg.terms, window, Some(&mut grad));
             let t2 = Instant::now();
-            adam.step(net.params_mut(), &grad, 1e-3);
+            adam.step(net.params_mut(), &grad[..n_net], 1e-3);
             let t3 = Instant::now();
             let s = |a: Instant, b: Instant| (b - a).as_secs_f64();
             Ok([s(t0, t3), s(t0, t1), s(t1, t2), s(t2, t3)])

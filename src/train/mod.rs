@@ -15,6 +15,7 @@ pub mod bench;
 pub mod error;
 pub mod memory;
 pub mod optim;
+pub mod params;
 pub mod phases;
 pub mod record;
 pub mod run;

@@ -41,6 +41,10 @@ pub struct Summary {
     /// by phase: `[[ran, planned], ...]` in stage order.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub paced: BTreeMap<String, Vec<[u64; 2]>>,
+    /// Each param's value at the end, in the unit its spec wrote (a `deg` param in
+    /// degrees), by name; absent without params.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub params: BTreeMap<String, f64>,
     /// Seconds spent scoring while training (`--score-every`), included in the wall times.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scoring_seconds: Option<f64>,

@@ -124,3 +124,37 @@ pub fn fuzz_config(cases: u32, seed: u64) -> proptest::test_runner::Config {
         ..proptest::test_runner::Config::default()
     }
 }
+
+/// Noisy samples of `u(x, t)` for an inverse problem's data file: an `nx` × `nt` grid of cell
+/// centres of `xs` × `ts` (t outer), each value plus Gaussian noise of standard deviation
+/// `sigma` (SplitMix64 uniforms from `seed`, Box–Muller), six decimals, under `header`
+/// (comment lines) and the column row `x,t,u_obs`.
+pub fn noisy_samples(
+    u: impl Fn(f64, f64) -> f64,
+    (nx, xs): (usize, (f64, f64)),
+    (nt, ts): (usize, (f64, f64)),
+    sigma: f64,
+    seed: u64,
+    header: &str,
+) -> String {
+    let mut state = seed;
+    let mut next = || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    let mut uniform = || ((next() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+    let mut out = format!("{header}x,t,u_obs\n");
+    for j in 0..nt {
+        for i in 0..nx {
+            let x = xs.0 + (xs.1 - xs.0) * (i as f64 + 0.5) / nx as f64;
+            let t = ts.0 + (ts.1 - ts.0) * (j as f64 + 0.5) / nt as f64;
+            let (a, b) = (uniform(), uniform());
+            let n = (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos();
+            out.push_str(&format!("{x:.6},{t:.6},{:.6}\n", u(x, t) + sigma * n));
+        }
+    }
+    out
+}

@@ -111,7 +111,7 @@ impl<'a> Checker<'a> {
             Symbol::Field(_) | Symbol::Output(_) | Symbol::Equation(..) => {
                 self.field_at(f, sym, args, span, cx)
             }
-            Symbol::Coord(_) | Symbol::Const(_) => {
+            Symbol::Coord(_) | Symbol::Const(_) | Symbol::Param(_) => {
                 self.err(
                     Diagnostic::error(
                         f.span,
@@ -393,6 +393,20 @@ impl<'a> Checker<'a> {
                     "the coordinates of a field evaluation must not depend on the network",
                 )
                 .label("evaluated at network-dependent coordinates"),
+            );
+            return self.poison();
+        }
+        if coords
+            .iter()
+            .any(|&c| self.g.any(c, |n| matches!(n, Node::Param(_))))
+        {
+            self.err(
+                Diagnostic::error(
+                    span,
+                    "the coordinates of a field evaluation must not depend on a param",
+                )
+                .label("evaluated at param-dependent coordinates")
+                .help("where the network is evaluated is fixed for a step; a param may enter the values there, not the place"),
             );
             return self.poison();
         }

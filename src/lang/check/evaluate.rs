@@ -331,6 +331,7 @@ impl Checker<'_> {
             Some((Symbol::Function(ps, _), _)) if ps.len() == 1 => {
                 Some(SolverValue::Function(self.lower_at_placeholder(f, arg)))
             }
+            Some((Symbol::Param(k), _)) => Some(SolverValue::Param(k)),
             Some((Symbol::Function(..), _)) => {
                 self.err(
                     Diagnostic::error(

@@ -25,6 +25,8 @@ const PHASE: Block = Block::new(
         Key::new("balance", Kind::Custom),
         Key::new("until", Kind::Custom),
         Key::new("precision", Kind::Word(&["f32", "bf16", "bf16x3"])),
+        Key::new("params", Kind::Word(&["trained", "frozen"])),
+        Key::new("param_lr", Kind::Number("the params' learning rate")),
     ],
     Positional::Custom,
 );
@@ -146,6 +148,7 @@ impl<'a> Checker<'a> {
                     .help("the ramp widens the window gradually from one stage's to the next's"),
             );
         }
+        let param_rate = self.param_rate(&s, &optimiser)?;
         Some(Phase {
             name: p.name.text.clone(),
             optimiser,
@@ -161,8 +164,47 @@ impl<'a> Checker<'a> {
                 "bf16x3" => OperandPrecision::Bf16x3,
                 _ => OperandPrecision::Full,
             }),
+            param_rate,
             span: p.span,
         })
+    }
+
+    /// The params' rate as a multiple of the weights' (see [`Phase::param_rate`]): `params
+    /// = frozen` is 0, `param_lr = r` is r over the weights' initial rate (so a schedule or a
+    /// guard's back-off scales both alike).
+    fn param_rate(&mut self, s: &Settings, optimiser: &Optimiser) -> Option<f64> {
+        let frozen = s.word("params") == Some("frozen");
+        let Some(r) = s.number("param_lr") else {
+            return Some(if frozen { 0.0 } else { 1.0 });
+        };
+        let sp = s.span("param_lr").expect("given");
+        let base = match optimiser {
+            Optimiser::Adam { lr, .. } => lr.initial(),
+            Optimiser::Lbfgs { .. } => {
+                self.err(
+                    Diagnostic::error(sp, "L-BFGS has no learning rate to set for the params")
+                        .label("only Adam phases take `param_lr`")
+                        .help("`params = frozen` keeps them fixed in an L-BFGS phase"),
+                );
+                return None;
+            }
+        };
+        if frozen {
+            self.err(
+                Diagnostic::error(sp, "frozen params have no learning rate")
+                    .label("`params = frozen` is also given"),
+            );
+            return None;
+        }
+        if !(r > 0.0) || base <= 0.0 {
+            self.err(
+                Diagnostic::error(sp, "the params' learning rate must be positive")
+                    .label(format!("{r}"))
+                    .help("`params = frozen` keeps them fixed"),
+            );
+            return None;
+        }
+        Some(r / base)
     }
 
     /// A phase's time window (`window = w`, the whole time domain without one) or curriculum

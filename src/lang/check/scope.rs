@@ -4,7 +4,7 @@
 
 use super::{Checker, Cx, Symbol, What};
 use crate::expr::builtins::{BUILTINS, FORMS};
-use crate::expr::{Deriv, Fun, Id, MAX_SITES};
+use crate::expr::{Deriv, Fun, Id, MAX_PARAMS, MAX_SITES};
 use crate::lang::ast::{Item, Name, Span};
 use crate::lang::diag::MAX_SHOWN_ERRORS;
 use crate::lang::diag::{Diagnostic, suggest_fitting};
@@ -16,7 +16,23 @@ impl<'a> Checker<'a> {
         let file = self.file;
         for item in &file.items {
             match item {
-                Item::Const { name, value } => self.declare(name, Symbol::Const(value)),
+                Item::Const { name, value } => {
+                    self.declare(name, Symbol::Const(value));
+                }
+                Item::Param { name, .. } => {
+                    let k = self.g.param_names.len();
+                    if k >= MAX_PARAMS {
+                        self.err(
+                            Diagnostic::error(
+                                name.span,
+                                format!("at most {MAX_PARAMS} params are supported"),
+                            )
+                            .label("one param too many"),
+                        );
+                    } else if self.declare(name, Symbol::Param(k)) {
+                        self.g.param(&name.text);
+                    }
+                }
                 Item::Def {
                     name,
                     params: Some(ps),
@@ -32,14 +48,19 @@ impl<'a> Checker<'a> {
                     name,
                     params: None,
                     body,
-                } => self.declare(name, Symbol::Field(body)),
-                Item::Equation { name, lhs, rhs } => self.declare(name, Symbol::Equation(lhs, rhs)),
+                } => {
+                    self.declare(name, Symbol::Field(body));
+                }
+                Item::Equation { name, lhs, rhs } => {
+                    self.declare(name, Symbol::Equation(lhs, rhs));
+                }
                 _ => {}
             }
         }
     }
 
-    pub(super) fn declare(&mut self, name: &'a Name, sym: Symbol<'a>) {
+    /// Declares `name` as `sym`; false (with the error reported) if it cannot be.
+    pub(super) fn declare(&mut self, name: &'a Name, sym: Symbol<'a>) -> bool {
         if let Some(b) = Fun::by_name(&name.text) {
             self.err(
                 Diagnostic::error(name.span, format!("`{}` is a built-in function", name.text))
@@ -50,7 +71,7 @@ impl<'a> Checker<'a> {
                         arguments(b.arity)
                     )),
             );
-            return;
+            return false;
         }
         if let Some(form) = FORMS.iter().find(|f| f.name == name.text) {
             self.err(
@@ -58,7 +79,7 @@ impl<'a> Checker<'a> {
                     .label("reserved name")
                     .help(format!("`{}` is built in: {}", form.usage, form.doc)),
             );
-            return;
+            return false;
         }
         // `dx`, `dt`, ...: the derivative shorthand of each coordinate.
         if let Some(c) =
@@ -72,16 +93,17 @@ impl<'a> Checker<'a> {
                         name.text, c.name, c.name
                     )),
             );
-            return;
+            return false;
         }
         if let Some((prev, prev_span)) = self.symbols.get(&name.text) {
             let d = Diagnostic::error(name.span, format!("`{}` is defined twice", name.text))
                 .label("second definition")
                 .note(*prev_span, format!("first defined here as {}", prev.kind()));
             self.err(d);
-            return;
+            return false;
         }
         self.symbols.insert(name.text.clone(), (sym, name.span));
+        true
     }
 
     pub(super) fn unique_in(&mut self, seen: &mut Vec<(String, Span)>, name: &Name, what: &str) {
@@ -110,7 +132,7 @@ impl<'a> Checker<'a> {
                     Symbol::Field(_) | Symbol::Output(_) | Symbol::Equation(..) => {
                         call_args.is_none() || fits_call(n_coords)
                     }
-                    Symbol::Coord(_) | Symbol::Const(_) => call_args.is_none(),
+                    Symbol::Coord(_) | Symbol::Const(_) | Symbol::Param(_) => call_args.is_none(),
                 };
                 (name.clone(), fits)
             })
@@ -257,6 +279,7 @@ impl<'a> Checker<'a> {
                 Some(v) => self.g.constant(v),
                 None => self.poison(),
             },
+            Symbol::Param(k) => self.param_use(n, k, cx),
             Symbol::Function(ps, _) => {
                 self.err(
                     Diagnostic::error(

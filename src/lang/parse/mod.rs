@@ -234,6 +234,7 @@ fn is_keyword(r: Rule) -> bool {
         r,
         Rule::kw_domain
             | Rule::kw_const
+            | Rule::kw_param
             | Rule::kw_network
             | Rule::kw_equation
             | Rule::kw_loss
@@ -284,6 +285,13 @@ fn item(p: Pair<Rule>) -> Item {
         Rule::constant => Item::Const {
             name: name(next()),
             value: expr(next()),
+        },
+        Rule::param => Item::Param {
+            name: name(next()),
+            init: expr(next()),
+            lo: expr(next()),
+            hi: expr(next()),
+            span: sp,
         },
         Rule::network => Item::Network {
             inputs: names(next()),

@@ -42,6 +42,7 @@ impl Wants {
             | Rule::expr => self.expression = true,
             Rule::kw_domain
             | Rule::kw_const
+            | Rule::kw_param
             | Rule::kw_network
             | Rule::kw_equation
             | Rule::kw_loss
@@ -52,6 +53,7 @@ impl Wants {
             | Rule::monitor
             | Rule::domain
             | Rule::constant
+            | Rule::param
             | Rule::network
             | Rule::equation
             | Rule::loss
@@ -276,6 +278,7 @@ fn reads_like(r: Rule) -> Option<&'static str> {
     Some(match r {
         Rule::domain | Rule::coord_decl => "a domain reads `domain x in [0, 1], time t in [0, 2]`",
         Rule::constant => "a constant reads `const name = value`",
+        Rule::param => "a param reads `param name = initial in [low, high]`",
         Rule::network => {
             "a network reads `network (x, t) -> (u, v): mlp(hidden = [64; 4], activation = tanh)`"
         }
@@ -305,7 +308,8 @@ fn reads_like(r: Rule) -> Option<&'static str> {
 
 /// The words that start an item (the grammar's `kw_*` item rules).
 const ITEM_KEYWORDS: &[&str] = &[
-    "domain", "const", "network", "equation", "loss", "data", "train", "evaluate", "monitor",
+    "domain", "const", "param", "network", "equation", "loss", "data", "train", "evaluate",
+    "monitor",
 ];
 
 /// The name that starts the line of `pos` (unindented), the item's first word.

@@ -122,11 +122,21 @@ impl<F: Float> Adam<F> {
     /// # Panics
     /// If `params` or `grad` does not have the optimiser's length (a bug, not a user error).
     pub fn step(&mut self, params: &mut [F], grad: &[F], lr: f64) {
+        self.step_groups(&mut [(params, lr)], grad);
+    }
+
+    /// One step over a vector held in parts, each with its own step size: the parts in
+    /// order are the optimiser's vector, `grad` its gradient, and the moments are shared as
+    /// for one vector (a part at rate 0 keeps its values; its moments still follow).
+    ///
+    /// # Panics
+    /// If the parts or `grad` do not have the optimiser's length (a bug, not a user error).
+    pub fn step_groups(&mut self, groups: &mut [(&mut [F], f64)], grad: &[F]) {
         let n = self.state.m.len();
+        let total: usize = groups.iter().map(|(p, _)| p.len()).sum();
         assert!(
-            params.len() == n && grad.len() == n,
-            "Adam over {n} parameters given {} parameters and {} gradients",
-            params.len(),
+            total == n && grad.len() == n,
+            "Adam over {n} parameters given {total} parameters and {} gradients",
             grad.len()
         );
         self.state.step += 1;
@@ -135,7 +145,6 @@ impl<F: Float> Adam<F> {
         let t = i32::try_from(self.state.step).unwrap_or(i32::MAX);
         let bias1 = 1.0 - beta1.powi(t);
         let bias2_sqrt = (1.0 - beta2.powi(t)).sqrt();
-        let step_size = F::from_f64(lr / bias1);
         let bias2_sqrt = F::from_f64(bias2_sqrt);
         let (one_minus_b1, b2, one_minus_b2, eps) = (
             F::from_f64(1.0 - beta1),
@@ -144,18 +153,25 @@ impl<F: Float> Adam<F> {
             F::from_f64(eps),
         );
         let AdamState { m, v, .. } = &mut self.state;
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grad)
-            .zip(m.iter_mut())
-            .zip(v.iter_mut())
-        {
-            // PyTorch updates m by lerp towards g and groups the other products as below;
-            // follow its rounding so f32 runs track PyTorch's as closely as possible.
-            *m += (g - *m) * one_minus_b1;
-            *v = *v * b2 + one_minus_b2 * (g * g);
-            let denom = v.sqrt() / bias2_sqrt + eps;
-            *p -= step_size * (*m / denom);
+        let mut start = 0;
+        for (params, lr) in groups.iter_mut() {
+            let len = params.len();
+            let step_size = F::from_f64(*lr / bias1);
+            let (g, m, v) = (
+                &grad[start..start + len],
+                &mut m[start..start + len],
+                &mut v[start..start + len],
+            );
+            start += len;
+            for (((p, &g), m), v) in params.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+                // PyTorch updates m by lerp towards g and groups the other products as
+                // below; follow its rounding so f32 runs track PyTorch's as closely as
+                // possible.
+                *m += (g - *m) * one_minus_b1;
+                *v = *v * b2 + one_minus_b2 * (g * g);
+                let denom = v.sqrt() / bias2_sqrt + eps;
+                *p -= step_size * (*m / denom);
+            }
         }
     }
 }

@@ -31,12 +31,13 @@ impl<F: Float> Monitors<F> {
         })
     }
 
-    /// Every monitor's value at `window`, in the order of [`Model::monitors`].
-    pub fn values(&mut self, m: &Model, net: &Net<F>, window: f64) -> Vec<f64> {
+    /// Every monitor's value at `window` with the params at `params`, in the order of
+    /// [`Model::monitors`].
+    pub fn values(&mut self, m: &Model, net: &Net<F>, params: &[F], window: f64) -> Vec<f64> {
         let mut out = Vec::with_capacity(m.monitors.len());
         for (mon, eng) in m.monitors.iter().zip(&mut self.engines) {
             fill_grid(m, mon, window, &mut self.batch);
-            eng.evaluate(net, &self.batch, F::from_f64(window), None);
+            eng.evaluate(net, params, &self.batch, F::from_f64(window), None);
             out.push(reduce(mon.reduce, eng.body_values()));
         }
         out

@@ -13,9 +13,11 @@ use crate::train::optim::schedule::lr_at;
 use crate::train::phases::balance::Balancer;
 use crate::train::phases::guard::{GuardEvent, Snapshot, Verdict, fresh_stream, is_check};
 use crate::train::phases::guard::{describe_event, failed_conditions};
-use crate::train::phases::progress::term_message;
+use crate::train::phases::progress::{param_message, term_message};
 use crate::train::phases::step::LossRunner;
-use crate::train::phases::trainer::Trainer;
+use crate::train::phases::trainer::{
+    Trainer, loss_and_gradient, set_trained_vector, trained_vector,
+};
 use crate::train::record::checkpoint::{OptimiserState, Position};
 
 /// Each term's sum over the steps since the guard's last check.
@@ -74,7 +76,7 @@ impl<F: Float> Trainer<'_, F> {
         // first steps full-size in every direction and spike the loss.
         let mut adam = match self.adam_state.take() {
             Some(s) => Adam::resume(AdamConfig::default(), s)?,
-            _ => Adam::new(self.net.n_params(), AdamConfig::default())?,
+            _ => Adam::new(self.n_trained(), AdamConfig::default())?,
         };
         let guard = m.guard.as_ref().filter(|g| g.phases.contains(&pp.phase));
         if first_step == 0 {
@@ -209,8 +211,9 @@ impl<F: Float> Trainer<'_, F> {
         if let Some(b) = phase.balance
             && Balancer::due(b.every, step)
         {
+            let (net, params) = (&self.net, self.params.values());
             let norms =
-                (self.runner).term_gradient_norms(&self.net, active, window, &mut self.grad);
+                (self.runner).term_gradient_norms(net, params, active, window, &mut self.grad);
             if cut_short() {
                 return Ok(false);
             }
@@ -218,7 +221,8 @@ impl<F: Float> Trainer<'_, F> {
             self.runner.set_term_scales(&self.balancer.weights);
             (self.balance_rows).push_row(g, &phase.name, window, &self.balancer.weights);
         }
-        let total = (self.runner).evaluate(&self.net, active, window, Some(&mut self.grad));
+        let (runner, state) = (&mut self.runner, (&self.net, &self.params));
+        let total = loss_and_gradient(runner, state, active, window, &mut self.grad);
         if cut_short() {
             return Ok(false);
         }
@@ -244,20 +248,42 @@ impl<F: Float> Trainer<'_, F> {
         // themselves, for the size of the update.
         let before = diagnose.then(|| {
             let mut row = vec![rate];
-            let (runner, net) = (&mut self.runner, &self.net);
-            row.extend(gradient_norms(m, runner, net, active, window, &self.grad));
-            (row, self.net.params().to_vec(), adam.state().clone())
+            let (runner, net, params) = (&mut self.runner, &self.net, self.params.values());
+            row.extend(gradient_norms(
+                m,
+                runner,
+                (net, params),
+                active,
+                window,
+                &self.grad,
+            ));
+            (
+                row,
+                trained_vector(&self.net, &self.params),
+                adam.state().clone(),
+            )
         });
         if let Some(c) = clip {
             clip_norm(&mut self.grad, c);
         }
-        adam.step(self.net.params_mut(), &self.grad, rate);
-        if let Some((mut row, params, state)) = before {
-            row.extend(step_norms(&params, self.net.params()));
-            row.extend(self.monitors.values(m, &self.net, window));
+        // The row of this step shows the params the loss was evaluated at.
+        let shown = self.params.shown(m);
+        let param_rate = rate * phase.param_rate;
+        let (weights, grad) = (self.net.params_mut(), &self.grad);
+        (self.params)
+            .update(|raw| adam.step_groups(&mut [(weights, rate), (raw, param_rate)], grad));
+        if let Some((mut row, before, state)) = before {
+            row.extend(step_norms(
+                &before,
+                &trained_vector(&self.net, &self.params),
+            ));
+            row.extend(
+                self.monitors
+                    .values(m, &self.net, self.params.values(), window),
+            );
             if cut_short() {
                 // The diagnostics' passes were left early: undo the update too.
-                self.net.params_mut().copy_from_slice(&params);
+                set_trained_vector(&mut self.net, &mut self.params, &before)?;
                 *adam = Adam::resume(*adam.config(), state).expect("the phase's own config");
                 return Ok(false);
             }
@@ -265,7 +291,8 @@ impl<F: Float> Trainer<'_, F> {
         }
         self.tally.adam_steps += 1;
         self.guard_run.tick();
-        (self.history).push(g, &phase.name, window, &self.values, total.to_f64(), rate);
+        let at = (g, phase.name.as_str(), window);
+        (self.history).push(at, &self.values, (total.to_f64(), rate), &shown);
         self.last_values.clone_from(&self.values);
         let rollbacks = self.guard_run.counters.events.len();
         let values = &self.values;
@@ -277,6 +304,9 @@ impl<F: Float> Trainer<'_, F> {
                     phase.name,
                     term_message(m, values, active)
                 );
+                if !shown.is_empty() {
+                    let _ = write!(msg, "  | {}", param_message(m, &shown));
+                }
                 if rollbacks > 0 {
                     let _ = write!(msg, "  guard: {rollbacks} failed checks");
                 }
@@ -307,7 +337,9 @@ impl<F: Float> Trainer<'_, F> {
     fn guard_phase_start(&mut self, gd: &Guard, pi: usize, first_step: u64, adam: &Adam<F>) {
         let m = self.m;
         let window = self.phases[pi].window_at(first_step);
-        let watched = self.monitors.values(m, &self.net, window);
+        let watched = self
+            .monitors
+            .values(m, &self.net, self.params.values(), window);
         if failed_conditions(gd, &watched, &[], m.monitors.len(), &[]).is_empty() {
             let snap = self.snapshot(first_step, adam, vec![]);
             self.guard_run.passed(snap);
@@ -318,7 +350,7 @@ impl<F: Float> Trainer<'_, F> {
     fn snapshot(&self, step: u64, adam: &Adam<F>, watched: Vec<f64>) -> Snapshot<F> {
         Snapshot::new(
             step,
-            self.net.params().to_vec(),
+            self.trained(),
             adam.state().clone(),
             self.rng.state(),
             watched,
@@ -344,7 +376,9 @@ impl<F: Float> Trainer<'_, F> {
         let m = self.m;
         let phase = &m.phases[self.phases[pi].phase];
         // Watched values: the monitors, then each term's mean since the last check.
-        let mut watched = self.monitors.values(m, &self.net, window);
+        let mut watched = self
+            .monitors
+            .values(m, &self.net, self.params.values(), window);
         if interrupt::requested().is_some() {
             // The monitors' passes were left early: no verdict on partial values. The
             // phase keeps its last checkpoint (see `adam_phase`).
@@ -404,7 +438,7 @@ impl<F: Float> Trainer<'_, F> {
         base: u64,
         adam: &mut Adam<F>,
     ) -> Result<(), TrainError> {
-        self.net.params_mut().copy_from_slice(&snap.params);
+        self.set_trained(&snap.params)?;
         let planned = &self.planned[pi];
         (self.phases[pi]).restore_stages_after(snap.step, planned);
         self.sync_total();
@@ -450,13 +484,13 @@ pub(in crate::train) fn clip_norm<F: Float>(g: &mut [F], max: f64) {
 pub(in crate::train) fn gradient_norms<F: Float>(
     m: &Model,
     runner: &mut LossRunner<F>,
-    net: &Net<F>,
+    (net, params): (&Net<F>, &[F]),
     active: &[usize],
     window: f64,
     grad: &[F],
 ) -> Vec<f64> {
     let mut scratch = vec![<F as Float>::zero(); grad.len()];
-    let per_term = runner.term_gradient_norms(net, active, window, &mut scratch);
+    let per_term = runner.term_gradient_norms(net, params, active, window, &mut scratch);
     let mut row = vec![norm(grad)];
     row.extend((0..m.losses.len()).map(|k| {
         active

@@ -8,7 +8,8 @@ use crate::interrupt;
 use crate::lang::model::Optimiser;
 use crate::train::error::TrainError;
 use crate::train::optim::lbfgs::{Lbfgs, LbfgsConfig, StopReason};
-use crate::train::phases::trainer::Trainer;
+use crate::train::params::Params;
+use crate::train::phases::trainer::{Trainer, loss_and_gradient, set_trained_vector};
 use crate::train::record::checkpoint::Position;
 
 impl<F: Float> Trainer<'_, F> {
@@ -46,28 +47,39 @@ impl<F: Float> Trainer<'_, F> {
             ..LbfgsConfig::default()
         })?;
         let base = self.global(Position { phase: pi, step: 0 });
-        let mut params = self.net.params().to_vec();
-        let mut shadow: Net<F> = self.net.clone();
+        let mut x0 = self.trained();
+        let mut shadow: (Net<F>, Params<F>) = (self.net.clone(), self.params.clone());
+        let frozen = phase.params_frozen();
+        let n_net = self.net.n_params();
         // Each evaluation's total and terms, until an iteration accepts one of them: the
         // history row of an iteration carries the terms at the point it accepted.
-        let evaluated: RefCell<Vec<(f64, Vec<f64>)>> = Default::default();
+        // (total, terms, params as shown) of each evaluation.
+        type Evaluated = Vec<(f64, Vec<f64>, Vec<f64>)>;
+        let evaluated: RefCell<Evaluated> = Default::default();
         let (runner, history, progress) = (&mut self.runner, &mut self.history, &mut self.progress);
         let report = opt.minimize_observed(
-            &mut params,
+            &mut x0,
             |x, g| {
                 // A stop signal ends the minimisation: every evaluation from then on is
                 // NaN, which L-BFGS refuses at once. The phase is not taken (below).
                 if interrupt::requested().is_some() {
                     return F::from_f64(f64::NAN);
                 }
-                shadow.set_params(x).expect("same size");
-                let v = runner.evaluate(&shadow, active, window, Some(g));
+                let (net, params) = &mut shadow;
+                set_trained_vector(net, params, x).expect("same size");
+                let v = loss_and_gradient(runner, (net, params), active, window, g);
+                if frozen {
+                    // No gradient, no step: L-BFGS's directions stay zero there.
+                    g[n_net..].fill(<F as Float>::zero());
+                }
                 if interrupt::requested().is_some() {
                     // The passes were left early: the value is partial.
                     return F::from_f64(f64::NAN);
                 }
                 let terms = runner.values.iter().map(|r| r.to_f64()).collect();
-                evaluated.borrow_mut().push((v.to_f64(), terms));
+                evaluated
+                    .borrow_mut()
+                    .push((v.to_f64(), terms, params.shown(m)));
                 v
             },
             |it| {
@@ -75,11 +87,12 @@ impl<F: Float> Trainer<'_, F> {
                 // The accepted point is one the line search evaluated; its loss is the
                 // same number (the last evaluation if, oddly, none matches).
                 let k = (ev.iter())
-                    .rposition(|(total, _)| total.to_bits() == it.loss.to_bits())
+                    .rposition(|(total, ..)| total.to_bits() == it.loss.to_bits())
                     .unwrap_or(ev.len().saturating_sub(1));
-                if let Some((_, terms)) = ev.get(k) {
+                if let Some((_, terms, shown)) = ev.get(k) {
                     let step = base + it.iteration - 1;
-                    history.push(step, &phase.name, window, terms, it.loss, 0.0);
+                    let at = (step, phase.name.as_str(), window);
+                    history.push(at, terms, (it.loss, 0.0), shown);
                 }
                 ev.clear();
                 let msg = || {
@@ -94,11 +107,11 @@ impl<F: Float> Trainer<'_, F> {
         if let Some(signal) = interrupt::requested() {
             return Err(self.interrupted(signal, Position { phase: pi, step: 0 }));
         }
-        self.net.set_params(&params)?;
+        self.set_trained(&x0)?;
         // The final per-term values on the fixed batch.
-        let total = self
-            .runner
-            .evaluate(&self.net, active, window, None)
+        let (net, params) = (&self.net, self.params.values());
+        let total = (self.runner)
+            .evaluate(net, params, active, window, None)
             .to_f64();
         for (v, r) in self.values.iter_mut().zip(&self.runner.values) {
             *v = r.to_f64();

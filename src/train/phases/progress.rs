@@ -80,6 +80,15 @@ impl Progress {
 }
 
 /// The active terms' values, for a progress line: `pde 1.234e-3  ic 5.678e-4`.
+/// The params as a progress line shows them (`kappa 0.09913  delta 28.7 deg`), empty
+/// without params; `shown` in their spec's units.
+pub(in crate::train) fn param_message(m: &Model, shown: &[f64]) -> String {
+    (m.params.iter().zip(shown))
+        .map(|(p, v)| format!("{} {v:.4}{}", p.name, p.unit.suffix()))
+        .collect::<Vec<_>>()
+        .join("  ")
+}
+
 pub(in crate::train) fn term_message(m: &Model, values: &[f64], active: &[usize]) -> String {
     active
         .iter()

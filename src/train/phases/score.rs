@@ -19,9 +19,14 @@ use crate::train::record::history::History;
 pub trait Scorer {
     /// The scores' names (the columns of `scores.csv` after the bookkeeping).
     fn names(&self) -> Vec<String>;
-    /// The scores of `net`; an error (the network is dry everywhere, say) leaves the row's
-    /// scores empty and the run going.
-    fn score(&mut self, net: &Net<f64>) -> Result<Vec<f64>, Box<dyn std::error::Error>>;
+    /// The scores of `net` with the params at `params` (their values, by graph index); an
+    /// error (the network is dry everywhere, say) leaves the row's scores empty and the run
+    /// going.
+    fn score(
+        &mut self,
+        net: &Net<f64>,
+        params: &[f64],
+    ) -> Result<Vec<f64>, Box<dyn std::error::Error>>;
 }
 
 /// The scorer of a run, its table and its cost.
@@ -62,6 +67,7 @@ impl<'s> ScoreLog<'s> {
     pub fn record<F: Float>(
         &mut self,
         net: &Net<F>,
+        params: &[f64],
         done: u64,
         phase: &str,
         window: f64,
@@ -69,7 +75,7 @@ impl<'s> ScoreLog<'s> {
     ) {
         let started = Instant::now();
         let n = self.columns;
-        let values = match self.scorer.score(&net.cast()) {
+        let values = match self.scorer.score(&net.cast(), params) {
             Ok(v) if v.len() == n => v,
             _ => vec![f64::NAN; n],
         };

@@ -93,12 +93,14 @@ impl<F: Float> LossRunner<F> {
         self.batches[k].n
     }
 
-    /// Total loss over `active` terms on the current batches, Σ scale_k · value_k (see
-    /// [`LossRunner::term_scales`]); with `grad`, its gradient is written (not added) there.
+    /// Total loss over `active` terms on the current batches with the params at `params`,
+    /// Σ scale_k · value_k (see [`LossRunner::term_scales`]); with `grad` (the network's
+    /// weights, then the params' values), its gradient is written (not added) there.
     /// [`LossRunner::values`] keeps each term's own value.
     pub fn evaluate(
         &mut self,
         net: &Net<F>,
+        params: &[F],
         active: &[usize],
         window: f64,
         mut grad: Option<&mut [F]>,
@@ -111,10 +113,11 @@ impl<F: Float> LossRunner<F> {
             .for_each(|v| *v = <F as Float>::zero());
         let w = F::from_f64(window);
         let (fused, single) = self.split(active);
-        self.evaluate_fused(net, &fused, window, grad.as_deref_mut());
+        self.evaluate_fused(net, params, &fused, window, grad.as_deref_mut());
         for &k in &single {
             let (batch, scale) = (&self.batches[k], self.term_scales[k]);
-            let v = self.engines[k].evaluate_scaled(net, batch, w, grad.as_deref_mut(), scale);
+            let g = grad.as_deref_mut();
+            let v = self.engines[k].evaluate_scaled(net, params, batch, w, g, scale);
             self.values[k] = v;
         }
         // Summed in the order of `active`, whichever way each term ran.
@@ -132,6 +135,7 @@ impl<F: Float> LossRunner<F> {
     fn evaluate_fused(
         &mut self,
         net: &Net<F>,
+        params: &[F],
         fused: &[usize],
         window: f64,
         grad: Option<&mut [F]>,
@@ -167,7 +171,7 @@ impl<F: Float> LossRunner<F> {
         }
         let sums = self
             .fused
-            .sums(net, &terms, F::from_f64(window), grad.is_some());
+            .sums(net, params, &terms, F::from_f64(window), grad.is_some());
         let mut scales = vec![zero; sums.len()];
         let mut at = 0;
         for &(k, parts) in &spans {
@@ -205,6 +209,7 @@ impl<F: Float> LossRunner<F> {
     pub fn term_gradient_norms(
         &mut self,
         net: &Net<F>,
+        params: &[F],
         active: &[usize],
         window: f64,
         scratch: &mut [F],
@@ -213,7 +218,7 @@ impl<F: Float> LossRunner<F> {
             .iter()
             .map(|&k| {
                 let scale = std::mem::replace(&mut self.term_scales[k], <F as Float>::one());
-                self.evaluate(net, &[k], window, Some(&mut *scratch));
+                self.evaluate(net, params, &[k], window, Some(&mut *scratch));
                 self.term_scales[k] = scale;
                 scratch
                     .iter()

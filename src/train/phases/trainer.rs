@@ -17,6 +17,7 @@ use crate::lang::Model;
 use crate::lang::model::OperandPrecision;
 use crate::train::error::TrainError;
 use crate::train::optim::adam::AdamState;
+use crate::train::params::Params;
 use crate::train::phases::balance::Balancer;
 use crate::train::phases::guard::{GuardCounters, GuardRun};
 use crate::train::phases::monitor::Monitors;
@@ -70,6 +71,40 @@ fn gemm_label<F: Float>(mode: Option<LowPrecision>) -> String {
     }
 }
 
+/// The trained vector of `net` and `params`: the weights, then the params' unconstrained
+/// numbers.
+pub(in crate::train) fn trained_vector<F: Float>(net: &Net<F>, params: &Params<F>) -> Vec<F> {
+    let mut x = net.params().to_vec();
+    x.extend_from_slice(params.raw());
+    x
+}
+
+/// Sets the trained vector of `net` and `params` (see [`trained_vector`]).
+pub(in crate::train) fn set_trained_vector<F: Float>(
+    net: &mut Net<F>,
+    params: &mut Params<F>,
+    x: &[F],
+) -> Result<(), TrainError> {
+    let n = net.n_params();
+    net.set_params(&x[..n])?;
+    params.set_raw(&x[n..]);
+    Ok(())
+}
+
+/// The loss over `active` at `window` on the runner's batches and its gradient by the
+/// trained vector, written to `grad`.
+pub(in crate::train) fn loss_and_gradient<F: Float>(
+    runner: &mut LossRunner<F>,
+    (net, params): (&Net<F>, &Params<F>),
+    active: &[usize],
+    window: f64,
+    grad: &mut [F],
+) -> F {
+    let total = runner.evaluate(net, params.values(), active, window, Some(&mut *grad));
+    params.chain(&mut grad[net.n_params()..]);
+    total
+}
+
 fn phases_total(phases: &[PlannedPhase]) -> u64 {
     phases.iter().map(PlannedPhase::steps).sum()
 }
@@ -104,10 +139,12 @@ pub(in crate::train) struct Trainer<'a, F: Float> {
     /// Where the run starts (a fresh run: phase 0, step 0).
     pub start: Position,
     pub net: Net<F>,
+    /// The spec's params; with the network's weights they make the trained vector.
+    pub params: Params<F>,
     pub rng: TrainRng,
     pub runner: LossRunner<F>,
     pub monitors: Monitors<F>,
-    /// The gradient buffer of every step.
+    /// The gradient buffer of every step, over the trained vector.
     pub grad: Vec<F>,
     /// The terms' values at the last evaluation, and at the last step of a phase.
     pub values: Vec<f64>,
@@ -164,7 +201,8 @@ impl<'a, F: Float> Trainer<'a, F> {
                 plan_json,
             } => RunDir::create(out, spec_text, &settings_json, &plan_json)?,
         };
-        let n_params = net.n_params();
+        let params = Params::new(m);
+        let n_trained = net.n_params() + params.len();
         let total = phases_total(&phases);
         let mut t = Trainer {
             m,
@@ -174,10 +212,11 @@ impl<'a, F: Float> Trainer<'a, F> {
             phases,
             start: Position { phase: 0, step: 0 },
             net,
+            params,
             rng: TrainRng::from_seed(settings.seed),
             runner: LossRunner::new(m, program, par),
             monitors,
-            grad: vec![<F as Float>::zero(); n_params],
+            grad: vec![<F as Float>::zero(); n_trained],
             values: vec![0.0; m.losses.len()],
             last_values: vec![0.0; m.losses.len()],
             history: History::new(m),
@@ -209,6 +248,21 @@ impl<'a, F: Float> Trainer<'a, F> {
         Ok(t)
     }
 
+    /// How many numbers are trained: the network's weights and the params.
+    pub fn n_trained(&self) -> usize {
+        self.net.n_params() + self.params.len()
+    }
+
+    /// The trained vector: the network's weights, then the params' unconstrained numbers.
+    pub fn trained(&self) -> Vec<F> {
+        trained_vector(&self.net, &self.params)
+    }
+
+    /// Sets the trained vector (see [`Trainer::trained`]).
+    pub fn set_trained(&mut self, x: &[F]) -> Result<(), TrainError> {
+        set_trained_vector(&mut self.net, &mut self.params, x)
+    }
+
     /// Global step of a position: the steps of the phases before it, plus its own.
     pub fn global(&self, pos: Position) -> u64 {
         let before: u64 = self.phases[..pos.phase].iter().map(|p| p.steps()).sum();
@@ -220,7 +274,7 @@ impl<'a, F: Float> Trainer<'a, F> {
     fn restore(&mut self) -> Result<(), TrainError> {
         let m = self.m;
         let path = self.dir.checkpoint();
-        let c: Checkpoint<F> = checkpoint::load(&path, self.net.n_params())?;
+        let c: Checkpoint<F> = checkpoint::load(&path, self.n_trained())?;
         if let Some(id) = c.labels.get(IDENTITY_LABEL)
             && *id != self.identity
         {
@@ -232,7 +286,7 @@ impl<'a, F: Float> Trainer<'a, F> {
                 detail: format!(": parameter {k} is {}", c.params[k].to_f64()),
             });
         }
-        self.net.set_params(&c.params)?;
+        self.set_trained(&c.params)?;
         self.rng = TrainRng::from_state(&c.rng)?;
         if let Some(text) = c.labels.get(STAGES_LABEL) {
             self.restore_stages(text)?;
@@ -403,7 +457,7 @@ impl<'a, F: Float> Trainer<'a, F> {
         labels.insert(TALLY_LABEL.to_string(), tally);
         let c = Checkpoint {
             position: pos,
-            params: self.net.params().to_vec(),
+            params: self.trained(),
             optimiser: opt,
             rng: self.rng.state(),
             labels,
@@ -438,7 +492,14 @@ impl<'a, F: Float> Trainer<'a, F> {
         let pp = &self.phases[pi];
         let (name, window) = (&self.m.phases[pp.phase].name, pp.window_at(step));
         if let Some(log) = &mut self.scores {
-            log.record(&self.net, done, name, window, seconds);
+            log.record(
+                &self.net,
+                &self.params.values_f64(),
+                done,
+                name,
+                window,
+                seconds,
+            );
         }
     }
 
@@ -541,8 +602,12 @@ impl<'a, F: Float> Trainer<'a, F> {
             })
             .collect();
         let scoring_seconds = self.scores.is_some().then(|| self.scoring_seconds());
+        let params = (self.m.params.iter().zip(self.params.shown(self.m)))
+            .map(|(p, v)| (p.name.clone(), v))
+            .collect();
         let summary = Summary {
             paced,
+            params,
             scoring_seconds,
             final_total: self.last_values.iter().sum(),
             final_terms,

@@ -17,9 +17,14 @@ pub(in crate::train) struct History {
 }
 
 impl History {
-    /// `history.csv`: per row every term's value, the total and the learning rate.
+    /// `history.csv`: per row every term's value, the total, the learning rate and each
+    /// param's value (in the unit its spec wrote, column `param_NAME`).
     pub(in crate::train) fn new(m: &Model) -> History {
-        History::with_columns(m, "step,phase,window", "", ",total,lr")
+        let mut tail = ",total,lr".to_string();
+        for p in &m.params {
+            let _ = write!(tail, ",param_{}", p.name);
+        }
+        History::with_columns(m, "step,phase,window", "", &tail)
     }
 
     /// `diagnostics.csv`: per row the gradient norm of the total and of each term (0 for a
@@ -118,20 +123,23 @@ impl History {
         self.rows.push(row);
     }
 
+    /// A row of `history.csv`: `values` of the terms, `total`, `lr`, then `params` (the
+    /// params' values in their spec's units).
     pub(in crate::train) fn push(
         &mut self,
-        step: u64,
-        phase: &str,
-        window: f64,
+        (step, phase, window): (u64, &str, f64),
         values: &[f64],
-        total: f64,
-        lr: f64,
+        (total, lr): (f64, f64),
+        params: &[f64],
     ) {
         let mut row = format!("{step},{phase},{window}");
         for v in values {
             let _ = write!(row, ",{v:e}");
         }
         let _ = write!(row, ",{total:e},{lr:e}");
+        for v in params {
+            let _ = write!(row, ",{v:e}");
+        }
         self.rows.push(row);
     }
 
