@@ -16,7 +16,12 @@ const PI: f64 = std::f64::consts::PI;
 /// Cole–Hopf by the trapezoid rule in z = η / sqrt(4 ν t) over [-10, 10] (the Gaussian is
 /// below e^-100 outside, and the integrand is smooth, so the rule converges exponentially).
 fn cole_hopf(x: f64, t: f64) -> f64 {
-    let s = (4.0 * NU * t).sqrt();
+    cole_hopf_nu(x, t, NU)
+}
+
+/// The same at viscosity `nu`.
+fn cole_hopf_nu(x: f64, t: f64, nu: f64) -> f64 {
+    let s = (4.0 * nu * t).sqrt();
     let n = 4000;
     let (mut num, mut den) = (0.0, 0.0);
     for i in 0..=n {
@@ -24,7 +29,7 @@ fn cole_hopf(x: f64, t: f64) -> f64 {
         let w = if i == 0 || i == n { 0.5 } else { 1.0 };
         let y = x - s * z;
         // f(y) g(η) with the constant factor exp(1 / (2πν)) taken out of both integrals.
-        let fg = ((-(PI * y).cos() - 1.0) / (2.0 * PI * NU) - z * z).exp() * w;
+        let fg = ((-(PI * y).cos() - 1.0) / (2.0 * PI * nu) - z * z).exp() * w;
         num += (PI * y).sin() * fg;
         den += fg;
     }
@@ -71,6 +76,55 @@ fn the_example_pinn_learns_cole_hopf() {
             values[i][j]
         });
         assert!(err <= 0.01, "seed {seed}: relative L2 {err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// The samples of `data/burgers_samples.csv`: the Cole–Hopf solution at ν = 0.05 on a 20 × 10
+/// grid of cell centres of [-1, 1] × [0, 1], plus Gaussian noise of standard deviation 0.01
+/// (1 % of the largest |u|).
+fn burgers_samples() -> String {
+    common::noisy_samples(
+        |x, t| cole_hopf(x, t),
+        (20, (-1.0, 1.0)),
+        (10, (0.0, 1.0)),
+        0.01,
+        0xB0B,
+        "# SYNTHETIC samples of Burgers' u (Cole-Hopf, nu = 0.05, u(x,0) = -sin(pi x)) with\n\
+         # Gaussian noise, sigma 0.01; made by burgers_samples() in tests/example_burgers.rs\n",
+    )
+}
+
+#[test]
+fn the_burgers_samples_file_is_what_its_generator_makes() {
+    let path = "data/burgers_samples.csv";
+    if std::env::var_os("TALUS_WRITE_DATA").is_some() {
+        std::fs::write(path, burgers_samples()).unwrap();
+    }
+    assert_eq!(std::fs::read_to_string(path).unwrap(), burgers_samples());
+    // The samples tell the viscosity apart: at 3x the truth the solution is far from them.
+    let far = cole_hopf_nu(0.15, 0.75, 0.15) - cole_hopf(0.15, 0.75);
+    assert!(far.abs() > 0.1, "{far}");
+}
+
+/// The viscosity from noisy samples, 3x off at the start (0.15): within 10 % of 0.05.
+#[test]
+fn nu_is_recovered_from_noisy_samples() {
+    for seed in [0, 1] {
+        let dir = common::train(
+            "specs/examples/burgers_inverse.pinn",
+            "burgers-nu",
+            seed,
+            &[],
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        let nu = summary["params"]["nu"].as_f64().unwrap();
+        assert!(
+            (nu - NU).abs() <= 0.1 * NU,
+            "seed {seed}: nu {nu}, not within 10 % of {NU}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

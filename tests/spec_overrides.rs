@@ -120,3 +120,41 @@ fn a_function_is_overridden_with_its_parameters() {
     let err = load(&["h(x)=zh^2"]).unwrap_err();
     assert!(err.contains("`h` is not a function"), "{err}");
 }
+
+#[test]
+fn a_param_takes_a_new_start_or_bounds_or_is_fixed_to_a_constant() {
+    let load_delta = |sets: &[&str]| {
+        let o: Vec<Override> = sets.iter().map(|s| Override::parse(s).unwrap()).collect();
+        load_with(Path::new("specs/examples/delta_inverse.pinn"), &o)
+            .map(|(m, _, _)| m)
+            .map_err(|e| e.render())
+    };
+    let m = load_delta(&["delta.init=34 deg", "delta.hi=45 deg"]).unwrap();
+    let p = &m.params[0];
+    assert_eq!(p.name, "delta");
+    assert!((p.init - 34f64.to_radians()).abs() < 1e-15);
+    assert!((p.hi - 45f64.to_radians()).abs() < 1e-15);
+    assert!((p.lo - 10f64.to_radians()).abs() < 1e-15);
+    // Fixed: no param left, a constant in its place.
+    let m = load_delta(&["delta=29 deg"]).unwrap();
+    assert!(m.params.is_empty());
+    assert!((m.constant("delta").unwrap() - 29f64.to_radians()).abs() < 1e-15);
+    // A start outside the bounds is checked as spec text would be.
+    let err = load_delta(&["delta.init=50 deg"]).unwrap_err();
+    assert!(err.contains("# --set delta.init = 50 deg"), "{err}");
+    let err = load_delta(&["delta.int=30 deg"]).unwrap_err();
+    assert!(err.contains("did you mean `delta.init`?"), "{err}");
+}
+
+#[test]
+fn a_data_source_is_replaced_whole() {
+    // The same record under another name: the rows term reads it as before.
+    let m =
+        load(&[r#"obs=csv("../data/exp73_twin.csv", columns = [t, x_front, x_rear], key = [t])"#])
+            .unwrap();
+    assert!(m.losses.iter().any(|t| t.name == "data"));
+    let m = load(&[r#"obs=csv("other.csv", columns = [t, x_front, x_rear], key = [t])"#]).unwrap();
+    assert_eq!(m.datasets[0].path_text, "other.csv");
+    let err = load(&["obs=3"]).unwrap_err();
+    assert!(err.contains("expected a data source for `obs`"), "{err}");
+}

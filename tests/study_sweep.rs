@@ -531,3 +531,55 @@ fn time_to_success_is_the_first_scored_row_that_meets_the_criterion() {
     assert_eq!(value(&tables), expected, "bound {bound}: {rows:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A param is a metric: `param_kappa` of each run is its `eval.json` value, and the table's
+/// median and spread are over the seeds.
+#[test]
+fn a_param_is_tabulated_with_its_spread_over_seeds() {
+    let dir = tmp("param");
+    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("specs/examples/heat_inverse.pinn");
+    let s = dir.join("kappa.study");
+    std::fs::write(
+        &s,
+        format!(
+            "base = \"{}\"\nseeds = [0, 1, 2]\nbudget = 0.05\nmetrics = [param_kappa, wall]\n\
+             variant reference {{}}\nvariant slow \"half the param's rate\" {{\n    fit.param_lr = 1.5e-3\n}}\n",
+            base.display()
+        ),
+    )
+    .unwrap();
+    let runs = dir.join("runs");
+    let out = sweep(&s, &runs, &["--jobs", "1"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let tables = json(&runs.join("kappa/tables.json"));
+    for variant in ["reference", "slow"] {
+        let mut learned = vec![];
+        for seed in 0..3 {
+            let eval = json(&runs.join(format!("kappa/{variant}/seed{seed}/eval.json")));
+            let kappa = eval["params"]["kappa"].as_f64().unwrap();
+            // Moved from its start of 0.3, inside its bounds.
+            assert!(kappa < 0.3 && kappa > 0.01, "{variant} {seed}: {kappa}");
+            learned.push(kappa);
+            let run = (tables["runs"].as_array().unwrap().iter())
+                .find(|r| r["variant"] == variant && r["seed"] == seed)
+                .unwrap();
+            assert_eq!(run["values"]["param_kappa"].as_f64(), Some(kappa));
+        }
+        learned.sort_by(f64::total_cmp);
+        let row = (tables["tables"][0]["rows"].as_array().unwrap().iter())
+            .find(|r| r["variant"] == variant)
+            .unwrap();
+        let stats = &row["stats"]["param_kappa"];
+        assert_eq!(stats["median"].as_f64(), Some(learned[1]), "{stats}");
+        assert_eq!(stats["min"].as_f64(), Some(learned[0]), "{stats}");
+        assert_eq!(stats["max"].as_f64(), Some(learned[2]), "{stats}");
+    }
+    let md = std::fs::read_to_string(runs.join("kappa/tables.md")).unwrap();
+    assert!(md.contains("| kappa |"), "{md}");
+    let csv = std::fs::read_to_string(runs.join("kappa/runs.csv")).unwrap();
+    assert!(
+        csv.lines().next().unwrap().contains(",param_kappa,"),
+        "{csv}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -5,7 +5,9 @@
 //! (`# --set name = value`) and its spans point there, so a bad value is reported with the
 //! same rustc-style diagnostics, showing the override as written.
 //!
-//! Names: a constant or field (`delta`, `h`), a function with its parameters (`h0(x)`); `LOSS.weight`, `LOSS.count` (points of
+//! Names: a constant or field (`delta`, `h`), a function with its parameters (`h0(x)`); a
+//! param's start or bound (`delta.init`, `.lo`, `.hi`), or a param fixed to a value (`delta`,
+//! then a constant); a data source (`obs=csv("other.csv", ...)`); `LOSS.weight`, `LOSS.count` (points of
 //! `interior(n)` / `x = a (n)`), `LOSS.COLUMN` (the row selection of a rows term);
 //! `network.KEY`; `PHASE.KEY` (optimiser settings such as `steps`, `lr`, `max_iter`, and phase
 //! settings such as `window`, `windows`, `split`, `losses`, `batch`); `evaluate.KEY`.
@@ -209,6 +211,10 @@ fn apply_one(
         "guard" => return set_guard(file, field, value, key_span),
         _ => {}
     }
+    if let Some(bound) = param_field(file, head, field) {
+        *bound = as_expr(value, "a param's value", key_span)?;
+        return Ok(());
+    }
     let loss_hit = file
         .items
         .iter()
@@ -234,6 +240,10 @@ fn unknown_setting(file: &SpecFile, key: &str, key_span: Span) -> Diagnostic {
     for it in &file.items {
         match it {
             Item::Const { name, .. } | Item::Def { name, .. } => names.push(name.text.clone()),
+            Item::Param { name, .. } => {
+                names.push(name.text.clone());
+                names.push(format!("{}.init", name.text));
+            }
             Item::Loss { name, .. } => names.push(format!("{}.weight", name.text)),
             Item::Train { phases, .. } => {
                 names.extend(phases.iter().map(|p| format!("{}.steps", p.name.text)))
@@ -270,6 +280,31 @@ fn set_definition(
                 *v = as_expr(value, "a constant", key_span)?;
                 return Ok(());
             }
+            // A param given a value is no longer trained: it becomes the constant a
+            // forward run with that value would write.
+            Item::Param { name, .. } if name.text == key => {
+                let name = name.clone();
+                let value = as_expr(value, "a constant", key_span)?;
+                *it = Item::Const { name, value };
+                return Ok(());
+            }
+            // A data source replaced whole (a path relative to the spec's folder, as in it).
+            Item::Data { name, source } if name.text == key => {
+                *source = match value {
+                    SValue::Object(o) => o,
+                    other => {
+                        return Err(Diagnostic::error(
+                            other.span(),
+                            format!("expected a data source for `{key}`"),
+                        )
+                        .label("not a source")
+                        .help(format!(
+                            "write --set '{key}=csv(\"file.csv\", columns = [...])'"
+                        )));
+                    }
+                };
+                return Ok(());
+            }
             Item::Def { name, params, body } if name.text == base => {
                 return replace_definition(params, new_params, body, value, key_span, base);
             }
@@ -277,6 +312,21 @@ fn set_definition(
         }
     }
     Err(unknown_setting(file, key, key_span))
+}
+
+/// `--set p.init=...`, `p.lo=...`, `p.hi=...`: the start or a bound of param `p`.
+fn param_field<'f>(file: &'f mut SpecFile, head: &str, field: &str) -> Option<&'f mut Expr> {
+    file.items.iter_mut().find_map(|it| match it {
+        Item::Param {
+            name, init, lo, hi, ..
+        } if name.text == head => match field {
+            "init" => Some(init),
+            "lo" => Some(lo),
+            "hi" => Some(hi),
+            _ => None,
+        },
+        _ => None,
+    })
 }
 
 /// The settings of the spec's `network` architecture or `evaluate` block, if it has one.

@@ -61,8 +61,8 @@ pub struct Record {
 
 impl Record {
     /// The value of a metric, if measured.
-    pub fn value(&self, m: Metric) -> Option<f64> {
-        self.values.get(m.name()).copied()
+    pub fn value(&self, m: &Metric) -> Option<f64> {
+        self.values.get(m.name().as_ref()).copied()
     }
 }
 
@@ -123,7 +123,13 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
         r.reason = "eval.json is unreadable".into();
         return r;
     };
-    for m in super::metric::ALL {
+    let params = eval
+        .get("params")
+        .and_then(Value::as_object)
+        .into_iter()
+        .flatten();
+    let param_metrics = params.map(|(name, _)| Metric::Param(name.clone()));
+    for m in super::metric::ALL.into_iter().chain(param_metrics) {
         if let Some(v) = m.read(&eval, summary.as_ref()) {
             r.values.insert(m.name().into(), v);
         }
@@ -164,9 +170,9 @@ fn time_to_success(study: &Study, scores: &std::path::Path, r: &Record) -> Optio
     let seconds = header.iter().position(|h| h == "train_seconds")?;
     for row in rows {
         let met = study.success.bounds.iter().all(|b| {
-            let v = match header.iter().position(|h| h == b.metric.name()) {
+            let v = match header.iter().position(|h| *h == b.metric.name()) {
                 Some(c) => row.get(c).copied().unwrap_or(f64::NAN),
-                None => r.value(b.metric).unwrap_or(f64::NAN),
+                None => r.value(&b.metric).unwrap_or(f64::NAN),
             };
             b.holds(v)
         });
@@ -201,7 +207,7 @@ fn judge(study: &Study, eval: &Value, r: &mut Record) {
     }
     let mut misses = vec![];
     for b in &study.success.bounds {
-        match r.value(b.metric) {
+        match r.value(&b.metric) {
             Some(v) if b.holds(v) => {}
             Some(v) => misses.push(format!(
                 "{} = {} (needs {} {})",

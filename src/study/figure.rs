@@ -46,7 +46,7 @@ pub fn plot(
                 };
                 data.points.push(StripPoint {
                     column,
-                    value: r.value(metric),
+                    value: r.value(&metric),
                     class,
                 });
             }

@@ -425,11 +425,12 @@ impl Builder {
     fn metric(&mut self, p: &Pair<Rule>) -> Option<Metric> {
         let m = Metric::from_name(p.as_str());
         if m.is_none() {
-            let names: Vec<&str> = metric::ALL.iter().map(|m| m.name()).collect();
+            let mut names: Vec<String> = metric::ALL.iter().map(|m| m.name().into()).collect();
+            names.push(format!("{}NAME (a param)", metric::PARAM_PREFIX));
             let mut d = Diagnostic::error(span(p), format!("unknown metric `{}`", p.as_str()))
                 .label("not a metric")
                 .help(format!("metrics are {}", names.join(", ")));
-            if let Some(s) = suggest(p.as_str(), names.iter().copied()) {
+            if let Some(s) = suggest(p.as_str(), names.iter().map(String::as_str)) {
                 d = d.help(format!("did you mean `{s}`?"));
             }
             self.errors.push(d);

@@ -202,7 +202,7 @@ fn one(plan: &Plan, run: &Run, opts: &LocalOptions, display: &Display) -> Result
         .metrics
         .iter()
         .filter_map(|m| {
-            r.value(*m)
+            r.value(m)
                 .map(|v| format!("{} {}", m.name(), crate::analysis::format::sig4(v)))
         })
         .collect();

@@ -4,10 +4,16 @@
 //! The sweep reads run outputs only; it never recomputes a metric, so its tables say exactly
 //! what `talus eval` printed for the same directory.
 
+use std::borrow::Cow;
+
 use serde_json::Value;
 
+/// The prefix of a param's metric name: `param_delta` is the learned value of `delta`, as
+/// `history.csv` names its column.
+pub const PARAM_PREFIX: &str = "param_";
+
 /// A number of one run.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub enum Metric {
     /// Held-out track_err: (1/N) Σ (Δfront² + Δrear²) over the held-out rows.
     TrackErr,
@@ -30,9 +36,12 @@ pub enum Metric {
     /// Training seconds to the first row of the run's `scores.csv` (`score_every`) that met
     /// the study's success criterion, of a run that succeeded (none otherwise).
     TimeToSuccess,
+    /// The learned value of a spec's param (`param NAME = ...`), in the spec's units as
+    /// written (`eval.json`'s `params`).
+    Param(String),
 }
 
-/// Every metric, in the order tables list them.
+/// Every fixed metric (a param's is named by the study), in the order tables list them.
 pub const ALL: [Metric; 10] = [
     Metric::TrackErr,
     Metric::RmseFront,
@@ -48,8 +57,8 @@ pub const ALL: [Metric; 10] = [
 
 impl Metric {
     /// The name in study files, tables and JSON.
-    pub fn name(self) -> &'static str {
-        match self {
+    pub fn name(&self) -> Cow<'static, str> {
+        Cow::Borrowed(match self {
             Metric::TrackErr => "track_err",
             Metric::RmseFront => "rmse_front",
             Metric::RmseRear => "rmse_rear",
@@ -60,12 +69,13 @@ impl Metric {
             Metric::Wall => "wall",
             Metric::Rollbacks => "rollbacks",
             Metric::TimeToSuccess => "time_to_success",
-        }
+            Metric::Param(p) => return Cow::Owned(format!("{PARAM_PREFIX}{p}")),
+        })
     }
 
     /// The column heading of tables (with the unit where there is one).
-    pub fn heading(self) -> &'static str {
-        match self {
+    pub fn heading(&self) -> Cow<'static, str> {
+        Cow::Borrowed(match self {
             Metric::TrackErr => "track_err",
             Metric::RmseFront => "RMSE front",
             Metric::RmseRear => "RMSE rear",
@@ -76,17 +86,21 @@ impl Metric {
             Metric::Wall => "wall s",
             Metric::Rollbacks => "rollbacks",
             Metric::TimeToSuccess => "s to success",
-        }
+            Metric::Param(p) => return Cow::Owned(p.clone()),
+        })
     }
 
-    /// The metric of a study-file name.
+    /// The metric of a study-file name (`param_NAME` for any param name).
     pub fn from_name(name: &str) -> Option<Metric> {
+        if let Some(p) = name.strip_prefix(PARAM_PREFIX).filter(|p| !p.is_empty()) {
+            return Some(Metric::Param(p.to_string()));
+        }
         ALL.into_iter().find(|m| m.name() == name)
     }
 
     /// The value in a run's `eval.json` (or `summary.json` for wall time and rollbacks), if it
     /// was measured.
-    pub fn read(self, eval: &Value, summary: Option<&Value>) -> Option<f64> {
+    pub fn read(&self, eval: &Value, summary: Option<&Value>) -> Option<f64> {
         let path: &[&str] = match self {
             Metric::TrackErr => &["edges", "summary", "track_err"],
             Metric::RmseFront => &["edges", "summary", "rmse_front"],
@@ -106,6 +120,7 @@ impl Metric {
             }
             // From `scores.csv` and the criterion: see `collect::time_to_success`.
             Metric::TimeToSuccess => return None,
+            Metric::Param(p) => return eval.get("params")?.get(p)?.as_f64(),
             Metric::Rollbacks => {
                 let events = summary?.get("guard_events");
                 // Summaries from before the guard have no events: no rollbacks.

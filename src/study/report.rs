@@ -33,8 +33,8 @@ pub fn write(plan: &Plan) -> Result<(Tables, Vec<PathBuf>), SweepError> {
         .study
         .metrics
         .iter()
-        .copied()
-        .find(|m| *m != Metric::Wall)
+        .find(|m| **m != Metric::Wall)
+        .cloned()
         .unwrap_or(Metric::TrackErr);
     let bound = plan
         .study
@@ -43,7 +43,12 @@ pub fn write(plan: &Plan) -> Result<(Tables, Vec<PathBuf>), SweepError> {
         .iter()
         .find(|b| b.metric == metric)
         .map(|b| b.value);
-    let f = super::figure::plot(&plan.root.join(metric.name()), &tables, metric, bound)?;
+    let f = super::figure::plot(
+        &plan.root.join(metric.name().as_ref()),
+        &tables,
+        metric,
+        bound,
+    )?;
     files.extend([f.png, f.svg]);
     if plan.study.score_every.is_some() {
         let bound = (plan.study.success.bounds.iter())

@@ -135,7 +135,7 @@ pub fn build(plan: &Plan, records: &[Record]) -> Tables {
         let stats = study
             .metrics
             .iter()
-            .map(|&m| {
+            .map(|m| {
                 let vals: Vec<f64> = mine.iter().filter_map(|r| r.value(m)).collect();
                 (m.name().to_string(), stats(&vals))
             })
@@ -194,8 +194,8 @@ fn cell(s: &Option<Stats>, seeds: usize) -> String {
     c
 }
 
-fn heading(m: &str) -> &'static str {
-    Metric::from_name(m).map_or("?", Metric::heading)
+fn heading(m: &str) -> String {
+    Metric::from_name(m).map_or("?".into(), |m| m.heading().into())
 }
 
 impl Tables {
@@ -234,7 +234,8 @@ impl Tables {
             if pending {
                 head.push("pending");
             }
-            head.extend(self.metrics.iter().map(|m| heading(m)));
+            let headings: Vec<String> = self.metrics.iter().map(|m| heading(m)).collect();
+            head.extend(headings.iter().map(String::as_str));
             table_head(&mut o, &head);
             for r in &t.rows {
                 let mut label = r.label.clone();
@@ -256,7 +257,8 @@ impl Tables {
         }
         let _ = writeln!(o, "\n## Runs\n");
         let mut head = vec!["variant", "seed", "outcome"];
-        head.extend(self.metrics.iter().map(|m| heading(m)));
+        let headings: Vec<String> = self.metrics.iter().map(|m| heading(m)).collect();
+        head.extend(headings.iter().map(String::as_str));
         head.push("reason");
         table_head(&mut o, &head);
         for r in &self.runs {
@@ -323,7 +325,13 @@ impl Tables {
 
     /// One line per run: outcome, every metric measured, reason, directory.
     pub fn runs_csv(&self) -> String {
-        let all: Vec<&str> = super::metric::ALL.iter().map(|m| m.name()).collect();
+        // The fixed metrics, then every param any run learned.
+        let mut all: Vec<String> = super::metric::ALL.iter().map(|m| m.name().into()).collect();
+        let params: std::collections::BTreeSet<&String> = (self.runs.iter())
+            .flat_map(|r| r.values.keys())
+            .filter(|k| k.starts_with(super::metric::PARAM_PREFIX))
+            .collect();
+        all.extend(params.into_iter().cloned());
         let mut o = format!("variant,seed,outcome,{},reason,dir\n", all.join(","));
         for r in &self.runs {
             let mut f = vec![
@@ -333,7 +341,7 @@ impl Tables {
             ];
             f.extend(
                 all.iter()
-                    .map(|m| r.values.get(*m).map_or(String::new(), |v| v.to_string())),
+                    .map(|m| r.values.get(m).map_or(String::new(), |v| v.to_string())),
             );
             f.push(csv_field(&r.reason));
             f.push(csv_field(r.dir.as_deref().unwrap_or("")));
