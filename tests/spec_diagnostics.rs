@@ -234,6 +234,9 @@ cases! {
     edge_field_order3 => [(7, 19, "needs the derivative u_xxx of order 3")],
     shorthand_redefined => [(3, 1, "`dx` is reserved"), (4, 1, "`integral` is reserved")],
     window_in_equation => [(3, 37, "`window` cannot appear in an equation")],
+    window_in_steady => [(4, 35, "`window` needs a time coordinate")],
+    syntax_reserved_name => [(2, 7, "expected a name, found `weight`")],
+    syntax_unknown_unit => [(2, 18, "`degrees` is not a unit")],
     comparison_as_number => [(4, 38, "a comparison is a truth value, not a number")],
     network_in_weight => [(4, 39, "a network output `u` cannot appear in a loss weight")],
     integral_outside_grid => [(5, 30, "`integral` is only available in a `times(n) x grid(m)` term")],
@@ -394,6 +397,63 @@ fn an_equation_no_loss_uses_is_a_warning() {
         shown.contains("no loss term uses equation `spare`"),
         "{shown}"
     );
+}
+
+/// A loss term no phase lists is never trained: the spec loads, with a warning at the term's
+/// name (it once printed `right 0.0000e0`, which reads as a perfect fit).
+#[test]
+fn a_loss_term_no_phase_trains_is_a_warning() {
+    let text = "domain x in [0, 1], time t in [0, 1]\n\
+                network (x, t) -> (u): mlp(hidden = [4])\n\
+                equation heat: dt(u) = d(u, x, 2)\n\
+                loss pde on interior(10): heat^2\n\
+                loss right on x = 1 (5): u^2\n\
+                train {\n    phase fit: adam(steps = 10, lr = 1e-3), window = 1, losses = [pde]\n}\n";
+    let src = Source::new("untrained.pinn", text);
+    let (model, diags) = check_source(&src, std::path::Path::new("."));
+    assert!(model.is_some(), "{}", render_all(&diags, &src));
+    let shown = render_all(&diags, &src);
+    assert_eq!(diags.len(), 1, "{shown}");
+    assert!(!diags[0].is_error());
+    assert_eq!(src.line_col(diags[0].span.start), (5, 6), "{shown}");
+    assert!(
+        shown.contains("no phase trains loss term `right`"),
+        "{shown}"
+    );
+    // Listed, or a phase without `losses`: no warning.
+    for fixed in [
+        text.replace("losses = [pde]", "losses = [pde, right]"),
+        text.replace(", losses = [pde]", ""),
+    ] {
+        let src = Source::new("trained.pinn", &fixed);
+        let (_, diags) = check_source(&src, std::path::Path::new("."));
+        assert!(diags.is_empty(), "{}", render_all(&diags, &src));
+    }
+}
+
+/// A network output no loss term reaches is never trained: a warning at the output.
+#[test]
+fn a_network_output_no_term_uses_is_a_warning() {
+    let text = "domain x in [0, 1], time t in [0, 1]\n\
+                network (x, t) -> (u, v): mlp(hidden = [4])\n\
+                w = v * 2\n\
+                equation heat: dt(u) = d(u, x, 2)\n\
+                loss pde on interior(10): heat^2\n";
+    let src = Source::new("unused_output.pinn", text);
+    let (model, diags) = check_source(&src, std::path::Path::new("."));
+    assert!(model.is_some(), "{}", render_all(&diags, &src));
+    let shown = render_all(&diags, &src);
+    assert_eq!(diags.len(), 1, "{shown}");
+    assert_eq!(src.line_col(diags[0].span.start), (2, 23), "{shown}");
+    assert!(
+        shown.contains("no loss term uses network output `v`"),
+        "{shown}"
+    );
+    // Used through a field in a term: no warning.
+    let used = text.replace("heat^2", "heat^2 + w^2");
+    let src = Source::new("used.pinn", &used);
+    let (_, diags) = check_source(&src, std::path::Path::new("."));
+    assert!(diags.is_empty(), "{}", render_all(&diags, &src));
 }
 
 /// A spec past the engine's fixed-width handles is refused with a diagnostic at the first

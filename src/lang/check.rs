@@ -370,6 +370,8 @@ impl<'a> Checker<'a> {
         let evaluation = self.evaluation(blocks.evaluate.map(|(s, _)| s).unwrap_or(&[]));
         self.missing_outputs_help();
         self.unused_equations(&defs.equations);
+        self.untrained_terms(&losses, &phases);
+        self.unused_outputs(&losses);
 
         let network = net?;
         Some(Model {
@@ -402,6 +404,68 @@ impl<'a> Checker<'a> {
                             "a loss term names it to train it, e.g. `loss pde on interior(1000): {}^2`",
                             e.name
                         )),
+                );
+            }
+        }
+    }
+
+    /// A warning for each loss term no phase trains (its value would be printed, but it never
+    /// moves the network).
+    fn untrained_terms(&mut self, losses: &[crate::lang::model::LossTerm], phases: &[Phase]) {
+        if phases.is_empty() {
+            return;
+        }
+        for (k, term) in losses.iter().enumerate() {
+            if phases.iter().any(|p| p.losses.contains(&k)) {
+                continue;
+            }
+            let span = (self.file.items.iter())
+                .find_map(|it| match it {
+                    Item::Loss { name, .. } if name.text == term.name => Some(name.span),
+                    _ => None,
+                })
+                .unwrap_or(term.span);
+            let listed: Vec<&str> = phases.iter().map(|p| p.name.as_str()).collect();
+            self.diags.push(
+                Diagnostic::warning(span, format!("no phase trains loss term `{}`", term.name))
+                    .label("never trained")
+                    .help(format!(
+                        "add `{}` to a phase's `losses = [...]` (phases: {}); a phase without `losses` trains every term",
+                        term.name,
+                        listed.join(", ")
+                    )),
+            );
+        }
+    }
+
+    /// A warning for each network output no loss term reaches (through fields and
+    /// equations): nothing trains it, so whatever it predicts is the initial network's.
+    fn unused_outputs(&mut self, losses: &[crate::lang::model::LossTerm]) {
+        let Some(outputs) = self.file.items.iter().find_map(|it| match it {
+            Item::Network { outputs, .. } => Some(outputs),
+            _ => None,
+        }) else {
+            return;
+        };
+        // Past an error the terms may be partial: only a spec that checks is judged.
+        if self.diags.iter().any(Diagnostic::is_error) {
+            return;
+        }
+        let roots: Vec<Id> = (losses.iter())
+            .flat_map(|t| [t.body, t.weight].into_iter().chain(t.gate))
+            .collect();
+        let used: std::collections::HashSet<usize> = self
+            .g
+            .leaves(&roots)
+            .iter()
+            .map(|l| l.output as usize)
+            .collect();
+        for (k, name) in outputs.iter().enumerate() {
+            if !used.contains(&k) && !losses.is_empty() {
+                self.diags.push(
+                    Diagnostic::warning(name.span, format!("no loss term uses network output `{}`", name.text))
+                        .label("never trained")
+                        .help("use it in a loss term (directly, or through a field or equation), or drop it from the network's outputs"),
                 );
             }
         }

@@ -229,6 +229,16 @@ impl<'a> Checker<'a> {
                 );
                 return self.poison();
             }
+            // A steady problem has no curriculum: its window is 0 at every step, so a term
+            // weighted by it would silently never train.
+            if self.time.is_none() {
+                self.err(
+                    Diagnostic::error(n.span, "`window` needs a time coordinate")
+                        .label("the domain has none: the window is 0 at every step")
+                        .help("declare time in the domain (`domain x in [0, 1], time t in [0, 1]`), or drop `window` here"),
+                );
+                return self.poison();
+            }
             return self.g.window();
         }
         if n.text == "pi" {

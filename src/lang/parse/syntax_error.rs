@@ -307,6 +307,12 @@ fn reads_like(r: Rule) -> Option<&'static str> {
 }
 
 /// The words that start an item (the grammar's `kw_*` item rules).
+/// The grammar's `reserved` words: never a name.
+const RESERVED: &[&str] = &[
+    "domain", "const", "param", "network", "equation", "loss", "train", "evaluate", "phase", "on",
+    "where", "weight", "and", "or", "not", "in", "time", "deg", "rad",
+];
+
 const ITEM_KEYWORDS: &[&str] = &[
     "domain", "const", "param", "network", "equation", "loss", "data", "train", "evaluate",
     "monitor",
@@ -385,6 +391,9 @@ pub(super) fn syntax_error(text: &str, e: pest::error::Error<Rule>) -> Diagnosti
     let pos = pos + (text[pos..].len() - text[pos..].trim_start().len());
     let len = token_len(&text[pos..]);
     if let Some(d) = lexical_error(text, pos, len) {
+        return d;
+    }
+    if let Some(d) = unknown_unit(text, pos) {
         return d;
     }
     let d = expected_found(text, pos, len, &wants);
@@ -478,6 +487,44 @@ fn lexical_error(text: &str, pos: usize, len: usize) -> Option<Diagnostic> {
     )
 }
 
+/// `29 degrees`: a number, then a word on the same line, then the error on a later one (the
+/// word was read as the start of a definition `degrees = ...`). Said at the word.
+fn unknown_unit(text: &str, pos: usize) -> Option<Diagnostic> {
+    let line_start = text[..pos].rfind('\n').map_or(0, |i| i + 1);
+    if line_start == 0 {
+        return None;
+    }
+    let (end, _) = previous_token(text, line_start - 1)?;
+    let before = &text[..end];
+    let word_start = before
+        .rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .map_or(0, |i| i + 1);
+    let word = &before[word_start..];
+    let number = before[..word_start].trim_end_matches([' ', '\t']);
+    let number_start = number
+        .rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '.'))
+        .map_or(0, |i| i + 1);
+    let unitish = ["deg", "rad"].iter().any(|u| word.starts_with(u));
+    if word.is_empty()
+        || !unitish
+        || number.len() == before[..word_start].len()
+        || !is_number_literal(&number[number_start..])
+    {
+        return None;
+    }
+    Some(
+        Diagnostic::error(
+            Span {
+                start: word_start,
+                end,
+            },
+            format!("`{word}` is not a unit"),
+        )
+        .label("after a number")
+        .help("the units are `deg` and `rad`: write `29 deg`"),
+    )
+}
+
 /// "expected A, B or C, found X" at the token of `pos`, labelled.
 fn expected_found(text: &str, pos: usize, len: usize, wants: &Wants) -> Diagnostic {
     let rest = &text[pos..];
@@ -562,6 +609,13 @@ fn with_hints(
     {
         d = d.help(format!("`{word}` is not a keyword: did you mean `{k}`?"));
     }
+    // `const weight = 0.1`: a reserved word where a name goes.
+    let token = &text[pos..pos + token_len(&text[pos..])];
+    if wants.name && RESERVED.contains(&token) {
+        d = d.help(format!(
+            "`{token}` is a reserved word of the language; choose another name"
+        ));
+    }
     if wants.item {
         let words: Vec<String> = ITEM_KEYWORDS.iter().map(|k| format!("`{k}`")).collect();
         d = d.help(format!(
@@ -570,4 +624,19 @@ fn with_hints(
         ));
     }
     d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RESERVED;
+
+    /// The hint's list is the grammar's `reserved` rule, word for word.
+    #[test]
+    fn the_reserved_words_are_the_grammars() {
+        let g = include_str!("../../../grammar/pinn.pest");
+        let start = g.find("reserved   = @{").unwrap();
+        let rule = &g[start..start + g[start..].find("~ !ident_char").unwrap()];
+        let words: Vec<&str> = rule.split('"').skip(1).step_by(2).collect();
+        assert_eq!(words, RESERVED);
+    }
 }
