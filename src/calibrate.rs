@@ -12,6 +12,7 @@
 use std::fmt::Write as _;
 
 use crate::analysis::Observation;
+use crate::analysis::plot::HeatMap;
 use crate::fv::{EdgeSampling, edge_trajectory};
 use crate::lang::Model;
 
@@ -51,6 +52,8 @@ pub struct Calibration {
     pub best: Evaluation,
     /// The observation rows fitted.
     pub rows: usize,
+    /// Points per param of each round.
+    pub grid: usize,
 }
 
 /// Why a calibration could not run.
@@ -74,6 +77,9 @@ pub enum CalibrateError {
     /// The observations could not be read.
     #[error(transparent)]
     Observations(#[from] crate::evaluate::EvalError),
+    /// The misfit surface could not be drawn.
+    #[error("the misfit figure: {0}")]
+    Figure(#[from] crate::analysis::AnalysisError),
 }
 
 /// Fits `m`'s params with the reference solver (see the module docs).
@@ -141,6 +147,7 @@ pub fn calibrate(
         evaluations,
         best,
         rows: rows.len(),
+        grid: req.grid,
     })
 }
 
@@ -214,6 +221,30 @@ impl Calibration {
         out
     }
 
+    /// Of a search over two params, the first round's grid (the whole box) as a map of
+    /// log10 misfit: the second param across, the first upwards; infinite misfits are holes.
+    /// A valley rather than a pit says the record identifies only a combination of the two.
+    pub fn surface(&self) -> Option<HeatMap> {
+        let n = self.grid;
+        if self.names.len() != 2 || self.evaluations.len() < n * n {
+            return None;
+        }
+        let first = &self.evaluations[..n * n];
+        let label = |k: usize| match self.units[k].trim() {
+            "" => self.names[k].clone(),
+            unit => format!("{} ({unit})", self.names[k]),
+        };
+        Some(HeatMap {
+            x_name: label(1),
+            x: first[..n].iter().map(|e| e.shown[1]).collect(),
+            t_name: label(0),
+            t: first.iter().step_by(n).map(|e| e.shown[0]).collect(),
+            values: (first.chunks(n))
+                .map(|row| row.iter().map(|e| e.misfit.max(1e-12).log10()).collect())
+                .collect(),
+        })
+    }
+
     /// The best point in words: `delta = 29.03 deg (misfit 1.2e-4 over 8 rows, 45 solves)`.
     pub fn describe(&self) -> String {
         let values: Vec<String> = (self.names.iter().zip(&self.best.shown).zip(&self.units))
@@ -241,5 +272,44 @@ mod tests {
         assert_eq!(pts[0], vec![1.0 / 6.0, 12.5]);
         assert_eq!(pts[5], vec![5.0 / 6.0, 17.5]);
         assert!(pts.iter().all(|p| p[0] > 0.0 && p[0] < 1.0));
+    }
+
+    #[test]
+    fn the_surface_is_the_first_rounds_grid_first_param_upwards() {
+        let e = |a: f64, b: f64, misfit: f64| Evaluation {
+            shown: vec![a, b],
+            misfit,
+        };
+        let c = Calibration {
+            names: vec!["delta".into(), "phi".into()],
+            units: vec![" deg", ""],
+            // The first round (2 x 2, the last param fastest), then a refined one.
+            evaluations: vec![
+                e(1.0, 10.0, 100.0),
+                e(1.0, 20.0, f64::INFINITY),
+                e(2.0, 10.0, 1.0),
+                e(2.0, 20.0, 0.0),
+                e(1.5, 15.0, 0.01),
+            ],
+            best: e(2.0, 20.0, 0.0),
+            rows: 3,
+            grid: 2,
+        };
+        let map = c.surface().unwrap();
+        assert_eq!(
+            (map.t_name.as_str(), map.x_name.as_str()),
+            ("delta (deg)", "phi")
+        );
+        assert_eq!((map.t, map.x), (vec![1.0, 2.0], vec![10.0, 20.0]));
+        assert_eq!(map.values[0][0], 2.0);
+        assert!(map.values[0][1].is_infinite());
+        assert_eq!(map.values[1], vec![0.0, -12.0]);
+        let one = Calibration {
+            names: vec!["delta".into()],
+            units: vec![""],
+            grid: 1,
+            ..c
+        };
+        assert!(one.surface().is_none());
     }
 }

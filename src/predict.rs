@@ -87,6 +87,9 @@ pub struct Prediction {
     pub values: Vec<Vec<f64>>,
     /// How many of the columns are coordinates.
     pub n_coords: usize,
+    /// For each coordinate some points lie outside the domain in: what the network did not
+    /// learn there (it extrapolates), in words.
+    pub outside: Vec<String>,
 }
 
 impl Prediction {
@@ -195,10 +198,29 @@ pub fn predict(dir: &Path, points: &Points, fields: &[String]) -> Result<Predict
         values.push(run.field_at(name, id, &coords)?);
     }
     Ok(Prediction {
+        outside: outside_domain(m, &coords),
         columns,
         values,
         n_coords: m.coords.len(),
     })
+}
+
+/// One line per coordinate with points outside the domain's interval.
+fn outside_domain(m: &crate::lang::Model, coords: &[Vec<f64>]) -> Vec<String> {
+    let mut out = vec![];
+    for (c, col) in m.coords.iter().zip(coords) {
+        let n = col.iter().filter(|&&v| !(c.lo..=c.hi).contains(&v)).count();
+        if n > 0 {
+            out.push(format!(
+                "{n} of {} points have {} outside the domain's [{}, {}]: the network was not trained there and extrapolates",
+                col.len(),
+                c.name,
+                c.lo,
+                c.hi
+            ));
+        }
+    }
+    out
 }
 
 /// The points as one column per coordinate of the model, in the model's order.

@@ -174,6 +174,32 @@ fn kappa_is_recovered_from_noisy_samples_over_five_seeds() {
                 serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap())
                     .unwrap();
             assert_eq!(eval["params"]["kappa"].as_f64(), Some(kappa));
+            // predict evaluates with the learned value.
+            let out = std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
+                .arg("predict")
+                .arg(&dir)
+                .args(["--grid", "x=0.5:0.5:1,t=0.25:0.25:1", "--fields", "kappa"])
+                .output()
+                .unwrap();
+            let text = String::from_utf8_lossy(&out.stdout);
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let predicted: f64 = text
+                .lines()
+                .nth(1)
+                .unwrap()
+                .split(',')
+                .nth(2)
+                .unwrap()
+                .parse()
+                .unwrap();
+            assert!(
+                (predicted - kappa).abs() <= 1e-6 * kappa,
+                "{predicted} vs {kappa}"
+            );
         }
         let _ = std::fs::remove_dir_all(&dir);
     }

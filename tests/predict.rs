@@ -191,3 +191,28 @@ fn bad_requests_are_refused_and_nothing_is_written() {
     let (code, err) = talus(&["predict", run, "--fields", "h"]);
     assert_eq!(code, 2, "no points is a usage error: {err}");
 }
+
+/// Points outside the domain are predicted (the network extrapolates) with a warning for each
+/// coordinate that leaves it; inside, none.
+#[test]
+fn points_outside_the_domain_are_warned_of() {
+    let dir = run_dir();
+    let p = predict(&dir, &grid((0.0, 30.0, 4), (-1.0, 1.0, 2)), &fields(&["h"])).unwrap();
+    assert_eq!(p.outside.len(), 2, "{:?}", p.outside);
+    // x = 30 (2 of 8 points) and t = -1 (4 of 8).
+    assert!(p.outside[0].starts_with("2 of 8 points have x outside the domain's [0, 22]"));
+    assert!(p.outside[1].starts_with("4 of 8 points have t outside the domain's [0, 14]"));
+    let inside = predict(&dir, &grid((0.0, 22.0, 4), (0.0, 14.0, 2)), &fields(&["h"])).unwrap();
+    assert!(inside.outside.is_empty());
+    let (code, err) = talus(&[
+        "predict",
+        dir.to_str().unwrap(),
+        "--grid",
+        "x=0:30:4,t=0:1:2",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning: 2 of 8 points have x outside"),
+        "{err}"
+    );
+}

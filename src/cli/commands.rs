@@ -134,6 +134,16 @@ pub(super) fn calibrate(a: CalibrateArgs) -> Result<(), CliError> {
     if let Some(path) = &a.out {
         crate::atomic::write_atomic(path, c.csv().as_bytes())?;
         println!("wrote {} ({} solves)", path.display(), c.evaluations.len());
+        if let Some(map) = c.surface() {
+            let fig = crate::analysis::plot::Figure::new(format!(
+                "log10 edge misfit over {} and {}",
+                c.names[0], c.names[1]
+            ))
+            .with_caption("the solver's, on the first round's grid; white: no edges");
+            let f = crate::analysis::plot::plot_heat_map(&path.with_extension(""), &fig, &map)
+                .map_err(crate::calibrate::CalibrateError::from)?;
+            println!("wrote {}", f.png.display());
+        }
     }
     println!("calibrated: {}", c.describe());
     println!("  wall time {:.1} s", started.elapsed().as_secs_f64());
@@ -219,6 +229,9 @@ pub(super) fn predict(a: PredictArgs) -> Result<(), CliError> {
     };
     let fields: Vec<String> = a.fields.iter().flat_map(|f| split_fields(f)).collect();
     let p = predict(&a.run, &points, &fields)?;
+    for w in &p.outside {
+        eprintln!("warning: {w}");
+    }
     let csv = p.to_csv();
     match &a.out {
         Some(path) => {
