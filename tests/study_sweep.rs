@@ -583,3 +583,26 @@ fn a_param_is_tabulated_with_its_spread_over_seeds() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A variant may override a function with its parameters (`h0(x) = ...`), and a run whose
+/// evaluation is suspect (here a pile over the whole chute: the front at the domain's end)
+/// is counted as missed, with the suspicion as its reason.
+#[test]
+fn a_function_override_and_a_suspect_run_are_tabulated() {
+    let dir = tmp("suspect");
+    let s = study(
+        &dir,
+        "seeds = [0]\nbudget = 0.01\nvariant fill \"a pile everywhere\" {\n    h0(x) = 0.5 + 0 * x\n}\n",
+    );
+    let runs = dir.join("runs");
+    let out = sweep(&s, &runs, &["--jobs", "1"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let tables = json(&runs.join("tiny/tables.json"));
+    let r = &runs_of(&tables)[0];
+    assert_eq!((r.0.as_str(), r.2.as_str()), ("fill", "missed"), "{r:?}");
+    assert!(
+        r.3.starts_with("suspect: the front is at the domain's end"),
+        "{r:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -33,6 +33,9 @@ pub struct Report {
     pub truth: Option<TruthMetrics>,
     /// The trained params, in their spec's units.
     pub params: Vec<ParamValue>,
+    /// Why the scores, though measured, probably do not describe a fit (a split or
+    /// boundary-filling profile, a loss that ran away): the status is then `suspect`.
+    pub suspicions: Vec<String>,
 }
 
 /// A trained param as a report shows it.
@@ -54,6 +57,8 @@ struct ReportJson<'a> {
     title: &'a str,
     status: &'static str,
     failures: Vec<String>,
+    #[serde(skip_serializing_if = "<[String]>::is_empty")]
+    suspicions: &'a [String],
     warnings: Vec<String>,
     notes: &'a [String],
     edges: &'a Option<EdgeMetrics>,
@@ -68,8 +73,9 @@ impl Serialize for Report {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         ReportJson {
             title: &self.title,
-            status: if self.is_failed() { "failed" } else { "ok" },
+            status: self.status(),
             failures: self.failures(),
+            suspicions: &self.suspicions,
             warnings: self.warnings(),
             notes: &self.notes,
             edges: &self.edges,
@@ -117,6 +123,17 @@ impl Report {
         out
     }
 
+    /// `failed` if any part failed, else `suspect` if anything is, else `ok`.
+    pub fn status(&self) -> &'static str {
+        if self.is_failed() {
+            "failed"
+        } else if !self.suspicions.is_empty() {
+            "suspect"
+        } else {
+            "ok"
+        }
+    }
+
     /// True if any part failed.
     pub fn is_failed(&self) -> bool {
         !self.failures().is_empty()
@@ -151,12 +168,16 @@ impl Report {
         for n in &self.notes {
             line(o, format!("  {n}"));
         }
-        line(
-            o,
-            format!("status: {}", if self.is_failed() { "FAILED" } else { "ok" }),
-        );
+        let status = match self.status() {
+            "ok" => "ok".to_string(),
+            other => other.to_uppercase(),
+        };
+        line(o, format!("status: {status}"));
         for f in self.failures() {
             line(o, format!("  failure: {f}"));
+        }
+        for s in &self.suspicions {
+            line(o, format!("  suspect: {s}"));
         }
         for w in self.warnings() {
             line(o, format!("  warning: {w}"));

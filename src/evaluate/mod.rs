@@ -20,6 +20,7 @@ mod error;
 mod figures;
 mod live;
 mod scores;
+mod suspect;
 
 use std::path::Path;
 
@@ -78,6 +79,19 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
         files.extend(figures::truth(dir, &run)?);
     }
     files.extend(figures::losses(dir, m)?);
+    let history =
+        std::fs::read_to_string(crate::train::record::run_dir::RunDir::existing(dir).history())
+            .map_err(EvalError::History)?;
+    let x_end = (m.evaluation.edge_field.is_some())
+        .then(|| {
+            m.coords
+                .iter()
+                .enumerate()
+                .find(|(i, _)| Some(*i) != m.time)
+        })
+        .flatten()
+        .map(|(_, c)| c.hi);
+    report.suspicions = suspect::suspicions(&report, x_end, &history);
 
     let json = report.to_json()?;
     let path = crate::train::record::run_dir::RunDir::existing(dir).eval();

@@ -185,7 +185,17 @@ fn time_to_success(study: &Study, scores: &std::path::Path, r: &Record) -> Optio
 
 /// Sets the outcome of an evaluated run from its status and the success criterion.
 fn judge(study: &Study, eval: &Value, r: &mut Record) {
-    if eval.get("status").and_then(Value::as_str) != Some("ok") {
+    let status = eval.get("status").and_then(Value::as_str);
+    // Measured, but probably not a fit (see evaluate::suspect): missed, with the reason.
+    if status == Some("suspect") {
+        let first = (eval.get("suspicions").and_then(Value::as_array))
+            .and_then(|a| a.first()?.as_str())
+            .unwrap_or("the evaluation is suspect");
+        r.outcome = Outcome::Missed;
+        r.reason = format!("suspect: {first}");
+        return;
+    }
+    if status != Some("ok") {
         let failures: Vec<&str> = eval
             .get("failures")
             .and_then(Value::as_array)
