@@ -158,7 +158,7 @@ fn bad_requests_are_refused_and_nothing_is_written() {
     let run = dir.to_str().unwrap();
     let out = dir.join("never.csv");
     let o = out.to_str().unwrap();
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 7] = [
         (
             &["--grid", "x=0:22:3"],
             "gives no values for the coordinate `t`",
@@ -180,6 +180,11 @@ fn bad_requests_are_refused_and_nothing_is_written() {
             "undefined name `v`",
         ),
         (&["--at", "no/such.csv"], "cannot read"),
+        // Said as `check` says it, not as a jet component.
+        (
+            &["--grid", "x=0:1:2,t=0:1:2", "--fields", "d(u,x,3)"],
+            "needs the derivative u_xxx of order 3",
+        ),
     ];
     for (args, message) in cases {
         let all = [&["predict", run, "--out", o][..], args].concat();

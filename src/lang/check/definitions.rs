@@ -63,6 +63,13 @@ impl<'a> Checker<'a> {
                     name, params: None, ..
                 } => {
                     if let Some(id) = self.field_value(&name.text, name.span) {
+                        // Wherever a field is evaluated (a term, a monitor, `predict`), the
+                        // network must give its derivatives.
+                        let body = match item {
+                            Item::Def { body, .. } => body.span,
+                            _ => name.span,
+                        };
+                        self.check_jet_order(id, body);
                         d.fields.push((name.text.clone(), id));
                     }
                 }
