@@ -231,7 +231,7 @@ cases! {
     param_init_outside => [(3, 15, "the initial value of param `delta` is outside its bounds")],
     param_empty_interval => [(3, 23, "param `kappa` has an empty interval")],
     builtin_redefined => [(3, 1, "`sin` is a built-in function")],
-    edge_field_order3 => [(7, 19, "needs the derivative u_xxx of order 3")],
+    edge_field_order3 => [(3, 6, "needs the derivative u_xxx of order 3")],
     shorthand_redefined => [(3, 1, "`dx` is reserved"), (4, 1, "`integral` is reserved")],
     window_in_equation => [(3, 37, "`window` cannot appear in an equation")],
     window_in_steady => [(4, 35, "`window` needs a time coordinate")],
@@ -454,6 +454,27 @@ fn a_network_output_no_term_uses_is_a_warning() {
     let src = Source::new("used.pinn", &used);
     let (_, diags) = check_source(&src, std::path::Path::new("."));
     assert!(diags.is_empty(), "{}", render_all(&diags, &src));
+}
+
+/// A coordinate that reads like time but is not marked `time` is space: a warning says so;
+/// marked, or named `t`, no warning.
+#[test]
+fn a_time_lookalike_coordinate_is_warned_of() {
+    let text = "domain x in [0, 1], tau in [0, 1]\n\
+                network (x, tau) -> (u): mlp(hidden = [4])\n\
+                loss a on interior(10): (u - x)^2\n";
+    let src = Source::new("tau.pinn", text);
+    let (model, diags) = check_source(&src, std::path::Path::new("."));
+    let shown = render_all(&diags, &src);
+    assert!(model.unwrap().time.is_none());
+    assert_eq!(diags.len(), 1, "{shown}");
+    assert_eq!(src.line_col(diags[0].span.start), (1, 21), "{shown}");
+    assert!(shown.contains("`tau` is a space coordinate"), "{shown}");
+    let marked = text.replace(", tau in", ", time tau in");
+    let src = Source::new("time_tau.pinn", &marked);
+    let (model, diags) = check_source(&src, std::path::Path::new("."));
+    assert!(diags.is_empty(), "{}", render_all(&diags, &src));
+    assert_eq!(model.unwrap().time, Some(1));
 }
 
 /// A spec past the engine's fixed-width handles is refused with a diagnostic at the first

@@ -261,6 +261,9 @@ struct Checker<'a> {
     inlined: HashMap<(String, Vec<Id>), Id>,
     /// Functions too large to inline (see `expansion`): reported once, calls poisoned.
     oversized: std::collections::HashSet<String>,
+    /// Derivatives of too high an order already reported (once each: a field's is reported
+    /// where it is defined, not again at every use).
+    reported_jets: std::collections::HashSet<crate::expr::Leaf>,
     /// Current recursion depth of [`Checker::expr`], and the error for exceeding it. It is
     /// kept apart from `diags` until the end: it is found while a function is inlined, where
     /// the errors found again are dropped as duplicates, and it is not one of them.
@@ -294,6 +297,7 @@ impl<'a> Checker<'a> {
             used_equations: vec![],
             inlined: HashMap::new(),
             oversized: Default::default(),
+            reported_jets: Default::default(),
             depth: 0,
             too_deep: None,
             poisons: 0,

@@ -64,6 +64,24 @@ impl<'a> Checker<'a> {
         if self.time.is_none() {
             self.time = self.coords.iter().position(|c| c.name == "t");
         }
+        if self.time.is_none() {
+            self.time_lookalikes(decls);
+        }
+    }
+
+    /// Without a time coordinate, a name that reads like time (`tau`, `T`, `t_1`) is a space
+    /// coordinate: say so, since the curriculum and the time gates then do nothing.
+    fn time_lookalikes(&mut self, decls: &'a [ast::CoordDecl]) {
+        for d in decls.iter().take(MAX_COORDS) {
+            let n = d.name.text.as_str();
+            if matches!(n, "tau" | "T" | "time_") || n.starts_with("t_") {
+                self.diags.push(
+                    Diagnostic::warning(d.name.span, format!("`{n}` is a space coordinate"))
+                        .label("not marked `time`")
+                        .help(format!("only `time` marks the time coordinate (a coordinate named `t` is time without it): write `time {n} in [...]` if it is time")),
+                );
+            }
+        }
     }
 
     pub(super) fn domain_bounds(&mut self, decls: &'a [ast::CoordDecl]) {

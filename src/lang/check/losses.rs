@@ -181,6 +181,7 @@ impl<'a> Checker<'a> {
             .leaves(&[id])
             .into_iter()
             .find(|l| l.deriv.order() > 2)
+            && self.reported_jets.insert(l)
         {
             let leaf = crate::expr::print::leaf_name(&self.g, l);
             self.err(
