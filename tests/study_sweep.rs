@@ -574,6 +574,9 @@ fn a_param_is_tabulated_with_its_spread_over_seeds() {
         assert_eq!(stats["min"].as_f64(), Some(learned[0]), "{stats}");
         assert_eq!(stats["max"].as_f64(), Some(learned[2]), "{stats}");
     }
+    // The figure is of the first metric that is not a param.
+    assert!(runs.join("kappa/wall.png").exists());
+    assert!(!runs.join("kappa/param_kappa.png").exists());
     let md = std::fs::read_to_string(runs.join("kappa/tables.md")).unwrap();
     assert!(md.contains("| kappa |"), "{md}");
     let csv = std::fs::read_to_string(runs.join("kappa/runs.csv")).unwrap();

@@ -28,12 +28,14 @@ pub fn write(plan: &Plan) -> Result<(Tables, Vec<PathBuf>), SweepError> {
         write_atomic(&p, text.as_bytes())?;
         files.push(p);
     }
-    // The first tabulated edge metric, with its success bound if the criterion has one.
-    let metric = plan
-        .study
-        .metrics
-        .iter()
+    // The first tabulated edge metric, with its success bound if the criterion has one. (Not
+    // a param: the figure's axis is logarithmic, for errors over decades; a param's spread
+    // is a few percent of its value, which the tables give.)
+    let drawable = |m: &&Metric| !matches!(m, Metric::Param(_));
+    let metrics = &plan.study.metrics;
+    let metric = (metrics.iter().filter(drawable))
         .find(|m| **m != Metric::Wall)
+        .or_else(|| metrics.iter().find(drawable))
         .cloned()
         .unwrap_or(Metric::TrackErr);
     let bound = plan
