@@ -416,7 +416,9 @@ impl<'a> Checker<'a> {
     /// A warning for each loss term no phase trains (its value would be printed, but it never
     /// moves the network).
     fn untrained_terms(&mut self, losses: &[crate::lang::model::LossTerm], phases: &[Phase]) {
-        if phases.is_empty() {
+        // Past an error a phase's list may be partial (a misspelt name): only judge a spec
+        // that checks.
+        if phases.is_empty() || self.diags.iter().any(Diagnostic::is_error) {
             return;
         }
         for (k, term) in losses.iter().enumerate() {
