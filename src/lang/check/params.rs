@@ -88,25 +88,9 @@ impl Checker<'_> {
 
     /// One of a param's numbers: a finite constant expression (units allowed).
     fn param_number(&mut self, e: &Expr, name: &str, what: &str) -> Option<f64> {
-        let cx = Cx::new(What::Const);
-        let (n_before, poisons) = (self.diags.len(), self.poisons);
-        let id = self.expr(e, &cx);
-        if self.diags.len() > n_before || self.poisons > poisons {
-            return None;
-        }
-        match self.g.as_const(id) {
-            Some(v) if v.is_finite() => Some(v),
-            _ => {
-                self.err(
-                    Diagnostic::error(
-                        e.span,
-                        format!("{what} of param `{name}` is not a finite number"),
-                    )
-                    .label("not a finite number"),
-                );
-                None
-            }
-        }
+        self.finite_number(e, What::Const, || {
+            format!("{what} of param `{name}` is not a finite number")
+        })
     }
 
     /// Whether `cx` may use a param: anywhere a value may change between steps, never where

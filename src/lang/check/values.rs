@@ -12,7 +12,18 @@ const MAX_REPEAT: u64 = 10_000;
 
 impl<'a> Checker<'a> {
     pub(super) fn setting_number(&mut self, e: &Expr, what: &str) -> Option<f64> {
-        let cx = Cx::new(What::Setting);
+        self.finite_number(e, What::Setting, || format!("expected a number for {what}"))
+    }
+
+    /// `e` lowered in context `kind` as one finite constant; none, with an error saying
+    /// `message`, if it is not one (or with the errors lowering it gave).
+    pub(super) fn finite_number(
+        &mut self,
+        e: &Expr,
+        kind: What,
+        message: impl FnOnce() -> String,
+    ) -> Option<f64> {
+        let cx = Cx::new(kind);
         let (n_before, poisons) = (self.diags.len(), self.poisons);
         let id = self.expr(e, &cx);
         if self.diags.len() > n_before || self.poisons > poisons {
@@ -21,10 +32,7 @@ impl<'a> Checker<'a> {
         match self.g.as_const(id) {
             Some(v) if v.is_finite() => Some(v),
             _ => {
-                self.err(
-                    Diagnostic::error(e.span, format!("expected a number for {what}"))
-                        .label("not a finite number"),
-                );
+                self.err(Diagnostic::error(e.span, message()).label("not a finite number"));
                 None
             }
         }
