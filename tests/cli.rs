@@ -575,3 +575,49 @@ fn bf16_precision_uses_tiles_or_says_it_fell_back() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A term the last phase does not train has no final value: `train` names it as not
+/// trained (never trained, or not by the last phase) instead of printing a 0, and
+/// summary.json lists it apart from the final values.
+#[test]
+fn a_term_the_last_phase_does_not_train_is_not_printed_as_zero() {
+    let dir = std::env::temp_dir().join(format!("talus-untrained-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("untrained.pinn");
+    std::fs::write(
+        &spec,
+        "domain x in [0, 1], time t in [0, 1]\n\
+         network (x, t) -> (u): mlp(hidden = [4])\n\
+         equation heat: dt(u) = d(u, x, 2)\n\
+         loss pde on interior(16): heat^2\n\
+         loss ic on t = 0 (8): (u - sin(pi * x))^2\n\
+         loss right on x = 1 (8): u^2\n\
+         train {\n\
+             phase first: adam(steps = 5, lr = 1e-3), window = 1, losses = [pde, ic]\n\
+             phase last: adam(steps = 5, lr = 1e-3), window = 1, losses = [pde]\n\
+         }\n",
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let args = ["train", spec.to_str().unwrap(), "--threads", "1"];
+    let (code, stdout, stderr) = talus(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("  ic       not trained by the last phase"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("  right    never trained: no phase lists it"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("0.0000e0"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let finals = summary["final_terms"].as_object().unwrap();
+    assert_eq!(finals.keys().collect::<Vec<_>>(), ["pde"], "{summary}");
+    assert_eq!(
+        summary["untrained_at_end"],
+        serde_json::json!(["ic", "right"])
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -167,6 +167,21 @@ fn print_summary(summary: &Summary, model: &crate::lang::Model) {
     for (name, v) in &summary.final_terms {
         println!("  {name:<8} {v:.4e}");
     }
+    for term in &model.losses {
+        if !summary.untrained_at_end.contains(&term.name) {
+            continue;
+        }
+        let trained = model
+            .phases
+            .iter()
+            .any(|p| (p.losses.iter()).any(|&k| model.losses[k].name == term.name));
+        let why = if trained {
+            "not trained by the last phase"
+        } else {
+            "never trained: no phase lists it"
+        };
+        println!("  {:<8} {why}", term.name);
+    }
     println!("  total    {:.4e}", summary.final_total);
     for p in &model.params {
         if let Some(v) = summary.params.get(&p.name) {

@@ -10,8 +10,13 @@ use crate::train::record::settings::Settings;
 /// The outcome written to `summary.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
-    /// Final value of each loss term (evaluated on the last batch), by name.
+    /// Final value of each loss term the last phase trained (evaluated on its last batch),
+    /// by name.
     pub final_terms: BTreeMap<String, f64>,
+    /// The loss terms the last phase did not train (an earlier phase may have, or none):
+    /// they have no final value.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub untrained_at_end: Vec<String>,
     /// Sum of the final terms.
     pub final_total: f64,
     /// Adam steps taken.

@@ -294,6 +294,7 @@ impl<F: Float> Trainer<'_, F> {
         let at = (g, phase.name.as_str(), window);
         (self.history).push(at, &self.values, (total.to_f64(), rate), &shown);
         self.last_values.clone_from(&self.values);
+        self.last_active = Some(active.clone());
         let rollbacks = self.guard_run.counters.events.len();
         let values = &self.values;
         self.progress.update(

@@ -128,6 +128,7 @@ impl<F: Float> Trainer<'_, F> {
             }));
         }
         self.last_values.clone_from(&self.values);
+        self.last_active = Some(active.clone());
         Ok(())
     }
 }

@@ -149,6 +149,9 @@ pub(in crate::train) struct Trainer<'a, F: Float> {
     /// The terms' values at the last evaluation, and at the last step of a phase.
     pub values: Vec<f64>,
     pub last_values: Vec<f64>,
+    /// The terms the last step or L-BFGS phase trained (`None` before the first in this
+    /// process): the others have no final value.
+    pub last_active: Option<Vec<usize>>,
     pub history: History,
     pub diagnostics: History,
     pub balance_rows: History,
@@ -219,6 +222,7 @@ impl<'a, F: Float> Trainer<'a, F> {
             grad: vec![<F as Float>::zero(); n_trained],
             values: vec![0.0; m.losses.len()],
             last_values: vec![0.0; m.losses.len()],
+            last_active: None,
             history: History::new(m),
             diagnostics: History::diagnostics(m),
             balance_rows: History::balance(m),
@@ -576,14 +580,26 @@ impl<'a, F: Float> Trainer<'a, F> {
         last.stopped.then(|| last.to_step.unwrap_or(last.at_step))
     }
 
+    /// Each term's value at the last step, for the terms the last phase trained, and the
+    /// names of the others (a term no longer trained has no final value: never print a 0).
+    fn final_terms(&self) -> (BTreeMap<String, f64>, Vec<String>) {
+        let trained = |k: usize| self.last_active.as_ref().is_none_or(|a| a.contains(&k));
+        let (mut values, mut others) = (BTreeMap::new(), Vec::new());
+        for (k, (t, &v)) in self.m.losses.iter().zip(&self.last_values).enumerate() {
+            if trained(k) {
+                values.insert(t.name.clone(), v);
+            } else {
+                others.push(t.name.clone());
+            }
+        }
+        (values, others)
+    }
+
     /// The end of the run: weights exported, `summary.json` written.
     pub fn finish(self) -> Result<Summary, TrainError> {
         self.progress.finish();
         export_weights(self.m, &self.net, self.settings, &self.dir.weights())?;
-        let final_terms = (self.m.losses.iter())
-            .zip(&self.last_values)
-            .map(|(t, &v)| (t.name.clone(), v))
-            .collect();
+        let (final_terms, untrained_at_end) = self.final_terms();
         let wall = self.started.elapsed().as_secs_f64();
         let stopped_by_guard = self.stopped_by_guard();
         let gemm = (self.phases.iter())
@@ -611,6 +627,7 @@ impl<'a, F: Float> Trainer<'a, F> {
             scoring_seconds,
             final_total: self.last_values.iter().sum(),
             final_terms,
+            untrained_at_end,
             adam_steps: self.tally.adam_steps,
             lbfgs_iterations: self.tally.lbfgs_iterations,
             lbfgs_stops: self.tally.lbfgs_stops,
