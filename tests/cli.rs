@@ -621,3 +621,49 @@ fn a_term_the_last_phase_does_not_train_is_not_printed_as_zero() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `simulate` reports the mass that left through the open end apart from the budget error
+/// (which stays at round-off: the outflow is accounted for), and the share it prints is the
+/// one in mass.csv.
+#[test]
+fn simulate_reports_outflow_apart_from_the_budget_error() {
+    let dir = std::env::temp_dir().join(format!("talus-outflow-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let planar = std::fs::read_to_string("specs/examples/planar_chute.pinn").unwrap();
+    let short = planar.replace("domain x in [0, 15]", "domain x in [0, 4]");
+    assert_ne!(short, planar);
+    let spec = dir.join("short.pinn");
+    std::fs::write(&spec, short).unwrap();
+    let out = dir.join("sim");
+    let args = [
+        "simulate",
+        spec.to_str().unwrap(),
+        "--cells",
+        "400",
+        "--out",
+    ];
+    let (code, stdout, stderr) = talus(&[&args[..], &[out.to_str().unwrap()]].concat());
+    assert_eq!(code, 0, "{stderr}");
+    let mass = std::fs::read_to_string(out.join("mass.csv")).unwrap();
+    let row = |line: &str| -> Vec<f64> { line.split(',').map(|v| v.parse().unwrap()).collect() };
+    let (first, last) = (
+        row(mass.lines().nth(1).unwrap()),
+        row(mass.lines().last().unwrap()),
+    );
+    let share = 100.0 * last[2] / first[1];
+    assert!(share > 1.0, "{mass}");
+    let said = format!("{share:.2} % of the mass left through the open end; mass budget error");
+    assert!(stdout.contains(&said), "{stdout} (expected {said})");
+    // The whole chute keeps its mass: no outflow is mentioned.
+    let (code, stdout, _) = talus(&[
+        "simulate",
+        "specs/examples/planar_chute.pinn",
+        "--cells",
+        "400",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    assert!(!stdout.contains("left through"), "{stdout}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -183,8 +183,17 @@ pub(super) fn simulate(a: SimulateArgs) -> Result<(), CliError> {
         return Ok(());
     }
     let s = crate::fv::outputs::simulate_into(&model, a.cells, &a.times, &a.out)?;
+    // The outflow is mass the budget accounts for; the budget error is what it does not.
+    let outflow = if s.outflow > 0.0 {
+        format!(
+            "{:.2} % of the mass left through the open end; ",
+            100.0 * s.outflow
+        )
+    } else {
+        String::new()
+    };
     println!(
-        "simulated to t = {} on {} cells: {} snapshots, mass budget error {:.1e}; wrote {}",
+        "simulated to t = {} on {} cells: {} snapshots, {outflow}mass budget error {:.1e}; wrote {}",
         s.t_final,
         s.cells,
         s.snapshots,

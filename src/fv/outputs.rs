@@ -64,6 +64,8 @@ pub struct Simulated {
     pub snapshots: usize,
     /// The largest relative mass budget error over the run.
     pub mass_budget_error: f64,
+    /// The fraction of the initial mass that left through the open end.
+    pub outflow: f64,
 }
 
 /// `--cells` checked against the solver's range.
@@ -123,6 +125,7 @@ pub fn simulate_into(
         cells: config.cells,
         snapshots: solution.snapshots.len(),
         mass_budget_error: solution.max_mass_budget_error(),
+        outflow: solution.outflow_fraction(),
     })
 }
 

@@ -135,6 +135,14 @@ impl Solution {
         self.snapshots.last().expect("a run always records t_final")
     }
 
+    /// The mass that left through the open end by the last step, as a fraction of the
+    /// initial mass (absolute if that is 0): a loss the budget accounts for, not an error.
+    pub fn outflow_fraction(&self) -> f64 {
+        let m0 = self.mass[0].mass;
+        let scale = if m0 > 0.0 { m0 } else { 1.0 };
+        self.mass.last().map_or(0.0, |s| s.outflow / scale)
+    }
+
     /// Largest relative violation of the mass budget over the run:
     /// `max_t |M(t) + outflow(t) - wall_inflow(t) - M(0)| / M(0)` (absolute if M(0) = 0).
     pub fn max_mass_budget_error(&self) -> f64 {
