@@ -206,3 +206,36 @@ fn shallow_water_compares_its_own_equations() {
     assert!(model.is_none());
     assert!(shown.contains("did you mean `shallow_water`?"), "{shown}");
 }
+
+/// The dam break in (h, q = h u) form: its momentum balance is the solver's in conservative
+/// form (h × momentum + u × mass), and the refusal says so and what differs, instead of
+/// "a different model".
+#[test]
+fn a_conservative_momentum_balance_is_named_as_such() {
+    let (model, shown) = dam_break_edited(
+        "network (x, t) -> (zh, u): mlp(hidden = [32; 3], activation = tanh, init = xavier)\n\n\
+         # h >= 0 by construction.\nh = softplus(zh, 3)^2\n\n\
+         equation mass:     dt(h) + dx(h * u) = 0\n\
+         equation momentum: dt(u) + u * dx(u) = -g * dx(h)",
+        "network (x, t) -> (zh, q): mlp(hidden = [32; 3], activation = tanh, init = xavier)\n\
+         h = softplus(zh, 3)^2\nu = q / h\n\
+         equation mass:     dt(h) + dx(q) = 0\n\
+         equation momentum: dt(q) + dx(q^2 / h + 0.5 * g * h^2) = 0",
+    );
+    assert!(model.is_none());
+    assert!(
+        shown.contains("is the solver's momentum balance in conservative form"),
+        "{shown}"
+    );
+    assert!(!shown.contains("a different model"), "{shown}");
+    insta::assert_snapshot!(shown);
+    // A conservative form that is not the solver's balance (a wrong pressure) is a different
+    // model.
+    let (model, shown) = dam_break_edited(
+        "equation momentum: dt(u) + u * dx(u) = -g * dx(h)",
+        "equation momentum: dt(h * u) + dx(h * u^2 + g * h^2) = 0",
+    );
+    assert!(model.is_none());
+    assert!(shown.contains("a different model"), "{shown}");
+    assert!(!shown.contains("conservative form"), "{shown}");
+}

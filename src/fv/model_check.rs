@@ -127,7 +127,30 @@ pub fn compare(m: &Model, call: &SolverCall, r: &Reference) -> Result<Agreement,
             return Ok(agreed(m, &order, Some(note)));
         }
     }
-    Err(matched.diagnostics(m, call, &solver))
+    let conservative = conservative_momentum(&mut g, m, &spec, &solver, h, u);
+    Err(matched.diagnostics(m, call, &solver, conservative))
+}
+
+/// The spec equation that is the solver's momentum balance in conservative form,
+/// `h × momentum + u × mass` (`dt(h u) + dx(h u² + ...) = ...`), if one is: the same model
+/// for smooth flow, but not the residual the solver's is compared as, so it is named.
+fn conservative_momentum(
+    g: &mut Graph,
+    m: &Model,
+    spec: &[Id],
+    solver: &[SolverEquation],
+    h: Id,
+    u: Id,
+) -> Option<usize> {
+    let (mass, momentum) = (solver[0].residual, solver[1].residual);
+    let (h_mom, u_mass) = (g.mul(h, momentum), g.mul(u, mass));
+    let combined = SolverEquation {
+        name: "conservative momentum",
+        residual: g.add(h_mom, u_mass),
+        text: String::new(),
+    };
+    let sampler = Sampler::new(g, m, spec, std::slice::from_ref(&combined));
+    (0..spec.len()).find(|&i| sampler.distance(i, spec.len()) <= TOLERANCE)
 }
 
 fn agreed(m: &Model, order: &[usize], note: Option<String>) -> Agreement {
@@ -396,6 +419,7 @@ impl Matching {
         m: &Model,
         call: &SolverCall,
         solver: &[SolverEquation],
+        conservative: Option<usize>,
     ) -> Vec<Diagnostic> {
         let mut out = vec![];
         let mut extra = self.extra.clone();
@@ -403,35 +427,10 @@ impl Matching {
             if self.of_solver[j].is_some() {
                 continue;
             }
-            let mut d = Diagnostic::error(
-                call.solver_span,
-                format!(
-                    "the reference solver's {} equation is not one of the spec's",
-                    eq.name
-                ),
-            )
-            .label(format!(
-                "`{}` would be compared with a different model",
-                call.solver
-            ));
-            if let Some(i) = self.nearest[j] {
-                extra.retain(|&k| k != i);
-                d = d.note(
-                    m.equations[i].span,
-                    format!(
-                        "the spec's equation `{}` differs from it",
-                        m.equations[i].name
-                    ),
-                );
-            }
-            d = d.help(format!("the solver solves  {}", eq.text));
-            if eq.text.contains("[u > 0]") {
-                d = d.help(
-                    "with friction = coulomb the spec may also write the friction without \
-                     the sign, as for a flow downslope (the same model where u > 0)",
-                );
-            }
-            out.push(d);
+            let cons = conservative.filter(|_| eq.name == "momentum");
+            let nearest = cons.or(self.nearest[j]);
+            extra.retain(|&k| Some(k) != nearest);
+            out.push(unmatched(m, call, eq, nearest, cons.is_some()));
         }
         for i in extra {
             let e = &m.equations[i];
@@ -447,4 +446,52 @@ impl Matching {
         }
         out
     }
+}
+
+/// The error for solver equation `eq`, which no spec equation matches; `nearest` is the spec
+/// equation closest to it, `conservative` when that one is its conservative form.
+fn unmatched(
+    m: &Model,
+    call: &SolverCall,
+    eq: &SolverEquation,
+    nearest: Option<usize>,
+    conservative: bool,
+) -> Diagnostic {
+    let title = format!(
+        "the reference solver's {} equation is not one of the spec's",
+        eq.name
+    );
+    let label = if conservative {
+        format!("`{}` solves this balance in another form", call.solver)
+    } else {
+        format!("`{}` would be compared with a different model", call.solver)
+    };
+    let mut d = Diagnostic::error(call.solver_span, title).label(label);
+    if let Some(i) = nearest {
+        let name = &m.equations[i].name;
+        let note = if conservative {
+            format!(
+                "`{name}` is the solver's momentum balance in conservative form: h × its momentum equation + u × its mass equation"
+            )
+        } else {
+            format!("the spec's equation `{name}` differs from it")
+        };
+        d = d.note(m.equations[i].span, note);
+    }
+    if conservative {
+        d = d.help(
+            "the forms are one model where h > 0 and the flow is smooth; they differ where \
+             h = 0 (the conservative form leaves u free there) and across a shock, so the \
+             solver is not the spec's: write the balance as the solver does, for u (divided \
+             by h), or leave `reference` out",
+        );
+    }
+    d = d.help(format!("the solver solves  {}", eq.text));
+    if eq.text.contains("[u > 0]") {
+        d = d.help(
+            "with friction = coulomb the spec may also write the friction without the sign, \
+             as for a flow downslope (the same model where u > 0)",
+        );
+    }
+    d
 }
