@@ -235,6 +235,8 @@ cases! {
     shorthand_redefined => [(3, 1, "`dx` is reserved"), (4, 1, "`integral` is reserved")],
     window_in_equation => [(3, 37, "`window` cannot appear in an equation")],
     window_in_steady => [(4, 35, "`window` needs a time coordinate")],
+    bed_in_degree_numbers => [(10, 43, "bed_angle `zeta` is 29.975 at x = 0.05")],
+    initial_height_negative => [(10, 66, "initial_height `h0` is -0.1025 at x = 1.05")],
     syntax_reserved_name => [(2, 7, "expected a name, found `weight`")],
     syntax_unknown_unit => [(2, 18, "`degrees` is not a unit")],
     comparison_as_number => [(4, 38, "a comparison is a truth value, not a number")],

@@ -194,12 +194,14 @@ const SOLVERS: &[Solver] = &[
 /// Cells when the spec does not say.
 const DEFAULT_CELLS: usize = 2200;
 
-/// The diagnostics of the spec's reference solver, if it names one (empty when it decodes).
 /// The diagnostics of the spec's reference roles, if it names a solver (empty when they
 /// decode). Whether the solver solves the spec's equations is [`super::model_check`]'s.
 pub fn check(m: &Model) -> Vec<Diagnostic> {
     match &m.evaluation.reference {
-        Some(call) => decode(call, &m.param_values()).err().unwrap_or_default(),
+        Some(call) => match decode(call, &m.param_values()) {
+            Ok(r) => super::role_ranges::check(m, call, &r),
+            Err(diags) => diags,
+        },
         None => vec![],
     }
 }

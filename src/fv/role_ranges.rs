@@ -1,0 +1,121 @@
+//! The reference's function roles checked over the domain when the spec is loaded, as the
+//! solver will evaluate them: a bed angle in degree numbers (`zeta(x) = 25 + ...`, radians
+//! to the solver) or a negative initial height would otherwise pass `check` and `train`
+//! and fail only at `simulate` or `eval`.
+
+use super::from_spec::{Physics, Reference};
+use super::solution::Grid;
+use crate::expr::Id;
+use crate::expr::eval::{Point, PointEval};
+use crate::lang::Model;
+use crate::lang::diag::Diagnostic;
+use crate::lang::model::SolverCall;
+
+/// What a role's values must satisfy.
+#[derive(Clone, Copy)]
+enum Range {
+    /// An angle in radians inside (−π/2, π/2).
+    Angle,
+    /// A height, finite and ≥ 0.
+    Height,
+    /// Any finite value.
+    Finite,
+}
+
+impl Range {
+    fn admits(self, v: f64) -> bool {
+        match self {
+            Range::Angle => v.is_finite() && v.abs() < std::f64::consts::FRAC_PI_2,
+            Range::Height => v.is_finite() && v >= 0.0,
+            Range::Finite => v.is_finite(),
+        }
+    }
+
+    fn requirement(self) -> &'static str {
+        match self {
+            Range::Angle => "an angle in radians inside (-pi/2, pi/2)",
+            Range::Height => "a height, finite and >= 0",
+            Range::Finite => "finite",
+        }
+    }
+}
+
+/// A diagnostic for each function role of `r` that leaves its range at one of the cell
+/// centres of the reference's grid (where the solver evaluates them).
+pub fn check(m: &Model, call: &SolverCall, r: &Reference) -> Vec<Diagnostic> {
+    let Ok((space, _)) = m.space_time() else {
+        return vec![]; // `model_check` reports a domain the solver does not fit
+    };
+    let grid = Grid {
+        x_min: m.coords[space].lo,
+        x_max: m.coords[space].hi,
+        cells: r.cells.clamp(1, super::MAX_CELLS),
+    };
+    let mut roles = vec![("initial_height", r.initial_height, Range::Height)];
+    if let Some(u0) = r.initial_velocity {
+        roles.push(("initial_velocity", u0, Range::Finite));
+    }
+    if let Physics::SavageHutter { bed_angle, .. } = r.physics {
+        roles.push(("bed_angle", bed_angle, Range::Angle));
+    }
+    let mut out = vec![];
+    for (role, id, range) in roles {
+        let Some(arg) = call.args.iter().rev().find(|a| a.key == role) else {
+            continue;
+        };
+        let values = sample(m, id, call.argument, &grid);
+        let Some(&(x, v)) = values.iter().find(|(_, v)| !range.admits(*v)) else {
+            continue;
+        };
+        let name = arg.written_name.as_deref().unwrap_or(role);
+        let mut d = Diagnostic::error(
+            arg.value_span,
+            format!(
+                "{role} `{name}` is {} at {} = {}",
+                short(v),
+                m.coords[space].name,
+                short(x)
+            ),
+        )
+        .label(format!("must be {}", range.requirement()));
+        if matches!(range, Range::Angle) && values.iter().all(|(_, v)| v.abs() < 90.0) {
+            d = d.help(format!(
+                "did you forget `deg`? An angle without a unit is in radians: `{name}(x) = 25 deg + ...`"
+            ));
+        }
+        out.push(d);
+    }
+    out
+}
+
+/// `id`, a function of the placeholder input `arg`, at every cell centre of `grid`.
+fn sample(m: &Model, id: Id, arg: u32, grid: &Grid) -> Vec<(f64, f64)> {
+    let Ok(mut eval) = PointEval::new(&m.graph, &[id]) else {
+        return vec![];
+    };
+    let mut inputs = vec![0.0; m.graph.input_names.len()];
+    let params = m.param_values();
+    (0..grid.cells)
+        .map(|i| {
+            let x = grid.centre(i);
+            inputs[arg as usize] = x;
+            let point = Point {
+                coords: &[],
+                window: 0.0,
+                inputs: &inputs,
+                params: &params,
+            };
+            (x, eval.eval1(point))
+        })
+        .collect()
+}
+
+/// `v` to six decimals without trailing zeros (`-0.005006`, `35`), for a message.
+fn short(v: f64) -> String {
+    if !v.is_finite() || v.abs() >= 1e6 {
+        return format!("{v}");
+    }
+    let s = format!("{v:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
+}
