@@ -99,7 +99,8 @@ pub struct Tables {
     pub success: String,
     /// Metric names tabulated.
     pub metrics: Vec<String>,
-    /// What the evaluations said of their observations.
+    /// What the evaluations said of their observations: each distinct note once, one a line
+    /// (variants may read different records).
     pub data_note: Option<String>,
     /// The tables.
     pub tables: Vec<TableOut>,
@@ -174,7 +175,7 @@ pub fn build(plan: &Plan, records: &[Record]) -> Tables {
         threads: study.threads,
         success: study.success.to_string(),
         metrics: study.metrics.iter().map(|m| m.name().to_string()).collect(),
-        data_note: records.iter().find_map(|r| r.data_note.clone()),
+        data_note: data_notes(records),
         tables,
         runs: records.to_vec(),
     }
@@ -192,6 +193,17 @@ fn cell(s: &Option<Stats>, seeds: usize) -> String {
         let _ = write!(c, " (n={})", s.n);
     }
     c
+}
+
+/// The runs' distinct observation notes, in run order, one a line.
+fn data_notes(records: &[Record]) -> Option<String> {
+    let mut notes: Vec<&str> = vec![];
+    for n in records.iter().filter_map(|r| r.data_note.as_deref()) {
+        if !notes.contains(&n) {
+            notes.push(n);
+        }
+    }
+    (!notes.is_empty()).then(|| notes.join("\n"))
 }
 
 fn heading(m: &str) -> String {
@@ -213,7 +225,7 @@ impl Tables {
             self.threads,
             self.success
         );
-        if let Some(n) = &self.data_note {
+        for n in self.data_note.iter().flat_map(|n| n.lines()) {
             let _ = writeln!(o, "{}", n.replacen("observations:", "Observations:", 1));
         }
         let _ = writeln!(
@@ -409,6 +421,23 @@ mod tests {
         let s = stats(&[1.0, 2.0, 3.0, 4.0, 5.0]);
         assert_eq!(cell(&s, 5), "3.000 [1.000–5.000] IQR 2.000–4.000");
         assert_eq!(cell(&None, 5), "—");
+    }
+
+    #[test]
+    fn every_distinct_observation_note_is_kept_once() {
+        let run = |note: Option<&str>| Record {
+            variant: "v".into(),
+            seed: 0,
+            dir: None,
+            outcome: Outcome::Success,
+            reason: String::new(),
+            values: Default::default(),
+            data_note: note.map(String::from),
+        };
+        let (a, b) = ("observations: a.csv is SYNTHETIC", "observations: b.csv");
+        let runs = [run(Some(a)), run(None), run(Some(b)), run(Some(a))];
+        assert_eq!(data_notes(&runs).as_deref(), Some(format!("{a}\n{b}").as_str()));
+        assert_eq!(data_notes(&[run(None)]), None);
     }
 
     #[test]
