@@ -42,6 +42,19 @@ pub fn load_with_fields(
     )?)
 }
 
+/// [`load_with_base`] for a command that runs the reference solver only (`simulate`, which
+/// may be writing the very record the spec reads): a data file that does not exist yet is a
+/// warning, not an error.
+pub fn load_for_solver(
+    path: &Path,
+    base: &Path,
+    overrides: &[Override],
+) -> Result<Loaded, LoadError> {
+    let loaded = crate::lang::overrides::load_with_base(path, base, overrides)?;
+    let program = Program::from_model(&loaded.0).ok();
+    checked(loaded, program.as_ref(), Data::MayBeMissing)
+}
+
 /// [`load_with_base`] from the spec's own directory.
 pub fn load_with(path: &Path, overrides: &[Override]) -> Result<Loaded, LoadError> {
     handed_on(crate::lang::overrides::load_with(path, overrides)?)
@@ -54,7 +67,8 @@ pub fn check_source(src: &Source, base_dir: &Path) -> (Option<Model>, Vec<Diagno
         return (None, diags);
     };
     let program = Program::from_model(&model).ok();
-    let errors = handed_on_checks(&model, program.as_ref());
+    let mut errors = handed_on_checks(&model, program.as_ref());
+    errors.extend(missing_data(&model, &mut diags));
     let ok = errors.is_empty();
     diags.extend(errors);
     (ok.then_some(model), diags)
@@ -80,21 +94,78 @@ pub fn load_for_run(
     Ok((handed_on_with(loaded, program.as_ref())?, program))
 }
 
+/// Whether the command needs the spec's data files to exist.
+#[derive(Clone, Copy, PartialEq)]
+enum Data {
+    /// Training, scoring, calibrating: a term that reads a missing file is an error.
+    Required,
+    /// The solver alone: the file may be the one being written.
+    MayBeMissing,
+}
+
 fn handed_on(loaded: Loaded) -> Result<Loaded, LoadError> {
     let program = Program::from_model(&loaded.0).ok();
     handed_on_with(loaded, program.as_ref())
 }
 
-fn handed_on_with(
+fn handed_on_with(loaded: Loaded, program: Option<&Program>) -> Result<Loaded, LoadError> {
+    checked(loaded, program, Data::Required)
+}
+
+fn checked(
     (model, src, mut diags): Loaded,
     program: Option<&Program>,
+    data: Data,
 ) -> Result<Loaded, LoadError> {
-    let errors = handed_on_checks(&model, program);
+    let mut errors = handed_on_checks(&model, program);
+    if data == Data::Required {
+        errors.extend(missing_data(&model, &mut diags));
+    }
     if errors.is_empty() {
         return Ok((model, src, diags));
     }
     diags.extend(errors);
     Err(LoadError::Invalid(src, diags))
+}
+
+/// An error for each data set whose file does not exist but that a loss term or the
+/// held-out selection reads (`check` would say `ok` and `train` fail at its first step), at
+/// the first selection that reads it; it replaces the checker's warning of the file.
+fn missing_data(model: &Model, diags: &mut Vec<Diagnostic>) -> Vec<Diagnostic> {
+    use crate::lang::model::PointSet;
+    let terms = model.losses.iter().filter_map(|t| match &t.points {
+        PointSet::Rows(sel) | PointSet::RowsGrid { sel, .. } => {
+            Some((format!("loss term `{}`", t.name), sel))
+        }
+        _ => None,
+    });
+    let holdout =
+        (model.evaluation.holdout.iter()).map(|sel| ("the held-out rows".to_string(), sel));
+    let readers: Vec<(String, &crate::lang::model::RowSelect)> = terms.chain(holdout).collect();
+    let mut out = vec![];
+    for (k, ds) in model.datasets.iter().enumerate() {
+        let reading: Vec<_> = readers.iter().filter(|(_, sel)| sel.dataset == k).collect();
+        let Some((_, first)) = reading.first() else {
+            continue;
+        };
+        if ds.table.is_some() || ds.path.exists() {
+            continue; // read but unparsable: the checker's error says why
+        }
+        let warned = crate::lang::data::missing_file_message(&ds.path_text);
+        diags.retain(|d| d.is_error() || d.message != warned);
+        let names: Vec<&str> = reading.iter().map(|(n, _)| n.as_str()).collect();
+        out.push(
+            Diagnostic::error(
+                first.span,
+                format!("data file {} of `{}` does not exist", ds.path_text, ds.name),
+            )
+            .label(format!("read by {}", names.join(", ")))
+            .note(ds.span, "declared here")
+            .help("the path is relative to the spec file's directory")
+            .help("`talus simulate --twin FILE` writes a synthetic twin record"),
+        );
+    }
+    out
 }
 
 /// The diagnostics of the blocks the spec hands on, and of the memory its compiled program

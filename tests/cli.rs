@@ -667,3 +667,47 @@ fn simulate_reports_outflow_apart_from_the_budget_error() {
     assert!(!stdout.contains("left through"), "{stdout}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A data file that does not exist is an error where a term reads it (it was a warning, and
+/// `check` said ok): once, at the first selection, naming every reader. `simulate`, which
+/// may be writing that record, still loads the spec, and once it has, the spec checks.
+#[test]
+fn a_missing_data_file_is_an_error_where_a_term_reads_it() {
+    let dir = std::env::temp_dir().join(format!("talus-nodata-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("specs")).unwrap();
+    let text = std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap();
+    let spec = dir.join("specs/chute.pinn");
+    std::fs::write(&spec, text).unwrap();
+    let spec = spec.to_str().unwrap();
+    let (code, _, err) = talus(&["check", spec]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("data file ../data/exp73_twin.csv of `obs` does not exist"),
+        "{err}"
+    );
+    assert!(
+        err.contains("read by loss term `data`, loss term `dry`, the held-out rows"),
+        "{err}"
+    );
+    assert_eq!(err.matches("does not exist").count(), 1, "{err}");
+    assert!(err.contains("1 error found"), "{err}");
+    let record = dir.join("data/exp73_twin.csv");
+    std::fs::create_dir_all(record.parent().unwrap()).unwrap();
+    let times = "0.9,1.7,3.4,4.2,5.1,6.8,7.6,8.5,10.1,11.0,11.8,13.2";
+    let (code, _, err) = talus(&[
+        "simulate",
+        spec,
+        "--cells",
+        "200",
+        "--times",
+        times,
+        "--twin",
+        record.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = talus(&["check", spec]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("ok: "), "{out}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -227,10 +227,15 @@ fn bad_input_leaves_no_output_directory() {
         spec_dir: PathBuf::from("tests/specs/missing-dir"),
         ..settings(1, &[])
     };
-    // Data path resolves against a directory without the CSV: the checker warns, the
-    // trainer refuses before creating anything.
+    // Data path resolves against a directory without the CSV: the loader refuses at the
+    // term that reads it; past a loader that lets it through (the solver's), the trainer
+    // refuses before creating anything.
     let o: Vec<Override> = vec![];
-    let (m, _, _) = talus::load::load_with_base(Path::new(&s.spec), &s.spec_dir, &o).unwrap();
+    match talus::load::load_with_base(Path::new(&s.spec), &s.spec_dir, &o) {
+        Err(e) => assert!(e.render().contains("does not exist"), "{}", e.render()),
+        Ok(_) => panic!("a term reads a missing file: the load must fail"),
+    }
+    let (m, _, _) = talus::load::load_for_solver(Path::new(&s.spec), &s.spec_dir, &o).unwrap();
     let r = train::<f64>(&m, &s, &spec_text(), &out, opts(false));
     match r {
         Err(e @ TrainError::Sample(_)) => {

@@ -152,7 +152,9 @@ pub(super) fn calibrate(a: CalibrateArgs) -> Result<(), CliError> {
 
 pub(super) fn simulate(a: SimulateArgs) -> Result<(), CliError> {
     let overrides = parse_sets(&a.sets)?;
-    let model = load_spec(&a.spec, &spec_dir(&a.spec)?, &overrides)?;
+    // The solver needs no data: the spec may read the record this run writes.
+    let loaded = crate::load::load_for_solver(&a.spec, &spec_dir(&a.spec)?, &overrides);
+    let model = loaded.map(super::warned).map_err(super::refused)?;
     if let Some(path) = &a.twin {
         let command: Vec<String> = std::env::args().collect();
         let command = format!("talus {}", command[1..].join(" "));

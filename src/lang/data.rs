@@ -200,3 +200,9 @@ fn shorten(cell: &str) -> String {
         Some((cut, _)) => format!("{}... ({} characters)", &cell[..cut], cell.chars().count()),
     }
 }
+
+/// The warning of a data file that does not exist, as `check` words it (a loader that needs
+/// the data replaces it with an error at the term that reads the file).
+pub fn missing_file_message(path_text: &str) -> String {
+    format!("data file {path_text} does not exist")
+}

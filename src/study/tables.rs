@@ -436,7 +436,10 @@ mod tests {
         };
         let (a, b) = ("observations: a.csv is SYNTHETIC", "observations: b.csv");
         let runs = [run(Some(a)), run(None), run(Some(b)), run(Some(a))];
-        assert_eq!(data_notes(&runs).as_deref(), Some(format!("{a}\n{b}").as_str()));
+        assert_eq!(
+            data_notes(&runs).as_deref(),
+            Some(format!("{a}\n{b}").as_str())
+        );
         assert_eq!(data_notes(&[run(None)]), None);
     }
 

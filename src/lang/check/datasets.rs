@@ -99,7 +99,7 @@ impl<'a> Checker<'a> {
             },
             Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => {
                 self.err(
-                    Diagnostic::warning(path_span, format!("data file {path_text} does not exist"))
+                    Diagnostic::warning(path_span, crate::lang::data::missing_file_message(&path_text))
                         .label("referenced here")
                         .help("the path is relative to the spec file's directory")
                         .help("`talus simulate` generates the synthetic twin record; commands that need the data refuse until it exists"),
