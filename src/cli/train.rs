@@ -189,7 +189,7 @@ fn print_summary(summary: &Summary, model: &crate::lang::Model) {
                 "  param {} = {v:.6}{} (from {}{})",
                 p.name,
                 p.unit.suffix(),
-                p.unit.show(p.init),
+                crate::expr::print::fmt_num(p.unit.show(p.init)),
                 p.unit.suffix()
             );
         }

@@ -7,6 +7,7 @@ use super::from_spec::{Physics, Reference};
 use super::solution::Grid;
 use crate::expr::Id;
 use crate::expr::eval::{Point, PointEval};
+use crate::expr::print::fmt_num;
 use crate::lang::Model;
 use crate::lang::diag::Diagnostic;
 use crate::lang::model::SolverCall;
@@ -72,9 +73,9 @@ pub fn check(m: &Model, call: &SolverCall, r: &Reference) -> Vec<Diagnostic> {
             arg.value_span,
             format!(
                 "{role} `{name}` is {} at {} = {}",
-                short(v),
+                fmt_num(v),
                 m.coords[space].name,
-                short(x)
+                fmt_num(x)
             ),
         )
         .label(format!("must be {}", range.requirement()));
@@ -108,14 +109,4 @@ fn sample(m: &Model, id: Id, arg: u32, grid: &Grid) -> Vec<(f64, f64)> {
             (x, eval.eval1(point))
         })
         .collect()
-}
-
-/// `v` to six decimals without trailing zeros (`-0.005006`, `35`), for a message.
-fn short(v: f64) -> String {
-    if !v.is_finite() || v.abs() >= 1e6 {
-        return format!("{v}");
-    }
-    let s = format!("{v:.6}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" { "0".into() } else { s.into() }
 }
