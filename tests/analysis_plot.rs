@@ -406,6 +406,7 @@ fn truth_profile_and_heat_map_figures() {
                 exact: exact(t),
             })
             .collect(),
+        truth_label: "exact".into(),
     };
     let dir = out_dir("truth");
     let fig = Figure::new("u against its exact solution");

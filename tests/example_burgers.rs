@@ -76,8 +76,48 @@ fn the_example_pinn_learns_cole_hopf() {
             values[i][j]
         });
         assert!(err <= 0.01, "seed {seed}: relative L2 {err}");
+        // `talus eval` scores the same run against the shipped table of true values
+        // (`truth = csv(...)`): per time, the same relative L2 as computed here from
+        // `predict` and the quadrature.
+        let truth = eval_truth(&dir);
+        for (i, &t) in times.iter().enumerate() {
+            let (mut d2, mut e2) = (0.0, 0.0);
+            for (j, &x) in xs.iter().enumerate() {
+                let e = cole_hopf(x, t);
+                d2 += (values[i][j] - e).powi(2);
+                e2 += e * e;
+            }
+            let here = (d2 / e2).sqrt();
+            let row = (truth["rows"].as_array().unwrap().iter())
+                .find(|r| r["t"].as_f64() == Some(t))
+                .unwrap_or_else(|| panic!("no row at t = {t}: {truth}"));
+            let scored = row["rel_l2"].as_f64().unwrap();
+            assert!(
+                (scored - here).abs() <= 1e-5 * here,
+                "t = {t}: eval {scored}, here {here}"
+            );
+            assert_eq!(row["n"], 41);
+        }
         let _ = std::fs::remove_dir_all(&dir);
     }
+}
+
+/// `talus eval DIR`'s truth scores (eval.json's `truth`).
+fn eval_truth(dir: &std::path::Path) -> serde_json::Value {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
+        .arg("eval")
+        .arg(dir)
+        .output()
+        .expect("run talus eval");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let eval: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap()).unwrap();
+    assert_eq!(eval["truth"]["source"], "../../data/burgers_reference.csv");
+    eval["truth"].clone()
 }
 
 /// The samples of `data/burgers_samples.csv`: the Cole–Hopf solution at ν = 0.05 on a 20 × 10
@@ -93,6 +133,39 @@ fn burgers_samples() -> String {
         "# SYNTHETIC samples of Burgers' u (Cole-Hopf, nu = 0.05, u(x,0) = -sin(pi x)) with\n\
          # Gaussian noise, sigma 0.01; made by burgers_samples() in tests/example_burgers.rs\n",
     )
+}
+
+/// `data/burgers_reference.csv`, the example's truth table (`truth = csv(...)`): the
+/// Cole–Hopf solution at ν = 0.05 on 41 points of [-1, 1] at t = 0, 0.25, 0.5, 0.75 and 1,
+/// to ten decimals (the quadrature's own error is far below them).
+fn burgers_reference() -> String {
+    let mut out = String::from(
+        "# Burgers' u (nu = 0.05, u(x,0) = -sin(pi x), u(-1,t) = u(1,t) = 0): the Cole-Hopf\n\
+         # solution by quadrature, made by burgers_reference() in tests/example_burgers.rs\n\
+         x,t,u\n",
+    );
+    for t in [0.0, 0.25, 0.5, 0.75, 1.0] {
+        for i in 0..=40 {
+            let x = -1.0 + 0.05 * i as f64;
+            let u = if t == 0.0 {
+                -(PI * x).sin()
+            } else {
+                cole_hopf(x, t)
+            };
+            let u = if u.abs() < 5e-11 { 0.0 } else { u }; // no "-0.0000000000"
+            out.push_str(&format!("{x:.2},{t},{u:.10}\n"));
+        }
+    }
+    out
+}
+
+#[test]
+fn the_burgers_reference_file_is_what_its_generator_makes() {
+    let path = "data/burgers_reference.csv";
+    if std::env::var_os("TALUS_WRITE_DATA").is_some() {
+        std::fs::write(path, burgers_reference()).unwrap();
+    }
+    assert_eq!(std::fs::read_to_string(path).unwrap(), burgers_reference());
 }
 
 #[test]

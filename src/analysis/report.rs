@@ -341,10 +341,16 @@ fn render_truth(o: &mut String, t: &TruthMetrics) {
     line(o, String::new());
     line(
         o,
-        format!(
-            "against the exact solution ({})",
-            count(t.rows.len(), "row")
-        ),
+        match &t.source {
+            Some(file) => format!(
+                "against the true values of {file} ({})",
+                count(t.rows.len(), "row")
+            ),
+            None => format!(
+                "against the exact solution ({})",
+                count(t.rows.len(), "row")
+            ),
+        },
     );
     let or_dash = |v: Option<f64>| v.map_or("-".to_string(), sig4);
     metric(o, "worst_rel_l2", &t.summary, |s| or_dash(s.worst_rel_l2));

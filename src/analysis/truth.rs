@@ -40,6 +40,9 @@ pub struct TruthMetrics {
     pub rows: Vec<TruthRow>,
     /// The worst, or why there is none.
     pub summary: Scored<TruthSummary>,
+    /// The file of true values, when they come from a table (else exact solutions).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
 }
 
 /// One field's predicted and exact values at one time's sample points.
@@ -99,7 +102,11 @@ pub fn truth_metrics(samples: &[TruthSample]) -> Result<TruthMetrics, AnalysisEr
             reason: format!("not finite: {}", bad.join(", ")),
         }
     };
-    Ok(TruthMetrics { rows, summary })
+    Ok(TruthMetrics {
+        rows,
+        summary,
+        source: None,
+    })
 }
 
 #[cfg(test)]

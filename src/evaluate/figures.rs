@@ -178,7 +178,8 @@ fn files(f: FigureFiles) -> Vec<PathBuf> {
 }
 
 /// One figure per truth field, for a spec in one space coordinate (with or without time):
-/// `truth_<field>.png/svg`, the network's profile against the exact one at each time.
+/// `truth_<field>.png/svg`, the network's profile against the true one at each time; for
+/// exact solutions also their heat maps over the domain.
 pub(super) fn truth(
     dir: &Path,
     run: &crate::trained::TrainedRun,
@@ -188,12 +189,71 @@ pub(super) fn truth(
     let [c] = space[..] else {
         return Ok(vec![]);
     };
+    if let Some(table) = &m.evaluation.truth_table {
+        return table_profiles(dir, run, table, c);
+    }
     let values = super::scores::truth_values(run, TRUTH_PROFILE_POINTS)?;
     let x = crate::analysis::uniform_grid(m.coords[c].lo, m.coords[c].hi, TRUTH_PROFILE_POINTS);
+    let fields: Vec<&str> = m
+        .evaluation
+        .truth
+        .iter()
+        .map(|t| t.field.as_str())
+        .collect();
+    let mut out = profiles(dir, &m.coords[c].name, &fields, &x, &values, "exact")?;
+    out.extend(truth_maps(dir, run, c)?);
+    Ok(out)
+}
+
+/// The profiles of a truth table's fields, when every time has the same points (a table
+/// on a grid); none otherwise: scattered rows make no profile.
+fn table_profiles(
+    dir: &Path,
+    run: &crate::trained::TrainedRun,
+    table: &crate::lang::model::TruthTable,
+    c: usize,
+) -> Result<Vec<PathBuf>, EvalError> {
+    let m = &run.model;
+    let values = super::scores::table_values(run, table)?;
+    let col = table.coord_columns[c];
+    let mut xs: Vec<Vec<f64>> = vec![];
+    for t in values
+        .iter()
+        .map(|v| v.1)
+        .collect::<Vec<_>>()
+        .chunk_by(|a, b| a == b)
+    {
+        let mut x: Vec<f64> = (table.table.rows.iter())
+            .filter(|r| {
+                m.time
+                    .is_none_or(|tc| Some(r[table.coord_columns[tc]]) == t[0])
+            })
+            .map(|r| r[col])
+            .collect();
+        x.sort_by(f64::total_cmp);
+        xs.push(x);
+    }
+    if xs.windows(2).any(|w| w[0] != w[1]) || xs[0].windows(2).any(|w| w[0] == w[1]) {
+        return Ok(vec![]);
+    }
+    let fields: Vec<&str> = table.fields.iter().map(|f| f.field.as_str()).collect();
+    profiles(dir, &m.coords[c].name, &fields, &xs[0], &values, "true")
+}
+
+/// `truth_<field>` for each field: the network's profile (solid) against `values`' truth
+/// (dashed, called `kind`) at each time.
+fn profiles(
+    dir: &Path,
+    coord: &str,
+    fields: &[&str],
+    x: &[f64],
+    values: &super::scores::TruthValues,
+    kind: &str,
+) -> Result<Vec<PathBuf>, EvalError> {
     let mut out = vec![];
-    for truth in &m.evaluation.truth {
+    for &field in fields {
         let profiles = (values.iter())
-            .filter(|v| v.0 == truth.field)
+            .filter(|v| v.0 == field)
             .map(|(_, t, predicted, exact)| TruthProfile {
                 t: *t,
                 predicted: predicted.clone(),
@@ -201,17 +261,21 @@ pub(super) fn truth(
             })
             .collect();
         let data = TruthProfiles {
-            coord: m.coords[c].name.clone(),
-            field: truth.field.clone(),
-            x: x.clone(),
+            coord: coord.to_string(),
+            field: field.to_string(),
+            x: x.to_vec(),
             profiles,
+            truth_label: kind.to_string(),
         };
-        let figure = Figure::new(format!("{} against its exact solution", truth.field))
-            .with_caption("network solid, exact dashed");
-        let stem = dir.join(format!("truth_{}", truth.field));
+        let title = if kind == "exact" {
+            format!("{field} against its exact solution")
+        } else {
+            format!("{field} against its true values")
+        };
+        let figure = Figure::new(title).with_caption(format!("network solid, {kind} dashed"));
+        let stem = dir.join(format!("truth_{field}"));
         out.extend(files(plot_truth_profiles(&stem, &figure, &data)?));
     }
-    out.extend(truth_maps(dir, run, c)?);
     Ok(out)
 }
 

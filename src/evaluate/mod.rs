@@ -56,7 +56,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
     }
     let run = TrainedRun::load(dir)?;
     let m = &run.model;
-    if m.evaluation.edge_field.is_none() && m.evaluation.truth.is_empty() {
+    if m.evaluation.edge_field.is_none() && !m.evaluation.has_truth() {
         return Err(EvalError::NothingToScore);
     }
     let synthetic = synthetic_data(m);
@@ -74,7 +74,7 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
     if m.evaluation.edge_field.is_some() {
         files = edges_and_mass(dir, &run, synthetic, &mut report)?;
     }
-    if !m.evaluation.truth.is_empty() {
+    if m.evaluation.has_truth() {
         report.truth = Some(scores::truth(&run)?);
         files.extend(figures::truth(dir, &run)?);
     }

@@ -10,6 +10,7 @@ use crate::analysis::{
 use crate::expr::eval::{Point, PointEval};
 use crate::fv::Solution;
 use crate::lang::Model;
+use crate::lang::model::TruthTable;
 use crate::trained::{FieldError, TrainedRun};
 
 /// Edge metrics at the held-out rows (none without rows).
@@ -114,7 +115,10 @@ const TRUTH_TIMES: usize = 6;
 /// of `samples` points per space coordinate, at each snapshot time (or six times over the
 /// time domain; once for a steady problem).
 pub(super) fn truth(run: &TrainedRun) -> Result<TruthMetrics, EvalError> {
-    let values = truth_values(run, run.model.evaluation.samples)?;
+    let values = match &run.model.evaluation.truth_table {
+        Some(table) => table_values(run, table)?,
+        None => truth_values(run, run.model.evaluation.samples)?,
+    };
     let samples: Vec<TruthSample> = values
         .iter()
         .map(|(field, t, predicted, exact)| TruthSample {
@@ -124,7 +128,9 @@ pub(super) fn truth(run: &TrainedRun) -> Result<TruthMetrics, EvalError> {
             exact,
         })
         .collect();
-    Ok(truth_metrics(&samples)?)
+    let mut metrics = truth_metrics(&samples)?;
+    metrics.source = (run.model.evaluation.truth_table.as_ref()).map(|t| t.path_text.clone());
+    Ok(metrics)
 }
 
 /// Each truth field's network and exact values, by time (see [`truth`]): (field, time,
@@ -168,6 +174,41 @@ pub(super) fn truth_values_at<'r>(
                 (run.field_at(&truth.field, truth.model, &coords)).map_err(FieldError::from)?;
             let exact = pointwise(m, truth.exact, &coords)?;
             values.push((truth.field.as_str(), t, predicted, exact));
+        }
+    }
+    Ok(values)
+}
+
+/// A truth table's fields against the network at the table's rows, by time (ascending; one
+/// group for a steady problem), each time's rows in the order of their space coordinates.
+pub(super) fn table_values<'r>(
+    run: &'r TrainedRun,
+    t: &'r TruthTable,
+) -> Result<TruthValues<'r>, EvalError> {
+    let m = &run.model;
+    let rows = &t.table.rows;
+    let space: Vec<usize> = (0..m.coords.len()).filter(|&c| Some(c) != m.time).collect();
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    let key = |r: usize| {
+        let time = m.time.map(|tc| rows[r][t.coord_columns[tc]]);
+        let place: Vec<f64> = space.iter().map(|&c| rows[r][t.coord_columns[c]]).collect();
+        (time, place)
+    };
+    order.sort_by(|&a, &b| {
+        let (ka, kb) = (key(a), key(b));
+        let by_time = ka.0.unwrap_or(0.0).total_cmp(&kb.0.unwrap_or(0.0));
+        let by_place = (ka.1.iter().zip(&kb.1)).map(|(x, y)| x.total_cmp(y));
+        by_place.fold(by_time, std::cmp::Ordering::then)
+    });
+    let mut values = vec![];
+    for group in order.chunk_by(|&a, &b| key(a).0 == key(b).0) {
+        let coords: Vec<Vec<f64>> = (t.coord_columns.iter())
+            .map(|&c| group.iter().map(|&r| rows[r][c]).collect())
+            .collect();
+        for f in &t.fields {
+            let predicted = (run.field_at(&f.field, f.model, &coords)).map_err(FieldError::from)?;
+            let exact = group.iter().map(|&r| rows[r][f.column]).collect();
+            values.push((f.field.as_str(), key(group[0]).0, predicted, exact));
         }
     }
     Ok(values)

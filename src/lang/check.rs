@@ -52,6 +52,7 @@ mod points;
 mod schedule;
 mod scope;
 mod settings;
+mod truth_table;
 mod values;
 
 /// Parses and checks a spec text. `base_dir` is where relative data paths start (the spec

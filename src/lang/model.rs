@@ -387,11 +387,38 @@ pub struct Evaluation {
     pub snapshots: Vec<f64>,
     /// Exact solutions to compare fields with (`truth = exact(u = ...)`).
     pub truth: Vec<Truth>,
+    /// A table of true values to compare fields with (`truth = csv("ref.csv")`).
+    pub truth_table: Option<TruthTable>,
     /// Points per space coordinate where fields are compared with the truth.
     pub samples: usize,
     /// The reference solver the spec names (`reference = solver(role = value, ...)`), as
     /// written: the room of that solver decodes its roles (`fv::from_spec`).
     pub reference: Option<SolverCall>,
+}
+
+/// True values from a file, `truth = csv("ref.csv")`: a column per coordinate, then one per
+/// field compared, for solutions with no closed form (a quadrature, a solver's output).
+#[derive(Clone, Debug)]
+pub struct TruthTable {
+    /// The path as written in the spec.
+    pub path_text: String,
+    /// The rows.
+    pub table: super::data::Table,
+    /// For each coordinate of the domain, its column.
+    pub coord_columns: Vec<usize>,
+    /// The fields compared, in column order.
+    pub fields: Vec<TruthColumn>,
+}
+
+/// One field of a [`TruthTable`].
+#[derive(Clone, Debug)]
+pub struct TruthColumn {
+    /// The field (or network output), as the column names it.
+    pub field: String,
+    /// The field as the network computes it.
+    pub model: Id,
+    /// Its column in the table.
+    pub column: usize,
 }
 
 /// One field's exact solution: `u = sin(pi * x) * exp(-pi^2 * t)` in `truth = exact(...)`.
@@ -403,6 +430,13 @@ pub struct Truth {
     pub model: Id,
     /// The exact solution: an expression of the coordinates and constants.
     pub exact: Id,
+}
+
+impl Evaluation {
+    /// Whether fields are compared with a truth (exact solutions or a table).
+    pub fn has_truth(&self) -> bool {
+        !self.truth.is_empty() || self.truth_table.is_some()
+    }
 }
 
 /// A call of an external solver in a spec's settings, decoded no further than the spec's own

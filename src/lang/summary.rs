@@ -60,7 +60,9 @@ fn write_declarations(out: &mut String, m: &Model) {
         .iter()
         .map(|(n, ps)| format!("{n}({})", ps.join(", ")))
         .collect();
-    let _ = writeln!(out, "  functions  {}", funcs.join(", "));
+    if !funcs.is_empty() {
+        let _ = writeln!(out, "  functions  {}", funcs.join(", "));
+    }
     let net = &m.network;
     let ins: Vec<&str> = net
         .inputs

@@ -36,6 +36,8 @@ pub struct TruthProfiles {
     pub x: Vec<f64>,
     /// One entry per time.
     pub profiles: Vec<TruthProfile>,
+    /// What the dashed lines are (`exact`, `true`), for the legend.
+    pub truth_label: String,
 }
 
 /// The figure: network solid, exact dashed, one colour per time.
@@ -92,7 +94,7 @@ impl Draw for Profiles<'_> {
                 },
             },
             LegendEntry {
-                label: "exact".into(),
+                label: self.data.truth_label.clone(),
                 glyph: Glyph::Line {
                     color: grey,
                     width: 2.5,

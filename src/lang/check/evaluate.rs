@@ -63,6 +63,7 @@ impl Checker<'_> {
             holdout: None,
             snapshots: vec![],
             truth: vec![],
+            truth_table: None,
             samples: DEFAULT_SAMPLES,
             reference: None,
         };
@@ -91,12 +92,23 @@ impl Checker<'_> {
                     );
                 }
                 ("reference", SValue::Object(o)) => ev.reference = this.reference(o),
-                ("truth", SValue::Object(o)) if o.name.text == "exact" => ev.truth = this.truth(o),
+                ("truth", SValue::Object(o)) if o.name.text == "exact" => {
+                    ev.truth = this.truth(o);
+                    ev.truth_table = None;
+                }
+                ("truth", SValue::Object(o)) if o.name.text == "csv" => {
+                    ev.truth_table = this.truth_table(o);
+                    ev.truth = vec![];
+                }
                 ("truth", v) => {
                     this.err(
-                        Diagnostic::error(v.span(), "expected exact(field = expression, ...)")
-                            .label("not an exact solution")
-                            .help("e.g. truth = exact(u = sin(pi * x) * exp(-pi^2 * t))"),
+                        Diagnostic::error(
+                            v.span(),
+                            "expected exact(field = expression, ...) or csv(\"file\")",
+                        )
+                        .label("not an exact solution")
+                        .help("e.g. truth = exact(u = sin(pi * x) * exp(-pi^2 * t))")
+                        .help("or a table of true values: truth = csv(\"../data/reference.csv\")"),
                     );
                 }
                 (_, v) => {
