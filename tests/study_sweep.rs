@@ -609,3 +609,59 @@ fn a_function_override_and_a_suspect_run_are_tabulated() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A study of a spec scored by a truth (no edges) that writes no `success` and no `metrics`
+/// gets both from the spec's evaluate block: the truth's worst rel L2 (it was "missed:
+/// track_err not measured" for every run), tabulated with the truth's numbers as `talus
+/// eval` wrote them.
+#[test]
+fn a_truth_spec_is_judged_and_tabulated_by_its_truth() {
+    let dir = tmp("truth");
+    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("specs/examples/heat.pinn");
+    let s = dir.join("heat.study");
+    let body = format!(
+        "base = \"{}\"\nseeds = [0]\nbudget = 0.05\nvariant plain \"as written\" {{}}\n",
+        base.display()
+    );
+    std::fs::write(&s, body).unwrap();
+    let runs = dir.join("runs");
+    let out = sweep(&s, &runs, &["--jobs", "1"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let tables = json(&runs.join("heat/tables.json"));
+    assert_eq!(
+        tables["success"], "status ok and worst_rel_l2 <= 0.1",
+        "{tables}"
+    );
+    let metrics: Vec<&str> = (tables["metrics"].as_array().unwrap().iter())
+        .map(|m| m.as_str().unwrap())
+        .collect();
+    assert_eq!(metrics, ["worst_rel_l2", "worst_max_abs_err", "wall"]);
+    let eval = json(&runs.join("heat/plain/seed0/eval.json"));
+    let run = &tables["runs"][0];
+    for (metric, path) in [
+        ("worst_rel_l2", "/truth/summary/worst_rel_l2"),
+        ("worst_max_abs_err", "/truth/summary/worst_max_abs_err"),
+    ] {
+        let want = eval.pointer(path).and_then(|v| v.as_f64()).unwrap();
+        assert_eq!(
+            run["values"][metric].as_f64(),
+            Some(want),
+            "{metric}: {run}"
+        );
+    }
+    let rel = run["values"]["worst_rel_l2"].as_f64().unwrap();
+    let judged = if rel <= 0.1 { "success" } else { "missed" };
+    assert_eq!(run["outcome"], judged, "{run}");
+    assert!(
+        !text(&out.stdout).contains("not measured"),
+        "{}",
+        text(&out.stdout)
+    );
+    // The per-field metric is the field's worst time.
+    let rows = eval.pointer("/truth/rows").unwrap().as_array().unwrap();
+    let worst_u = (rows.iter())
+        .filter_map(|r| r["rel_l2"].as_f64())
+        .fold(0.0, f64::max);
+    assert_eq!(run["values"]["rel_l2_u"].as_f64(), Some(worst_u), "{run}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

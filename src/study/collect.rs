@@ -129,7 +129,22 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
         .into_iter()
         .flatten();
     let param_metrics = params.map(|(name, _)| Metric::Param(name.clone()));
-    for m in super::metric::ALL.into_iter().chain(param_metrics) {
+    let truth_rows = (eval.pointer("/truth/rows").and_then(Value::as_array))
+        .into_iter()
+        .flatten();
+    let mut truth_fields: Vec<&str> = truth_rows
+        .filter_map(|r| r.get("field")?.as_str())
+        .collect();
+    truth_fields.sort_unstable();
+    truth_fields.dedup();
+    let field_metrics = truth_fields
+        .into_iter()
+        .map(|f| Metric::FieldRelL2(f.to_string()));
+    let every = super::metric::ALL
+        .into_iter()
+        .chain(param_metrics)
+        .chain(field_metrics);
+    for m in every {
         if let Some(v) = m.read(&eval, summary.as_ref()) {
             r.values.insert(m.name().into(), v);
         }

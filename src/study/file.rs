@@ -62,6 +62,11 @@ pub struct Study {
     pub score_every: Option<u64>,
     /// What a successful run is.
     pub success: Criterion,
+    /// Whether the file wrote `success` (else it follows the base spec's evaluate block,
+    /// see [`Study::follow_evaluation`]).
+    pub success_given: bool,
+    /// Whether the file wrote `metrics`.
+    pub metrics_given: bool,
     /// The metrics tabulated, in order.
     pub metrics: Vec<Metric>,
     /// The variants, in file order.
@@ -152,6 +157,59 @@ impl Default for Criterion {
         Criterion {
             status_ok: true,
             bounds: vec![bound(Metric::TrackErr, 1.0), bound(Metric::MassErr, 5.0)],
+        }
+    }
+}
+
+/// The metrics a study tabulates unless it says: the edges', the solver's and the wall time.
+fn default_metrics() -> Vec<Metric> {
+    vec![
+        Metric::TrackErr,
+        Metric::MassErr,
+        Metric::RefTrackErr,
+        Metric::Wall,
+    ]
+}
+
+impl Study {
+    /// The defaults of what the file leaves unwritten, made to follow what the base spec's
+    /// evaluate block measures: the edges' ([`Criterion::default`], [`default_metrics`],
+    /// and the truth's worst rel L2 when there is a truth too); a truth's alone (status ok
+    /// and worst_rel_l2 <= 0.1; worst_rel_l2, worst_max_abs_err, wall); neither (status ok;
+    /// wall). A criterion the spec cannot measure would miss every run.
+    pub fn follow_evaluation(&mut self, ev: &crate::lang::model::Evaluation) {
+        let (success, mut metrics) = match (ev.edge_field.is_some(), ev.has_truth()) {
+            (true, _) => (Criterion::default(), default_metrics()),
+            (false, true) => (
+                Criterion {
+                    status_ok: true,
+                    bounds: vec![Bound {
+                        metric: Metric::WorstRelL2,
+                        cmp: "<=".into(),
+                        value: 0.1,
+                    }],
+                },
+                vec![Metric::WorstRelL2, Metric::WorstMaxAbsErr],
+            ),
+            (false, false) => (
+                Criterion {
+                    status_ok: true,
+                    bounds: vec![],
+                },
+                vec![],
+            ),
+        };
+        if ev.edge_field.is_some() && ev.has_truth() {
+            metrics.insert(metrics.len() - 1, Metric::WorstRelL2);
+        }
+        if ev.edge_field.is_none() {
+            metrics.push(Metric::Wall);
+        }
+        if !self.success_given {
+            self.success = success;
+        }
+        if !self.metrics_given {
+            self.metrics = metrics;
         }
     }
 }
@@ -427,6 +485,10 @@ impl Builder {
         if m.is_none() {
             let mut names: Vec<String> = metric::ALL.iter().map(|m| m.name().into()).collect();
             names.push(format!("{}NAME (a param)", metric::PARAM_PREFIX));
+            names.push(format!(
+                "{}FIELD (a truth field)",
+                metric::FIELD_REL_L2_PREFIX
+            ));
             let mut d = Diagnostic::error(span(p), format!("unknown metric `{}`", p.as_str()))
                 .label("not a metric")
                 .help(format!("metrics are {}", names.join(", ")));
@@ -638,15 +700,10 @@ impl Builder {
             checkpoint_every: self.checkpoint_every,
             keep_checkpoints: self.keep_checkpoints,
             score_every: self.score_every,
+            success_given: self.success.is_some(),
+            metrics_given: self.metrics.is_some(),
             success: self.success.unwrap_or_default(),
-            metrics: self.metrics.unwrap_or_else(|| {
-                vec![
-                    Metric::TrackErr,
-                    Metric::MassErr,
-                    Metric::RefTrackErr,
-                    Metric::Wall,
-                ]
-            }),
+            metrics: self.metrics.unwrap_or_else(default_metrics),
             variants,
             tables,
             source,

@@ -39,10 +39,17 @@ pub enum Metric {
     /// The learned value of a spec's param (`param NAME = ...`), in the spec's units as
     /// written (`eval.json`'s `params`).
     Param(String),
+    /// The largest relative L2 error against the spec's truth over fields and times.
+    WorstRelL2,
+    /// The largest absolute error against the spec's truth over fields, times and points.
+    WorstMaxAbsErr,
+    /// One field's largest relative L2 error against its truth over the times
+    /// (`rel_l2_FIELD`).
+    FieldRelL2(String),
 }
 
 /// Every fixed metric (a param's is named by the study), in the order tables list them.
-pub const ALL: [Metric; 10] = [
+pub const ALL: [Metric; 12] = [
     Metric::TrackErr,
     Metric::RmseFront,
     Metric::RmseRear,
@@ -53,7 +60,12 @@ pub const ALL: [Metric; 10] = [
     Metric::Wall,
     Metric::Rollbacks,
     Metric::TimeToSuccess,
+    Metric::WorstRelL2,
+    Metric::WorstMaxAbsErr,
 ];
+
+/// How a field's relative L2 metric is named: `rel_l2_u`.
+pub const FIELD_REL_L2_PREFIX: &str = "rel_l2_";
 
 impl Metric {
     /// The name in study files, tables and JSON.
@@ -70,6 +82,9 @@ impl Metric {
             Metric::Rollbacks => "rollbacks",
             Metric::TimeToSuccess => "time_to_success",
             Metric::Param(p) => return Cow::Owned(format!("{PARAM_PREFIX}{p}")),
+            Metric::WorstRelL2 => "worst_rel_l2",
+            Metric::WorstMaxAbsErr => "worst_max_abs_err",
+            Metric::FieldRelL2(f) => return Cow::Owned(format!("{FIELD_REL_L2_PREFIX}{f}")),
         })
     }
 
@@ -87,6 +102,9 @@ impl Metric {
             Metric::Rollbacks => "rollbacks",
             Metric::TimeToSuccess => "s to success",
             Metric::Param(p) => return Cow::Owned(p.clone()),
+            Metric::WorstRelL2 => "worst rel L2",
+            Metric::WorstMaxAbsErr => "worst max err",
+            Metric::FieldRelL2(f) => return Cow::Owned(format!("rel L2 {f}")),
         })
     }
 
@@ -94,6 +112,9 @@ impl Metric {
     pub fn from_name(name: &str) -> Option<Metric> {
         if let Some(p) = name.strip_prefix(PARAM_PREFIX).filter(|p| !p.is_empty()) {
             return Some(Metric::Param(p.to_string()));
+        }
+        if let Some(f) = (name.strip_prefix(FIELD_REL_L2_PREFIX)).filter(|f| !f.is_empty()) {
+            return Some(Metric::FieldRelL2(f.to_string()));
         }
         ALL.into_iter().find(|m| m.name() == name)
     }
@@ -121,6 +142,17 @@ impl Metric {
             // From `scores.csv` and the criterion: see `collect::time_to_success`.
             Metric::TimeToSuccess => return None,
             Metric::Param(p) => return eval.get("params")?.get(p)?.as_f64(),
+            Metric::WorstRelL2 => &["truth", "summary", "worst_rel_l2"],
+            Metric::WorstMaxAbsErr => &["truth", "summary", "worst_max_abs_err"],
+            Metric::FieldRelL2(f) => {
+                let rows = eval.get("truth")?.get("rows")?.as_array()?;
+                let of_field = rows
+                    .iter()
+                    .filter(|r| r.get("field").and_then(Value::as_str) == Some(f));
+                return of_field
+                    .filter_map(|r| r.get("rel_l2")?.as_f64())
+                    .reduce(f64::max);
+            }
             Metric::Rollbacks => {
                 let events = summary?.get("guard_events");
                 // Summaries from before the guard have no events: no rollbacks.

@@ -75,6 +75,12 @@ pub fn plan(study: Study, runs_dir: &Path, only: &[String]) -> Result<Plan, Swee
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
+    let mut study = study;
+    if !(study.success_given && study.metrics_given)
+        && let Ok((base, _, _)) = crate::load::load_with_base(&study.base, &base_dir, &[])
+    {
+        study.follow_evaluation(&base.evaluation);
+    }
     let mut identities: Vec<Option<String>> = vec![];
     let mut variants = vec![];
     for v in &study.variants {
