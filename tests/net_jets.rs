@@ -9,7 +9,13 @@ use talus::compile::{Activation, JetSet, JetSetError, NetConfig};
 use talus::exec::{Float, Net, NetError, Workspace};
 use talus::expr::Deriv;
 
-const ACTS: [Activation; 3] = [Activation::Tanh, Activation::Sin, Activation::Softplus];
+const ACTS: [Activation; 5] = [
+    Activation::Tanh,
+    Activation::Sin,
+    Activation::Softplus,
+    Activation::Swish,
+    Activation::Gelu,
+];
 
 /// 2 → 5 → 4 → 2 on the box [-1, 3] × [0.5, 2.5]: two hidden layers, so one hidden GEMM.
 fn config(act: Activation) -> NetConfig {

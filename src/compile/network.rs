@@ -17,6 +17,10 @@ pub enum Activation {
     Sin,
     /// ln(1 + e^z).
     Softplus,
+    /// z / (1 + e^-z) (swish, SiLU).
+    Swish,
+    /// z/2 · (1 + tanh(√(2/π) (z + 0.044715 z³))): GELU in its tanh form (JAX's default).
+    Gelu,
 }
 
 /// Shape and input box of an MLP `n_in → hidden… → n_out`.
@@ -63,6 +67,8 @@ pub fn net_config(m: &Model) -> NetConfig {
             SpecActivation::Tanh => Activation::Tanh,
             SpecActivation::Sin => Activation::Sin,
             SpecActivation::Softplus => Activation::Softplus,
+            SpecActivation::Swish => Activation::Swish,
+            SpecActivation::Gelu => Activation::Gelu,
         },
         input_lo: m.network.inputs.iter().map(|&c| m.coords[c].lo).collect(),
         input_hi: m.network.inputs.iter().map(|&c| m.coords[c].hi).collect(),

@@ -33,6 +33,8 @@ impl Activation {
             Activation::Tanh => Tanh::eval(z).0,
             Activation::Sin => Sin::eval(z).0,
             Activation::Softplus => Softplus::eval(z).0,
+            Activation::Swish => Swish::eval(z).0,
+            Activation::Gelu => Gelu::eval(z).0,
         }
     }
 }
@@ -92,6 +94,75 @@ impl<F: Float> Act<F> for Softplus {
     }
 }
 
+/// swish(z) = z s with s = 1/(1 + e^-z): σ' = s (1 + z (1 - s)), σ'' = p (2 + z (1 - 2s)) and
+/// σ''' = p ((1 - 2s)(3 + z (1 - 2s)) - 2 z p), where p = s (1 - s).
+struct Swish;
+impl<F: Float> Act<F> for Swish {
+    #[inline(always)]
+    fn eval(z: F) -> (F, F, F) {
+        let (one, two) = (<F as Float>::one(), F::from_f64(2.0));
+        let s = one / (one + (-z).exp_fast());
+        let p = s * (one - s);
+        (z * s, s * (one + z * (one - s)), p * (two + z * (one - two * s)))
+    }
+    #[inline(always)]
+    fn derivs(z: F, _a: F) -> (F, F, F) {
+        let (one, two) = (<F as Float>::one(), F::from_f64(2.0));
+        let s = one / (one + (-z).exp_fast());
+        let p = s * (one - s);
+        let m = one - two * s;
+        let d1 = s * (one + z * (one - s));
+        let d2 = p * (two + z * m);
+        let d3 = p * (m * (F::from_f64(3.0) + z * m) - two * z * p);
+        (d1, d2, d3)
+    }
+}
+
+/// GELU in its tanh form: σ = z (1 + t) / 2 with t = tanh(v), v = c (z + k z³), c = √(2/π),
+/// k = 0.044715. With T1 = (1 - t²) v', T2 = (1 - t²)(v'' - 2 t v'²) and
+/// T3 = (1 - t²)(v''' - 6 t v' v'' + (6t² - 2) v'³) the derivatives of t:
+/// σ' = (1 + t)/2 + z T1 / 2, σ'' = T1 + z T2 / 2, σ''' = 3 T2 / 2 + z T3 / 2.
+struct Gelu;
+impl Gelu {
+    const C: f64 = 0.797_884_560_802_865_4; // √(2/π)
+    const K: f64 = 0.044_715;
+
+    /// (t, T1, T2, T3) at z.
+    #[inline(always)]
+    fn tanh_jets<F: Float>(z: F) -> (F, F, F, F) {
+        let (one, two) = (<F as Float>::one(), F::from_f64(2.0));
+        let (c, ck) = (F::from_f64(Self::C), F::from_f64(Self::C * Self::K));
+        let z2 = z * z;
+        let t = (c * z + ck * z2 * z).tanh_fast();
+        let (v1, v2, v3) = (c + F::from_f64(3.0) * ck * z2, F::from_f64(6.0) * ck * z, F::from_f64(6.0) * ck);
+        let sech2 = one - t * t;
+        let t1 = sech2 * v1;
+        let t2 = sech2 * (v2 - two * t * v1 * v1);
+        let t3 = sech2
+            * (v3 - F::from_f64(6.0) * t * v1 * v2 + (F::from_f64(6.0) * t * t - two) * v1 * v1 * v1);
+        (t, t1, t2, t3)
+    }
+}
+impl<F: Float> Act<F> for Gelu {
+    #[inline(always)]
+    fn eval(z: F) -> (F, F, F) {
+        let half = F::from_f64(0.5);
+        let (t, t1, t2, _) = Gelu::tanh_jets(z);
+        let one = <F as Float>::one();
+        (half * z * (one + t), half * (one + t) + half * z * t1, t1 + half * z * t2)
+    }
+    #[inline(always)]
+    fn derivs(z: F, _a: F) -> (F, F, F) {
+        let half = F::from_f64(0.5);
+        let (t, t1, t2, t3) = Gelu::tanh_jets(z);
+        let one = <F as Float>::one();
+        let d1 = half * (one + t) + half * z * t1;
+        let d2 = t1 + half * z * t2;
+        let d3 = F::from_f64(1.5) * t2 + half * z * t3;
+        (d1, d2, d3)
+    }
+}
+
 /// Forward through the activation for one chunk: writes the activation jets of z + bias
 /// (bias on the value rows) to `a`. If the adjoint needs z ([`Activation::needs_z`]), the
 /// bias is also added into `z`'s value rows, so `z` holds the full pre-activation jets.
@@ -132,6 +203,8 @@ pub(crate) fn forward_chunk<F: Float>(
         Activation::Tanh => go!(Tanh),
         Activation::Sin => go!(Sin),
         Activation::Softplus => go!(Softplus),
+        Activation::Swish => go!(Swish),
+        Activation::Gelu => go!(Gelu),
     }
 }
 
@@ -175,6 +248,8 @@ pub(crate) fn backward_chunk<F: Float>(
         }),
         Activation::Sin => go!(Sin),
         Activation::Softplus => go!(Softplus),
+        Activation::Swish => go!(Swish),
+        Activation::Gelu => go!(Gelu),
     }
     run_best(FlushNegligible { x: g });
 }
@@ -522,3 +597,52 @@ fused_tanh_backward!(bwd0);
 fused_tanh_backward!(bwd1, a1 g1);
 fused_tanh_backward!(bwd2, a1 g1, a2 g2);
 fused_tanh_backward!(bwd3, a1 g1, a2 g2, a3 g3);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// (σ, σ', σ'') of `eval` and (σ', σ'', σ''') of `derivs` against central finite
+    /// differences of σ, σ' and σ'' in f64, for every activation.
+    fn check<A: Act<f64>>(name: &str) {
+        let h = 1e-4;
+        for &z in &[-4.0, -1.7, -0.3, 0.0, 0.2, 0.9, 2.5, 5.0] {
+            let (a, d1, d2) = A::eval(z);
+            let (e1, e2, e3) = A::derivs(z, a);
+            let fd = |f: &dyn Fn(f64) -> f64| (f(z + h) - f(z - h)) / (2.0 * h);
+            let want = [
+                ("σ'", d1, fd(&|y| A::eval(y).0)),
+                ("σ''", d2, fd(&|y| A::eval(y).1)),
+                ("σ''' ", e3, fd(&|y| A::eval(y).2)),
+            ];
+            for (what, got, want) in want {
+                assert!(
+                    (got - want).abs() <= 1e-6 * want.abs().max(1.0),
+                    "{name} {what} at {z}: {got} against {want}"
+                );
+            }
+            assert!((e1 - d1).abs() <= 1e-14 * d1.abs().max(1.0), "{name} σ' at {z}");
+            assert!((e2 - d2).abs() <= 1e-14 * d2.abs().max(1.0), "{name} σ'' at {z}");
+        }
+    }
+
+    #[test]
+    fn every_activation_s_derivatives_match_finite_differences() {
+        check::<Tanh>("tanh");
+        check::<Sin>("sin");
+        check::<Softplus>("softplus");
+        check::<Swish>("swish");
+        check::<Gelu>("gelu");
+    }
+
+    #[test]
+    fn swish_and_gelu_are_what_they_say() {
+        for &z in &[-3.0f64, -0.5, 0.0, 1.0, 4.0] {
+            let swish = z / (1.0 + (-z).exp());
+            assert!((Activation::Swish.eval(z) - swish).abs() < 1e-12);
+            let c = (2.0 / std::f64::consts::PI).sqrt();
+            let gelu = 0.5 * z * (1.0 + (c * (z + 0.044715 * z * z * z)).tanh());
+            assert!((Activation::Gelu.eval(z) - gelu).abs() < 1e-12);
+        }
+    }
+}

@@ -26,6 +26,10 @@ pub enum Activation {
     Sin,
     /// softplus (β = 1)
     Softplus,
+    /// swish (SiLU): z · sigmoid(z)
+    Swish,
+    /// GELU in its tanh form: z/2 · (1 + tanh(√(2/π) (z + 0.044715 z³)))
+    Gelu,
 }
 
 impl Activation {
@@ -35,6 +39,8 @@ impl Activation {
             Activation::Tanh => "tanh",
             Activation::Sin => "sin",
             Activation::Softplus => "softplus",
+            Activation::Swish => "swish",
+            Activation::Gelu => "gelu",
         }
     }
 }

@@ -13,7 +13,7 @@ const MLP: Block = Block::new(
     "mlp",
     &[
         Key::new("hidden", Kind::Counts("a layer width")),
-        Key::new("activation", Kind::Word(&["tanh", "sin", "softplus"])).keep(),
+        Key::new("activation", Kind::Word(&["tanh", "sin", "softplus", "swish", "gelu"])).keep(),
         Key::new("init", Kind::Word(&["xavier"])).keep(),
     ],
     Positional::Error(
@@ -165,6 +165,8 @@ impl<'a> Checker<'a> {
         let activation = match s.word("activation") {
             Some("sin") => Activation::Sin,
             Some("softplus") => Activation::Softplus,
+            Some("swish") => Activation::Swish,
+            Some("gelu") => Activation::Gelu,
             _ => Activation::Tanh,
         };
         let Some(hidden) = s.counts("hidden") else {
