@@ -103,7 +103,11 @@ impl<F: Float> Act<F> for Swish {
         let (one, two) = (<F as Float>::one(), F::from_f64(2.0));
         let s = one / (one + (-z).exp_fast());
         let p = s * (one - s);
-        (z * s, s * (one + z * (one - s)), p * (two + z * (one - two * s)))
+        (
+            z * s,
+            s * (one + z * (one - s)),
+            p * (two + z * (one - two * s)),
+        )
     }
     #[inline(always)]
     fn derivs(z: F, _a: F) -> (F, F, F) {
@@ -134,12 +138,17 @@ impl Gelu {
         let (c, ck) = (F::from_f64(Self::C), F::from_f64(Self::C * Self::K));
         let z2 = z * z;
         let t = (c * z + ck * z2 * z).tanh_fast();
-        let (v1, v2, v3) = (c + F::from_f64(3.0) * ck * z2, F::from_f64(6.0) * ck * z, F::from_f64(6.0) * ck);
+        let (v1, v2, v3) = (
+            c + F::from_f64(3.0) * ck * z2,
+            F::from_f64(6.0) * ck * z,
+            F::from_f64(6.0) * ck,
+        );
         let sech2 = one - t * t;
         let t1 = sech2 * v1;
         let t2 = sech2 * (v2 - two * t * v1 * v1);
         let t3 = sech2
-            * (v3 - F::from_f64(6.0) * t * v1 * v2 + (F::from_f64(6.0) * t * t - two) * v1 * v1 * v1);
+            * (v3 - F::from_f64(6.0) * t * v1 * v2
+                + (F::from_f64(6.0) * t * t - two) * v1 * v1 * v1);
         (t, t1, t2, t3)
     }
 }
@@ -149,7 +158,11 @@ impl<F: Float> Act<F> for Gelu {
         let half = F::from_f64(0.5);
         let (t, t1, t2, _) = Gelu::tanh_jets(z);
         let one = <F as Float>::one();
-        (half * z * (one + t), half * (one + t) + half * z * t1, t1 + half * z * t2)
+        (
+            half * z * (one + t),
+            half * (one + t) + half * z * t1,
+            t1 + half * z * t2,
+        )
     }
     #[inline(always)]
     fn derivs(z: F, _a: F) -> (F, F, F) {
@@ -621,8 +634,14 @@ mod tests {
                     "{name} {what} at {z}: {got} against {want}"
                 );
             }
-            assert!((e1 - d1).abs() <= 1e-14 * d1.abs().max(1.0), "{name} σ' at {z}");
-            assert!((e2 - d2).abs() <= 1e-14 * d2.abs().max(1.0), "{name} σ'' at {z}");
+            assert!(
+                (e1 - d1).abs() <= 1e-14 * d1.abs().max(1.0),
+                "{name} σ' at {z}"
+            );
+            assert!(
+                (e2 - d2).abs() <= 1e-14 * d2.abs().max(1.0),
+                "{name} σ'' at {z}"
+            );
         }
     }
 

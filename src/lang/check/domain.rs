@@ -13,7 +13,11 @@ const MLP: Block = Block::new(
     "mlp",
     &[
         Key::new("hidden", Kind::Counts("a layer width")),
-        Key::new("activation", Kind::Word(&["tanh", "sin", "softplus", "swish", "gelu"])).keep(),
+        Key::new(
+            "activation",
+            Kind::Word(&["tanh", "sin", "softplus", "swish", "gelu"]),
+        )
+        .keep(),
         Key::new("init", Kind::Word(&["xavier"])).keep(),
     ],
     Positional::Error(
