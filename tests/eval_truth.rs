@@ -100,3 +100,27 @@ fn nothing_to_score_is_a_clear_error() {
     assert!(err.contains("nothing to score"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Two space coordinates: heat in a square (specs/examples/heat2d.pinn). Over seeds 0-2 at
+/// the spec's budget (2,000 Adam steps, ~3 s each on one thread) the worst relative L2 error
+/// measured 0.023-0.048; the test asserts 0.1 for seed 0. `talus eval` draws three heat maps
+/// per snapshot time over the plane (network, exact, error); their rows and columns are
+/// checked in `evaluate::figures`' unit test.
+#[test]
+fn a_two_space_field_is_scored_and_drawn_as_maps_per_time() {
+    let dir = common::train("specs/examples/heat2d.pinn", "heat2d", 0, &[]);
+    let e = talus::evaluate::evaluate(&dir).unwrap();
+    let truth = e.report.truth.as_ref().expect("a truth report");
+    let worst = truth.summary.ok().unwrap().worst_rel_l2.unwrap();
+    assert!(worst <= 0.1, "worst relative L2 {worst}");
+    for t in ["0", "0.5"] {
+        for kind in ["network", "exact", "error"] {
+            for ext in ["png", "svg"] {
+                let f = dir.join(format!("truth_u_t{t}_{kind}.{ext}"));
+                assert!(f.is_file(), "{} missing", f.display());
+                assert!(e.files.contains(&f), "{} not listed", f.display());
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

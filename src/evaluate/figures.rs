@@ -2,6 +2,7 @@
 //! the height field over the curved bed, the loss terms against step, and each field against
 //! its exact solution.
 
+use crate::expr::print::fmt_num;
 use std::path::{Path, PathBuf};
 
 use super::{EvalError, EvalGrid};
@@ -186,6 +187,11 @@ pub(super) fn truth(
 ) -> Result<Vec<PathBuf>, EvalError> {
     let m = &run.model;
     let space: Vec<usize> = (0..m.coords.len()).filter(|&c| Some(c) != m.time).collect();
+    if let [cx, cy] = space[..]
+        && !m.evaluation.truth.is_empty()
+    {
+        return plane_maps(dir, run, (cx, cy));
+    }
     let [c] = space[..] else {
         return Ok(vec![]);
     };
@@ -279,6 +285,64 @@ fn profiles(
     Ok(out)
 }
 
+/// Points per space coordinate of a two-space field's heat maps.
+const PLANE_MAP_SIZE: usize = 101;
+
+/// For a spec in two space coordinates, three heat maps per exact-truth field and time (each
+/// snapshot time, or six, or once when steady) over the plane: the network's field, the
+/// exact one and their distance (`truth_<field>[_t<time>]_network`, `_exact`, `_error`).
+fn plane_maps(
+    dir: &Path,
+    run: &crate::trained::TrainedRun,
+    (cx, cy): (usize, usize),
+) -> Result<Vec<PathBuf>, EvalError> {
+    let m = &run.model;
+    let n = PLANE_MAP_SIZE;
+    let x = crate::analysis::uniform_grid(m.coords[cx].lo, m.coords[cx].hi, n);
+    let y = crate::analysis::uniform_grid(m.coords[cy].lo, m.coords[cy].hi, n);
+    let values = super::scores::truth_values_at(run, n, &super::scores::truth_times(m))?;
+    let mut out = vec![];
+    for (field, t, predicted, exact) in &values {
+        let at = t.map_or(String::new(), |t| format!("_t{}", fmt_num(t)));
+        let when = t.map_or(String::new(), |t| {
+            format!(
+                " at {} = {}",
+                m.coords[m.time.expect("timed")].name,
+                fmt_num(t)
+            )
+        });
+        let error: Vec<f64> = predicted
+            .iter()
+            .zip(exact)
+            .map(|(p, e)| (p - e).abs())
+            .collect();
+        for (kind, title, v) in [
+            ("network", format!("network {field}{when}"), predicted),
+            ("exact", format!("exact {field}{when}"), exact),
+            ("error", format!("|{field} - exact {field}|{when}"), &error),
+        ] {
+            let map = HeatMap {
+                x_name: m.coords[cx].name.clone(),
+                x: x.clone(),
+                t_name: m.coords[cy].name.clone(),
+                t: y.clone(),
+                values: plane_rows(v, n),
+            };
+            let stem = dir.join(format!("truth_{field}{at}_{kind}"));
+            out.extend(files(plot_heat_map(&stem, &Figure::new(title), &map)?));
+        }
+    }
+    Ok(out)
+}
+
+/// Values on an n × n tensor grid of (x, y) as heat-map rows, `rows[iy][ix]`: the grid runs
+/// its last coordinate (y) fastest, so value k is at (x[k / n], y[k % n]).
+fn plane_rows(v: &[f64], n: usize) -> Vec<Vec<f64>> {
+    (0..n)
+        .map(|iy| (0..n).map(|ix| v[ix * n + iy]).collect())
+        .collect()
+}
+
 /// For a spec in one space coordinate and time, two heat maps per truth field over the whole
 /// domain: the network's field (`truth_<field>_map`) and its distance from the exact solution
 /// (`truth_<field>_error`).
@@ -328,4 +392,21 @@ fn truth_maps(
         )?));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    /// A heat map's row is one y and its column one x, whatever the grid's order.
+    #[test]
+    fn plane_rows_put_y_up_and_x_across() {
+        let (x, y) = (vec![0.0, 1.0, 2.0], vec![10.0, 20.0, 30.0]);
+        let grid = crate::analysis::tensor_grid(&[x.clone(), y.clone()]);
+        let v: Vec<f64> = grid[0].iter().zip(&grid[1]).map(|(a, b)| a + b).collect();
+        let rows = super::plane_rows(&v, 3);
+        for (iy, row) in rows.iter().enumerate() {
+            for (ix, &value) in row.iter().enumerate() {
+                assert_eq!(value, x[ix] + y[iy]);
+            }
+        }
+    }
 }

@@ -138,9 +138,14 @@ pub(super) fn truth(run: &TrainedRun) -> Result<TruthMetrics, EvalError> {
 pub(super) type TruthValues<'m> = Vec<(&'m str, Option<f64>, Vec<f64>, Vec<f64>)>;
 
 pub(super) fn truth_values(run: &TrainedRun, samples: usize) -> Result<TruthValues<'_>, EvalError> {
-    let m = &run.model;
+    truth_values_at(run, samples, &truth_times(&run.model))
+}
+
+/// The times a truth is scored at: the snapshot times, else six over the time domain, or
+/// once (`None`) for a steady problem.
+pub(super) fn truth_times(m: &Model) -> Vec<Option<f64>> {
     let ev = &m.evaluation;
-    let times: Vec<Option<f64>> = match m.time {
+    match m.time {
         None => vec![None],
         Some(_) if !ev.snapshots.is_empty() => ev.snapshots.iter().map(|&t| Some(t)).collect(),
         Some(tc) => {
@@ -150,8 +155,7 @@ pub(super) fn truth_values(run: &TrainedRun, samples: usize) -> Result<TruthValu
                 .map(|i| Some(lo + (hi - lo) * i as f64 / last))
                 .collect()
         }
-    };
-    truth_values_at(run, samples, &times)
+    }
 }
 
 /// [`truth_values`] at the given times.

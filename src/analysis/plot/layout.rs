@@ -146,8 +146,14 @@ pub(super) fn render<T: Draw>(
     body: &T,
 ) -> Result<FigureFiles, AnalysisError> {
     register_font()?;
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
+    // Appended, not `with_extension`: a stem may hold a dot (`truth_u_t0.5_error`).
+    let with = |ext: &str| {
+        let mut name = stem.as_os_str().to_owned();
+        name.push(".");
+        name.push(ext);
+        std::path::PathBuf::from(name)
+    };
+    let (png, svg) = (with("png"), with("svg"));
     let size = (figure.width, figure.height);
     let fail = |path: &Path, e: String| AnalysisError::PlotBackend {
         path: path.display().to_string(),
