@@ -139,12 +139,29 @@ fn depth_profile_figure() {
         snapshots,
         wet_threshold: 1e-3,
         depth_scale: 2.5,
+        reference: vec![],
     };
     let fig = Figure::new("Depth h(x, t) over the curved bed")
         .with_caption("synthetic caps; depth drawn normal to the bed, exaggerated 2.5 times");
     let dir = out_dir("profiles");
     let files = plot_depth_profiles(&dir.join("profiles"), &fig, &data).unwrap();
     check_files(&files, 1200, 800);
+    // With a second (solver's) profile per time, dashed; a count that does not match the
+    // snapshots is refused.
+    let shifted: Vec<Option<Vec<f64>>> = (data.snapshots.iter())
+        .map(|s| Some(s.h.iter().map(|h| 0.9 * h).collect()))
+        .collect();
+    let with = DepthProfiles {
+        reference: shifted.clone(),
+        ..data.clone()
+    };
+    let files = plot_depth_profiles(&dir.join("profiles_ref"), &fig, &with).unwrap();
+    check_files(&files, 1200, 800);
+    let short = DepthProfiles {
+        reference: shifted[1..].to_vec(),
+        ..data.clone()
+    };
+    assert!(plot_depth_profiles(&dir.join("profiles_bad"), &fig, &short).is_err());
     clean(dir);
 }
 

@@ -78,7 +78,12 @@ pub(super) fn edges(
 
 /// The heights figure: h at the snapshot times drawn over the bed of the reference solver's
 /// bed angle.
-pub(super) fn heights(dir: &Path, grid: &EvalGrid, label: &str) -> Result<Vec<PathBuf>, EvalError> {
+pub(super) fn heights(
+    dir: &Path,
+    grid: &EvalGrid,
+    label: &str,
+    reference: Option<&crate::fv::Solution>,
+) -> Result<Vec<PathBuf>, EvalError> {
     let m = grid.model();
     let r = crate::fv::from_spec::reference(m)?;
     let zeta: Vec<f64> = match r.bed_angle() {
@@ -108,19 +113,46 @@ pub(super) fn heights(dir: &Path, grid: &EvalGrid, label: &str) -> Result<Vec<Pa
         .map(|&t| Ok(Snapshot { t, h: grid.h(t)? }))
         .collect::<Result<_, EvalError>>()?;
     let fig = Figure::new("PINN height h(x, t) over the bed").with_caption(label);
+    let solver = |t: f64| {
+        let snap = reference?.snapshot_at(t)?;
+        Some(grid.xs.iter().map(|&x| snap.depth_at(x)).collect())
+    };
     let data = DepthProfiles {
+        depth_scale: depth_scale(&grid.xs, &zeta, &snapshots, grid.threshold),
+        reference: (reference.is_some())
+            .then(|| snapshots.iter().map(|s| solver(s.t)).collect())
+            .unwrap_or_default(),
         x: grid.xs.clone(),
         zeta,
         snapshots,
         wet_threshold: grid.threshold,
-        // h ≤ 1 on a bed 20 long: exaggerated three times (the legend says so) to be visible.
-        depth_scale: 3.0,
     };
     Ok(files(plot_depth_profiles(
         &dir.join("heights"),
         &fig,
         &data,
     )?))
+}
+
+/// How much the heights figure exaggerates depths: three times (h ≤ 1 on a bed 20 long is
+/// thin), but never so much that depths drawn normal to a curving bed would cross (at most
+/// half the radius of curvature 1/|ζ'| at every wet point), and never below true size. A flat
+/// bed is drawn true: the figure then stretches its height axis instead.
+fn depth_scale(xs: &[f64], zeta: &[f64], snapshots: &[Snapshot], threshold: f64) -> f64 {
+    if zeta.iter().all(|&z| z == 0.0) {
+        return 1.0;
+    }
+    let mut scale: f64 = 3.0;
+    for i in 1..xs.len().saturating_sub(1) {
+        let curvature = ((zeta[i + 1] - zeta[i - 1]) / (xs[i + 1] - xs[i - 1])).abs();
+        let deepest = (snapshots.iter().map(|s| s.h[i]))
+            .filter(|h| h.is_finite() && *h > threshold)
+            .fold(0.0, f64::max);
+        if curvature > 0.0 && deepest > 0.0 {
+            scale = scale.min(0.5 / (curvature * deepest));
+        }
+    }
+    scale.max(1.0)
 }
 
 /// The losses figure, from the run's history.csv: each loss term of the spec and the total
@@ -396,6 +428,34 @@ fn truth_maps(
 
 #[cfg(test)]
 mod tests {
+    use crate::analysis::Snapshot;
+
+    /// Three times on a gently curving bed, less where depths normal to a tight bend would
+    /// cross (half the radius of curvature over the depth), never below 1, and 1 on a flat
+    /// bed.
+    #[test]
+    fn depths_are_exaggerated_only_as_far_as_the_bed_allows() {
+        let xs: Vec<f64> = (0..=100).map(|i| i as f64 * 0.1).collect();
+        let pile = |depth: f64| Snapshot {
+            t: 0.0,
+            h: xs
+                .iter()
+                .map(|&x| if x < 5.0 { depth } else { 0.0 })
+                .collect(),
+        };
+        let gentle: Vec<f64> = xs.iter().map(|&x| 0.5 - 0.01 * x).collect();
+        assert_eq!(super::depth_scale(&xs, &gentle, &[pile(1.0)], 1e-3), 3.0);
+        // ζ' = -0.5: radius 2, so a unit depth may be drawn at most once (2 / 2 / 1).
+        let tight: Vec<f64> = xs.iter().map(|&x| 0.8 - 0.5 * x).collect();
+        let s = super::depth_scale(&xs, &tight, &[pile(0.4)], 1e-3);
+        assert!((s - 2.5).abs() < 1e-9, "{s}");
+        assert_eq!(super::depth_scale(&xs, &tight, &[pile(1.0)], 1e-3), 1.0);
+        assert_eq!(
+            super::depth_scale(&xs, &vec![0.0; xs.len()], &[pile(1.0)], 1e-3),
+            1.0
+        );
+    }
+
     /// A heat map's row is one y and its column one x, whatever the grid's order.
     #[test]
     fn plane_rows_put_y_up_and_x_across() {

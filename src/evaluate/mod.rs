@@ -131,7 +131,7 @@ fn edges_and_mass(
     };
     let mut files = figures::edges(dir, &grid, label, training, holdout)?;
     if m.evaluation.reference.is_some() {
-        files.extend(figures::heights(dir, &grid, label)?);
+        files.extend(figures::heights(dir, &grid, label, reference.as_ref())?);
     }
     Ok(files)
 }

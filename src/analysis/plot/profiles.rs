@@ -33,8 +33,11 @@ pub struct DepthProfiles {
     /// Depth at or below which a point counts as dry and is not drawn.
     pub wet_threshold: f64,
     /// Drawn depth = `depth_scale · h`: 1 keeps true proportions; a thin late-time flow may
-    /// need a few-fold exaggeration to be seen, which the legend then states.
+    /// need a few-fold exaggeration to be seen, which the caption then states.
     pub depth_scale: f64,
+    /// A second profile per snapshot (the reference solver's), drawn dashed in the same
+    /// colour; empty for none, else one entry per snapshot (`None` where it has none).
+    pub reference: Vec<Option<Vec<f64>>>,
 }
 
 /// Figure (b): h(x, t) drawn normal to the curved bed, one colour per time.
@@ -60,44 +63,57 @@ pub fn plot_depth_profiles(
             ),
         });
     }
+    for r in data.reference.iter().flatten() {
+        check_len("reference depth samples", data.x.len(), r.len())?;
+    }
+    if !data.reference.is_empty() {
+        check_len(
+            "reference profiles",
+            data.snapshots.len(),
+            data.reference.len(),
+        )?;
+    }
     let (bx, bz) = bed_curve(&data.x, &data.zeta);
-    let surfaces: Vec<Vec<Polyline>> = data
-        .snapshots
-        .iter()
-        .map(|s| {
-            wet_runs(&s.h, data.wet_threshold)
-                .into_iter()
-                .map(|run| {
-                    run.map(|i| {
-                        let (sn, cs) = data.zeta[i].sin_cos();
-                        let h = data.depth_scale * s.h[i];
-                        (bx[i] + h * sn, bz[i] + h * cs)
-                    })
-                    .collect()
+    let surface = |h: &[f64]| -> Vec<Polyline> {
+        wet_runs(h, data.wet_threshold)
+            .into_iter()
+            .map(|run| {
+                run.map(|i| {
+                    let (sn, cs) = data.zeta[i].sin_cos();
+                    let d = data.depth_scale * h[i];
+                    (bx[i] + d * sn, bz[i] + d * cs)
                 })
                 .collect()
-        })
+            })
+            .collect()
+    };
+    let surfaces: Vec<Vec<Polyline>> = data.snapshots.iter().map(|s| surface(&s.h)).collect();
+    let references: Vec<Vec<Polyline>> = (data.reference.iter())
+        .map(|r| r.as_deref().map(&surface).unwrap_or_default())
         .collect();
-    let all_x: Vec<f64> = bx
-        .iter()
-        .copied()
-        .chain(surfaces.iter().flatten().flatten().map(|p| p.0))
-        .collect();
-    let all_z: Vec<f64> = bz
-        .iter()
-        .copied()
-        .chain(surfaces.iter().flatten().flatten().map(|p| p.1))
-        .collect();
+    let drawn = || surfaces.iter().chain(&references).flatten().flatten();
+    let all_x: Vec<f64> = bx.iter().copied().chain(drawn().map(|p| p.0)).collect();
+    let all_z: Vec<f64> = bz.iter().copied().chain(drawn().map(|p| p.1)).collect();
     let x_range = padded_range(&all_x, 0.02).ok_or_else(|| no_data("depth profiles"))?;
     let z_range = padded_range(&all_z, 0.04).ok_or_else(|| no_data("depth profiles"))?;
     let bed: Vec<(f64, f64)> = bx.into_iter().zip(bz).collect();
+    // The exaggeration is said under the title, not as a legend entry without a line.
+    let mut figure = figure.clone();
+    if data.depth_scale != 1.0 {
+        let note = format!("depths drawn × {}", trim_number(data.depth_scale));
+        figure.caption = Some(match figure.caption.take() {
+            Some(c) => format!("{c}; {note}"),
+            None => note,
+        });
+    }
     render(
         stem,
-        figure,
+        &figure,
         &Profiles {
             data,
             bed,
             surfaces,
+            references,
             x_range,
             z_range,
         },
@@ -128,6 +144,7 @@ struct Profiles<'a> {
     data: &'a DepthProfiles,
     bed: Vec<(f64, f64)>,
     surfaces: Vec<Vec<Polyline>>,
+    references: Vec<Vec<Polyline>>,
     x_range: Range<f64>,
     z_range: Range<f64>,
 }
@@ -148,11 +165,21 @@ impl Draw for Profiles<'_> {
                 dashed: false,
             },
         }];
-        if self.data.depth_scale != 1.0 {
-            v.push(LegendEntry {
-                label: format!("depth × {}", trim_number(self.data.depth_scale)),
-                glyph: Glyph::Blank,
-            });
+        if self.data.reference.iter().any(Option::is_some) {
+            let lines = [
+                ("PINN", RGBColor(90, 90, 90), 2.5, false),
+                ("solver", RGBColor(90, 90, 90), 1.5, true),
+            ];
+            for (label, color, width, dashed) in lines {
+                v.push(LegendEntry {
+                    label: label.into(),
+                    glyph: Glyph::Line {
+                        color,
+                        width,
+                        dashed,
+                    },
+                });
+            }
         }
         for (i, s) in self.data.snapshots.iter().enumerate() {
             v.push(LegendEntry {
@@ -184,8 +211,11 @@ impl Draw for Profiles<'_> {
             let c = 0.5 * (r.start + r.end);
             *r = c - 0.5 * per_px * px..c + 0.5 * per_px * px;
         };
-        widen(&mut xr, pw);
-        widen(&mut zr, ph);
+        // A flat bed has no normal to keep: its axes span the data (the domain, the depths).
+        if self.data.zeta.iter().any(|&z| z != 0.0) {
+            widen(&mut xr, pw);
+            widen(&mut zr, ph);
+        }
 
         let mut chart = ChartBuilder::on(area)
             .margin(m)
@@ -204,6 +234,14 @@ impl Draw for Profiles<'_> {
         for (i, runs) in self.surfaces.iter().enumerate() {
             for run in strokes(runs.iter().cloned(), |p| chart.backend_coord(p)) {
                 chart.draw_series(LineSeries::new(run, self.color(i).stroke_width(k.px(2.5))))?;
+            }
+        }
+        // Thin, in the time's colour, over the PINN's lines: where the two agree the dashes
+        // vanish into the line, where they differ both show and the colour says the time.
+        for (i, runs) in self.references.iter().enumerate() {
+            for run in strokes(runs.iter().cloned(), |p| chart.backend_coord(p)) {
+                let style = self.color(i).stroke_width(k.px(1.5));
+                chart.draw_series(DashedLineSeries::new(run, k.px(6.0), k.px(5.0), style))?;
             }
         }
         for bed in strokes([self.bed.clone()], |p| chart.backend_coord(p)) {
