@@ -236,6 +236,7 @@ cases! {
     window_in_equation => [(3, 37, "`window` cannot appear in an equation")],
     window_in_steady => [(4, 35, "`window` needs a time coordinate")],
     truth_csv_unknown_field => [(6, 17, "truth column `v` is not a field of the spec")],
+    truth_csv_missing => [(6, 17, "cannot read the truth table: no_such_truth.csv does not exist")],
     truth_csv_no_time => [(6, 17, "truth_no_time.csv has no column `t`")],
     truth_csv_outside => [(6, 17, "truth_outside.csv:3: x = 2 is outside the domain's [0, 1]")],
     bed_in_degree_numbers => [(10, 43, "bed_angle `zeta` is 29.975 at x = 0.05")],

@@ -12,7 +12,7 @@ use super::{Checker, Cx, Symbol, What};
 use crate::expr::print::fmt_num;
 use crate::lang::ast::{Name, Object, SValue, Span};
 use crate::lang::data::Table;
-use crate::lang::diag::{Diagnostic, suggest};
+use crate::lang::diag::{Diagnostic, ReadError, suggest};
 use crate::lang::model::{TruthColumn, TruthTable};
 
 /// `csv("path")`: the path is its one value.
@@ -72,7 +72,12 @@ impl Checker<'_> {
         let resolved = self.base_dir.join(path_text);
         // Messages name the file as written: the resolved path depends on the machine.
         let parsed = crate::lang::diag::read_text(&resolved)
-            .map_err(|e| e.describe(path_text))
+            .map_err(|e| match e {
+                ReadError::Io(io) if io.kind() == std::io::ErrorKind::NotFound => {
+                    format!("{path_text} does not exist")
+                }
+                e => e.describe(path_text),
+            })
             .and_then(|text| Table::parse(path_text, &text).map_err(|e| e.to_string()));
         let table = match parsed {
             Ok(t) => t,
