@@ -711,3 +711,18 @@ fn a_missing_data_file_is_an_error_where_a_term_reads_it() {
     assert!(out.starts_with("ok: "), "{out}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `check` says what the fields are scored against: a table of true values, or exact
+/// solutions.
+#[test]
+fn check_names_the_truth() {
+    let (code, out, err) = talus(&["check", "specs/examples/burgers.pinn"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("  truth      u from ../../data/burgers_reference.csv (205 rows)"),
+        "{out}"
+    );
+    let (code, out, err) = talus(&["check", "specs/examples/heat.pinn"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("  truth      exact: u = sin("), "{out}");
+}

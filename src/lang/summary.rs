@@ -12,6 +12,7 @@ pub fn summary(m: &Model) -> String {
     write_declarations(&mut out, m);
     write_losses(&mut out, m);
     write_datasets(&mut out, m);
+    write_truth(&mut out, m);
     write_schedule(&mut out, m);
     write_monitors(&mut out, m);
     if let Some(line) = guard_line(m) {
@@ -128,6 +129,32 @@ fn write_datasets(out: &mut String, m: &Model) {
             d.path_text,
             d.columns.join(", ")
         );
+    }
+}
+
+/// What the fields are scored against: exact solutions, or a table of true values.
+fn write_truth(out: &mut String, m: &Model) {
+    let ev = &m.evaluation;
+    if let Some(t) = &ev.truth_table {
+        let fields: Vec<&str> = t.fields.iter().map(|f| f.field.as_str()).collect();
+        let _ = writeln!(
+            out,
+            "  truth      {} from {} ({} rows)",
+            fields.join(", "),
+            t.path_text,
+            t.table.rows.len()
+        );
+    } else if !ev.truth.is_empty() {
+        let fields: Vec<String> = (ev.truth.iter())
+            .map(|t| {
+                format!(
+                    "{} = {}",
+                    t.field,
+                    crate::expr::print::plain(&m.graph, t.exact)
+                )
+            })
+            .collect();
+        let _ = writeln!(out, "  truth      exact: {}", fields.join("; "));
     }
 }
 
