@@ -175,6 +175,10 @@ fn handed_on_checks(model: &Model, program: Option<&Program>) -> Vec<Diagnostic>
     if !roles.is_empty() {
         return roles;
     }
+    let ranges = crate::fv::role_ranges::check(model);
+    if !ranges.is_empty() {
+        return ranges;
+    }
     let mut errors = crate::fv::model_check::check(model);
     errors.extend(program.and_then(|p| memory_check(model, p)));
     errors

@@ -198,10 +198,7 @@ const DEFAULT_CELLS: usize = 2200;
 /// decode). Whether the solver solves the spec's equations is [`super::model_check`]'s.
 pub fn check(m: &Model) -> Vec<Diagnostic> {
     match &m.evaluation.reference {
-        Some(call) => match decode(call, &m.param_values()) {
-            Ok(r) => super::role_ranges::check(m, call, &r),
-            Err(diags) => diags,
-        },
+        Some(call) => decode(call, &m.param_values()).err().unwrap_or_default(),
         None => vec![],
     }
 }

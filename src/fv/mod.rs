@@ -81,7 +81,7 @@ mod limiter;
 pub mod model_check;
 pub mod outputs;
 mod problem;
-mod role_ranges;
+pub mod role_ranges;
 mod solution;
 mod solver;
 pub mod twin;

@@ -3,7 +3,7 @@
 //! to the solver) or a negative initial height would otherwise pass `check` and `train`
 //! and fail only at `simulate` or `eval`.
 
-use super::from_spec::{Physics, Reference};
+use super::from_spec::{Physics, Reference, decode};
 use super::solution::Grid;
 use crate::expr::Id;
 use crate::expr::eval::{Point, PointEval};
@@ -41,9 +41,21 @@ impl Range {
     }
 }
 
-/// A diagnostic for each function role of `r` that leaves its range at one of the cell
-/// centres of the reference's grid (where the solver evaluates them).
-pub fn check(m: &Model, call: &SolverCall, r: &Reference) -> Vec<Diagnostic> {
+/// A diagnostic for each function role of the spec's reference that leaves its range at one
+/// of the cell centres of the reference's grid (where the solver evaluates them); none when
+/// there is no reference or its roles do not decode ([`super::from_spec::check`] reports
+/// those).
+pub fn check(m: &Model) -> Vec<Diagnostic> {
+    let Some(call) = &m.evaluation.reference else {
+        return vec![];
+    };
+    match decode(call, &m.param_values()) {
+        Ok(r) => check_reference(m, call, &r),
+        Err(_) => vec![],
+    }
+}
+
+fn check_reference(m: &Model, call: &SolverCall, r: &Reference) -> Vec<Diagnostic> {
     let Ok((space, _)) = m.space_time() else {
         return vec![]; // `model_check` reports a domain the solver does not fit
     };
