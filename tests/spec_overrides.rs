@@ -153,8 +153,14 @@ fn a_data_source_is_replaced_whole() {
         load(&[r#"obs=csv("../data/exp73_twin.csv", columns = [t, x_front, x_rear], key = [t])"#])
             .unwrap();
     assert!(m.losses.iter().any(|t| t.name == "data"));
-    let m = load(&[r#"obs=csv("other.csv", columns = [t, x_front, x_rear], key = [t])"#]).unwrap();
-    assert_eq!(m.datasets[0].path_text, "other.csv");
+    // A file that does not exist is refused where a term reads it, by its new name: the
+    // source was replaced.
+    let err =
+        load(&[r#"obs=csv("other.csv", columns = [t, x_front, x_rear], key = [t])"#]).unwrap_err();
+    assert!(
+        err.contains("data file other.csv of `obs` does not exist"),
+        "{err}"
+    );
     let err = load(&["obs=3"]).unwrap_err();
     assert!(err.contains("expected a data source for `obs`"), "{err}");
 }
