@@ -159,22 +159,22 @@ fn burgers_reference() -> String {
     out
 }
 
+/// The shipped file at `path` is `made` (written first with `TALUS_WRITE_DATA` set).
+fn shipped_file_is(path: &str, made: String) {
+    if std::env::var_os("TALUS_WRITE_DATA").is_some() {
+        std::fs::write(path, &made).unwrap();
+    }
+    assert_eq!(std::fs::read_to_string(path).unwrap(), made);
+}
+
 #[test]
 fn the_burgers_reference_file_is_what_its_generator_makes() {
-    let path = "data/burgers_reference.csv";
-    if std::env::var_os("TALUS_WRITE_DATA").is_some() {
-        std::fs::write(path, burgers_reference()).unwrap();
-    }
-    assert_eq!(std::fs::read_to_string(path).unwrap(), burgers_reference());
+    shipped_file_is("data/burgers_reference.csv", burgers_reference());
 }
 
 #[test]
 fn the_burgers_samples_file_is_what_its_generator_makes() {
-    let path = "data/burgers_samples.csv";
-    if std::env::var_os("TALUS_WRITE_DATA").is_some() {
-        std::fs::write(path, burgers_samples()).unwrap();
-    }
-    assert_eq!(std::fs::read_to_string(path).unwrap(), burgers_samples());
+    shipped_file_is("data/burgers_samples.csv", burgers_samples());
     // The samples tell the viscosity apart: at 3x the truth the solution is far from them.
     let far = cole_hopf_nu(0.15, 0.75, 0.15) - cole_hopf(0.15, 0.75);
     assert!(far.abs() > 0.1, "{far}");

@@ -167,14 +167,11 @@ fn print_summary(summary: &Summary, model: &crate::lang::Model) {
     for (name, v) in &summary.final_terms {
         println!("  {name:<8} {v:.4e}");
     }
-    for term in &model.losses {
+    for (k, term) in model.losses.iter().enumerate() {
         if !summary.untrained_at_end.contains(&term.name) {
             continue;
         }
-        let trained = model
-            .phases
-            .iter()
-            .any(|p| (p.losses.iter()).any(|&k| model.losses[k].name == term.name));
+        let trained = model.phases.iter().any(|p| p.losses.contains(&k));
         let why = if trained {
             "not trained by the last phase"
         } else {

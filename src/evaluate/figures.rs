@@ -216,6 +216,7 @@ fn files(f: FigureFiles) -> Vec<PathBuf> {
 pub(super) fn truth(
     dir: &Path,
     run: &crate::trained::TrainedRun,
+    table_values: Option<&super::scores::TruthValues>,
 ) -> Result<Vec<PathBuf>, EvalError> {
     let m = &run.model;
     let space: Vec<usize> = (0..m.coords.len()).filter(|&c| Some(c) != m.time).collect();
@@ -227,8 +228,8 @@ pub(super) fn truth(
     let [c] = space[..] else {
         return Ok(vec![]);
     };
-    if let Some(table) = &m.evaluation.truth_table {
-        return table_profiles(dir, run, table, c);
+    if let (Some(table), Some(values)) = (&m.evaluation.truth_table, table_values) {
+        return table_profiles(dir, m, table, values, c);
     }
     let values = super::scores::truth_values(run, TRUTH_PROFILE_POINTS)?;
     let x = crate::analysis::uniform_grid(m.coords[c].lo, m.coords[c].hi, TRUTH_PROFILE_POINTS);
@@ -247,12 +248,11 @@ pub(super) fn truth(
 /// on a grid); none otherwise: scattered rows make no profile.
 fn table_profiles(
     dir: &Path,
-    run: &crate::trained::TrainedRun,
+    m: &Model,
     table: &crate::lang::model::TruthTable,
+    values: &super::scores::TruthValues,
     c: usize,
 ) -> Result<Vec<PathBuf>, EvalError> {
-    let m = &run.model;
-    let values = super::scores::table_values(run, table)?;
     let col = table.coord_columns[c];
     let mut xs: Vec<Vec<f64>> = vec![];
     for t in values
@@ -275,7 +275,7 @@ fn table_profiles(
         return Ok(vec![]);
     }
     let fields: Vec<&str> = table.fields.iter().map(|f| f.field.as_str()).collect();
-    profiles(dir, &m.coords[c].name, &fields, &xs[0], &values, "true")
+    profiles(dir, &m.coords[c].name, &fields, &xs[0], values, "true")
 }
 
 /// `truth_<field>` for each field: the network's profile (solid) against `values`' truth

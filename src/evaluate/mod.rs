@@ -75,8 +75,12 @@ pub fn evaluate(dir: &Path) -> Result<Evaluation, EvalError> {
         files = edges_and_mass(dir, &run, synthetic, &mut report)?;
     }
     if m.evaluation.has_truth() {
-        report.truth = Some(scores::truth(&run)?);
-        files.extend(figures::truth(dir, &run)?);
+        // A table's rows are evaluated once, for the scores and the figure.
+        let table = (m.evaluation.truth_table.as_ref())
+            .map(|t| scores::table_values(&run, t))
+            .transpose()?;
+        report.truth = Some(scores::truth(&run, table.as_ref())?);
+        files.extend(figures::truth(dir, &run, table.as_ref())?);
     }
     files.extend(figures::losses(dir, m)?);
     let history =

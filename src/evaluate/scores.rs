@@ -114,10 +114,19 @@ const TRUTH_TIMES: usize = 6;
 /// Every field of the evaluate block's `truth` against its exact solution: on a tensor grid
 /// of `samples` points per space coordinate, at each snapshot time (or six times over the
 /// time domain; once for a steady problem).
-pub(super) fn truth(run: &TrainedRun) -> Result<TruthMetrics, EvalError> {
-    let values = match &run.model.evaluation.truth_table {
-        Some(table) => table_values(run, table)?,
-        None => truth_values(run, run.model.evaluation.samples)?,
+/// A truth table's values are the ones `table`, computed once for the scores and the
+/// figures ([`table_values`]).
+pub(super) fn truth(
+    run: &TrainedRun,
+    table: Option<&TruthValues>,
+) -> Result<TruthMetrics, EvalError> {
+    let sampled;
+    let values = match table {
+        Some(v) => v,
+        None => {
+            sampled = truth_values(run, run.model.evaluation.samples)?;
+            &sampled
+        }
     };
     let samples: Vec<TruthSample> = values
         .iter()

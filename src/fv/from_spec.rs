@@ -402,7 +402,8 @@ fn count_problem(
     })
 }
 
-fn profile(m: &Model, id: Id, arg: u32) -> Profile {
+/// The spec's function `id` of the placeholder input `arg`, as the solver evaluates it.
+pub(super) fn profile(m: &Model, id: Id, arg: u32) -> Profile {
     let eval =
         PointEval::new(&m.graph, &[id]).expect("reference roles are coordinate-free functions");
     let n_inputs = m.graph.input_names.len();

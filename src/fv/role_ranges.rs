@@ -3,10 +3,8 @@
 //! to the solver) or a negative initial height would otherwise pass `check` and `train`
 //! and fail only at `simulate` or `eval`.
 
-use super::from_spec::{Physics, Reference, decode};
+use super::from_spec::{Physics, Reference, decode, profile};
 use super::solution::Grid;
-use crate::expr::Id;
-use crate::expr::eval::{Point, PointEval};
 use crate::expr::print::fmt_num;
 use crate::lang::Model;
 use crate::lang::diag::Diagnostic;
@@ -76,7 +74,8 @@ fn check_reference(m: &Model, call: &SolverCall, r: &Reference) -> Vec<Diagnosti
         let Some(arg) = call.args.iter().rev().find(|a| a.key == role) else {
             continue;
         };
-        let values = sample(m, id, call.argument, &grid);
+        let f = profile(m, id, call.argument);
+        let values: Vec<(f64, f64)> = grid.centres().into_iter().map(|x| (x, f(x))).collect();
         let Some(&(x, v)) = values.iter().find(|(_, v)| !range.admits(*v)) else {
             continue;
         };
@@ -99,26 +98,4 @@ fn check_reference(m: &Model, call: &SolverCall, r: &Reference) -> Vec<Diagnosti
         out.push(d);
     }
     out
-}
-
-/// `id`, a function of the placeholder input `arg`, at every cell centre of `grid`.
-fn sample(m: &Model, id: Id, arg: u32, grid: &Grid) -> Vec<(f64, f64)> {
-    let Ok(mut eval) = PointEval::new(&m.graph, &[id]) else {
-        return vec![];
-    };
-    let mut inputs = vec![0.0; m.graph.input_names.len()];
-    let params = m.param_values();
-    (0..grid.cells)
-        .map(|i| {
-            let x = grid.centre(i);
-            inputs[arg as usize] = x;
-            let point = Point {
-                coords: &[],
-                window: 0.0,
-                inputs: &inputs,
-                params: &params,
-            };
-            (x, eval.eval1(point))
-        })
-        .collect()
 }
