@@ -7,11 +7,20 @@
 //! 0.0017-0.0031; the test asserts 0.01 for two seeds, three times the worst measured. The
 //! initial state itself, taken as the solution at every time (a network that learned nothing
 //! but the initial condition), is 0.73 away.
+//!
+//! specs/examples/burgers_sharp.pinn is the classic benchmark at ν = 0.01/π, whose front is
+//! about a hundredth wide: its truth table comes from `cole_hopf_sharp` (scaled exponent, a
+//! window set by ν, and ∂u/∂x), checked against Basdevant et al.'s steepest slope.
 
 mod common;
 
 const NU: f64 = 0.05;
 const PI: f64 = std::f64::consts::PI;
+/// The classic benchmark's viscosity (Basdevant et al. 1986; Raissi et al. 2019).
+const NU_SHARP: f64 = 0.01 / PI;
+/// The z-step of `cole_hopf_sharp` for the shipped table (halving it changes no value by
+/// more than 1e-12; see the test).
+const H_SHARP: f64 = 0.005;
 
 /// Cole–Hopf by the trapezoid rule in z = η / sqrt(4 ν t) over [-10, 10] (the Gaussian is
 /// below e^-100 outside, and the integrand is smooth, so the rule converges exponentially).
@@ -34,6 +43,150 @@ fn cole_hopf_nu(x: f64, t: f64, nu: f64) -> f64 {
         den += fg;
     }
     -num / den
+}
+
+/// Cole–Hopf at any viscosity, with the slope: (u, ∂u/∂x) at (x, t) by the trapezoid rule
+/// with step about `h` in z = η / sqrt(4 ν t). The integrand is exp(E(z)) (times sin(π y) in
+/// the numerator), y = x - sqrt(4 ν t) z, E = -cos(π y) / (2πν) - z², which spans e^±1/(2πν)
+/// (e^±50 at ν = 0.01/π, overflowing below ν ≈ 2e-4): it is scaled by its largest value on
+/// the nodes (log-sum-exp). Window: E ≤ 1/(2πν) - z² and max E ≥ E(0) ≥ -1/(2πν), so outside
+/// |z| ≤ sqrt(1/(πν) + 50) the integrand is below e^-50 of its peak. The slope differentiates
+/// under the integral: ∂/∂x exp(E) = exp(E) sin(π y) / (2ν), so with N = ∫ sin(π y) e^E,
+/// D = ∫ e^E and N' = ∫ (π cos(π y) + sin²(π y) / (2ν)) e^E, u = -N/D and
+/// ∂u/∂x = -N'/D + N² / (2ν D²). (The plain rule, `cole_hopf_nu`, measured within 2e-11 of
+/// this one at ν = 0.01/π on the sharp table's points; its fixed window and unscaled
+/// exponent hold only down to some ν, this rule's at any.)
+fn cole_hopf_sharp(x: f64, t: f64, nu: f64, h: f64) -> (f64, f64) {
+    let s = (4.0 * nu * t).sqrt();
+    let half = (1.0 / (PI * nu) + 50.0).sqrt();
+    let n = (2.0 * half / h).ceil() as usize;
+    let node = |i: usize| {
+        let z = -half + 2.0 * half * i as f64 / n as f64;
+        let y = x - s * z;
+        (y, -(PI * y).cos() / (2.0 * PI * nu) - z * z)
+    };
+    let top = (0..=n).map(|i| node(i).1).fold(f64::NEG_INFINITY, f64::max);
+    let (mut num, mut den, mut num_x) = (0.0, 0.0, 0.0);
+    for i in 0..=n {
+        let (y, e) = node(i);
+        let w = (e - top).exp() * if i == 0 || i == n { 0.5 } else { 1.0 };
+        let (sin, cos) = (PI * y).sin_cos();
+        num += sin * w;
+        den += w;
+        num_x += (PI * cos + sin * sin / (2.0 * nu)) * w;
+    }
+    (
+        -num / den,
+        -num_x / den + num * num / (2.0 * nu * den * den),
+    )
+}
+
+#[test]
+fn the_sharp_quadrature_starts_from_the_initial_state_and_keeps_the_walls_at_rest() {
+    // At t = 1e-8 the solution has moved from -sin(π x) by about t |u_t| (|u_t| ≤ π/2 + ν π²
+    // at t = 0: 1.6e-8) and its slope from -π cos(π x) by t |u_xt| (≤ π² + ν π³: 1e-7).
+    for i in 0..=40 {
+        let x = -1.0 + 0.05 * i as f64;
+        let (u, u_x) = cole_hopf_sharp(x, 1e-8, NU_SHARP, H_SHARP);
+        assert!((u + (PI * x).sin()).abs() < 1e-7, "x = {x}: u {u}");
+        assert!(
+            (u_x + PI * (PI * x).cos()).abs() < 1e-6,
+            "x = {x}: u_x {u_x}"
+        );
+    }
+    for t in [0.25, 0.5, 0.75, 1.0] {
+        for wall in [-1.0, 1.0] {
+            let (u, _) = cole_hopf_sharp(wall, t, NU_SHARP, H_SHARP);
+            assert!(u.abs() < 1e-12, "x = {wall}, t = {t}: {u}");
+        }
+        // Odd in x, and |u| below its initial peak.
+        for i in 1..100 {
+            let x = 0.01 * i as f64;
+            let (a, b) = (
+                cole_hopf_sharp(x, t, NU_SHARP, H_SHARP).0,
+                cole_hopf_sharp(-x, t, NU_SHARP, H_SHARP).0,
+            );
+            assert!(
+                (a + b).abs() < 1e-12 && a.abs() < 1.0,
+                "x = {x}, t = {t}: {a}, {b}"
+            );
+        }
+    }
+}
+
+/// Every value of the shipped table moves by far less than its tenth decimal when the step
+/// is halved.
+#[test]
+fn the_sharp_quadrature_is_converged_at_the_tables_step() {
+    let mut worst: f64 = 0.0;
+    for t in [0.25, 0.5, 0.75, 1.0] {
+        for i in 0..=SHARP_POINTS {
+            let x = sharp_x(i);
+            let (a, a_x) = cole_hopf_sharp(x, t, NU_SHARP, H_SHARP);
+            let (b, b_x) = cole_hopf_sharp(x, t, NU_SHARP, H_SHARP / 2.0);
+            worst = worst.max((a - b).abs());
+            assert!(
+                (a_x - b_x).abs() <= 1e-9 * a_x.abs().max(1.0),
+                "x = {x}, t = {t}: {a_x}, {b_x}"
+            );
+        }
+    }
+    assert!(worst <= 1e-12, "{worst}");
+}
+
+/// Basdevant et al. (1986, Computers & Fluids 14:23-41), for this very problem: the steepest
+/// slope, at x = 0, is |∂u/∂x| = 152.00516 at t = 1.6037/π.
+#[test]
+fn the_sharp_quadrature_has_basdevants_steepest_slope() {
+    let slope = |t: f64| -cole_hopf_sharp(0.0, t, NU_SHARP, H_SHARP).1;
+    let t = 1.6037 / PI;
+    let at = slope(t);
+    // The published value is rounded to 1e-5 (±5e-6) and its time to 1e-4/π, where the
+    // slope is flat: a shift of 5e-5/π moves it by under 1e-6.
+    assert!(
+        (at - 152.00516).abs() <= 1e-5,
+        "|du/dx| at x = 0, t = 1.6037/pi: {at}"
+    );
+    // The slope from the formula is the slope of u: a central difference of u agrees (its
+    // error, h² u_xxx / 6 with u_xxx ≈ 7e6, is about 1e-8 of the slope at h = 1e-6).
+    let d = 1e-6;
+    let fd = -(cole_hopf_sharp(d, t, NU_SHARP, H_SHARP).0
+        - cole_hopf_sharp(-d, t, NU_SHARP, H_SHARP).0)
+        / (2.0 * d);
+    assert!(
+        (fd - at).abs() <= 1e-7 * at,
+        "difference {fd}, formula {at}"
+    );
+    // And it is the steepest in time: golden-section search over t in [1.5, 1.7]/π.
+    let (mut a, mut b) = (1.5 / PI, 1.7 / PI);
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    while b - a > 1e-7 {
+        let (c, e) = (b - g * (b - a), a + g * (b - a));
+        if slope(c) > slope(e) {
+            b = e;
+        } else {
+            a = c;
+        }
+    }
+    let (t_max, top) = ((a + b) / 2.0, slope((a + b) / 2.0));
+    assert!(
+        (t_max * PI - 1.6037).abs() <= 5e-5,
+        "steepest at t = {}/pi",
+        t_max * PI
+    );
+    assert!((top - 152.00516).abs() <= 1e-5, "steepest slope {top}");
+}
+
+/// At ν = 0.05 the scaled rule and the plain one of the example's table agree.
+#[test]
+fn the_sharp_quadrature_agrees_with_the_plain_one_at_nu_0_05() {
+    for t in [0.25, 0.5, 0.75, 1.0] {
+        for i in 0..=40 {
+            let x = -1.0 + 0.05 * i as f64;
+            let (a, b) = (cole_hopf_sharp(x, t, NU, H_SHARP).0, cole_hopf_nu(x, t, NU));
+            assert!((a - b).abs() <= 1e-12, "x = {x}, t = {t}: {a}, {b}");
+        }
+    }
 }
 
 #[test]
@@ -159,6 +312,39 @@ fn burgers_reference() -> String {
     out
 }
 
+/// Intervals of the sharp table's x grid: a step of 0.0025, so the front (at t = 0.5, u goes
+/// from 0 at x = 0 to 0.9 of its peak by x = 0.01) has four points on each side.
+const SHARP_POINTS: usize = 800;
+
+/// The sharp table's i-th x, exactly 0 at i = 400.
+fn sharp_x(i: usize) -> f64 {
+    (2.0 * i as f64 - SHARP_POINTS as f64) / SHARP_POINTS as f64
+}
+
+/// `data/burgers_sharp_reference.csv`, the truth table of specs/examples/burgers_sharp.pinn:
+/// the Cole–Hopf solution at ν = 0.01/π on 801 points of [-1, 1] at t = 0, 0.25, 0.5, 0.75
+/// and 1, to ten decimals (the quadrature's own error is far below them).
+fn burgers_sharp_reference() -> String {
+    let mut out = String::from(
+        "# Burgers' u (nu = 0.01/pi, u(x,0) = -sin(pi x), u(-1,t) = u(1,t) = 0): the Cole-Hopf\n\
+         # solution by quadrature, made by burgers_sharp_reference() in tests/example_burgers.rs\n\
+         x,t,u\n",
+    );
+    for t in [0.0, 0.25, 0.5, 0.75, 1.0] {
+        for i in 0..=SHARP_POINTS {
+            let x = sharp_x(i);
+            let u = if t == 0.0 {
+                -(PI * x).sin()
+            } else {
+                cole_hopf_sharp(x, t, NU_SHARP, H_SHARP).0
+            };
+            let u = if u.abs() < 5e-11 { 0.0 } else { u }; // no "-0.0000000000"
+            out.push_str(&format!("{x:.4},{t},{u:.10}\n"));
+        }
+    }
+    out
+}
+
 /// The shipped file at `path` is `made` (written first with `TALUS_WRITE_DATA` set).
 fn shipped_file_is(path: &str, made: String) {
     if std::env::var_os("TALUS_WRITE_DATA").is_some() {
@@ -170,6 +356,14 @@ fn shipped_file_is(path: &str, made: String) {
 #[test]
 fn the_burgers_reference_file_is_what_its_generator_makes() {
     shipped_file_is("data/burgers_reference.csv", burgers_reference());
+}
+
+#[test]
+fn the_burgers_sharp_reference_file_is_what_its_generator_makes() {
+    shipped_file_is(
+        "data/burgers_sharp_reference.csv",
+        burgers_sharp_reference(),
+    );
 }
 
 #[test]
