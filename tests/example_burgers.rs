@@ -366,6 +366,32 @@ fn the_burgers_sharp_reference_file_is_what_its_generator_makes() {
     );
 }
 
+/// specs/examples/burgers_sharp.pinn states the table's problem: its residual has ν = 0.01/π
+/// to the last digit, and `check` finds the whole table as its truth.
+#[test]
+fn the_sharp_spec_is_scored_against_the_sharp_table() {
+    let talus = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
+            .args(args)
+            .output()
+            .expect("run talus");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let spec = "specs/examples/burgers_sharp.pinn";
+    let exact = talus(&["compile", spec, "--format", "exact"]);
+    let residual = format!("residual = u_t + u * u_x - {NU_SHARP:?} * u_xx");
+    assert!(exact.contains(&residual), "no `{residual}` in {exact}");
+    let rows = 5 * (SHARP_POINTS + 1);
+    let truth = format!("  truth      u from ../../data/burgers_sharp_reference.csv ({rows} rows)");
+    let check = talus(&["check", spec]);
+    assert!(check.contains(&truth), "no `{truth}` in {check}");
+}
+
 #[test]
 fn the_burgers_samples_file_is_what_its_generator_makes() {
     shipped_file_is("data/burgers_samples.csv", burgers_samples());
