@@ -10,7 +10,7 @@
 
 use faer::{Mat, Par};
 use std::time::Instant;
-use talus::compile::{Activation, JetSet, NetConfig};
+use talus::compile::{Activation, Connections, Features, JetSet, NetConfig};
 use talus::exec::gemm_floor::{GemmFloor, WholeLayerFloor, gemm_flops};
 use talus::exec::{Float, Net, Workspace};
 use talus::expr::Deriv;
@@ -78,6 +78,8 @@ fn run<F: Float>(threads: usize, reps: usize, chunk_rows: usize) {
             activation: Activation::Tanh,
             input_lo: vec![0.0, 0.0],
             input_hi: vec![22.0, 14.0],
+            features: Features::Plain,
+            connections: Connections::Plain,
         };
         let net = Net::<F>::new(cfg.clone(), 1).expect("valid config");
         let pts = |n: usize, k: f64| -> Vec<F> {

@@ -5,7 +5,7 @@
 use faer::{Mat, MatRef, Par};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use talus::compile::{Activation, JetSet, JetSetError, NetConfig};
+use talus::compile::{Activation, Connections, Features, JetSet, JetSetError, NetConfig};
 use talus::exec::{Float, Net, NetError, Workspace};
 use talus::expr::Deriv;
 
@@ -19,19 +19,64 @@ const ACTS: [Activation; 5] = [
 
 /// 2 → 5 → 4 → 2 on the box [-1, 3] × [0.5, 2.5]: two hidden layers, so one hidden GEMM.
 fn config(act: Activation) -> NetConfig {
+    config_of(Arch(act, Features::Plain, Connections::Plain))
+}
+
+/// An activation, input features and connections.
+#[derive(Clone, Copy, Debug)]
+struct Arch(Activation, Features, Connections);
+
+const FOURIER: Features = Features::Fourier {
+    count: 3,
+    scale: 1.5,
+};
+
+/// Every activation with a plain net, then the embeddings and connections with an activation
+/// whose adjoint reads the activation's jets (tanh) and one whose adjoint reads z (sin).
+fn archs() -> Vec<Arch> {
+    let mut v: Vec<Arch> = ACTS
+        .iter()
+        .map(|&a| Arch(a, Features::Plain, Connections::Plain))
+        .collect();
+    for act in [Activation::Tanh, Activation::Sin] {
+        for (f, c) in [
+            (FOURIER, Connections::Plain),
+            (Features::Plain, Connections::Residual),
+            (Features::Plain, Connections::Modified),
+            (FOURIER, Connections::Residual),
+            (FOURIER, Connections::Modified),
+        ] {
+            v.push(Arch(act, f, c));
+        }
+    }
+    v
+}
+
+/// The plain net of [`config`], or 2 → 4 → 4 → 4 → 2 for joined layers (two joins).
+fn config_of(Arch(act, features, connections): Arch) -> NetConfig {
+    let hidden = match connections {
+        Connections::Plain => vec![5, 4],
+        _ => vec![4, 4, 4],
+    };
     NetConfig {
         n_in: 2,
         n_out: 2,
-        hidden: vec![5, 4],
+        hidden,
         activation: act,
         input_lo: vec![-1.0, 0.5],
         input_hi: vec![3.0, 2.5],
+        features,
+        connections,
     }
 }
 
 /// A net whose biases are non-zero and weights O(1), so every term of the jet rules matters.
 fn net(act: Activation, seed: u64) -> Net<f64> {
-    let mut net = Net::<f64>::new(config(act), seed).unwrap();
+    net_of(Arch(act, Features::Plain, Connections::Plain), seed)
+}
+
+fn net_of(arch: Arch, seed: u64) -> Net<f64> {
+    let mut net = Net::<f64>::new(config_of(arch), seed).unwrap();
     for (i, p) in net.params_mut().iter_mut().enumerate() {
         *p = 1.3 * *p + 0.3 * ((i as f64 * 0.77).sin());
     }
@@ -95,10 +140,12 @@ fn jets_match_finite_differences_of_the_value() {
     let (x, t) = points(n);
     let jets = all_jets();
     let first = JetSet::first_order(2);
-    for act in ACTS {
-        let net = net(act, 3);
+    for arch in archs() {
+        let net = net_of(arch, 3);
         let out = eval(&net, &x, &t, &jets);
-        // Steps ~1e-5 of each input's range: truncation ~h², rounding ~ε/h, both ≪ 1e-6.
+        // Fourth-order central differences (steps h and 2h) with steps ~1e-5 of each input's
+        // range: truncation ~h⁴, rounding ~ε/h, both ≪ 1e-6 even where Fourier features
+        // make the higher derivatives large.
         let hs = [4e-5, 2e-5];
         let shifted = |i: usize, s: f64| {
             let mut c = [x.clone(), t.clone()];
@@ -106,34 +153,35 @@ fn jets_match_finite_differences_of_the_value() {
             c
         };
         for (i, &h) in hs.iter().enumerate() {
-            let [xp, tp] = shifted(i, 1.0);
-            let [xm, tm] = shifted(i, -1.0);
-            let vp = eval(&net, &xp, &tp, &JetSet::value());
-            let vm = eval(&net, &xm, &tm, &JetSet::value());
-            let jp = eval(&net, &xp, &tp, &first);
-            let jm = eval(&net, &xm, &tm, &first);
+            let at = |s: f64, set: &JetSet| {
+                let [xs, ts] = shifted(i, s);
+                eval(&net, &xs, &ts, set)
+            };
+            let fd = |set: &JetSet, row: usize, j: usize| -> Vec<f64> {
+                let (p1, m1, p2, m2) = (at(1.0, set), at(-1.0, set), at(2.0, set), at(-2.0, set));
+                (0..n)
+                    .map(|p| {
+                        let r = row * n + p;
+                        (8.0 * (p1[(r, j)] - m1[(r, j)]) - (p2[(r, j)] - m2[(r, j)])) / (12.0 * h)
+                    })
+                    .collect()
+            };
             for j in 0..2 {
-                let fd: Vec<f64> = (0..n)
-                    .map(|p| (vp[(p, j)] - vm[(p, j)]) / (2.0 * h))
-                    .collect();
                 let k = jets.index_of(Deriv::d1(i)).unwrap();
                 assert_close(
                     &comp(&out, n, j, k),
-                    &fd,
+                    &fd(&JetSet::value(), 0, j),
                     1e-6,
-                    &format!("{act:?} out{j} d{i}"),
+                    &format!("{arch:?} out{j} d{i}"),
                 );
                 // ∂i of the first-order jets gives every second-order component ∂i∂m.
                 for m in 0..2 {
-                    let fd: Vec<f64> = (0..n)
-                        .map(|p| (jp[((1 + m) * n + p, j)] - jm[((1 + m) * n + p, j)]) / (2.0 * h))
-                        .collect();
                     let k = jets.index_of(Deriv::d2(i, m)).unwrap();
                     assert_close(
                         &comp(&out, n, j, k),
-                        &fd,
+                        &fd(&first, 1 + m, j),
                         1e-6,
-                        &format!("{act:?} out{j} d{i}d{m}"),
+                        &format!("{arch:?} out{j} d{i}d{m}"),
                     );
                 }
             }
@@ -188,11 +236,14 @@ fn parameter_gradient_matches_finite_differences() {
         JetSet::new([Deriv::VALUE, Deriv::d1(1)]).unwrap(),
         JetSet::value(),
     ];
-    for (act, jets) in ACTS
-        .iter()
-        .flat_map(|&a| sets.iter().map(move |j| (a, j.clone())))
+    for (arch, jets) in archs()
+        .into_iter()
+        .flat_map(|a| sets.iter().map(move |j| (a, j.clone())))
     {
-        let net0 = net(act, 11);
+        let net0 = net_of(arch, 11);
+        // The Fourier matrix is fixed: compared with finite differences are the trained
+        // parameters, and the fixed ones must get exactly nothing.
+        let trained = net0.config().n_trained();
         let c = Mat::<f64>::from_fn(jets.len() * n, 2, |r, j| {
             ((r * 31 + j * 17) as f64 * 0.37).sin()
         });
@@ -201,7 +252,11 @@ fn parameter_gradient_matches_finite_differences() {
         let mut grad = vec![0.0; net0.n_params()];
         net0.backward(&mut w, c.as_ref(), &mut grad).unwrap();
         let h = 1e-6;
-        let fd: Vec<f64> = (0..net0.n_params())
+        assert!(
+            grad[trained..].iter().all(|&g| g == 0.0),
+            "{arch:?}: the fixed Fourier matrix got a gradient"
+        );
+        let fd: Vec<f64> = (0..trained)
             .map(|i| {
                 let mut p = net0.clone();
                 p.params_mut()[i] += h;
@@ -212,10 +267,10 @@ fn parameter_gradient_matches_finite_differences() {
             })
             .collect();
         assert_close(
-            &grad,
+            &grad[..trained],
             &fd,
             1e-5,
-            &format!("{act:?} K={} gradient", jets.len()),
+            &format!("{arch:?} K={} gradient", jets.len()),
         );
     }
 }
@@ -260,9 +315,9 @@ fn f32_and_f64_agree_to_f32_precision() {
         t.iter().map(|&v| v as f32).collect(),
     );
     let jets = all_jets();
-    for act in ACTS {
+    for arch in archs() {
         // Parameters rounded to f32 first, so both nets hold the same numbers.
-        let n32: Net<f32> = net(act, 7).cast();
+        let n32: Net<f32> = net_of(arch, 7).cast();
         let n64: Net<f64> = n32.cast();
         let mut w32 = ws::<f32>();
         let mut w64 = ws::<f64>();
@@ -279,7 +334,7 @@ fn f32_and_f64_agree_to_f32_precision() {
                 let err = (o32[(r, j)] as f64 - o64[(r, j)]).abs();
                 assert!(
                     err < 1e-5 * scale,
-                    "{act:?} row {r} col {j}: {} vs {}",
+                    "{arch:?} row {r} col {j}: {} vs {}",
                     o32[(r, j)],
                     o64[(r, j)]
                 );
@@ -293,7 +348,10 @@ fn f32_and_f64_agree_to_f32_precision() {
         n64.backward(&mut w64, c64.as_ref(), &mut g64).unwrap();
         let gs = g64.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for (a, b) in g32.iter().zip(&g64) {
-            assert!((*a as f64 - b).abs() < 1e-5 * gs, "{act:?} grad {a} vs {b}");
+            assert!(
+                (*a as f64 - b).abs() < 1e-5 * gs,
+                "{arch:?} grad {a} vs {b}"
+            );
         }
     }
 }
@@ -397,6 +455,8 @@ fn xavier_init_bounds_and_seed_determinism() {
         activation: Activation::Tanh,
         input_lo: vec![0.0, 0.0],
         input_hi: vec![22.0, 14.0],
+        features: Features::Plain,
+        connections: Connections::Plain,
     };
     let a = Net::<f64>::new(cfg.clone(), 42).unwrap();
     assert_eq!(a.n_params(), cfg.n_params());
@@ -444,9 +504,15 @@ fn xavier_init_bounds_and_seed_determinism() {
 
 #[test]
 fn threads_and_chunks_do_not_change_results() {
+    for arch in archs() {
+        threads_and_chunks_agree(arch);
+    }
+}
+
+fn threads_and_chunks_agree(arch: Arch) {
     let n = 53;
     let (x, t) = points(n);
-    let net = net(Activation::Sin, 9);
+    let net = net_of(arch, 9);
     let jets = all_jets();
     let c = Mat::<f64>::from_fn(jets.len() * n, 2, |r, j| ((r * 13 + j) as f64 * 0.3).cos());
     let run = |mut w: Workspace<f64>| {

@@ -4,7 +4,7 @@
 //! exactly.
 
 use faer::{Mat, Par};
-use talus::compile::{Activation, JetSet, NetConfig};
+use talus::compile::{Activation, Connections, Features, JetSet, NetConfig};
 use talus::exec::bf16::{self, LowPrecision};
 use talus::exec::{Net, Workspace};
 use talus::expr::Deriv;
@@ -26,6 +26,8 @@ fn config_with(hidden: Vec<usize>) -> NetConfig {
         activation: Activation::Tanh,
         input_lo: vec![0.0, 0.0],
         input_hi: vec![22.0, 14.0],
+        features: Features::Plain,
+        connections: Connections::Plain,
     }
 }
 

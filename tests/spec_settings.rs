@@ -101,6 +101,49 @@ fn mlp_settings() {
 }
 
 #[test]
+fn network_architecture_settings() {
+    let cases = [
+        (
+            "fourier_zero",
+            with_net("mlp(hidden = [4], features = fourier(0, 1))"),
+        ),
+        (
+            "fourier_fraction",
+            with_net("mlp(hidden = [4], features = fourier(2.5, 1))"),
+        ),
+        (
+            "fourier_huge",
+            with_net("mlp(hidden = [4], features = fourier(100000, 1))"),
+        ),
+        (
+            "fourier_scale",
+            with_net("mlp(hidden = [4], features = fourier(8, -1))"),
+        ),
+        (
+            "fourier_one_arg",
+            with_net("mlp(hidden = [4], features = fourier(8))"),
+        ),
+        (
+            "not_fourier",
+            with_net("mlp(hidden = [4], features = gauss(8, 1))"),
+        ),
+        (
+            "residual_widths",
+            with_net("mlp(hidden = [8, 4], connections = residual)"),
+        ),
+        (
+            "modified_widths",
+            with_net("mlp(hidden = [8, 8, 4], connections = modified)"),
+        ),
+        (
+            "bad_connections",
+            with_net("mlp(hidden = [4], connections = dense)"),
+        ),
+    ];
+    insta::assert_snapshot!(render(&cases));
+}
+
+#[test]
 fn csv_settings() {
     let rows = "loss data on rows(obs): (u(0.5, t) - x_front)^2\n";
     let cases = [

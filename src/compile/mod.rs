@@ -13,6 +13,6 @@ pub mod report;
 pub mod tape;
 
 pub use jets::{JetSet, JetSetError, MAX_JET_ORDER, jets_read};
-pub use network::{Activation, NetConfig, net_config};
+pub use network::{Activation, Connections, Features, NetConfig, net_config};
 pub use program::{CompileError, LeafSlot, Program, SiteProgram, TermProgram};
 pub use tape::{Level, Op, Tape, lower_term};

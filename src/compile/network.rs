@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::lang::Model;
 use crate::lang::model::Activation as SpecActivation;
+pub use crate::lang::model::{Connections, Features};
 
 /// The hidden-layer nonlinearity.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -21,6 +22,10 @@ pub enum Activation {
     Swish,
     /// z/2 · (1 + tanh(√(2/π) (z + 0.044715 z³))): GELU in its tanh form (JAX's default).
     Gelu,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 /// Shape and input box of an MLP `n_in → hidden… → n_out`.
@@ -39,20 +44,58 @@ pub struct NetConfig {
     pub input_lo: Vec<f64>,
     /// Upper bound of each input.
     pub input_hi: Vec<f64>,
+    /// The input embedding.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub features: Features,
+    /// The connections between hidden layers.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub connections: Connections,
 }
 
 impl NetConfig {
-    /// Layer sizes: n_in, hidden…, n_out.
+    /// Layer sizes of the trained chain: its input width ([`NetConfig::embedded`]), hidden…,
+    /// n_out.
     pub fn dims(&self) -> Vec<usize> {
-        let mut d = vec![self.n_in];
+        let mut d = vec![self.embedded()];
         d.extend(&self.hidden);
         d.push(self.n_out);
         d
     }
 
-    /// Total number of parameters.
+    /// Width of what the first hidden layer reads: n_in, or the Fourier features.
+    pub fn embedded(&self) -> usize {
+        match self.features {
+            Features::Plain => self.n_in,
+            Features::Fourier { count, .. } => 2 * count,
+        }
+    }
+
+    /// Number of encoder layers (U and V of the modified MLP), each embedded → hidden[0].
+    pub fn n_encoders(&self) -> usize {
+        match self.connections {
+            Connections::Modified => 2,
+            _ => 0,
+        }
+    }
+
+    /// Entries of the fixed Fourier matrix B (stored after the trained weights).
+    pub fn n_fixed(&self) -> usize {
+        match self.features {
+            Features::Plain => 0,
+            Features::Fourier { count, .. } => count * self.n_in,
+        }
+    }
+
+    /// Number of trained parameters: the layers' weights and biases, encoders included.
+    pub fn n_trained(&self) -> usize {
+        let layers: usize = self.dims().windows(2).map(|w| (w[0] + 1) * w[1]).sum();
+        let width = self.hidden.first().copied().unwrap_or(0);
+        layers + self.n_encoders() * (self.embedded() + 1) * width
+    }
+
+    /// Total number of parameters: [`NetConfig::n_trained`] then [`NetConfig::n_fixed`].
     pub fn n_params(&self) -> usize {
-        self.dims().windows(2).map(|w| (w[0] + 1) * w[1]).sum()
+        self.n_trained() + self.n_fixed()
     }
 }
 
@@ -72,5 +115,7 @@ pub fn net_config(m: &Model) -> NetConfig {
         },
         input_lo: m.network.inputs.iter().map(|&c| m.coords[c].lo).collect(),
         input_hi: m.network.inputs.iter().map(|&c| m.coords[c].hi).collect(),
+        features: m.network.features,
+        connections: m.network.connections,
     }
 }

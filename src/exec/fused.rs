@@ -122,7 +122,6 @@ impl<F: Float> FusedPass<F> {
                 .map(|b| (b.jets.clone(), JetPlan::new(b.jets)))
                 .collect();
         }
-        let dims = net.config().dims();
         // The largest chunk of any batch, in points and in stacked rows: a thread keeps one
         // chunk through the layers.
         let (mut points, mut rows) = (0, 0);
@@ -141,7 +140,7 @@ impl<F: Float> FusedPass<F> {
         let threads = self.threads();
         self.threads.resize_with(threads, ThreadBuffers::default);
         for t in &mut self.threads {
-            t.bufs.size(sz, &dims);
+            t.bufs.size(sz, net.config());
             t.grads.resize_with(batches.len(), Vec::new);
             for g in &mut t.grads {
                 g.clear();

@@ -11,7 +11,7 @@
 
 use super::Float;
 use super::jets::JetPlan;
-use crate::compile::JetSet;
+use crate::compile::{Connections, Features, JetSet, NetConfig};
 use faer::{MatRef, Par};
 
 /// Default number of stacked rows (points × jet components) per chunk; see
@@ -52,11 +52,11 @@ pub(crate) struct Sizes {
 }
 
 /// What the buffers are sized for.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Shape {
     pub sizes: Sizes,
-    /// n_in, hidden widths…, n_out.
-    pub dims: Vec<usize>,
+    /// The network's configuration.
+    pub config: NetConfig,
 }
 
 /// One thread's points and buffers.
@@ -83,12 +83,27 @@ pub(crate) struct LayerBuffers<F> {
     /// adjoint needs them) and activation jets.
     pub z: Vec<Vec<F>>,
     pub a: Vec<Vec<F>>,
-    /// Chunk scratch: pre-activation jets when not stored and two adjoint buffers (each
-    /// K·chunk × widest layer), the output chunk (K·chunk × n_out), and activation
-    /// derivatives (3·chunk).
+    /// Per hidden layer, with connections other than plain: the layer's output jets (its
+    /// activation's are in `a`). Empty otherwise.
+    pub r: Vec<Vec<F>>,
+    /// The Fourier features' jets (K·points × (2·count + 1), the last column the bias's
+    /// ones), empty without features.
+    pub e: Vec<F>,
+    /// The encoders U and V of modified connections: pre-activation jets (as `z`),
+    /// activation jets, and D = U - V. Empty otherwise.
+    pub enc_z: Vec<Vec<F>>,
+    pub enc_a: Vec<Vec<F>>,
+    pub d: Vec<F>,
+    /// Chunk scratch: pre-activation jets when not stored (and the features'), two adjoint
+    /// buffers (each K·chunk × widest layer), the input jets (K·chunk × (n_in + 1)), the
+    /// encoders' adjoints (K·chunk × width each, modified connections only), the output
+    /// chunk (K·chunk × n_out), and activation derivatives (3·chunk).
     pub zs: Vec<F>,
     pub g1: Vec<F>,
     pub g2: Vec<F>,
+    pub jm: Vec<F>,
+    pub ubar: Vec<F>,
+    pub vbar: Vec<F>,
     pub o: Vec<F>,
     pub s: Vec<F>,
 }
@@ -105,28 +120,55 @@ pub(crate) struct LayerSizes {
 }
 
 impl<F: Float> LayerBuffers<F> {
-    /// Sizes every buffer for `sz` and layer sizes `dims` (n_in, hidden widths…, n_out),
-    /// reusing capacity.
-    pub(crate) fn size(&mut self, sz: LayerSizes, dims: &[usize]) {
+    /// Sizes every buffer for `sz` and the network `config`, reusing capacity.
+    pub(crate) fn size(&mut self, sz: LayerSizes, config: &NetConfig) {
         let zero = <F as Float>::zero();
-        let (n_in, n_out) = (dims[0], *dims.last().expect("dims"));
-        let hidden = &dims[1..dims.len() - 1];
+        let (n_in, n_out, hidden) = (config.n_in, config.n_out, &config.hidden);
         let widest = hidden.iter().copied().max().unwrap_or(0);
         let (rows, chunk_rows) = (sz.rows, sz.chunk_rows);
+        let stored = |cols: usize| if sz.store_z { rows * cols } else { 0 };
         self.xhat.resize(n_in * sz.points, zero);
         self.z.resize_with(hidden.len(), Vec::new);
         self.a.resize_with(hidden.len(), Vec::new);
+        let joined = config.connections != Connections::Plain;
+        self.r
+            .resize_with(if joined { hidden.len() } else { 0 }, Vec::new);
         for (h, &w) in hidden.iter().enumerate() {
-            self.z[h].resize(if sz.store_z { rows * w } else { 0 }, zero);
+            self.z[h].resize(stored(w), zero);
             // One more column than units: see `Net::chunk_forward`.
             self.a[h].resize(rows * (w + 1), zero);
+            if joined {
+                self.r[h].resize(rows * (w + 1), zero);
+            }
         }
-        self.zs
-            .resize(if sz.store_z { 0 } else { chunk_rows * widest }, zero);
-        // The first layer's input jets (n_in + 1 columns) go in an adjoint buffer too.
-        let adjoint_cols = widest.max(n_in + 1);
-        self.g1.resize(chunk_rows * adjoint_cols, zero);
-        self.g2.resize(chunk_rows * adjoint_cols, zero);
+        let features = match config.features {
+            Features::Plain => 0,
+            Features::Fourier { count, .. } => 2 * count,
+        };
+        self.e.resize(
+            if features > 0 {
+                rows * (features + 1)
+            } else {
+                0
+            },
+            zero,
+        );
+        let n_enc = config.n_encoders();
+        let width = if n_enc > 0 { hidden[0] } else { 0 };
+        self.enc_z.resize_with(n_enc, Vec::new);
+        self.enc_a.resize_with(n_enc, Vec::new);
+        for e in 0..n_enc {
+            self.enc_z[e].resize(stored(width), zero);
+            self.enc_a[e].resize(rows * width, zero);
+        }
+        self.d.resize(rows * width, zero);
+        let scratch = if sz.store_z { 0 } else { widest };
+        self.zs.resize(chunk_rows * scratch.max(features), zero);
+        self.g1.resize(chunk_rows * widest, zero);
+        self.g2.resize(chunk_rows * widest, zero);
+        self.jm.resize(chunk_rows * (n_in + 1), zero);
+        self.ubar.resize(chunk_rows * width, zero);
+        self.vbar.resize(chunk_rows * width, zero);
         self.o.resize(chunk_rows * n_out, zero);
         self.s.resize(3 * sz.chunk_points, zero);
     }
@@ -176,7 +218,7 @@ impl<F: Float> Workspace<F> {
     /// component k (in jet-set order) is rows [k·N, (k+1)·N) of column j.
     pub fn output(&self) -> MatRef<'_, F> {
         let (rows, cols) = match &self.shape {
-            Some(s) => (s.sizes.requested * s.sizes.n, *s.dims.last().expect("dims")),
+            Some(s) => (s.sizes.requested * s.sizes.n, s.config.n_out),
             None => (0, 0),
         };
         MatRef::from_column_major_slice(&self.out[..rows * cols], rows, cols)
@@ -189,14 +231,14 @@ impl<F: Float> Workspace<F> {
         &self.out[j * rows + k * n..j * rows + (k + 1) * n]
     }
 
-    /// Sizes every buffer for `sizes` and layer sizes `dims`, reusing capacity; does nothing
-    /// (and allocates nothing) if already sized so.
-    pub(crate) fn prepare(&mut self, sizes: Sizes, dims: &[usize]) {
+    /// Sizes every buffer for `sizes` and the network `config`, reusing capacity; does
+    /// nothing (and allocates nothing) if already sized so.
+    pub(crate) fn prepare(&mut self, sizes: Sizes, config: &NetConfig) {
         self.ready = false;
         if self
             .shape
             .as_ref()
-            .is_some_and(|s| s.sizes == sizes && s.dims == dims)
+            .is_some_and(|s| s.sizes == sizes && s.config == *config)
         {
             return;
         }
@@ -209,7 +251,7 @@ impl<F: Float> Workspace<F> {
             chunk,
             store_z,
         } = sizes;
-        let n_out = *dims.last().expect("dims");
+        let n_out = config.n_out;
         self.threads.resize_with(threads, ThreadState::default);
         for (t, ts) in self.threads.iter_mut().enumerate() {
             ts.p0 = t * n / threads;
@@ -221,7 +263,7 @@ impl<F: Float> Workspace<F> {
                 chunk_rows: comps * chunk,
                 store_z,
             };
-            ts.bufs.size(sz, dims);
+            ts.bufs.size(sz, config);
             ts.out
                 .resize(requested * ts.np * n_out, <F as Float>::zero());
             ts.grad.resize(n_params, <F as Float>::zero());
@@ -229,7 +271,7 @@ impl<F: Float> Workspace<F> {
         self.out.resize(requested * n * n_out, <F as Float>::zero());
         self.shape = Some(Shape {
             sizes,
-            dims: dims.to_vec(),
+            config: config.clone(),
         });
     }
 }

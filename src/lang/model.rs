@@ -45,6 +45,52 @@ impl Activation {
     }
 }
 
+/// What the first hidden layer sees of the (normalised) coordinates x̂.
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Features {
+    /// x̂ itself.
+    #[default]
+    Plain,
+    /// Random Fourier features (Tancik et al. 2020): [sin(B x̂), cos(B x̂)] with a fixed
+    /// `count` × n_in matrix B of N(0, scale²) entries, drawn from the seed with the weights
+    /// and stored with them, never trained (its gradient is 0).
+    Fourier {
+        /// Rows of B (the features are twice as many).
+        count: usize,
+        /// Standard deviation of B's entries, in units of the normalised box [-1, 1].
+        scale: f64,
+    },
+}
+
+/// How hidden layer h's output a_h is made from its activation s_h = σ(W_h a_{h-1} + b_h).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Connections {
+    /// a_h = s_h.
+    #[default]
+    Plain,
+    /// a_h = s_h + a_{h-1} for h ≥ 1 (equal widths).
+    Residual,
+    /// The modified MLP of Wang, Teng & Perdikaris (2021): two encoders U = σ(W_U x + b_U),
+    /// V = σ(W_V x + b_V) of the network's input x gate every layer,
+    /// a_h = s_h ⊙ U + (1 − s_h) ⊙ V (equal widths).
+    Modified,
+}
+
+impl Connections {
+    /// The spec's word for it.
+    pub fn word(self) -> &'static str {
+        match self {
+            Connections::Plain => "plain",
+            Connections::Residual => "residual",
+            Connections::Modified => "modified",
+        }
+    }
+}
+
 /// Weight initialisation schemes.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Init {
@@ -63,17 +109,31 @@ pub struct NetworkSpec {
     pub hidden: Vec<usize>,
     /// Activation.
     pub activation: Activation,
+    /// Input embedding.
+    pub features: Features,
+    /// Connections between hidden layers.
+    pub connections: Connections,
     /// Initialisation.
     pub init: Init,
 }
 
 impl NetworkSpec {
-    /// Number of trainable parameters.
+    /// Number of trained parameters (the layers' and encoders' weights and biases; the
+    /// Fourier matrix is fixed and not counted).
     pub fn n_params(&self) -> usize {
-        let mut dims = vec![self.inputs.len()];
+        let embedded = match self.features {
+            Features::Plain => self.inputs.len(),
+            Features::Fourier { count, .. } => 2 * count,
+        };
+        let mut dims = vec![embedded];
         dims.extend(&self.hidden);
         dims.push(self.outputs.len());
-        dims.windows(2).map(|w| w[0] * w[1] + w[1]).sum()
+        let layers: usize = dims.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
+        let encoders = match self.connections {
+            Connections::Modified => 2 * (embedded + 1) * self.hidden.first().copied().unwrap_or(0),
+            _ => 0,
+        };
+        layers + encoders
     }
 }
 

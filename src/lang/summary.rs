@@ -2,7 +2,9 @@
 
 use std::fmt::Write;
 
-use super::model::{Exhausted, LrSchedule, Model, Optimiser, Phase, Windows};
+use super::model::{
+    Connections, Exhausted, Features, LrSchedule, Model, Optimiser, Phase, Windows,
+};
 use crate::expr::print::fmt_num;
 use crate::expr::print::jets_text;
 
@@ -71,9 +73,16 @@ fn write_declarations(out: &mut String, m: &Model) {
         .map(|&c| m.coords[c].name.as_str())
         .collect();
     let hidden: Vec<String> = net.hidden.iter().map(|h| h.to_string()).collect();
+    let mut extras = String::new();
+    if let Features::Fourier { count, scale } = net.features {
+        let _ = write!(extras, ", fourier({count}, {})", fmt_num(scale));
+    }
+    if net.connections != Connections::Plain {
+        let _ = write!(extras, ", {} connections", net.connections.word());
+    }
     let _ = writeln!(
         out,
-        "  network    ({}) -> ({}): mlp [{}], {}, xavier; {} parameters",
+        "  network    ({}) -> ({}): mlp [{}], {}{extras}, xavier; {} parameters",
         ins.join(", "),
         net.outputs.join(", "),
         hidden.join(", "),

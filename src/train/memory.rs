@@ -6,7 +6,7 @@
 //! MiB), so it is a lower bound that is close for large runs (`tests/train_memory.rs`
 //! compares it with a measured peak).
 
-use crate::compile::Program;
+use crate::compile::{Connections, Program};
 use crate::exec::fused::FUSED_CHUNK_ROWS;
 use crate::lang::Model;
 use crate::lang::model::{Optimiser, PointSet};
@@ -82,13 +82,27 @@ pub fn estimate(
 ) -> MemoryEstimate {
     let fb = float_bytes as f64;
     let threads = threads.max(1) as f64;
-    let dims: Vec<f64> = std::iter::once(p.net.n_in)
-        .chain(p.net.hidden.iter().copied())
-        .chain(std::iter::once(p.net.n_out))
-        .map(|d| d as f64)
-        .collect();
-    let n_params: f64 = dims.windows(2).map(|w| (w[0] + 1.0) * w[1]).sum();
-    let columns: f64 = p.net.hidden.iter().map(|&w| w as f64 + 1.0).sum();
+    let dims: Vec<f64> = p.net.dims().iter().map(|&d| d as f64).collect();
+    let n_params = p.net.n_params() as f64;
+    // Per hidden layer its activation's columns, and its output's when the connections join
+    // layers; the features' columns; the encoders' and their difference's.
+    let joined = if p.net.connections == Connections::Plain {
+        1.0
+    } else {
+        2.0
+    };
+    let columns: f64 = p
+        .net
+        .hidden
+        .iter()
+        .map(|&w| joined * (w as f64 + 1.0))
+        .sum::<f64>()
+        + if p.net.n_fixed() > 0 {
+            dims[0] + 1.0
+        } else {
+            0.0
+        }
+        + 3.0 * p.net.n_encoders() as f64 * p.net.hidden[0] as f64;
     let history = (m.phases.iter())
         .filter_map(|ph| match ph.optimiser {
             Optimiser::Lbfgs { history, .. } => Some(history as f64),
@@ -115,14 +129,14 @@ pub fn estimate(
             PointSet::Rows(_) | PointSet::RowsGrid { .. } => inputs,
             _ => 0.0,
         };
-        let bytes = n * (sites * dims[0] + data) * fb;
+        let bytes = n * (sites * p.net.n_in as f64 + data) * fb;
         if largest.is_none_or(|(_, b)| bytes > b) {
             largest = Some((k, bytes));
         }
         per_point += bytes;
     }
     let monitors: f64 = (m.monitors.iter())
-        .map(|mon| mon.times as f64 * mon.grid as f64 * (dims[0] + dims[dims.len() - 1]) * fb)
+        .map(|mon| mon.times as f64 * mon.grid as f64 * (p.net.n_in + p.net.n_out) as f64 * fb)
         .sum();
     let mut parts = vec![
         ("points".to_string(), per_point),

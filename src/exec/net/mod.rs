@@ -9,7 +9,15 @@
 //! with the activation's jet adjoint in between; no reverse-over-reverse.
 //!
 //! The first layer has n_in (≈ 2) inputs, so it is elementwise rather than a GEMM: its input
-//! jets are constants (∂x̂_i/∂x_i = 2/(hi_i - lo_i), second derivatives 0).
+//! jets are constants (∂x̂_i/∂x_i = 2/(hi_i - lo_i), second derivatives 0). With Fourier
+//! features the first layer reads the features' jets instead (sin of a fixed elementwise
+//! layer), and is a GEMM like the others.
+//!
+//! Connections between hidden layers ([`Connections`]) change what a layer passes on: its
+//! activation (plain), plus its input (residual), or the activation's gate between the two
+//! encoders (modified). Both are linear or bilinear in the jets, so their jet rules and
+//! adjoints are exact and cheap (`gate.rs`); the activation's own adjoint still reads the
+//! activation's stored jets, which are kept apart from the layer's output.
 //!
 //! Threads: the batch is split into one range of points per thread (the `Par` of the
 //! [`Workspace`]), each range into chunks; every GEMM is a sequential faer GEMM on one chunk,
@@ -17,20 +25,21 @@
 //! pipeline), and threads only meet to sum their gradient accumulators. Results are
 //! deterministic for a given thread count and chunk size.
 //!
-//! The network lives in four files: this one (configuration checks, initialisation, the
+//! The network lives in five files: this one (configuration checks, initialisation, the
 //! parameters and the public forward/backward), `pass.rs` (a batch split over threads, each
 //! range into chunks), `chunk.rs` (one chunk through every layer, forward and adjoint: the
-//! GEMMs and the activation jets on the stored blocks) and `kernels.rs` (the elementwise
-//! loops of the first layer and the input map).
+//! GEMMs and the activation jets on the stored blocks), `kernels.rs` (the elementwise
+//! loops of the first layer and the input map) and `gate.rs` (the connections' jet rules).
 
 mod chunk;
+mod gate;
 mod kernels;
 mod pass;
 
 use super::Float;
 use super::bf16::LowPrecision;
 use super::workspace::Workspace;
-use crate::compile::{JetSet, NetConfig};
+use crate::compile::{Connections, Features, JetSet, NetConfig};
 use crate::expr::Deriv;
 use faer::MatRef;
 
@@ -124,19 +133,21 @@ pub enum NetError {
 
 /// A multilayer perceptron over float type `F`, with its parameters in one flat vector.
 ///
-/// Parameter layout: the layers in order (hidden layers, then the output layer), each as its
-/// weight matrix W (fan_out × fan_in, column-major) followed by its bias b (see
-/// [`Net::layers`]).
+/// Parameter layout: the layers in order (hidden layers, the output layer, then the encoders
+/// of modified connections), each as its weight matrix W (fan_out × fan_in, column-major)
+/// followed by its bias b (see [`Net::layers`]); then the fixed Fourier matrix, if any,
+/// whose gradient is always 0.
 #[derive(Clone, Debug)]
 pub struct Net<F: Float = f32> {
     config: NetConfig,
-    /// `config.dims()`, kept so passes do not allocate it.
-    dims: Vec<usize>,
     layers: Vec<LayerShape>,
     params: Vec<F>,
     /// Input map x̂ = (x - lo)·scale - 1.
     lo: Vec<F>,
     scale: Vec<F>,
+    /// Offset of the Fourier matrix B (count × n_in, column-major) in `params`, and the
+    /// features' phases: 0 for the sines, π/2 for the cosines (sin(z + π/2) = cos z).
+    fourier: Option<(usize, Vec<F>)>,
     /// The operand precision of the hidden layers' GEMMs, if below the float type's.
     low_precision: Option<LowPrecision>,
     /// The parameters' version: new whenever they may have changed, so packed copies of
@@ -162,13 +173,27 @@ pub(crate) enum Mode {
     GemmOnly,
 }
 
-/// Why `config` cannot be built: a shape without layers or an input box that is not a box.
+/// Why `config` cannot be built: a shape without layers, connections between layers of
+/// different widths, no features, or an input box that is not a box.
 fn check_config(config: &NetConfig) -> Result<(), NetError> {
     let c = config;
+    let shape = || format!("{} → {:?} → {}", c.n_in, c.hidden, c.n_out);
     if c.n_in == 0 || c.n_out == 0 || c.hidden.is_empty() || c.hidden.contains(&0) {
+        return Err(NetError::BadShape(shape()));
+    }
+    if c.connections != Connections::Plain && c.hidden.iter().any(|&w| w != c.hidden[0]) {
         return Err(NetError::BadShape(format!(
-            "{} → {:?} → {}",
-            c.n_in, c.hidden, c.n_out
+            "{} with {} connections: the hidden layers must be of one width",
+            shape(),
+            c.connections.word()
+        )));
+    }
+    if let Features::Fourier { count, scale } = c.features
+        && (count == 0 || !(scale.is_finite() && scale > 0.0))
+    {
+        return Err(NetError::BadShape(format!(
+            "{}: Fourier features need count ≥ 1 and a finite scale > 0, got {count} and {scale}",
+            shape()
         )));
     }
     for i in 0..c.n_in.max(c.input_lo.len()).max(c.input_hi.len()) {
@@ -197,22 +222,31 @@ impl SplitMix64 {
     fn next_f64(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
+    /// Standard normal (Box–Muller, one of the pair; 1 - u keeps the logarithm finite).
+    fn next_normal(&mut self) -> f64 {
+        let (u1, u2) = (self.next_f64(), self.next_f64());
+        (-2.0 * (1.0 - u1).ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
 }
 
 impl<F: Float> Net<F> {
     /// Builds the network with Xavier-uniform weights and zero biases.
     ///
-    /// Weights are drawn in parameter order (layer by layer, W column-major) as
-    /// a·(2u - 1), a = √(6 / (fan_in + fan_out)), u uniform on [0, 1) from SplitMix64 seeded
-    /// with `seed` (53-bit doubles, then rounded to `F`); so nets of either float type built
-    /// from one seed hold the same weights up to rounding.
+    /// Weights are drawn in parameter order (layer by layer, W column-major; the hidden
+    /// layers, the output layer, then the encoders) as a·(2u - 1), a = √(6 / (fan_in +
+    /// fan_out)), u uniform on [0, 1) from SplitMix64 seeded with `seed` (53-bit doubles, then
+    /// rounded to `F`); so nets of either float type built from one seed hold the same weights
+    /// up to rounding. The Fourier matrix B comes last, N(0, scale²) by Box–Muller from the
+    /// same stream.
     pub fn new(config: NetConfig, seed: u64) -> Result<Self, NetError> {
         check_config(&config)?;
         let dims = config.dims();
-        let mut layers = Vec::with_capacity(dims.len() - 1);
+        let width = config.hidden[0];
+        let shapes = dims.windows(2).map(|w| (w[0], w[1]));
+        let encoders = std::iter::repeat_n((config.embedded(), width), config.n_encoders());
+        let mut layers = Vec::with_capacity(dims.len() + 1);
         let mut off = 0;
-        for w in dims.windows(2) {
-            let (fan_in, fan_out) = (w[0], w[1]);
+        for (fan_in, fan_out) in shapes.chain(encoders) {
             layers.push(LayerShape {
                 fan_in,
                 fan_out,
@@ -222,24 +256,43 @@ impl<F: Float> Net<F> {
             off += (fan_in + 1) * fan_out;
         }
         let mut rng = SplitMix64(seed);
-        let mut params = vec![<F as Float>::zero(); off];
+        let mut params = vec![<F as Float>::zero(); off + config.n_fixed()];
         for l in &layers {
             let a = (6.0 / (l.fan_in + l.fan_out) as f64).sqrt();
             for p in &mut params[l.weight..l.bias] {
                 *p = F::from_f64(a * (2.0 * rng.next_f64() - 1.0));
             }
         }
+        let fourier = match config.features {
+            Features::Plain => None,
+            Features::Fourier { count, scale } => {
+                for p in &mut params[off..] {
+                    *p = F::from_f64(scale * rng.next_normal());
+                }
+                let half_pi = F::from_f64(std::f64::consts::FRAC_PI_2);
+                let phase = (0..2 * count)
+                    .map(|u| {
+                        if u < count {
+                            <F as Float>::zero()
+                        } else {
+                            half_pi
+                        }
+                    })
+                    .collect();
+                Some((off, phase))
+            }
+        };
         let lo = config.input_lo.iter().map(|&v| F::from_f64(v)).collect();
         let scale = (config.input_lo.iter().zip(&config.input_hi))
             .map(|(&l, &h)| F::from_f64(2.0 / (h - l)))
             .collect();
         Ok(Net {
             config,
-            dims,
             layers,
             params,
             lo,
             scale,
+            fourier,
             low_precision: None,
             stamp: new_stamp(),
         })
@@ -262,9 +315,21 @@ impl<F: Float> Net<F> {
         &self.config
     }
 
-    /// Where each layer's W and b sit in [`Net::params`].
+    /// Where each layer's W and b sit in [`Net::params`]: the hidden layers, the output
+    /// layer, then the encoders U and V of modified connections.
     pub fn layers(&self) -> &[LayerShape] {
         &self.layers
+    }
+
+    /// Index in [`Net::layers`] of encoder `e` (0: U, 1: V) of modified connections.
+    fn encoder(&self, e: usize) -> usize {
+        self.config.hidden.len() + 1 + e
+    }
+
+    /// The fixed Fourier matrix B (count × n_in, column-major), if the net has features.
+    fn fourier_matrix(&self) -> Option<&[F]> {
+        let (off, _) = self.fourier.as_ref()?;
+        Some(&self.params[*off..])
     }
 
     /// All parameters (layout in [`Net::layers`]).
@@ -306,11 +371,11 @@ impl<F: Float> Net<F> {
         };
         Net {
             config: self.config.clone(),
-            dims: self.dims.clone(),
             layers: self.layers.clone(),
             params: conv(&self.params),
             lo: conv(&self.lo),
             scale: conv(&self.scale),
+            fourier: (self.fourier.as_ref()).map(|(off, phase)| (*off, conv(phase))),
             low_precision: self.low_precision,
             stamp: new_stamp(),
         }

@@ -58,7 +58,7 @@ impl<F: Float> Net<F> {
             chunk,
             store_z: self.config.activation.needs_z(),
         };
-        ws.prepare(sizes, &self.dims);
+        ws.prepare(sizes, &self.config);
         let plan = ws.plan.as_ref().expect("prepared");
         for_each_thread(&mut ws.threads, |ts| {
             self.forward_thread(ts, plan, inputs, chunk, mode)
@@ -120,7 +120,8 @@ impl<F: Float> Net<F> {
     ) -> Result<(), NetError> {
         let shape = match (&ws.shape, ws.ready) {
             (Some(s), true)
-                if s.dims == self.dims && s.sizes.store_z == self.config.activation.needs_z() =>
+                if s.config == self.config
+                    && s.sizes.store_z == self.config.activation.needs_z() =>
             {
                 s.sizes
             }

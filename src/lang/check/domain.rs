@@ -1,14 +1,17 @@
 //! The domain and the network: the coordinates (with the time coordinate), their bounds, and
 //! the network that maps them to its outputs.
 
-use super::settings::{Block, Key, Kind, Positional};
+use std::ops::ControlFlow;
+
+use super::settings::{Block, Entry, Key, Kind, Positional};
 use super::{Checker, Symbol};
 use crate::expr::{MAX_COORDS, MAX_OUTPUTS};
-use crate::lang::ast::{self, Name, Object, Span};
+use crate::lang::ast::{self, Expr, ExprKind, Name, Object, SValue, Span};
 use crate::lang::diag::Diagnostic;
-use crate::lang::model::{Activation, Coord, Init, NetworkSpec};
+use crate::lang::model::{Activation, Connections, Coord, Features, Init, NetworkSpec};
 
-/// `mlp(hidden = [128; 6], activation = tanh, init = xavier)`.
+/// `mlp(hidden = [128; 6], activation = tanh, features = fourier(32, 2), connections =
+/// residual, init = xavier)`.
 const MLP: Block = Block::new(
     "mlp",
     &[
@@ -18,13 +21,23 @@ const MLP: Block = Block::new(
             Kind::Word(&["tanh", "sin", "softplus", "swish", "gelu"]),
         )
         .keep(),
+        Key::new("features", Kind::Custom),
+        Key::new(
+            "connections",
+            Kind::Word(&["plain", "residual", "modified"]),
+        )
+        .keep(),
         Key::new("init", Kind::Word(&["xavier"])).keep(),
     ],
     Positional::Error(
         "expected `name = value`",
-        "mlp settings are named: hidden, activation, init",
+        "mlp settings are named: hidden, activation, features, connections, init",
     ),
 );
+
+/// The most Fourier features' rows (each row is two features): far beyond what the
+/// literature uses (tens to a few hundred), and a bound on the first layer's size.
+const MAX_FOURIER: u64 = 4096;
 
 impl<'a> Checker<'a> {
     pub(super) fn domain(&mut self, decls: &'a [ast::CoordDecl], span: Span) {
@@ -165,7 +178,21 @@ impl<'a> Checker<'a> {
             );
             return None;
         }
-        let s = self.settings(&MLP, &arch.args);
+        let mut features = Features::Plain;
+        let s = self.settings_with(&MLP, &arch.args, |this, entry| {
+            let Entry::Key(_, v) = entry else {
+                unreachable!("mlp's keyless values are reported by the decoder")
+            };
+            if let Some(f) = this.features(v) {
+                features = f;
+            }
+            ControlFlow::Continue(())
+        });
+        let connections = match s.word("connections") {
+            Some("residual") => Connections::Residual,
+            Some("modified") => Connections::Modified,
+            _ => Connections::Plain,
+        };
         let activation = match s.word("activation") {
             Some("sin") => Activation::Sin,
             Some("softplus") => Activation::Softplus,
@@ -193,12 +220,87 @@ impl<'a> Checker<'a> {
             );
             return None;
         }
+        if connections != Connections::Plain && hidden.iter().any(|&w| w != hidden[0]) {
+            let at = s.span("hidden").unwrap_or(arch.span);
+            self.err(
+                Diagnostic::error(
+                    at,
+                    format!(
+                        "{} connections need hidden layers of one width",
+                        connections.word()
+                    ),
+                )
+                .label(format!("widths {hidden:?}"))
+                .note(s.span("connections").unwrap_or(arch.span), "asked for here")
+                .help(format!("e.g. hidden = [{}; {}]", hidden[0], hidden.len())),
+            );
+            return None;
+        }
         Some(NetworkSpec {
             inputs: (0..inputs.len().min(self.coords.len())).collect(),
             outputs: self.outputs.clone(),
             hidden,
             activation,
+            features,
+            connections,
             init: Init::Xavier,
+        })
+    }
+
+    /// `features = fourier(count, scale)`: `count` rows of frequencies (a whole number from 1
+    /// to [`MAX_FOURIER`]) of standard deviation `scale` > 0.
+    fn features(&mut self, v: &SValue) -> Option<Features> {
+        let args: Option<Vec<&Expr>> = match v {
+            SValue::Expr(Expr {
+                kind: ExprKind::Call(f, args),
+                ..
+            }) if f.text == "fourier" => Some(args.iter().collect()),
+            SValue::Object(o) if o.name.text == "fourier" => (o.args.iter())
+                .map(|a| match (&a.key, &a.value) {
+                    (None, SValue::Expr(e)) => Some(e),
+                    _ => None,
+                })
+                .collect(),
+            _ => None,
+        };
+        let usage = "e.g. features = fourier(32, 2): 32 random frequencies of standard deviation 2";
+        let Some(args) = args.filter(|a| a.len() == 2) else {
+            self.err(
+                Diagnostic::error(v.span(), "features are `fourier(count, scale)`")
+                    .label("not fourier(count, scale)")
+                    .help(usage),
+            );
+            return None;
+        };
+        let count = self.setting_number(args[0], "the number of frequencies")?;
+        let scale = self.setting_number(args[1], "the frequencies' scale")?;
+        if !(count >= 1.0 && count.fract() == 0.0 && count <= MAX_FOURIER as f64) {
+            self.err(
+                Diagnostic::error(
+                    args[0].span,
+                    format!(
+                        "the number of frequencies must be a whole number from 1 to {MAX_FOURIER}"
+                    ),
+                )
+                .label(format!("{count}"))
+                .help(usage),
+            );
+            return None;
+        }
+        if !(scale > 0.0 && scale.is_finite()) {
+            self.err(
+                Diagnostic::error(
+                    args[1].span,
+                    "the frequencies' scale must be a positive number",
+                )
+                .label(format!("{scale}"))
+                .help(usage),
+            );
+            return None;
+        }
+        Some(Features::Fourier {
+            count: count as usize,
+            scale,
         })
     }
 }
