@@ -3,6 +3,8 @@
 //! equation's exact solution, and read back from the run with the Fourier matrix as it was
 //! drawn. (Their jets and gradients against finite differences: tests/net_jets.rs.)
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -21,12 +23,6 @@ fn talus(args: &[&str]) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("talus-arch-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
 }
 
 const HEAT: &str = "specs/examples/heat.pinn";
@@ -63,21 +59,9 @@ fn check_counts_the_encoders_and_not_the_fixed_frequencies() {
 /// Trains heat with the architecture, returns the run directory and its worst relative L2
 /// against the exact solution.
 fn train(name: &str, features: Option<&str>, connections: &str) -> (PathBuf, f64) {
-    let dir = tmp(name);
-    let mut args = vec![
-        "train",
-        HEAT,
-        "--threads",
-        "1",
-        "--out",
-        dir.to_str().unwrap(),
-    ]
-    .into_iter()
-    .map(String::from)
-    .collect::<Vec<_>>();
-    args.extend(sets(features, connections));
+    let args = sets(features, connections);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    talus(&args);
+    let dir = common::train(HEAT, &format!("arch-{name}"), 0, &args);
     talus(&["eval", dir.to_str().unwrap()]);
     let eval: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap()).unwrap();
