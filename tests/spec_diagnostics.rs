@@ -266,6 +266,15 @@ cases! {
         (6, 44, "unknown setting `epsilon` for causal(...)"),
         (7, 23, "unknown way to draw times `evenly`"),
     ],
+    adaptive_misused => [
+        (4, 48, "the steps between redraws must be at least 1"),
+        (5, 58, "a pool of 50 for 100 points"),
+        (6, 64, "k = 0"),
+        (7, 73, "c = -1"),
+        (8, 24, "residual-based sampling redraws interior points"),
+        (9, 29, "adaptive(...) needs `every`, `pool`, `k` and `c`"),
+        (10, 30, "unknown term option `rard`"),
+    ],
     grid_axes => [
         (6, 11, "`times(n) x grid(m)` needs a time coordinate"),
         (7, 11, "`rows(...) x grid(m)` needs a time coordinate"),

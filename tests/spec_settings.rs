@@ -336,6 +336,18 @@ fn term_option_settings() {
             loss(", causal(slabs = 4, eps = 1), causal(slabs = 4, eps = 1)"),
         ),
         ("unknown_option", loss(", causel(slabs = 4, eps = 1)")),
+        (
+            "adaptive_positional",
+            loss(", adaptive(10, pool = 100, k = 1, c = 1)"),
+        ),
+        (
+            "adaptive_unknown",
+            loss(", adaptive(every = 10, pool = 100, k = 1, c = 1, kappa = 2)"),
+        ),
+        (
+            "adaptive_not_a_number",
+            loss(", adaptive(every = 10, pool = 100, k = one, c = 1)"),
+        ),
     ];
     insta::assert_snapshot!(render(&cases));
 }

@@ -90,6 +90,18 @@ pub fn compile_report(m: &Model, f: Format) -> String {
         }
         let _ = writeln!(out, "    weight = {}", show(g, t.weight, f));
         let _ = writeln!(out, "    body   = {}", show(g, t.body, f));
+        if let Some(r) = t.adaptive {
+            let _ = writeln!(
+                out,
+                "    points redrawn every {} steps from {} uniform candidates, p ~ eps^{} / mean(eps^{}) + {}, eps = |weight * body{}|",
+                r.every,
+                r.pool,
+                fmt_num(r.k),
+                fmt_num(r.k),
+                fmt_num(r.c),
+                if t.gate.is_some() { " * gate" } else { "" }
+            );
+        }
         let roots = [t.body];
         for s in sites_of(g, &roots) {
             if s == 0 {

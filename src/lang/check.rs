@@ -22,6 +22,7 @@
 //! - `datasets.rs`: CSV data sets and row selections;
 //! - `points.rs` and `losses.rs`: the point sets and the loss terms;
 //! - `options.rs`: term options (causal weights) and a phase's balance;
+//! - `adaptive.rs`: the term option of residual-based sampling (`adaptive(...)`);
 //! - `schedule.rs` and `optimisers.rs`: the train block's phases and their optimisers;
 //! - `guard.rs`: monitors and the train block's guard;
 //! - `evaluate.rs`: the evaluate block.
@@ -36,6 +37,7 @@ use super::diag::{Diagnostic, Source};
 use super::model::*;
 use crate::expr::{Graph, Id};
 
+mod adaptive;
 mod calls;
 mod datasets;
 mod definitions;

@@ -217,6 +217,9 @@ pub struct LossTerm {
     pub body: Id,
     /// Causal weights over time slabs (`causal(slabs = 16, eps = 1)`), if asked for.
     pub causal: Option<Causal>,
+    /// Residual-based redraws of an interior term's points (`adaptive(every = 500, ...)`), if
+    /// asked for; otherwise the points are drawn uniformly every step.
+    pub adaptive: Option<Rad>,
     /// Where it was defined.
     pub span: Span,
 }
@@ -231,6 +234,24 @@ pub struct Causal {
     pub slabs: usize,
     /// How fast a slab's weight falls with the loss before it.
     pub eps: f64,
+}
+
+/// Residual-based adaptive distribution of an interior term's points (RAD of Wu, Zhu, Tan,
+/// Kartha & Lu 2023, "A comprehensive study of non-adaptive and residual-based adaptive
+/// sampling for PINNs"): every `every` steps, `pool` points are drawn uniformly (time in the
+/// window), the term's pointwise value ε = |weight · body · gate| is computed there with the
+/// current network, and the term's n points are drawn from the pool with replacement with
+/// probability ∝ ε^k / mean(ε^k) + c. They are kept until the next redraw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rad {
+    /// Steps between redraws (at global steps that are multiples of it).
+    pub every: u64,
+    /// Uniform candidates per redraw (at least the term's count).
+    pub pool: usize,
+    /// Exponent of ε (> 0).
+    pub k: f64,
+    /// Uniform share of the density (≥ 0; large c tends to uniform sampling).
+    pub c: f64,
 }
 
 /// Learning-rate schedule of an Adam phase.

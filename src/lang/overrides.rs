@@ -48,7 +48,7 @@ impl Override {
 }
 
 /// The options a loss term can carry after its weight (checked in `lang::check`).
-pub const TERM_OPTIONS: &[&str] = &["causal"];
+pub const TERM_OPTIONS: &[&str] = &["causal", "adaptive"];
 
 fn shift_span(s: &mut Span, by: usize) {
     s.start += by;
@@ -421,7 +421,7 @@ fn set_loss_field(
         _ => {
             return Err(Diagnostic::error(key_span, format!("loss term `{head}` has no setting `{field}`"))
                 .label("not a setting of this term")
-                .help("loss terms have `weight`, `causal`, `count` (interior and slice terms), `times` and `grid` (`times(n) x grid(m)` terms), `grid` (`rows(...) x grid(m)` terms) and a row column (rows terms)"));
+                .help("loss terms have `weight`, `causal`, `adaptive`, `count` (interior and slice terms), `times` and `grid` (`times(n) x grid(m)` terms), `grid` (`rows(...) x grid(m)` terms) and a row column (rows terms)"));
         }
     }
     Ok(())

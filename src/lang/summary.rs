@@ -88,7 +88,8 @@ fn write_declarations(out: &mut String, m: &Model) {
     let _ = writeln!(out, "  equations  {}", eqs.join(", "));
 }
 
-/// One line a loss term: its points, gate, causal weights and the jets it needs.
+/// One line a loss term: its points, gate, causal weights, residual-based redraws and the
+/// jets it needs.
 fn write_losses(out: &mut String, m: &Model) {
     for (i, t) in m.losses.iter().enumerate() {
         let head = if i == 0 {
@@ -105,9 +106,19 @@ fn write_losses(out: &mut String, m: &Model) {
             ),
             None => String::new(),
         };
+        let rad = match t.adaptive {
+            Some(r) => format!(
+                ", redrawn by residual every {} steps from a pool of {} (k {}, c {})",
+                r.every,
+                r.pool,
+                fmt_num(r.k),
+                fmt_num(r.c)
+            ),
+            None => String::new(),
+        };
         let _ = writeln!(
             out,
-            "{head}{:<6} on {}{gate}{causal}; jets {}",
+            "{head}{:<6} on {}{gate}{causal}{rad}; jets {}",
             t.name,
             t.points.describe(m),
             jets_text(&m.graph, &[t.body])

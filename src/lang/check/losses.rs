@@ -154,6 +154,7 @@ impl<'a> Checker<'a> {
             weight: w,
             body: b,
             causal: None,
+            adaptive: None,
             span,
         })
     }

@@ -1,5 +1,6 @@
 //! How terms are weighted beyond their `weight` expression: options of a loss term written
-//! after its weight (`, causal(slabs = 16, eps = 1)`) and a phase's adaptive balance
+//! after its weight (`, causal(slabs = 16, eps = 1)`; `adaptive(...)` is read in `adaptive.rs`)
+//! and a phase's adaptive balance
 //! (`balance = grad_norm(every = 100, alpha = 0.9)`).
 
 use super::Checker;
@@ -54,11 +55,19 @@ impl Checker<'_> {
             self.unique_in(&mut seen, &o.name, "term option");
             match o.name.text.as_str() {
                 "causal" => term.causal = self.causal(term, o),
+                "adaptive" => term.adaptive = self.adaptive(term, o),
+                "rard" => {
+                    self.err(
+                        Diagnostic::error(o.name.span, "unknown term option `rard`")
+                            .label("did you mean `adaptive(...)`?")
+                            .help("`adaptive(...)` replaces the term's points by a residual-weighted draw (Wu et al.'s RAD); RAR-D, which adds points, is not offered"),
+                    );
+                }
                 other => {
                     self.err(
                         Diagnostic::error(o.name.span, format!("unknown term option `{other}`"))
                             .label("not an option of a loss term")
-                            .help("a term takes `causal(slabs = n, eps = e)` after its weight"),
+                            .help("a term takes `causal(slabs = n, eps = e)` and `adaptive(every = n, pool = m, k = k, c = c)` after its weight"),
                     );
                 }
             }
@@ -138,7 +147,7 @@ impl Checker<'_> {
 impl Checker<'_> {
     /// Whether every argument of `o` is `key = number`: the first keyless or non-number
     /// argument is reported (`example` shows the right form), before any key is looked at.
-    fn named_numbers(&mut self, o: &Object, example: &str) -> Option<()> {
+    pub(super) fn named_numbers(&mut self, o: &Object, example: &str) -> Option<()> {
         for a in &o.args {
             let Some(k) = &a.key else {
                 let msg = format!("{}(...) takes named settings", o.name.text);
