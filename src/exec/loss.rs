@@ -92,6 +92,26 @@ impl<F: Float> TermEngine<F> {
         self.run.slot(self.tape.body)
     }
 
+    /// Appends each point's weight · body · gate at the last evaluation to `out`: the term's
+    /// integrand, whose mean is its value (a pointwise term: integral terms have none).
+    pub fn point_values(&self, n: usize, out: &mut Vec<f64>) {
+        assert!(
+            self.tape.level != Level::Group,
+            "an integral term has no value per point"
+        );
+        // A scalar slot has one entry, read at every point.
+        let at = |s: &[F], i: usize| s[if s.len() == 1 { 0 } else { i }].to_f64();
+        let (body, weight) = (
+            self.run.slot(self.tape.body),
+            self.run.slot(self.tape.weight),
+        );
+        let gate = self.tape.gate.map(|g| self.run.slot(g));
+        out.extend((0..n).map(|i| {
+            let g = gate.map_or(1.0, |g| at(g, i));
+            at(weight, i) * at(body, i) * g
+        }));
+    }
+
     /// The term value at `window` with the params at `params`; with `grad` (the network's
     /// weights, then the params), also ADDS its gradient to `grad`.
     pub fn evaluate(

@@ -121,6 +121,7 @@ pub fn estimate(
         }
         per_point += bytes;
     }
+    let pools = adaptive_pools(m, p, points, fb, z * columns + 3.0 * widest);
     let monitors: f64 = (m.monitors.iter())
         .map(|mon| mon.times as f64 * mon.grid as f64 * (dims[0] + dims[dims.len() - 1]) * fb)
         .sum();
@@ -130,11 +131,32 @@ pub fn estimate(
         ("parameters and optimiser".to_string(), optimiser),
         ("monitors".to_string(), monitors),
     ];
+    if pools > 0.0 {
+        parts.push(("adaptive pools".to_string(), pools));
+    }
     parts.sort_by(|a, b| b.1.total_cmp(&a.1));
     MemoryEstimate {
         parts,
         largest_term: largest.map(|(k, _)| k),
     }
+}
+
+/// The candidates of the terms redrawn by their residual: the largest pool (one buffer
+/// serves every term), each candidate's coordinates, integrand, density and cumulative sum;
+/// and each such term's own engine, kept through one chunk of candidates (`layer` floats
+/// per jet and point, and the tape's slots).
+fn adaptive_pools(m: &Model, p: &Program, points: f64, fb: f64, layer: f64) -> f64 {
+    use crate::train::phases::adaptive::POOL_CHUNK;
+    let (mut largest, mut engines) = (0.0f64, 0.0);
+    for (k, t) in m.losses.iter().enumerate() {
+        let Some(rad) = t.adaptive else { continue };
+        let pool = crate::train::phases::sample::scaled(rad.pool, points) as f64;
+        largest = largest.max(pool * (m.coords.len() as f64 * fb + 3.0 * 8.0));
+        let term = &p.terms[k];
+        let jets: f64 = term.sites.iter().map(|s| s.jets.len() as f64).sum();
+        engines += POOL_CHUNK as f64 * (jets * layer + term.tape.instrs.len() as f64) * fb;
+    }
+    largest + engines
 }
 
 /// The memory a run may take: `TALUS_MAX_MEMORY` (bytes, or with a K/M/G/T suffix) if set,

@@ -1,11 +1,13 @@
 //! The training loop: [`plan`] (the schedule flattened and scaled by the budget) and
 //! [`pace`] (stages that end when their loss stops falling); [`sample`] (the points of each
-//! term per step) and [`step`] (loss and gradient over the active terms); the `Trainer`
+//! term per step), [`adaptive`] (an interior term's points redrawn where its residual is
+//! large) and [`step`] (loss and gradient over the active terms); the `Trainer`
 //! (`trainer`) through its Adam and L-BFGS phases (`phase_adam`, `phase_lbfgs`); [`guard`]
 //! and [`monitor`] (scalars of the fields between steps, and the rollback they drive);
 //! [`causal`] and [`balance`] (causal weights over time slabs, adaptive term weights);
 //! [`score`] (the caller's scores every N steps) and `progress` (the progress line).
 
+pub mod adaptive;
 pub mod balance;
 pub mod causal;
 pub mod guard;

@@ -151,6 +151,9 @@ impl<F: Float> Trainer<'_, F> {
                 }
                 (checkpoint_due, (stop_after == Some(g + 1)).then_some(g + 1))
             } else {
+                // Points drawn by residual in the dropped step are drawn again by its rerun.
+                let g = self.global(Position { phase: pi, step });
+                self.runner.forget_held(Some(g));
                 (false, None)
             };
             // Interrupted, a guarded phase keeps its last checkpoint: the state now has
@@ -196,7 +199,11 @@ impl<F: Float> Trainer<'_, F> {
         let g = self.global(Position { phase: pi, step });
         let rng = &mut self.rng;
         let mut uniform = || rng.uniform();
-        (self.runner).sample(m, active, window, self.settings.points, &mut uniform)?;
+        let (at, state) = (
+            (g, window, self.settings.points),
+            (&self.net, self.params.values()),
+        );
+        (self.runner).sample_step(m, active, at, state, &mut uniform)?;
         let mut cut_short = || {
             let cut = interrupt::requested().is_some();
             if cut {
@@ -440,6 +447,8 @@ impl<F: Float> Trainer<'_, F> {
         adam: &mut Adam<F>,
     ) -> Result<(), TrainError> {
         self.set_trained(&snap.params)?;
+        // Points held since a residual-based redraw are redrawn with the restored network.
+        self.runner.forget_held(None);
         let planned = &self.planned[pi];
         (self.phases[pi]).restore_stages_after(snap.step, planned);
         self.sync_total();

@@ -34,9 +34,14 @@ impl<F: Float> Trainer<'_, F> {
         // L-BFGS resumes from the start of its phase: the batch is drawn from the RNG
         // state saved there, so a resumed run repeats the same iterations.
         let window = pp.window_at(0);
+        let g = self.global(Position { phase: pi, step: 0 });
         let rng = &mut self.rng;
         let mut uniform = || rng.uniform();
-        (self.runner).sample(m, active, window, self.settings.points, &mut uniform)?;
+        let (at, state) = (
+            (g, window, self.settings.points),
+            (&self.net, self.params.values()),
+        );
+        (self.runner).sample_step(m, active, at, state, &mut uniform)?;
         let mut opt = Lbfgs::new(LbfgsConfig {
             lr: *lr,
             max_iter: pp.steps() as usize,

@@ -122,6 +122,23 @@ pub fn sample_term<F: Float>(
     Ok(())
 }
 
+/// Fills `batch` with `n` points drawn uniformly in the domain, time in the window (the
+/// points of `interior(n)`, and the candidates of a residual-based redraw).
+pub fn sample_interior<F: Float>(
+    m: &Model,
+    n: usize,
+    window: f64,
+    uniform: &mut dyn FnMut() -> f64,
+    batch: &mut TermBatch<F>,
+) {
+    batch.inputs.clear();
+    batch.group_coords.clear();
+    batch.grid_weights.clear();
+    batch.coords.resize(m.coords.len(), vec![]);
+    let mut sampler = Sampler { m, window, uniform };
+    scattered(&mut sampler, n, None, batch);
+}
+
 /// Uniform draws over the domain, with time restricted to the window.
 struct Sampler<'a> {
     m: &'a Model,

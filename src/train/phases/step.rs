@@ -11,8 +11,9 @@ use crate::exec::loss::{FusedTerms, TermBatch, TermEngine};
 use crate::exec::{Float, Net};
 use crate::lang::Model;
 use crate::lang::model::Causal;
+use crate::train::phases::adaptive::{self, Drawn};
 use crate::train::phases::causal;
-use crate::train::phases::sample::{SampleError, sample_term};
+use crate::train::phases::sample::{SampleError, sample_interior, sample_term, scaled};
 
 /// How a causal term is split: its weights, the time coordinate and the window's start.
 #[derive(Clone, Copy, Debug)]
@@ -36,6 +37,11 @@ pub struct LossRunner<F: Float> {
     pub causal_weights: Vec<Vec<f64>>,
     /// The factor of each term in the total (its balance weight; 1 unless a phase balances).
     pub term_scales: Vec<F>,
+    /// Terms redrawn by their residual (`adaptive(...)`): when their points were drawn.
+    drawn: Vec<Option<Drawn>>,
+    /// The candidates of the last residual-based redraw, and their integrands.
+    pool: TermBatch<F>,
+    eps: Vec<f64>,
 }
 
 impl<F: Float> LossRunner<F> {
@@ -63,6 +69,9 @@ impl<F: Float> LossRunner<F> {
             values: vec![<F as Float>::zero(); n],
             causal_weights: vec![vec![]; n],
             term_scales: vec![<F as Float>::one(); n],
+            drawn: vec![None; n],
+            pool: TermBatch::default(),
+            eps: vec![],
         }
     }
 
@@ -79,6 +88,87 @@ impl<F: Float> LossRunner<F> {
             sample_term(m, k, window, points, uniform, &mut self.batches[k])?;
         }
         Ok(())
+    }
+
+    /// The points of a training step at global step `step` and `window` for the `active`
+    /// terms: fresh uniform draws, in the order of `active`, for every term but those
+    /// redrawn by their residual; then each of those, in the same order, redrawn with the
+    /// network at `state` if due (see [`adaptive::due`]), else kept.
+    pub fn sample_step(
+        &mut self,
+        m: &Model,
+        active: &[usize],
+        (step, window, points): (u64, f64, f64),
+        state: (&Net<F>, &[F]),
+        uniform: &mut dyn FnMut() -> f64,
+    ) -> Result<(), SampleError> {
+        for &k in active {
+            if m.losses[k].adaptive.is_none() {
+                sample_term(m, k, window, points, uniform, &mut self.batches[k])?;
+            }
+        }
+        for &k in active {
+            let Some(rad) = m.losses[k].adaptive else {
+                continue;
+            };
+            if !adaptive::due(&rad, self.drawn[k], step, window) {
+                continue;
+            }
+            let crate::lang::model::PointSet::Interior { n } = m.losses[k].points else {
+                unreachable!("checked: adaptive terms draw interior points")
+            };
+            let pool = scaled(rad.pool, points);
+            sample_interior(m, pool, window, uniform, &mut self.pool);
+            if self.pool.n < pool {
+                // A stop request cut the candidates short; the step is dropped.
+                return Ok(());
+            }
+            adaptive::integrands(
+                &mut self.engines[k],
+                state,
+                &self.pool,
+                window,
+                &mut self.eps,
+            );
+            let n = scaled(n, points);
+            adaptive::choose(
+                &rad,
+                &self.pool,
+                &self.eps,
+                n,
+                uniform,
+                &mut self.batches[k],
+            );
+            self.drawn[k] = Some(Drawn { step, window });
+        }
+        Ok(())
+    }
+
+    /// The points term `k` holds between residual-based redraws and when they were drawn,
+    /// if it holds any.
+    pub fn held(&self, k: usize) -> Option<(Drawn, &[Vec<F>])> {
+        Some((self.drawn[k]?, &self.batches[k].coords))
+    }
+
+    /// Term `k` holds the points `coords` (one column per coordinate), drawn at `drawn`.
+    pub fn hold(&mut self, k: usize, drawn: Drawn, coords: Vec<Vec<F>>) {
+        let b = &mut self.batches[k];
+        b.n = coords.first().map_or(0, Vec::len);
+        b.coords = coords;
+        b.inputs.clear();
+        b.group_coords.clear();
+        b.grid_weights.clear();
+        self.drawn[k] = Some(drawn);
+    }
+
+    /// Forgets the held points drawn at global step `step` (a step that was dropped), or
+    /// all of them (`None`: a rollback): the next step redraws them.
+    pub fn forget_held(&mut self, step: Option<u64>) {
+        for d in self.drawn.iter_mut() {
+            if step.is_none() || d.is_some_and(|d| Some(d.step) == step) {
+                *d = None;
+            }
+        }
     }
 
     /// Sets every term's factor in the total (see [`LossRunner::term_scales`]).

@@ -26,6 +26,7 @@ use crate::train::phases::progress::{Progress, term_message};
 use crate::train::phases::score::{ScoreLog, Scorer};
 use crate::train::phases::step::LossRunner;
 use crate::train::record::checkpoint::{self, Checkpoint, OptimiserState, Position};
+use crate::train::record::held;
 use crate::train::record::history::History;
 use crate::train::record::rng::TrainRng;
 use crate::train::record::run_dir::RunDir;
@@ -55,6 +56,9 @@ const STAGES_LABEL: &str = "stages";
 /// written before the checkpoint, so on resume it holds at least these rows, or it was
 /// lost or edited.
 const HISTORY_LABEL: &str = "history_rows";
+/// Checkpoint label of the points held by terms redrawn by their residual (see
+/// [`crate::train::record::held`]).
+const HELD_LABEL: &str = "adaptive_points";
 
 /// How products in `mode` run for float type `F` on this machine, in words.
 fn gemm_label<F: Float>(mode: Option<LowPrecision>) -> String {
@@ -314,6 +318,14 @@ impl<'a, F: Float> Trainer<'a, F> {
                     detail: String::new(),
                 })?;
         }
+        if let Some(text) = c.labels.get(HELD_LABEL) {
+            held::restore(m, &mut self.runner, text, self.settings.points).map_err(|detail| {
+                TrainError::SavedState {
+                    what: "adaptive points",
+                    detail,
+                }
+            })?;
+        }
         if let Some(text) = c.labels.get(TALLY_LABEL) {
             self.tally = serde_json::from_str(text).map_err(|e| TrainError::SavedState {
                 what: "tally",
@@ -456,6 +468,9 @@ impl<'a, F: Float> Trainer<'a, F> {
                 .collect();
             let json = serde_json::to_string(&lengths).expect("plain data");
             labels.insert(STAGES_LABEL.to_string(), json);
+        }
+        if let Some(json) = held::label(self.m, &self.runner) {
+            labels.insert(HELD_LABEL.to_string(), json);
         }
         let tally = serde_json::to_string(&self.tally).expect("plain data");
         labels.insert(TALLY_LABEL.to_string(), tally);
