@@ -75,7 +75,8 @@ impl<F: Float> LossRunner<F> {
         }
     }
 
-    /// Draws fresh points for the `active` terms.
+    /// Draws fresh uniform points for the `active` terms, residual-redrawn terms too (a
+    /// training step draws with [`LossRunner::sample_step`]).
     pub fn sample(
         &mut self,
         m: &Model,

@@ -277,8 +277,8 @@ impl<'a, F: Float> Trainer<'a, F> {
         before + pos.step
     }
 
-    /// Restores the network, sampler, optimiser, guard, balance and tables from the
-    /// checkpoint.
+    /// Restores the network, sampler, optimiser, guard, balance, the points held by
+    /// residual-redrawn terms and tables from the checkpoint.
     fn restore(&mut self) -> Result<(), TrainError> {
         let m = self.m;
         let path = self.dir.checkpoint();
