@@ -62,7 +62,7 @@ impl Checker<'_> {
             );
             return None;
         }
-        if !(k > 0.0) || !k.is_finite() {
+        if !k.is_finite() || k <= 0.0 {
             self.err(
                 Diagnostic::error(k_span, format!("k = {k}"))
                     .label("expected a finite number > 0")
@@ -70,7 +70,7 @@ impl Checker<'_> {
             );
             return None;
         }
-        if !(c >= 0.0) || !c.is_finite() {
+        if !c.is_finite() || c < 0.0 {
             self.err(
                 Diagnostic::error(c_span, format!("c = {c}"))
                     .label("expected a finite number >= 0")

@@ -34,7 +34,7 @@ pub struct Drawn {
 pub fn due(rad: &Rad, drawn: Option<Drawn>, step: u64, window: f64) -> bool {
     match drawn {
         None => true,
-        Some(d) => step % rad.every == 0 || d.window != window,
+        Some(d) => step.is_multiple_of(rad.every) || d.window != window,
     }
 }
 
@@ -43,7 +43,7 @@ pub fn due(rad: &Rad, drawn: Option<Drawn>, step: u64, window: f64) -> bool {
 /// with no finite positive residual, or any non-finite one, is drawn uniformly.
 pub fn density(eps: &[f64], k: f64, c: f64) -> Vec<f64> {
     let top = eps.iter().fold(0.0f64, |a, e| a.max(e.abs()));
-    if !(top > 0.0) || !top.is_finite() || eps.iter().any(|e| !e.is_finite()) {
+    if !top.is_finite() || top <= 0.0 || eps.iter().any(|e| !e.is_finite()) {
         return vec![1.0; eps.len()];
     }
     let mut w: Vec<f64> = eps.iter().map(|e| (e.abs() / top).powf(k)).collect();
