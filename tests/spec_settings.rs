@@ -209,6 +209,14 @@ fn phase_settings() {
             with_train(&format!("phase a: {adam}, losses = [fit, wal, 3]")),
         ),
         (
+            "adam_fixed_batch",
+            with_train(&format!("phase a: {adam}, batch = fixed")),
+        ),
+        (
+            "lbfgs_resample",
+            with_train("phase a: lbfgs(max_iter = 5), batch = resample"),
+        ),
+        (
             "losses_unknown_then_bad",
             with_train(&format!("phase a: {adam}, losses = [wal], warmup = -1")),
         ),

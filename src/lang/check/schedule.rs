@@ -113,8 +113,24 @@ impl<'a> Checker<'a> {
         let lbfgs = matches!(optimiser, Optimiser::Lbfgs { .. });
         if lbfgs && resample && s.given("batch") {
             self.err(
-                Diagnostic::error(p.name.span, "L-BFGS needs one fixed batch")
-                    .label("batch = resample is not possible here"),
+                Diagnostic::error(
+                    s.span("batch").unwrap_or(p.name.span),
+                    "L-BFGS needs one fixed batch",
+                )
+                .label("batch = resample is not possible here"),
+            );
+        }
+        if !lbfgs && !resample {
+            // It was once accepted and ignored: Adam redrew every step all the same.
+            let at = s.span("batch").unwrap_or(p.name.span);
+            self.err(
+                Diagnostic::error(at, "Adam phases redraw their points every step")
+                    .label("batch = fixed is not possible here")
+                    .help(
+                        "to keep points between steps, give the term `adaptive(...)` (redrawn \
+                         where the residual is large, every few steps); an L-BFGS phase \
+                         trains one fixed batch",
+                    ),
             );
         }
         if let (true, Some((n, sp))) = (lbfgs, warmup)
