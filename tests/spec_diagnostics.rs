@@ -274,6 +274,8 @@ cases! {
         (8, 24, "residual-based sampling redraws interior points"),
         (9, 29, "adaptive(...) needs `every`, `pool`, `k` and `c`"),
         (10, 30, "unknown term option `rard`"),
+        (11, 82, "adding 500 points from a pool of 400"),
+        (12, 83, "the points added per redraw must be at least 1"),
     ],
     grid_axes => [
         (6, 11, "`times(n) x grid(m)` needs a time coordinate"),

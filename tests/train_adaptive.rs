@@ -19,7 +19,12 @@ fn tmp(name: &str) -> PathBuf {
 
 /// Trains the fixture into `out`; with `stop_after`, stops there (a checkpoint is written).
 fn run(out: &Path, stop_after: Option<u64>, resume: bool) -> bool {
-    let s = common::tiny_settings(SPEC, 3, &[]);
+    run_with(out, stop_after, resume, &[])
+}
+
+/// [`run`] with `--set` overrides.
+fn run_with(out: &Path, stop_after: Option<u64>, resume: bool, sets: &[(&str, &str)]) -> bool {
+    let s = common::tiny_settings(SPEC, 3, sets);
     let spec = if resume {
         out.join("spec.pinn")
     } else {
@@ -113,5 +118,127 @@ fn redrawn_points_stay_in_the_window() {
     assert_eq!((x.len(), t.len()), (100, 100));
     assert!(x.iter().all(|v| (-1.0..1.0).contains(v)), "{x:?}");
     assert!(t.iter().all(|v| (0.0..0.5).contains(v)), "{t:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The fixture's PDE term as RAR-D: 30 points added at each redraw.
+const RARD: [(&str, &str); 1] = [(
+    "pde.adaptive",
+    "adaptive(every = 10, pool = 400, k = 1, c = 0.5, add = 30)",
+)];
+
+/// The held x coordinates of the PDE term in `dir`'s checkpoint.
+fn held_x(dir: &Path) -> (u64, Vec<String>) {
+    let (step, coords) = held(dir);
+    let x = coords[0].as_str().unwrap().split_whitespace();
+    (step, x.map(String::from).collect())
+}
+
+/// RAR-D: the term starts from its 100 uniform points, each redraw adds 30 and keeps the
+/// points it had (they stay a prefix), and the window switch at step 12 starts it again.
+#[test]
+fn rar_d_adds_points_at_each_redraw_and_restarts_on_a_new_window() {
+    let mut last: Option<(u64, Vec<String>)> = None;
+    for (stop, drawn, count) in [
+        (5, 0, 100),
+        (11, 10, 130),
+        (13, 12, 100),
+        (21, 20, 130),
+        (31, 30, 160),
+        (41, 40, 190),
+    ] {
+        let dir = tmp(&format!("rard-{stop}"));
+        assert!(
+            !run_with(&dir, Some(stop), false, &RARD),
+            "stopped at {stop}"
+        );
+        let (step, x) = held_x(&dir);
+        assert_eq!((step, x.len()), (drawn, count), "stopped after step {stop}");
+        if let Some((_, before)) = last.as_ref().filter(|_| count > 100) {
+            assert_eq!(
+                &x[..before.len()],
+                &before[..],
+                "step {drawn} dropped held points"
+            );
+        }
+        last = Some((step, x));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// RAR-D stopped at step 25 (130 held points, 30 more due at 30) and resumed ends bit for
+/// bit where the whole run does.
+#[test]
+fn a_rar_d_run_resumed_between_redraws_is_bit_identical() {
+    let (full, stopped) = (tmp("rard-full"), tmp("rard-stopped"));
+    assert!(run_with(&full, None, false, &RARD));
+    assert!(!run_with(&stopped, Some(25), false, &RARD));
+    assert_eq!(held_x(&stopped).1.len(), 130);
+    assert!(run_with(&stopped, None, true, &RARD));
+    for f in ["history.csv", "weights.safetensors"] {
+        let (a, b) = (
+            std::fs::read(full.join(f)).unwrap(),
+            std::fs::read(stopped.join(f)).unwrap(),
+        );
+        assert_eq!(a, b, "{f} differs after resume");
+    }
+    assert_eq!(held_x(&full), held_x(&stopped));
+    assert_eq!(held_x(&full).1.len(), 190);
+    for d in [full, stopped] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// The integrand a redraw weighs the candidates by is the term's own: on a trained network,
+/// over more candidates than one chunk of them, ε equals |burgers²| as `predict`'s field
+/// evaluation (another compiled program of the same expression) gives it, point for point.
+#[test]
+fn the_redraw_weighs_each_candidate_by_its_own_integrand() {
+    use talus::exec::loss::{TermBatch, TermEngine};
+    use talus::train::phases::adaptive::{POOL_CHUNK, integrands};
+    let dir = common::train(&format!("tests/specs/{SPEC}"), "adaptive-eps", 0, &[]);
+    let run =
+        talus::trained::TrainedRun::load_with_fields(&dir, &["burgers^2".to_string()]).unwrap();
+    let n = POOL_CHUNK + 900;
+    let x: Vec<f64> = (0..n)
+        .map(|i| -1.0 + 2.0 * ((i as f64 * 0.618_034) % 1.0))
+        .collect();
+    let t: Vec<f64> = (0..n)
+        .map(|i| (i as f64 * 0.414_214 + 0.05) % 1.0)
+        .collect();
+    let field = run.model.field("#field0").expect("the extra field");
+    let want = run
+        .field_at("burgers^2", field, &[x.clone(), t.clone()])
+        .unwrap();
+    let program = talus::compile::Program::from_model(&run.model).unwrap();
+    let pde = run
+        .model
+        .losses
+        .iter()
+        .position(|l| l.name == "pde")
+        .unwrap();
+    let mut engine = TermEngine::<f64>::new(&program.terms[pde], faer::Par::Seq);
+    let pool = TermBatch {
+        n,
+        coords: vec![x, t],
+        ..TermBatch::default()
+    };
+    let mut eps = vec![];
+    integrands(
+        &mut engine,
+        (&run.net, &run.model.param_values()),
+        &pool,
+        1.0,
+        &mut eps,
+    );
+    assert_eq!(eps.len(), n);
+    let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 0.0);
+    for (i, (e, w)) in eps.iter().zip(&want).enumerate() {
+        assert!(
+            (e.abs() - w.abs()).abs() <= 1e-9 * scale,
+            "candidate {i}: {e} vs {w}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -93,7 +93,10 @@ pub fn compile_report(m: &Model, f: Format) -> String {
         if let Some(r) = t.adaptive {
             let _ = writeln!(
                 out,
-                "    points redrawn every {} steps from {} uniform candidates, p ~ eps^{} / mean(eps^{}) + {}, eps = |weight * body{}|",
+                "    points {} every {} steps from {} uniform candidates, p ~ eps^{} / mean(eps^{}) + {}, eps = |weight * body{}|",
+                r.add.map_or("redrawn".to_string(), |a| format!(
+                    "{a} added (to n uniform)"
+                )),
                 r.every,
                 r.pool,
                 fmt_num(r.k),

@@ -312,6 +312,10 @@ pub struct Rad {
     pub k: f64,
     /// Uniform share of the density (≥ 0; large c tends to uniform sampling).
     pub c: f64,
+    /// RAR-D (`add = m`): each redraw adds m points drawn by the density to the held ones,
+    /// which start as n uniform points (and start again when the window moves); `None`: RAD,
+    /// each redraw replaces the n points.
+    pub add: Option<usize>,
 }
 
 /// Learning-rate schedule of an Adam phase.

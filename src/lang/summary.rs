@@ -117,7 +117,9 @@ fn write_losses(out: &mut String, m: &Model) {
         };
         let rad = match t.adaptive {
             Some(r) => format!(
-                ", redrawn by residual every {} steps from a pool of {} (k {}, c {})",
+                ", {} by residual every {} steps from a pool of {} (k {}, c {})",
+                r.add
+                    .map_or("redrawn".to_string(), |a| format!("{a} added")),
                 r.every,
                 r.pool,
                 fmt_num(r.k),

@@ -124,7 +124,7 @@ pub fn estimate(
     for (k, t) in m.losses.iter().enumerate() {
         // The coordinates of every site, and a data term's inputs.
         let sites = p.terms[k].sites.len() as f64;
-        let n = term_points(m, &t.points, points);
+        let n = term_points(m, &t.points, points) + added_points(m, t, points);
         let data = match t.points {
             PointSet::Rows(_) | PointSet::RowsGrid { .. } => inputs,
             _ => 0.0,
@@ -153,6 +153,22 @@ pub fn estimate(
         parts,
         largest_term: largest.map(|(k, _)| k),
     }
+}
+
+/// The most points a RAR-D term (`adaptive(..., add = m)`) adds to its n: m at every redraw,
+/// at most one per `every` Adam steps and one at the start of each phase.
+fn added_points(m: &Model, t: &crate::lang::model::LossTerm, points: f64) -> f64 {
+    let Some(add) = t.adaptive.and_then(|r| r.add.map(|a| (a, r.every))) else {
+        return 0.0;
+    };
+    let steps: u64 = (m.phases.iter())
+        .map(|ph| match ph.optimiser {
+            Optimiser::Adam { steps, .. } => steps,
+            _ => 0,
+        })
+        .sum();
+    let redraws = (steps / add.1) as f64 + m.phases.len() as f64;
+    redraws * crate::train::phases::sample::scaled(add.0, points) as f64
 }
 
 /// The candidates of the terms redrawn by their residual: the largest pool (one buffer

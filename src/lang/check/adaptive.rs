@@ -1,6 +1,6 @@
 //! Residual-based adaptive sampling of a term's points: the term option
-//! `adaptive(every = 500, pool = 20000, k = 1, c = 1)` (see [`Rad`]), checked against the term's
-//! point set.
+//! `adaptive(every = 500, pool = 20000, k = 1, c = 1)` (RAD), or with `add = m` (RAR-D; see
+//! [`Rad`]), checked against the term's point set.
 
 use super::Checker;
 use super::settings::{Block, Key, Kind, Positional};
@@ -16,6 +16,7 @@ const RAD: Block = Block::new(
         Key::new("pool", Kind::Count("a pool of candidates")).stop(),
         Key::new("k", Kind::Number("`k`")).stop(),
         Key::new("c", Kind::Number("`c`")).stop(),
+        Key::new("add", Kind::Count("the points added per redraw")).stop(),
     ],
     Positional::Ignored,
 )
@@ -80,11 +81,22 @@ impl Checker<'_> {
             );
             return None;
         }
+        let add = s.count("add").map(|a| a as usize);
+        if let Some(a) = add.filter(|&a| a > pool as usize) {
+            let at = s.span("add").unwrap_or(o.span);
+            self.err(
+                Diagnostic::error(at, format!("adding {a} points from a pool of {pool}"))
+                    .label("expected at most the pool's candidates")
+                    .help("each redraw adds `add` of the pool's points; a pool several times larger lets the residual choose"),
+            );
+            return None;
+        }
         Some(Rad {
             every,
             pool: pool as usize,
             k,
             c,
+            add,
         })
     }
 }

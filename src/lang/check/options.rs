@@ -60,7 +60,7 @@ impl Checker<'_> {
                     self.err(
                         Diagnostic::error(o.name.span, "unknown term option `rard`")
                             .label("did you mean `adaptive(...)`?")
-                            .help("`adaptive(...)` replaces the term's points by a residual-weighted draw (Wu et al.'s RAD); RAR-D, which adds points, is not offered"),
+                            .help("`adaptive(...)` replaces the term's points by a residual-weighted draw (Wu et al.'s RAD); with `add = m` it adds m such points at each redraw (RAR-D)"),
                     );
                 }
                 other => {

@@ -1,9 +1,10 @@
-//! Residual-based redraws of a term's interior points (`adaptive(...)`, the RAD of Wu et
-//! al. 2023; see [`Rad`]): when one is due, a pool of uniform candidates is drawn in the
-//! window, the term's own compiled evaluation gives its integrand ε = |weight · body · gate|
-//! at each candidate with the current network, and the term's points are drawn from the
-//! pool with replacement with probability ∝ ε^k / mean(ε^k) + c. The points are kept, and
-//! trained on every step, until the next redraw.
+//! Residual-based redraws of a term's interior points (`adaptive(...)`, the RAD and RAR-D of
+//! Wu et al. 2023; see [`Rad`]): when one is due, a pool of uniform candidates is drawn in
+//! the window, the term's own compiled evaluation gives its integrand ε = |weight · body ·
+//! gate| at each candidate with the current network, and points are drawn from the pool with
+//! replacement with probability ∝ ε^k / mean(ε^k) + c: the term's n points (RAD), or `add`
+//! more to those it holds (RAR-D, whose points start as n uniform ones). The points are
+//! kept, and trained on every step, until the next redraw.
 //!
 //! Every draw comes from the run's generator, so a run is reproducible from its seed; the
 //! points held between redraws are checkpointed (they depend on the network at the redraw,
@@ -114,6 +115,29 @@ pub fn choose<F: Float>(
         .collect();
 }
 
+/// Adds `n` of the `pool`'s points, drawn by `rad`'s density of `eps`, to the points of
+/// `out` (RAR-D).
+pub fn append<F: Float>(
+    rad: &Rad,
+    pool: &TermBatch<F>,
+    eps: &[f64],
+    n: usize,
+    uniform: &mut dyn FnMut() -> f64,
+    out: &mut TermBatch<F>,
+) {
+    let picked = draw_indices(&density(eps, rad.k, rad.c), n, uniform);
+    for (dst, src) in out.coords.iter_mut().zip(&pool.coords) {
+        dst.extend(picked.iter().map(|&i| src[i]));
+    }
+    out.n += n;
+}
+
+/// Keeps the first `len` points of `batch` (undoes [`append`]).
+pub fn truncate<F: Float>(batch: &mut TermBatch<F>, len: usize) {
+    batch.coords.iter_mut().for_each(|c| c.truncate(len));
+    batch.n = len.min(batch.n);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,6 +149,7 @@ mod tests {
             pool: 10,
             k: 1.0,
             c: 1.0,
+            add: None,
         }
     }
 

@@ -10,7 +10,7 @@ use crate::compile::Program;
 use crate::exec::loss::{FusedTerms, TermBatch, TermEngine};
 use crate::exec::{Float, Net};
 use crate::lang::Model;
-use crate::lang::model::Causal;
+use crate::lang::model::{Causal, PointSet, Rad};
 use crate::train::phases::adaptive::{self, Drawn};
 use crate::train::phases::causal;
 use crate::train::phases::sample::{SampleError, sample_interior, sample_term, scaled};
@@ -39,6 +39,9 @@ pub struct LossRunner<F: Float> {
     pub term_scales: Vec<F>,
     /// Terms redrawn by their residual (`adaptive(...)`): when their points were drawn.
     drawn: Vec<Option<Drawn>>,
+    /// RAR-D terms whose last redraw added points: when the points before it were drawn,
+    /// and how many they were (so a dropped step can take its points off again).
+    added: Vec<Option<(Drawn, usize)>>,
     /// The candidates of the last residual-based redraw, and their integrands.
     pool: TermBatch<F>,
     eps: Vec<f64>,
@@ -70,6 +73,7 @@ impl<F: Float> LossRunner<F> {
             causal_weights: vec![vec![]; n],
             term_scales: vec![<F as Float>::one(); n],
             drawn: vec![None; n],
+            added: vec![None; n],
             pool: TermBatch::default(),
             eps: vec![],
         }
@@ -112,37 +116,70 @@ impl<F: Float> LossRunner<F> {
             let Some(rad) = m.losses[k].adaptive else {
                 continue;
             };
-            if !adaptive::due(&rad, self.drawn[k], step, window) {
-                continue;
-            }
-            let crate::lang::model::PointSet::Interior { n } = m.losses[k].points else {
-                unreachable!("checked: adaptive terms draw interior points")
-            };
-            let pool = scaled(rad.pool, points);
-            sample_interior(m, pool, window, uniform, &mut self.pool);
-            if self.pool.n < pool {
-                // A stop request cut the candidates short; the step is dropped.
+            if adaptive::due(&rad, self.drawn[k], step, window)
+                && !self.redraw(m, k, &rad, (step, window, points), state, uniform)
+            {
+                // A stop request cut the draw short; the step is dropped.
                 return Ok(());
             }
-            adaptive::integrands(
-                &mut self.engines[k],
-                state,
-                &self.pool,
-                window,
-                &mut self.eps,
-            );
-            let n = scaled(n, points);
-            adaptive::choose(
-                &rad,
-                &self.pool,
-                &self.eps,
-                n,
-                uniform,
-                &mut self.batches[k],
-            );
-            self.drawn[k] = Some(Drawn { step, window });
         }
         Ok(())
+    }
+
+    /// Redraws term `k`'s held points at global step `step`: RAD replaces its n points by n
+    /// of a pool drawn by the density; RAR-D adds `add` of them to the held points, which
+    /// start as n uniform points (again whenever the window has moved). False if a stop
+    /// request cut the draw short.
+    fn redraw(
+        &mut self,
+        m: &Model,
+        k: usize,
+        rad: &Rad,
+        (step, window, points): (u64, f64, f64),
+        state: (&Net<F>, &[F]),
+        uniform: &mut dyn FnMut() -> f64,
+    ) -> bool {
+        let PointSet::Interior { n } = m.losses[k].points else {
+            unreachable!("checked: adaptive terms draw interior points")
+        };
+        let n = scaled(n, points);
+        let drawn = Some(Drawn { step, window });
+        let restart = self.drawn[k].is_none_or(|d| d.window != window);
+        if rad.add.is_some() && restart {
+            sample_interior(m, n, window, uniform, &mut self.batches[k]);
+            self.drawn[k] = drawn;
+            self.added[k] = None;
+            return self.batches[k].n == n;
+        }
+        let pool = scaled(rad.pool, points);
+        sample_interior(m, pool, window, uniform, &mut self.pool);
+        if self.pool.n < pool {
+            return false;
+        }
+        adaptive::integrands(
+            &mut self.engines[k],
+            state,
+            &self.pool,
+            window,
+            &mut self.eps,
+        );
+        let batch = &mut self.batches[k];
+        match rad.add {
+            None => adaptive::choose(rad, &self.pool, &self.eps, n, uniform, batch),
+            Some(add) => {
+                self.added[k] = self.drawn[k].map(|before| (before, batch.n));
+                adaptive::append(
+                    rad,
+                    &self.pool,
+                    &self.eps,
+                    scaled(add, points),
+                    uniform,
+                    batch,
+                );
+            }
+        }
+        self.drawn[k] = drawn;
+        true
     }
 
     /// The points term `k` holds between residual-based redraws and when they were drawn,
@@ -163,11 +200,21 @@ impl<F: Float> LossRunner<F> {
     }
 
     /// Forgets the held points drawn at global step `step` (a step that was dropped), or
-    /// all of them (`None`: a rollback): the next step redraws them.
+    /// all of them (`None`: a rollback): the next step redraws them. Points a dropped step
+    /// added (RAR-D) are taken off again instead, so the held points are those of the step
+    /// before it, as the checkpoint has them.
     pub fn forget_held(&mut self, step: Option<u64>) {
-        for d in self.drawn.iter_mut() {
-            if step.is_none() || d.is_some_and(|d| Some(d.step) == step) {
-                *d = None;
+        for k in 0..self.drawn.len() {
+            let Some(d) = self.drawn[k] else { continue };
+            if step.is_some_and(|s| s != d.step) {
+                continue;
+            }
+            match self.added[k].take() {
+                Some((before, len)) if step.is_some() => {
+                    adaptive::truncate(&mut self.batches[k], len);
+                    self.drawn[k] = Some(before);
+                }
+                _ => self.drawn[k] = None,
             }
         }
     }

@@ -42,7 +42,8 @@ pub fn label<F: Float>(m: &Model, runner: &LossRunner<F>) -> Option<String> {
 }
 
 /// Gives `runner` the held sets of a label's `text`, checked against `m` at point scale
-/// `points` (an adaptive term, a column per coordinate, the term's count of points each).
+/// `points` (an adaptive term, a column per coordinate, the term's count of points each, or
+/// for RAR-D that count and a whole number of redraws' additions).
 pub fn restore<F: Float>(
     m: &Model,
     runner: &mut LossRunner<F>,
@@ -51,14 +52,25 @@ pub fn restore<F: Float>(
 ) -> Result<(), String> {
     let held: Vec<Held<F>> = serde_json::from_str(text).map_err(|e| format!(": {e}"))?;
     for h in held {
-        let n = match m.losses.get(h.term) {
+        let (n, add) = match m.losses.get(h.term) {
             Some(t) if t.adaptive.is_some() => match t.points {
-                PointSet::Interior { n } => scaled(n, points),
+                PointSet::Interior { n } => (
+                    scaled(n, points),
+                    t.adaptive.and_then(|r| r.add).map(|a| scaled(a, points)),
+                ),
                 _ => unreachable!("checked: adaptive terms draw interior points"),
             },
             _ => return Err(format!(": term {} is not redrawn by residual", h.term)),
         };
-        let fits = h.coords.len() == m.coords.len() && h.coords.iter().all(|c| c.len() == n);
+        // RAD holds n points; RAR-D n and some redraws' `add` more.
+        let len = h.coords.first().map_or(0, Vec::len);
+        let count_fits = match add {
+            None => len == n,
+            Some(a) => len >= n && (len - n).is_multiple_of(a.max(1)),
+        };
+        let fits = count_fits
+            && h.coords.len() == m.coords.len()
+            && h.coords.iter().all(|c| c.len() == len);
         if !fits {
             return Err(format!(": term {} holds points of another shape", h.term));
         }
