@@ -382,7 +382,10 @@ fn table_head(o: &mut String, head: &[&str]) {
     let _ = writeln!(o, "|{}", "---|".repeat(head.len()));
 }
 
+/// One row of a Markdown table; a `|` inside a cell (a variant's label may have one) is
+/// escaped, so it does not split the cell.
 fn table_line(o: &mut String, cells: &[String]) {
+    let cells: Vec<String> = cells.iter().map(|c| c.replace('|', "\\|")).collect();
     let _ = writeln!(o, "| {} |", cells.join(" | "));
 }
 
@@ -396,6 +399,16 @@ fn csv_field(s: &str) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_bar_in_a_cell_does_not_split_it() {
+        let mut o = String::new();
+        super::table_line(&mut o, &["k on |residual|".to_string(), "0.1".to_string()]);
+        assert_eq!(o, "| k on \\|residual\\| | 0.1 |\n");
+        // As many unescaped separators as a two-cell row has.
+        let bars = o.replace("\\|", "").matches('|').count();
+        assert_eq!(bars, 3, "{o}");
+    }
+
     use super::*;
 
     #[test]
