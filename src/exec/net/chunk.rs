@@ -379,17 +379,41 @@ impl<F: Float> Net<F> {
             );
             std::mem::swap(&mut cur, &mut other);
         }
-        for (enc, g) in [&mut *ubar, &mut *vbar]
-            .into_iter()
-            .enumerate()
-            .take(enc_a.len())
-        {
-            let w = self.config.hidden[0];
-            let range = block(k, start, len, w);
+        if gated {
+            let encoders = Encoders {
+                z: enc_z,
+                a: enc_a,
+                ubar,
+                vbar,
+            };
+            self.encoders_backward(encoders, &input, jets, grad, s, full);
+        }
+    }
+
+    /// The encoders' part of [`Net::chunk_backward`] (modified connections): from the
+    /// adjoints Ū and V̄ the gates gathered, their activations' adjoints and ADDS their
+    /// weights' gradients to `grad`.
+    fn encoders_backward(
+        &self,
+        e: Encoders<'_, F>,
+        input: &Input<'_, F>,
+        jets: &[F],
+        grad: &mut [F],
+        s: &mut [F],
+        full: bool,
+    ) {
+        let Input {
+            plan, start, len, ..
+        } = *input;
+        let w = self.config.hidden[0];
+        let rows = plan.len() * len;
+        let range = block(plan.len(), start, len, w);
+        for (enc, g) in [e.ubar, e.vbar].into_iter().enumerate() {
             let g = &mut g[..rows * w];
             if full {
-                let zr = enc_z[enc].get(range.clone()).unwrap_or(&[]);
-                activation::backward_chunk(act, plan, len, zr, &enc_a[enc][range], g, s);
+                let zr = e.z[enc].get(range.clone()).unwrap_or(&[]);
+                let act = self.config.activation;
+                activation::backward_chunk(act, plan, len, zr, &e.a[enc][range.clone()], g, s);
             }
             self.input_gradient(self.encoder(enc), jets, g, rows, grad, full);
         }
@@ -543,6 +567,15 @@ struct Input<'a, F> {
     np: usize,
     start: usize,
     len: usize,
+}
+
+/// What [`Net::encoders_backward`] reads and uses: the encoders' stored jets and the
+/// adjoints the gates gathered for them.
+struct Encoders<'a, F> {
+    z: &'a [Vec<F>],
+    a: &'a [Vec<F>],
+    ubar: &'a mut [F],
+    vbar: &'a mut [F],
 }
 
 /// What [`Net::join_forward`] reads and writes.
