@@ -242,3 +242,37 @@ fn the_redraw_weighs_each_candidate_by_its_own_integrand() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A step a stop request drops is undone: a RAR-D term gives back the points that step added
+/// (it keeps those of the redraw before, as the checkpoint has them), and a rollback forgets
+/// its points altogether (the next step starts again from n uniform ones).
+#[test]
+fn a_dropped_rar_d_step_gives_back_its_points() {
+    use talus::train::phases::step::LossRunner;
+    let s = common::tiny_settings(SPEC, 3, &RARD);
+    let (m, _, _) =
+        talus::load::load_with_base(std::path::Path::new(&s.spec), &s.spec_dir, &s.overrides())
+            .unwrap_or_else(|e| panic!("{}", e.render()));
+    let program = talus::compile::Program::from_model(&m).unwrap();
+    let net = talus::exec::Net::<f64>::new(talus::compile::net_config(&m), 0).unwrap();
+    let mut runner = LossRunner::<f64>::new(&m, &program, faer::Par::Seq);
+    let mut rng = talus::train::record::rng::TrainRng::from_seed(5);
+    let pde = [0usize];
+    let mut step = |runner: &mut LossRunner<f64>, k: u64| {
+        let state = (&net, &[][..]);
+        runner
+            .sample_step(&m, &pde, (k, 1.0, 1.0), state, &mut || rng.uniform())
+            .unwrap();
+    };
+    step(&mut runner, 0);
+    assert_eq!(runner.batch_len(0), 100);
+    let first: Vec<f64> = runner.held(0).unwrap().1[0].clone();
+    step(&mut runner, 10);
+    assert_eq!(runner.batch_len(0), 130);
+    runner.forget_held(Some(10));
+    let (drawn, coords) = runner.held(0).expect("the points before the dropped step");
+    assert_eq!((drawn.step, runner.batch_len(0)), (0, 100));
+    assert_eq!(coords[0], first);
+    runner.forget_held(None);
+    assert!(runner.held(0).is_none());
+}
