@@ -258,23 +258,7 @@ fn a_resumed_run_with_a_param_is_bit_identical() {
         },
     )
     .unwrap();
-    for f in ["history.csv", "weights.safetensors", "checkpoint.json"] {
-        let (a, b) = (
-            std::fs::read(full.join(f)).unwrap(),
-            std::fs::read(stopped.join(f)).unwrap(),
-        );
-        if f == "checkpoint.json" {
-            // Equal but for the wall seconds.
-            let strip = |v: &[u8]| {
-                let mut j: serde_json::Value = serde_json::from_slice(v).unwrap();
-                j["checkpoint"]["labels"]["wall_seconds"] = serde_json::Value::Null;
-                j
-            };
-            assert_eq!(strip(&a), strip(&b), "{f} differs after resume");
-        } else {
-            assert_eq!(a, b, "{f} differs after resume");
-        }
-    }
+    common::assert_same_run_files(&full, &stopped);
     assert_eq!(resumed.params, whole.params);
     let kappa = whole.params["kappa"];
     assert!(kappa != 0.3 && kappa > 0.01 && kappa < 1.0, "{kappa}");

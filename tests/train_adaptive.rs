@@ -81,23 +81,7 @@ fn a_run_resumed_between_redraws_is_bit_identical() {
     assert!(!run(&stopped, Some(25), false));
     assert_eq!(held(&stopped).0, 20);
     assert!(run(&stopped, None, true));
-    for f in ["history.csv", "weights.safetensors", "checkpoint.json"] {
-        let (a, b) = (
-            std::fs::read(full.join(f)).unwrap(),
-            std::fs::read(stopped.join(f)).unwrap(),
-        );
-        if f == "checkpoint.json" {
-            // Equal but for the wall seconds.
-            let strip = |v: &[u8]| {
-                let mut j: serde_json::Value = serde_json::from_slice(v).unwrap();
-                j["checkpoint"]["labels"]["wall_seconds"] = serde_json::Value::Null;
-                j
-            };
-            assert_eq!(strip(&a), strip(&b), "{f} differs after resume");
-        } else {
-            assert_eq!(a, b, "{f} differs after resume");
-        }
-    }
+    common::assert_same_run_files(&full, &stopped);
     for d in [full, stopped] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -175,13 +159,7 @@ fn a_rar_d_run_resumed_between_redraws_is_bit_identical() {
     assert!(!run_with(&stopped, Some(25), false, &RARD));
     assert_eq!(held_x(&stopped).1.len(), 130);
     assert!(run_with(&stopped, None, true, &RARD));
-    for f in ["history.csv", "weights.safetensors"] {
-        let (a, b) = (
-            std::fs::read(full.join(f)).unwrap(),
-            std::fs::read(stopped.join(f)).unwrap(),
-        );
-        assert_eq!(a, b, "{f} differs after resume");
-    }
+    common::assert_same_run_files(&full, &stopped);
     assert_eq!(held_x(&full), held_x(&stopped));
     assert_eq!(held_x(&full).1.len(), 190);
     for d in [full, stopped] {

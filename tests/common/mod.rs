@@ -158,3 +158,24 @@ pub fn noisy_samples(
     }
     out
 }
+
+/// A run stopped and resumed (`stopped`) wrote what the whole run (`full`) did: the history and
+/// weights byte for byte, the checkpoint but for its wall seconds.
+pub fn assert_same_run_files(full: &std::path::Path, stopped: &std::path::Path) {
+    for f in ["history.csv", "weights.safetensors", "checkpoint.json"] {
+        let (a, b) = (
+            std::fs::read(full.join(f)).unwrap(),
+            std::fs::read(stopped.join(f)).unwrap(),
+        );
+        if f == "checkpoint.json" {
+            let strip = |v: &[u8]| {
+                let mut j: serde_json::Value = serde_json::from_slice(v).unwrap();
+                j["checkpoint"]["labels"]["wall_seconds"] = serde_json::Value::Null;
+                j
+            };
+            assert_eq!(strip(&a), strip(&b), "{f} differs after resume");
+        } else {
+            assert_eq!(a, b, "{f} differs after resume");
+        }
+    }
+}

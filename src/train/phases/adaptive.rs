@@ -96,7 +96,7 @@ pub fn integrands<F: Float>(
     }
 }
 
-/// Fills `out` with `n` of the `pool`'s points, drawn by `rad`'s density of `eps`.
+/// Fills `out` with `n` of the `pool`'s points, drawn by `rad`'s density of `eps` (RAD).
 pub fn choose<F: Float>(
     rad: &Rad,
     pool: &TermBatch<F>,
@@ -105,14 +105,11 @@ pub fn choose<F: Float>(
     uniform: &mut dyn FnMut() -> f64,
     out: &mut TermBatch<F>,
 ) {
-    let picked = draw_indices(&density(eps, rad.k, rad.c), n, uniform);
-    out.n = n;
-    out.inputs.clear();
-    out.group_coords.clear();
-    out.grid_weights.clear();
-    out.coords = (pool.coords.iter())
-        .map(|c| picked.iter().map(|&i| c[i]).collect())
-        .collect();
+    *out = TermBatch {
+        coords: vec![vec![]; pool.coords.len()],
+        ..TermBatch::default()
+    };
+    append(rad, pool, eps, n, uniform, out);
 }
 
 /// Adds `n` of the `pool`'s points, drawn by `rad`'s density of `eps`, to the points of
