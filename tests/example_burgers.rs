@@ -257,16 +257,7 @@ fn the_example_pinn_learns_cole_hopf() {
 
 /// `talus eval DIR`'s truth scores (eval.json's `truth`).
 fn eval_truth(dir: &std::path::Path) -> serde_json::Value {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
-        .arg("eval")
-        .arg(dir)
-        .output()
-        .expect("run talus eval");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::talus_ok(&["eval", dir.to_str().unwrap()]);
     let eval: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap()).unwrap();
     assert_eq!(eval["truth"]["source"], "../../data/burgers_reference.csv");
@@ -370,18 +361,7 @@ fn the_burgers_sharp_reference_file_is_what_its_generator_makes() {
 /// to the last digit, and `check` finds the whole table as its truth.
 #[test]
 fn the_sharp_spec_is_scored_against_the_sharp_table() {
-    let talus = |args: &[&str]| {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
-            .args(args)
-            .output()
-            .expect("run talus");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8(out.stdout).unwrap()
-    };
+    let talus = common::talus_ok;
     let spec = "specs/examples/burgers_sharp.pinn";
     let exact = talus(&["compile", spec, "--format", "exact"]);
     let residual = format!("residual = u_t + u * u_x - {NU_SHARP:?} * u_xx");

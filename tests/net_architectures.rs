@@ -6,24 +6,10 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use talus::compile::net_config;
 use talus::exec::Net;
 use talus::trained::TrainedRun;
-
-fn talus(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_talus"))
-        .args(args)
-        .output()
-        .expect("run talus");
-    assert!(
-        out.status.success(),
-        "talus {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 const HEAT: &str = "specs/examples/heat.pinn";
 
@@ -45,7 +31,7 @@ fn check_counts_the_encoders_and_not_the_fixed_frequencies() {
     let mut args = vec!["check".to_string(), HEAT.to_string()];
     args.extend(sets(Some("fourier(4, 1)"), "modified"));
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let out = talus(&args);
+    let out = common::talus_ok(&args);
     // 8 features -> 8 -> 8 -> 1: 9·8 + 9·8 + 9 = 153; the encoders U and V, 8 -> 8 each:
     // 2 · 9 · 8 = 144; the 4 × 2 Fourier matrix is fixed and not counted.
     assert!(
@@ -62,7 +48,7 @@ fn train(name: &str, features: Option<&str>, connections: &str) -> (PathBuf, f64
     let args = sets(features, connections);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let dir = common::train(HEAT, &format!("arch-{name}"), 0, &args);
-    talus(&["eval", dir.to_str().unwrap()]);
+    common::talus_ok(&["eval", dir.to_str().unwrap()]);
     let eval: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap()).unwrap();
     let worst = eval["truth"]["summary"]["worst_rel_l2"].as_f64().unwrap();

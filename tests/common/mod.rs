@@ -179,3 +179,17 @@ pub fn assert_same_run_files(full: &std::path::Path, stopped: &std::path::Path) 
         }
     }
 }
+
+/// Runs `talus ARGS`, panics with its stderr if it fails, returns its stdout.
+pub fn talus_ok(args: &[&str]) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
+        .args(args)
+        .output()
+        .expect("run talus");
+    assert!(
+        out.status.success(),
+        "talus {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
