@@ -2,8 +2,8 @@
 //! reporting for dry and non-finite runs, and the text table and JSON forms of a report.
 
 use talus::analysis::{
-    AnalysisError, Edges, FieldSnapshot, Observation, Report, Scored, Snapshot, compare_fields,
-    edge_metrics, mass_metrics, sig4, trapezoid, uniform_grid,
+    AnalysisError, Edges, FieldSnapshot, Observation, Report, Scored, Snapshot, TruthSample,
+    compare_fields, edge_metrics, mass_metrics, sig4, trapezoid, truth_metrics, uniform_grid,
 };
 
 const THR: f64 = 0.025;
@@ -393,4 +393,50 @@ mass conservation (M0 = 1.667, 1 time)
        0.000      1.667    0.01000     single
 ";
     assert_eq!(report.render_table(), expected);
+}
+
+#[test]
+fn truth_table_layout_counts_the_files_rows_not_the_scores() {
+    // Two fields at two times of a 3-point table: 6 file rows, 4 scores (the header must say 6,
+    // as `check` does).
+    let s = |field, t, predicted: &'static [f64], exact: &'static [f64]| TruthSample {
+        field,
+        t: Some(t),
+        predicted,
+        exact,
+    };
+    let mut truth = truth_metrics(&[
+        s("u", 0.0, &[1.0, 2.0, 2.0], &[1.0, 2.0, 2.0]),
+        s("u", 1.0, &[0.0, 3.0, 4.5], &[0.0, 3.0, 4.0]),
+        s("v", 0.0, &[0.0, 0.0, 0.0], &[0.0, 0.0, 0.0]),
+        s("v", 1.0, &[1.0, 1.0, 1.0], &[1.0, 1.0, 2.0]),
+    ])
+    .unwrap();
+    truth.source = Some("data/table.csv".into());
+    let mut report = Report::new("truth check");
+    report.truth = Some(truth.clone());
+    let expected = "\
+evaluation: truth check
+status: ok
+
+against the true values of data/table.csv (6 rows)
+  worst_rel_l2          0.4082
+  worst_max_abs_err      1.000
+       field          t     points     rel_l2    max_abs
+           u      0.000          3      0.000      0.000
+           u      1.000          3     0.1000     0.5000
+           v      0.000          3          -      0.000
+           v      1.000          3     0.4082      1.000
+";
+    assert_eq!(report.render_table(), expected);
+    // Exact solutions have no file: their sample points are counted.
+    truth.source = None;
+    report.truth = Some(truth);
+    assert!(
+        report
+            .render_table()
+            .contains("against the exact solution (6 points)"),
+        "{}",
+        report.render_table()
+    );
 }

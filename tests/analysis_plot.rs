@@ -4,9 +4,9 @@
 use std::path::PathBuf;
 
 use talus::analysis::plot::{
-    DepthProfiles, EdgeTrajectories, Figure, FigureFiles, HeatMap, LossHistory, Strip, StripPoint,
-    TruthProfile, TruthProfiles, plot_depth_profiles, plot_edge_trajectories, plot_heat_map,
-    plot_losses, plot_strip, plot_truth_profiles,
+    ColourGroups, DepthProfiles, EdgeTrajectories, Figure, FigureFiles, HeatMap, LossHistory,
+    Strip, StripPoint, TruthProfile, TruthProfiles, plot_depth_profiles, plot_edge_trajectories,
+    plot_heat_map, plot_losses, plot_strip, plot_truth_profiles,
 };
 use talus::analysis::{AnalysisError, Edges, Observation, Snapshot, uniform_grid};
 
@@ -295,6 +295,52 @@ fn figure_input_errors_are_values() {
     assert!(plot_losses(&dir.join("short"), &Figure::new("x"), &bad).is_err());
     // Input is checked before anything is written.
     assert!(!dir.join("none.png").exists() && !dir.join("short.svg").exists());
+    clean(dir);
+}
+
+#[test]
+fn colour_groups_share_a_colour_and_one_legend_entry() {
+    let dir = out_dir("groups");
+    let run = |k: f64| {
+        (0..20)
+            .map(|i| 0.5 / (1.0 + i as f64 * k))
+            .collect::<Vec<_>>()
+    };
+    let history = LossHistory {
+        steps: (0..20).map(f64::from).collect(),
+        terms: vec![
+            ("a seed 0".into(), run(0.1)),
+            ("a seed 1".into(), run(0.2)),
+            ("b seed 0".into(), run(0.5)),
+        ],
+        y_label: "track_err".into(),
+        groups: Some(ColourGroups {
+            of_term: vec![0, 0, 1],
+            names: vec!["variant a".into(), "variant b".into()],
+        }),
+        ..Default::default()
+    };
+    let files = plot_losses(&dir.join("groups"), &Figure::new("groups"), &history).unwrap();
+    let svg = std::fs::read_to_string(&files.svg).unwrap();
+    // The legend names the groups, not the runs.
+    assert!(svg.contains("variant a") && svg.contains("variant b"));
+    assert!(!svg.contains("a seed 0"), "a run is in the legend");
+    // Tableau blue (group 0) strokes two runs and the legend, orange (group 1) one and the legend.
+    let strokes = |rgb: &str| svg.matches(&format!("stroke=\"{rgb}\"")).count();
+    assert!(strokes("#1F77B4") > strokes("#FF7F0E"), "{svg}");
+    assert!(strokes("#2CA02C") == 0, "a third colour was used");
+
+    // A group per term is required, and every group must have a name.
+    let short = LossHistory {
+        groups: Some(ColourGroups {
+            of_term: vec![0, 2, 1],
+            names: vec!["a".into(), "b".into()],
+        }),
+        ..history.clone()
+    };
+    let err = plot_losses(&dir.join("bad"), &Figure::new("x"), &short).unwrap_err();
+    assert!(matches!(err, AnalysisError::PlotInput { .. }), "{err:?}");
+    assert!(!dir.join("bad.svg").exists());
     clean(dir);
 }
 

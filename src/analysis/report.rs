@@ -339,17 +339,20 @@ fn render_mass(o: &mut String, m: &MassMetrics) {
 
 fn render_truth(o: &mut String, t: &TruthMetrics) {
     line(o, String::new());
+    // The sample points of one field (every field is scored at the same ones), not the score
+    // rows: `check` counts a truth file's rows, and the two must agree.
+    let first = t.rows.first().map(|r| r.field.as_str());
+    let points: usize = (t.rows.iter().filter(|r| Some(r.field.as_str()) == first))
+        .map(|r| r.n)
+        .sum();
     line(
         o,
         match &t.source {
             Some(file) => format!(
                 "against the true values of {file} ({})",
-                count(t.rows.len(), "row")
+                count(points, "row")
             ),
-            None => format!(
-                "against the exact solution ({})",
-                count(t.rows.len(), "row")
-            ),
+            None => format!("against the exact solution ({})", count(points, "point")),
         },
     );
     let or_dash = |v: Option<f64>| v.map_or("-".to_string(), sig4);

@@ -36,6 +36,26 @@ pub struct LossHistory {
     pub term_x: Vec<Vec<f64>>,
     /// The x axis's name (empty: "step").
     pub x_label: String,
+    /// Terms drawn in shared colours (several runs of one variant), with one legend entry a
+    /// group; none: every term its own colour and entry.
+    pub groups: Option<ColourGroups>,
+}
+
+/// Which colour, and legend entry, each term of a [`LossHistory`] takes.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ColourGroups {
+    /// Each term's group: an index into `names`.
+    pub of_term: Vec<usize>,
+    /// The groups' legend labels, in colour order.
+    pub names: Vec<String>,
+}
+
+impl LossHistory {
+    /// The colour of term `i`.
+    fn colour(&self, i: usize) -> RGBColor {
+        let k = self.groups.as_ref().map_or(i, |g| g.of_term[i]);
+        PALETTE[k % PALETTE.len()]
+    }
 }
 
 /// Figure (c): each loss term against step on a log axis; non-positive or non-finite values
@@ -55,6 +75,19 @@ pub fn plot_losses(
                 data.terms.len()
             ),
         });
+    }
+    if let Some(g) = &data.groups {
+        if g.of_term.len() != data.terms.len() || g.of_term.iter().any(|&k| k >= g.names.len()) {
+            return Err(AnalysisError::PlotInput {
+                figure: "losses",
+                message: format!(
+                    "{} colour groups of {} names for {} terms",
+                    g.of_term.len(),
+                    g.names.len(),
+                    data.terms.len()
+                ),
+            });
+        }
     }
     for (i, (name, v)) in data.terms.iter().enumerate() {
         let n = data.term_x.get(i).map_or(n, Vec::len);
@@ -119,20 +152,22 @@ struct Losses<'a> {
 
 impl Draw for Losses<'_> {
     fn legend(&self) -> Vec<LegendEntry> {
-        let mut v: Vec<LegendEntry> = self
-            .data
-            .terms
-            .iter()
-            .enumerate()
-            .map(|(i, (name, _))| LegendEntry {
-                label: name.clone(),
-                glyph: Glyph::Line {
-                    color: PALETTE[i % PALETTE.len()],
-                    width: 2.0,
-                    dashed: false,
-                },
-            })
-            .collect();
+        let line = |label: &String, color| LegendEntry {
+            label: label.clone(),
+            glyph: Glyph::Line {
+                color,
+                width: 2.0,
+                dashed: false,
+            },
+        };
+        let mut v: Vec<LegendEntry> = match &self.data.groups {
+            Some(g) => (g.names.iter().enumerate())
+                .map(|(k, name)| line(name, PALETTE[k % PALETTE.len()]))
+                .collect(),
+            None => (self.data.terms.iter().enumerate())
+                .map(|(i, (name, _))| line(name, self.data.colour(i)))
+                .collect(),
+        };
         if self.data.total.is_some() {
             v.push(LegendEntry {
                 label: "total".into(),
@@ -232,10 +267,7 @@ impl Draw for Losses<'_> {
         for (i, (_, v)) in d.terms.iter().enumerate() {
             let xs = d.term_x.get(i).unwrap_or(&d.steps);
             for l in strokes(series(xs, v), |p| chart.backend_coord(p)) {
-                chart.draw_series(LineSeries::new(
-                    l,
-                    PALETTE[i % PALETTE.len()].stroke_width(k.px(2.0)),
-                ))?;
+                chart.draw_series(LineSeries::new(l, d.colour(i).stroke_width(k.px(2.0))))?;
             }
         }
         if let Some(v) = &d.total {

@@ -26,7 +26,7 @@ mod truth;
 pub use edges::{EdgeTrajectories, plot_edge_trajectories};
 pub use heatmap::{HeatMap, plot_heat_map};
 pub use layout::{Figure, FigureFiles};
-pub use losses::{LossHistory, plot_losses};
+pub use losses::{ColourGroups, LossHistory, plot_losses};
 pub use profiles::{DepthProfiles, plot_depth_profiles};
 pub use strip::{Strip, StripPoint, plot_strip};
 pub use truth::{TruthProfile, TruthProfiles, plot_truth_profiles};
