@@ -27,7 +27,10 @@ fn lcg(seed: u64) -> impl FnMut() -> f64 {
 
 fn paper_model() -> Model {
     let text = std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap();
-    common::model(&text.replace("hidden = [128; 6]", "hidden = [8, 6]"))
+    let small = text.replace("hidden = [48; 6]", "hidden = [8, 6]");
+    // An edit that stops matching would silently test the full-size network.
+    assert_ne!(small, text, "the network edit no longer matches");
+    common::model(&small)
 }
 
 /// A spec with a gated, masked, second-order residual (u_xt is requested without u_x or u_t

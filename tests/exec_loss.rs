@@ -22,7 +22,7 @@ fn small_model() -> Model {
 fn small_model_edited(edit: impl Fn(String) -> String) -> Model {
     let text = edit(std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap());
     let text = text
-        .replace("hidden = [128; 6]", "hidden = [8, 6]")
+        .replace("hidden = [48; 6]", "hidden = [8, 6]")
         .replace(
             "\"../data/exp73_twin.csv\"",
             "\"../tests/data/obs_small.csv\"",
@@ -32,6 +32,11 @@ fn small_model_edited(edit: impl Fn(String) -> String) -> Model {
             "t = [0.9, 1.7, 3.4, 5.1]",
         )
         .replace("t = [1.7, 5.1, 8.5, 11.8]", "t = [1.7]");
+    // A spec edit that stops matching would silently test the full-size network.
+    assert!(
+        text.contains("hidden = [8, 6]"),
+        "the network edit no longer matches"
+    );
     let src = Source::new("small.pinn", text);
     let (m, d) = check_source(&src, Path::new("specs"));
     m.unwrap_or_else(|| panic!("{}", talus::lang::diag::render_all(&d, &src)))
@@ -268,7 +273,8 @@ fn term_values_match_a_scalar_implementation() {
     }
     close(eng("mass", &b.mass), want, "mass");
 
-    // Data: rows with t <= window (gated), h at both edges, weight 2, mean over gated rows.
+    // Data: rows with t <= window (gated), h at both edges against the edge level 0.025,
+    // weight 20, mean over gated rows.
     let rows = [
         (0.9, 3.1, 0.4),
         (1.7, 4.6, 0.9),
@@ -279,7 +285,7 @@ fn term_values_match_a_scalar_implementation() {
     let hh = |x: f64, t: f64| softplus3(scalar_mlp(p, &dims, x, t)[0][0]).powi(2);
     let want: f64 = gated
         .iter()
-        .map(|&&(t, f, r)| 2.0 * (hh(f, t).powi(2) + hh(r, t).powi(2)))
+        .map(|&&(t, f, r)| 20.0 * ((hh(f, t) - 0.025).powi(2) + (hh(r, t) - 0.025).powi(2)))
         .sum::<f64>()
         / gated.len() as f64;
     close(eng("data", &b.data), want, "data");
