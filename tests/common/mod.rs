@@ -68,19 +68,14 @@ pub fn tiny_settings(spec: &str, seed: u64, sets: &[(&str, &str)]) -> talus::tra
 pub fn train(spec: &str, tag: &str, seed: u32, args: &[&str]) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("talus-{tag}-{}-{seed}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
-        .args(["train", spec, "--threads", "1", "--seed"])
-        .arg(seed.to_string())
-        .args(args)
-        .arg("--out")
-        .arg(&dir)
-        .env_remove("TALUS_MAX_MEMORY")
-        .output()
-        .expect("run talus");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    run_ok(
+        std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
+            .args(["train", spec, "--threads", "1", "--seed"])
+            .arg(seed.to_string())
+            .args(args)
+            .arg("--out")
+            .arg(&dir)
+            .env_remove("TALUS_MAX_MEMORY"),
     );
     dir
 }
@@ -182,13 +177,15 @@ pub fn assert_same_run_files(full: &std::path::Path, stopped: &std::path::Path) 
 
 /// Runs `talus ARGS`, panics with its stderr if it fails, returns its stdout.
 pub fn talus_ok(args: &[&str]) -> String {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_talus"))
-        .args(args)
-        .output()
-        .expect("run talus");
+    run_ok(std::process::Command::new(env!("CARGO_BIN_EXE_talus")).args(args))
+}
+
+/// Runs `cmd`, panics with the command and its stderr if it fails, returns its stdout.
+fn run_ok(cmd: &mut std::process::Command) -> String {
+    let out = cmd.output().expect("run talus");
     assert!(
         out.status.success(),
-        "talus {args:?}: {}",
+        "{cmd:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8_lossy(&out.stdout).into_owned()

@@ -53,9 +53,13 @@ pub struct ColourGroups {
 impl LossHistory {
     /// The colour of term `i`.
     fn colour(&self, i: usize) -> RGBColor {
-        let k = self.groups.as_ref().map_or(i, |g| g.of_term[i]);
-        PALETTE[k % PALETTE.len()]
+        palette(self.groups.as_ref().map_or(i, |g| g.of_term[i]))
     }
+}
+
+/// The `k`-th categorical colour, repeating past the palette's end.
+fn palette(k: usize) -> RGBColor {
+    PALETTE[k % PALETTE.len()]
 }
 
 /// Figure (c): each loss term against step on a log axis; non-positive or non-finite values
@@ -162,7 +166,7 @@ impl Draw for Losses<'_> {
         };
         let mut v: Vec<LegendEntry> = match &self.data.groups {
             Some(g) => (g.names.iter().enumerate())
-                .map(|(k, name)| line(name, PALETTE[k % PALETTE.len()]))
+                .map(|(k, name)| line(name, palette(k)))
                 .collect(),
             None => (self.data.terms.iter().enumerate())
                 .map(|(i, (name, _))| line(name, self.data.colour(i)))
