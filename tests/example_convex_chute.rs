@@ -51,10 +51,11 @@ fn the_flow_moves_downslope_wherever_it_is_wet_until_the_end() {
     );
 }
 
-/// Over seeds 0-2 at `--budget 0.2 --points 0.25` (3,600 Adam steps, ~20 s on one thread)
-/// the network's edges differed from the solver's by at most 3.0 at the snapshot times
-/// (the front leads, up to +3.0 at t = 4, the rear lags, down to -2.8 at t = 6: a smeared
-/// pile; its track_err against the solver was 2.6-4.1). The test asserts 4.5 on seed 0.
+/// Over seeds 0-2 at `--budget 0.2 --points 0.25` (4,800 Adam steps, ~20 s on one thread)
+/// the network's edges differed from the solver's by at most 1.7 at the snapshot times
+/// (the front leads, up to +1.4 at t = 4, the rear lags, down to -1.7 at t = 6: a pile
+/// still smeared at this size; its track_err against the solver was 0.48-1.43). Before the
+/// spec had Fourier features it was 3.0 (track_err 2.6-4.1). The test asserts 3.0 on seed 0.
 /// The solver's front moves by more than 7 by t = 7, so a network whose pile stayed where it
 /// started would miss by more than that.
 #[test]
@@ -77,7 +78,7 @@ fn the_example_pinn_follows_the_solver_s_edges_at_small_size() {
     for row in &c.rows {
         let (df, dr) = (row.d_front.unwrap(), row.d_rear.unwrap());
         assert!(
-            df.abs() <= 4.5 && dr.abs() <= 4.5,
+            df.abs() <= 3.0 && dr.abs() <= 3.0,
             "t = {}: front {df:+}, rear {dr:+}",
             row.t
         );

@@ -95,3 +95,23 @@ fn every_architecture_learns_heat_and_keeps_its_fourier_matrix() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+#[test]
+fn features_plain_switches_a_spec_s_fourier_features_off() {
+    use talus::lang::model::Features;
+    use talus::lang::overrides::Override;
+    let path = Path::new("specs/examples/convex_chute.pinn");
+    let (written, _, _) = talus::load::load(path).unwrap();
+    assert!(
+        matches!(written.network.features, Features::Fourier { count: 32, scale } if scale == 5.0),
+        "{:?}",
+        written.network.features
+    );
+    let plain = Override::parse("network.features=plain").unwrap();
+    let (off, _, _) = talus::load::load_with(path, &[plain]).unwrap();
+    assert_eq!(off.network.features, Features::Plain);
+    // Only the features change: the same widths, activation and connections as written.
+    let mut same = written.network.clone();
+    same.features = Features::Plain;
+    assert_eq!(off.network, same);
+}

@@ -248,8 +248,18 @@ impl<'a> Checker<'a> {
     }
 
     /// `features = fourier(count, scale)`: `count` rows of frequencies (a whole number from 1
-    /// to [`MAX_FOURIER`]) of standard deviation `scale` > 0.
+    /// to [`MAX_FOURIER`]) of standard deviation `scale` > 0; or `features = plain`, the
+    /// default written out (so that a `--set` can switch a spec's features off).
     fn features(&mut self, v: &SValue) -> Option<Features> {
+        if let SValue::Expr(Expr {
+            kind: ExprKind::Name(n),
+            ..
+        }) = v
+        {
+            if n.text == "plain" {
+                return Some(Features::Plain);
+            }
+        }
         let args: Option<Vec<&Expr>> = match v {
             SValue::Expr(Expr {
                 kind: ExprKind::Call(f, args),
@@ -266,8 +276,8 @@ impl<'a> Checker<'a> {
         let usage = "e.g. features = fourier(32, 2): 32 random frequencies of standard deviation 2";
         let Some(args) = args.filter(|a| a.len() == 2) else {
             self.err(
-                Diagnostic::error(v.span(), "features are `fourier(count, scale)`")
-                    .label("not fourier(count, scale)")
+                Diagnostic::error(v.span(), "features are `fourier(count, scale)` or `plain`")
+                    .label("not fourier(count, scale) or plain")
                     .help(usage),
             );
             return None;
