@@ -27,10 +27,7 @@ fn lcg(seed: u64) -> impl FnMut() -> f64 {
 
 fn paper_model() -> Model {
     let text = std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap();
-    let small = text.replace("hidden = [48; 6]", "hidden = [8, 6]");
-    // An edit that stops matching would silently test the full-size network.
-    assert_ne!(small, text, "the network edit no longer matches");
-    common::model(&small)
+    common::model(&common::with_small_network(&text))
 }
 
 /// A spec with a gated, masked, second-order residual (u_xt is requested without u_x or u_t

@@ -2,14 +2,13 @@
 //! truth: a scalar dual-number MLP and the paper's formulas written out here, and central
 //! finite differences of the loss with respect to every parameter.
 
-use std::path::Path;
+mod common;
 
 use faer::Par;
 use talus::compile::{TermProgram, net_config};
 use talus::exec::loss::{TermBatch, TermEngine};
 use talus::exec::{Float, Net};
-use talus::lang::{Model, Source};
-use talus::load::check_source;
+use talus::lang::Model;
 
 const T_MAX: f64 = 14.0;
 
@@ -21,8 +20,7 @@ fn small_model() -> Model {
 /// [`small_model`] with `edit` applied to the reference spec's text first.
 fn small_model_edited(edit: impl Fn(String) -> String) -> Model {
     let text = edit(std::fs::read_to_string("specs/savage_hutter_curved.pinn").unwrap());
-    let text = text
-        .replace("hidden = [48; 6]", "hidden = [8, 6]")
+    let text = common::with_small_network(&text)
         .replace(
             "\"../data/exp73_twin.csv\"",
             "\"../tests/data/obs_small.csv\"",
@@ -32,14 +30,7 @@ fn small_model_edited(edit: impl Fn(String) -> String) -> Model {
             "t = [0.9, 1.7, 3.4, 5.1]",
         )
         .replace("t = [1.7, 5.1, 8.5, 11.8]", "t = [1.7]");
-    // A spec edit that stops matching would silently test the full-size network.
-    assert!(
-        text.contains("hidden = [8, 6]"),
-        "the network edit no longer matches"
-    );
-    let src = Source::new("small.pinn", text);
-    let (m, d) = check_source(&src, Path::new("specs"));
-    m.unwrap_or_else(|| panic!("{}", talus::lang::diag::render_all(&d, &src)))
+    common::model(&text)
 }
 
 fn term(m: &Model, name: &str) -> usize {

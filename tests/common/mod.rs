@@ -19,6 +19,15 @@ pub fn model(text: &str) -> Model {
     }
 }
 
+/// The reference spec's text with its network shrunk to [8, 6] for fast engine tests;
+/// panics if the spec's network line has changed, since a test would then silently run
+/// the full-size network.
+pub fn with_small_network(reference_text: &str) -> String {
+    let small = reference_text.replace("hidden = [48; 6]", "hidden = [8, 6]");
+    assert_ne!(small, reference_text, "the network edit no longer matches");
+    small
+}
+
 /// A model with coordinates x in [0, 1], t in [0, 1], outputs zh and u, and the given
 /// definitions (one per line).
 pub fn model_with(defs: &str) -> Model {

@@ -251,16 +251,11 @@ impl<'a> Checker<'a> {
     /// to [`MAX_FOURIER`]) of standard deviation `scale` > 0; or `features = plain`, the
     /// default written out (so that a `--set` can switch a spec's features off).
     fn features(&mut self, v: &SValue) -> Option<Features> {
-        if let SValue::Expr(Expr {
-            kind: ExprKind::Name(n),
-            ..
-        }) = v
-        {
-            if n.text == "plain" {
-                return Some(Features::Plain);
-            }
-        }
         let args: Option<Vec<&Expr>> = match v {
+            SValue::Expr(Expr {
+                kind: ExprKind::Name(n),
+                ..
+            }) if n.text == "plain" => return Some(Features::Plain),
             SValue::Expr(Expr {
                 kind: ExprKind::Call(f, args),
                 ..
