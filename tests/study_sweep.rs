@@ -112,6 +112,7 @@ fn two_variants_by_two_seeds_then_a_second_sweep_retrains_nothing() {
     }
     let stdout = text(&out.stdout);
     assert!(stdout.contains("| no staging | 2 |"), "{stdout}");
+    assert!(!stdout.contains("foreign"), "{stdout}");
     let t = json(&root.join("tables.json"));
     let first = runs_of(&t);
     assert_eq!(first.len(), 4);
@@ -158,10 +159,21 @@ fn two_variants_by_two_seeds_then_a_second_sweep_retrains_nothing() {
 
     // The directories do not name the budget: tables asked for at another budget must not
     // show these runs' numbers under it (a sweep skips them as foreign).
-    sweep(&s, &runs, &["--collect", "--budget", "0.004"]);
+    let other = sweep(&s, &runs, &["--collect", "--budget", "0.004"]);
+    // Counted apart from failures, in a column of their own.
+    let table = text(&other.stdout);
+    let head = table.lines().find(|l| l.starts_with("| variant | seeds |"));
+    assert!(
+        head.is_some_and(|h| h.contains("| failed | foreign |")),
+        "{table}"
+    );
+    assert!(
+        table.contains("| no staging | 2 | 0 | 0 | 0 | 0 | 2 |"),
+        "{table}"
+    );
     let t = json(&root.join("tables.json"));
     for (v, seed, outcome, reason) in runs_of(&t) {
-        assert_eq!(outcome, "failed", "{v} seed {seed}");
+        assert_eq!(outcome, "foreign", "{v} seed {seed}");
         assert!(
             reason.contains("made with other settings (budget 0.002, not 0.004)"),
             "{v} seed {seed}: {reason}"
@@ -184,7 +196,7 @@ fn two_variants_by_two_seeds_then_a_second_sweep_retrains_nothing() {
     assert!(trained.contains("weight 5:"));
     std::fs::write(&copy, trained.replacen("weight 5:", "weight 6:", 1)).unwrap();
     let (_, _, outcome, reason) = outcome_of("reference", 0);
-    assert_eq!(outcome, "failed");
+    assert_eq!(outcome, "foreign");
     assert!(reason.contains("its spec.pinn differs from"), "{reason}");
 
     // A run its guard ended (`exhausted = stop`) counts as collapsed, whatever its last good

@@ -23,6 +23,10 @@ pub enum Outcome {
     Collapsed,
     /// Training or evaluation stopped with an error, or the variant does not load.
     Failed,
+    /// The directory is not this plan's run: made with other settings (budget, points,
+    /// overrides, an edited spec) or not a talus run directory. The sweep leaves it alone and
+    /// its numbers are not the plan's, so it counts as neither a fit nor a failure.
+    Foreign,
     /// Not run (or not finished) yet.
     Pending,
 }
@@ -35,6 +39,7 @@ impl Outcome {
             Outcome::Missed => "missed",
             Outcome::Collapsed => "collapsed",
             Outcome::Failed => "failed",
+            Outcome::Foreign => "foreign",
             Outcome::Pending => "pending",
         }
     }
@@ -91,7 +96,7 @@ pub fn record(plan: &Plan, run: &Run) -> Record {
             return r;
         }
         RunState::Foreign(reason) => {
-            r.outcome = Outcome::Failed;
+            r.outcome = Outcome::Foreign;
             r.reason = reason;
             return r;
         }

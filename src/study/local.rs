@@ -212,7 +212,10 @@ fn one(plan: &Plan, run: &Run, opts: &LocalOptions, display: &Display) -> Result
         values.join(", "),
         r.reason
     ));
-    if matches!(r.outcome, Outcome::Failed | Outcome::Pending) {
+    if matches!(
+        r.outcome,
+        Outcome::Failed | Outcome::Foreign | Outcome::Pending
+    ) {
         Err(())
     } else {
         Ok(act)

@@ -108,11 +108,12 @@ pub struct Tables {
     pub runs: Vec<Record>,
 }
 
-const OUTCOMES: [Outcome; 5] = [
+const OUTCOMES: [Outcome; 6] = [
     Outcome::Success,
     Outcome::Missed,
     Outcome::Collapsed,
     Outcome::Failed,
+    Outcome::Foreign,
     Outcome::Pending,
 ];
 
@@ -232,7 +233,9 @@ impl Tables {
             o,
             "\nCells: median [min–max] over the seeds that measured the number (n when fewer; IQR from 5)."
         );
-        let pending = self.runs.iter().any(|r| r.outcome == Outcome::Pending);
+        // Columns that are mostly empty appear only when a run needs them.
+        let shown = |o: Outcome| self.runs.iter().any(|r| r.outcome == o);
+        let (foreign, pending) = (shown(Outcome::Foreign), shown(Outcome::Pending));
         for t in &self.tables {
             let _ = writeln!(o, "\n## {}\n", t.label);
             let mut head = vec![
@@ -243,6 +246,9 @@ impl Tables {
                 "collapsed",
                 "failed",
             ];
+            if foreign {
+                head.push("foreign");
+            }
             if pending {
                 head.push("pending");
             }
@@ -257,6 +263,9 @@ impl Tables {
                 let mut cells = vec![label, r.seeds.to_string()];
                 for w in ["success", "missed", "collapsed", "failed"] {
                     cells.push(r.counts[w].to_string());
+                }
+                if foreign {
+                    cells.push(r.counts["foreign"].to_string());
                 }
                 if pending {
                     cells.push(r.counts["pending"].to_string());
