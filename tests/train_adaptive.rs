@@ -105,6 +105,75 @@ fn redrawn_points_stay_in_the_window() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The fixture with its window switch ramped over 30 steps (from step 12, 0.5 to 1).
+const RAMP: [(&str, &str); 1] = [("stages.ramp", "30")];
+
+/// The held points of `dir`'s checkpoint as numbers: the step they were drawn at, the
+/// window they cover, and their x and t.
+fn held_points(dir: &Path) -> (u64, f64, Vec<f64>, Vec<f64>) {
+    let c: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("checkpoint.json")).unwrap()).unwrap();
+    let label = c["checkpoint"]["labels"]["adaptive_points"]
+        .as_str()
+        .unwrap();
+    let held: serde_json::Value = serde_json::from_str(label).unwrap();
+    let h = &held[0];
+    let numbers = |v: &serde_json::Value| -> Vec<f64> {
+        (v.as_str().unwrap().split_whitespace())
+            .map(|x| x.parse().unwrap())
+            .collect()
+    };
+    let window = numbers(&h["drawn"]["window"])[0];
+    let (x, t) = (numbers(&h["coords"][0]), numbers(&h["coords"][1]));
+    (h["drawn"]["step"].as_u64().unwrap(), window, x, t)
+}
+
+/// In a window ramp the held points are not redrawn at every step (a pass over the pool
+/// each): they move with the window, each keeping its fraction of it, until the next
+/// redraw (step 20), which draws in the window of its step.
+#[test]
+fn in_a_ramp_the_held_points_stretch_with_the_window() {
+    let at = |stop: u64| {
+        let dir = tmp(&format!("ramp-{stop}"));
+        assert!(
+            !run_with(&dir, Some(stop), false, &RAMP),
+            "stopped at {stop}"
+        );
+        let held = held_points(&dir);
+        let _ = std::fs::remove_dir_all(&dir);
+        held
+    };
+    let (drawn, w0, x0, t0) = at(11);
+    assert_eq!((drawn, w0), (10, 0.5));
+    let (drawn, w, x, t) = at(17);
+    assert_eq!(drawn, 10, "redrawn in the ramp");
+    assert!(w > 0.5 && w < 1.0, "window {w}");
+    assert_eq!(x, x0, "a stretch moves time only");
+    for (a, b) in t0.iter().zip(&t) {
+        assert!((b - a * w / 0.5).abs() <= 1e-12, "{a} -> {b} in window {w}");
+    }
+    assert!(t.iter().all(|v| (0.0..w).contains(v)), "{t:?}");
+    let (drawn, w, x, t) = at(21);
+    assert_eq!(drawn, 20);
+    assert_ne!(x, x0);
+    assert!(t.iter().all(|v| (0.0..w).contains(v)), "{t:?}");
+    assert!(t.iter().any(|&v| v > 0.5), "{t:?}");
+}
+
+/// Stopped inside the ramp between redraws and resumed, the run ends bit for bit where the
+/// whole run does.
+#[test]
+fn a_run_resumed_inside_a_ramp_is_bit_identical() {
+    let (full, stopped) = (tmp("ramp-full"), tmp("ramp-stopped"));
+    assert!(run_with(&full, None, false, &RAMP));
+    assert!(!run_with(&stopped, Some(16), false, &RAMP));
+    assert!(run_with(&stopped, None, true, &RAMP));
+    common::assert_same_run_files(&full, &stopped);
+    for d in [full, stopped] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 /// The fixture's PDE term as RAR-D: 30 points added at each redraw.
 const RARD: [(&str, &str); 1] = [(
     "pde.adaptive",

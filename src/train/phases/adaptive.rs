@@ -4,7 +4,8 @@
 //! gate| at each candidate with the current network, and points are drawn from the pool with
 //! replacement with probability ∝ ε^k / mean(ε^k) + c: the term's n points (RAD), or `add`
 //! more to those it holds (RAR-D, whose points start as n uniform ones). The points are
-//! kept, and trained on every step, until the next redraw.
+//! kept, and trained on every step, until the next redraw; a window that widens a little
+//! (a ramp) stretches them with it ([`stretch`]).
 //!
 //! Every draw comes from the run's generator, so a run is reproducible from its seed; the
 //! points held between redraws are checkpointed (they depend on the network at the redraw,
@@ -29,13 +30,63 @@ pub struct Drawn {
     pub window: f64,
 }
 
-/// Whether a term drawn at `drawn` (`None`: holds no points) must be redrawn at global step
-/// `step` and `window`: at every multiple of `every`, and whenever the window has moved
-/// (points of the old window would leave the new part untrained).
-pub fn due(rad: &Rad, drawn: Option<Drawn>, step: u64, window: f64) -> bool {
-    match drawn {
-        None => true,
-        Some(d) => step.is_multiple_of(rad.every) || d.window != window,
+/// How far the window's time span may move from the one the held points cover, as a
+/// fraction of the larger span, for the points to be stretched with it instead of redrawn:
+/// a ramp's steps (the window widening a little each step) stretch them, a new stage or
+/// phase (a jump) redraws them. Redrawing at every step of a ramp would cost a pass over
+/// the pool per step.
+pub const STRETCH_LIMIT: f64 = 0.05;
+
+/// What a term does with its held points at a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Due {
+    /// Trains on them as they are.
+    Keep,
+    /// Moves their times with the window ([`stretch`]).
+    Stretch {
+        /// The span the points cover.
+        then: f64,
+        /// The window's span now.
+        now: f64,
+    },
+    /// Draws new ones.
+    Redraw,
+}
+
+/// What a term whose held points cover `drawn` (`None`: holds none) does at global step
+/// `step` and `window`, with `span(w)` the time span of window w: redraw at every multiple
+/// of `every` and on a jump of the window; stretch the points with a window that moved by
+/// at most [`STRETCH_LIMIT`] (points of the old window would leave the new part
+/// untrained); keep them otherwise.
+pub fn due(
+    rad: &Rad,
+    drawn: Option<Drawn>,
+    step: u64,
+    window: f64,
+    span: impl Fn(f64) -> f64,
+) -> Due {
+    let Some(d) = drawn else { return Due::Redraw };
+    if step.is_multiple_of(rad.every) {
+        return Due::Redraw;
+    }
+    if d.window == window {
+        return Due::Keep;
+    }
+    let (then, now) = (span(d.window), span(window));
+    if then > 0.0 && (now - then).abs() <= STRETCH_LIMIT * then.max(now) {
+        Due::Stretch { then, now }
+    } else {
+        Due::Redraw
+    }
+}
+
+/// Moves the times (coordinate `time`, from `lo`) of `batch`'s points from a span `then` to
+/// `now`: each point keeps its fraction of the window, so the points cover the new window
+/// as they covered the old, denser where they were drawn denser.
+pub fn stretch<F: Float>(batch: &mut TermBatch<F>, time: usize, lo: f64, (then, now): (f64, f64)) {
+    let f = now / then;
+    for t in &mut batch.coords[time] {
+        *t = F::from_f64(lo + (t.to_f64() - lo) * f);
     }
 }
 
@@ -151,13 +202,35 @@ mod tests {
     }
 
     #[test]
-    fn redraws_fall_on_multiples_of_every_and_on_a_new_window() {
+    fn redraws_fall_on_multiples_of_every_and_on_a_jump_of_the_window() {
         let r = rad(5);
         let at = |step, window| Some(Drawn { step, window });
-        assert!(due(&r, None, 3, 1.0));
-        assert!(!due(&r, at(0, 1.0), 4, 1.0));
-        assert!(due(&r, at(0, 1.0), 5, 1.0));
-        assert!(due(&r, at(5, 1.0), 7, 0.5));
+        // The span of a window over [0, 2] in time.
+        let span = |w: f64| w.clamp(0.0, 2.0);
+        assert_eq!(due(&r, None, 3, 1.0, span), Due::Redraw);
+        assert_eq!(due(&r, at(0, 1.0), 4, 1.0, span), Due::Keep);
+        assert_eq!(due(&r, at(0, 1.0), 5, 1.0, span), Due::Redraw);
+        assert_eq!(due(&r, at(5, 1.0), 7, 0.5, span), Due::Redraw);
+        // A ramp's step: stretched, up to 5 % of the span either way.
+        let s = |then, now| Due::Stretch { then, now };
+        assert_eq!(due(&r, at(5, 1.0), 7, 1.05, span), s(1.0, 1.05));
+        assert_eq!(due(&r, at(5, 1.0), 7, 0.96, span), s(1.0, 0.96));
+        assert_eq!(due(&r, at(5, 1.0), 7, 1.06, span), Due::Redraw);
+        // Past the domain's end the span does not move; from an empty one nothing stretches.
+        assert_eq!(due(&r, at(5, 2.0), 7, 3.0, span), s(2.0, 2.0));
+        assert_eq!(due(&r, at(5, 0.0), 7, 0.01, span), Due::Redraw);
+    }
+
+    #[test]
+    fn a_stretch_keeps_every_point_s_fraction_of_the_window() {
+        // Time is coordinate 1, from 1; the span goes from 2 to 3.
+        let mut b = TermBatch::<f64> {
+            n: 3,
+            coords: vec![vec![5.0, 6.0, 7.0], vec![1.0, 2.0, 3.0]],
+            ..TermBatch::default()
+        };
+        stretch(&mut b, 1, 1.0, (2.0, 3.0));
+        assert_eq!(b.coords, vec![vec![5.0, 6.0, 7.0], vec![1.0, 2.5, 4.0]]);
     }
 
     #[test]

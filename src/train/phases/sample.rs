@@ -139,6 +139,14 @@ pub fn sample_interior<F: Float>(
     scattered(&mut sampler, n, None, batch);
 }
 
+/// The time axis of `m` within `window`: the coordinate, its start, and the window's end
+/// (the window clamped to the domain). None for a model without time.
+pub fn time_span(m: &Model, window: f64) -> Option<(usize, f64, f64)> {
+    let t = m.time?;
+    let coord = &m.coords[t];
+    Some((t, coord.lo, window.clamp(coord.lo, coord.hi)))
+}
+
 /// Uniform draws over the domain, with time restricted to the window.
 struct Sampler<'a> {
     m: &'a Model,
@@ -149,11 +157,9 @@ struct Sampler<'a> {
 impl Sampler<'_> {
     /// The upper bound of coordinate `c`: the window for time, the domain's end otherwise.
     fn hi(&self, c: usize) -> f64 {
-        let coord = &self.m.coords[c];
-        if Some(c) == self.m.time {
-            self.window.clamp(coord.lo, coord.hi)
-        } else {
-            coord.hi
+        match time_span(self.m, self.window) {
+            Some((t, _, hi)) if t == c => hi,
+            _ => self.m.coords[c].hi,
         }
     }
 

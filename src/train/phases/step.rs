@@ -11,9 +11,9 @@ use crate::exec::loss::{FusedTerms, TermBatch, TermEngine};
 use crate::exec::{Float, Net};
 use crate::lang::Model;
 use crate::lang::model::{Causal, PointSet, Rad};
-use crate::train::phases::adaptive::{self, Drawn};
+use crate::train::phases::adaptive::{self, Drawn, Due};
 use crate::train::phases::causal;
-use crate::train::phases::sample::{SampleError, sample_interior, sample_term, scaled};
+use crate::train::phases::sample::{SampleError, sample_interior, sample_term, scaled, time_span};
 
 /// How a causal term is split: its weights, the time coordinate and the window's start.
 #[derive(Clone, Copy, Debug)]
@@ -98,7 +98,8 @@ impl<F: Float> LossRunner<F> {
     /// The points of a training step at global step `step` and `window` for the `active`
     /// terms: fresh uniform draws, in the order of `active`, for every term but those
     /// redrawn by their residual; then each of those, in the same order, redrawn with the
-    /// network at `state` if due (see [`adaptive::due`]), else kept.
+    /// network at `state` if due (see [`adaptive::due`]), else kept (stretched with a window
+    /// that moved a little).
     pub fn sample_step(
         &mut self,
         m: &Model,
@@ -116,11 +117,20 @@ impl<F: Float> LossRunner<F> {
             let Some(rad) = m.losses[k].adaptive else {
                 continue;
             };
-            if adaptive::due(&rad, self.drawn[k], step, window)
-                && !self.redraw(m, k, &rad, (step, window, points), state, uniform)
-            {
-                // A stop request cut the draw short; the step is dropped.
-                return Ok(());
+            let span = |w: f64| time_span(m, w).map_or(0.0, |(_, lo, hi)| hi - lo);
+            match adaptive::due(&rad, self.drawn[k], step, window, span) {
+                Due::Keep => {}
+                Due::Stretch { then, now } => {
+                    let (time, lo, _) = time_span(m, window).expect("a span has a time axis");
+                    adaptive::stretch(&mut self.batches[k], time, lo, (then, now));
+                    self.drawn[k] = self.drawn[k].map(|d| Drawn { window, ..d });
+                }
+                Due::Redraw => {
+                    if !self.redraw(m, k, &rad, (step, window, points), state, uniform) {
+                        // A stop request cut the draw short; the step is dropped.
+                        return Ok(());
+                    }
+                }
             }
         }
         Ok(())
@@ -128,7 +138,7 @@ impl<F: Float> LossRunner<F> {
 
     /// Redraws term `k`'s held points at global step `step`: RAD replaces its n points by n
     /// of a pool drawn by the density; RAR-D adds `add` of them to the held points, which
-    /// start as n uniform points (again whenever the window has moved). False if a stop
+    /// start as n uniform points (again whenever the window has jumped). False if a stop
     /// request cut the draw short.
     fn redraw(
         &mut self,
