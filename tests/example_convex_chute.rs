@@ -52,10 +52,11 @@ fn the_flow_moves_downslope_wherever_it_is_wet_until_the_end() {
 }
 
 /// Over seeds 0-2 at `--budget 0.2 --points 0.25` (4,800 Adam steps, ~20 s on one thread)
-/// the network's edges differed from the solver's by at most 1.7 at the snapshot times
-/// (the front leads, up to +1.4 at t = 4, the rear lags, down to -1.7 at t = 6: a pile
-/// still smeared at this size; its track_err against the solver was 0.48-1.43). Before the
-/// spec had Fourier features it was 3.0 (track_err 2.6-4.1). The test asserts 3.0 on seed 0.
+/// the network's edges differed from the solver's by at most 0.95 at the snapshot times
+/// (the front leads, up to +0.93 at t = 4, the rear lags, down to -0.95 at t = 6: a pile
+/// still smeared at this size; its track_err against the solver was 0.32-0.52). With the
+/// mass residual at weight 5 it was 1.7 (track_err 0.48-1.43), and before the spec had
+/// Fourier features 3.0 (2.6-4.1). The test asserts 2.0 on seed 0.
 /// The solver's front moves by more than 7 by t = 7, so a network whose pile stayed where it
 /// started would miss by more than that.
 #[test]
@@ -78,7 +79,7 @@ fn the_example_pinn_follows_the_solver_s_edges_at_small_size() {
     for row in &c.rows {
         let (df, dr) = (row.d_front.unwrap(), row.d_rear.unwrap());
         assert!(
-            df.abs() <= 3.0 && dr.abs() <= 3.0,
+            df.abs() <= 2.0 && dr.abs() <= 2.0,
             "t = {}: front {df:+}, rear {dr:+}",
             row.t
         );
