@@ -37,9 +37,8 @@ fn run_with(out: &Path, stop_after: Option<u64>, resume: bool, sets: &[(&str, &s
     talus::train::run::train::<f64>(&m, &s, &text, out, options).is_ok()
 }
 
-/// The checkpoint's held points of the PDE term: the step they were drawn at, and the
-/// points as saved.
-fn held(dir: &Path) -> (u64, serde_json::Value) {
+/// The checkpoint's entry for the held points of the PDE term (the only term holding any).
+fn held_entry(dir: &Path) -> serde_json::Value {
     let c: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("checkpoint.json")).unwrap()).unwrap();
     let label = c["checkpoint"]["labels"]["adaptive_points"]
@@ -47,8 +46,14 @@ fn held(dir: &Path) -> (u64, serde_json::Value) {
         .unwrap();
     let held: serde_json::Value = serde_json::from_str(label).unwrap();
     assert_eq!(held.as_array().unwrap().len(), 1, "{held}");
-    let h = &held[0];
-    assert_eq!(h["term"], 0);
+    assert_eq!(held[0]["term"], 0);
+    held[0].clone()
+}
+
+/// The checkpoint's held points of the PDE term: the step they were drawn at, and the
+/// points as saved.
+fn held(dir: &Path) -> (u64, serde_json::Value) {
+    let h = held_entry(dir);
     (h["drawn"]["step"].as_u64().unwrap(), h["coords"].clone())
 }
 
@@ -111,13 +116,7 @@ const RAMP: [(&str, &str); 1] = [("stages.ramp", "30")];
 /// The held points of `dir`'s checkpoint as numbers: the step they were drawn at, the
 /// window they cover, and their x and t.
 fn held_points(dir: &Path) -> (u64, f64, Vec<f64>, Vec<f64>) {
-    let c: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("checkpoint.json")).unwrap()).unwrap();
-    let label = c["checkpoint"]["labels"]["adaptive_points"]
-        .as_str()
-        .unwrap();
-    let held: serde_json::Value = serde_json::from_str(label).unwrap();
-    let h = &held[0];
+    let h = held_entry(dir);
     let numbers = |v: &serde_json::Value| -> Vec<f64> {
         (v.as_str().unwrap().split_whitespace())
             .map(|x| x.parse().unwrap())
