@@ -233,25 +233,18 @@ impl Tables {
             o,
             "\nCells: median [min–max] over the seeds that measured the number (n when fewer; IQR from 5)."
         );
-        // Columns that are mostly empty appear only when a run needs them.
-        let shown = |o: Outcome| self.runs.iter().any(|r| r.outcome == o);
-        let (foreign, pending) = (shown(Outcome::Foreign), shown(Outcome::Pending));
+        // The outcome columns; those that are mostly empty appear only when a run needs them.
+        let columns: Vec<&str> = (OUTCOMES.iter())
+            .filter(|&&w| {
+                !matches!(w, Outcome::Foreign | Outcome::Pending)
+                    || self.runs.iter().any(|r| r.outcome == w)
+            })
+            .map(|w| w.word())
+            .collect();
         for t in &self.tables {
             let _ = writeln!(o, "\n## {}\n", t.label);
-            let mut head = vec![
-                "variant",
-                "seeds",
-                "success",
-                "missed",
-                "collapsed",
-                "failed",
-            ];
-            if foreign {
-                head.push("foreign");
-            }
-            if pending {
-                head.push("pending");
-            }
+            let mut head = vec!["variant", "seeds"];
+            head.extend(&columns);
             let headings: Vec<String> = self.metrics.iter().map(|m| heading(m)).collect();
             head.extend(headings.iter().map(String::as_str));
             table_head(&mut o, &head);
@@ -261,15 +254,7 @@ impl Tables {
                     let _ = write!(label, " (= `{}`)", r.runs_of);
                 }
                 let mut cells = vec![label, r.seeds.to_string()];
-                for w in ["success", "missed", "collapsed", "failed"] {
-                    cells.push(r.counts[w].to_string());
-                }
-                if foreign {
-                    cells.push(r.counts["foreign"].to_string());
-                }
-                if pending {
-                    cells.push(r.counts["pending"].to_string());
-                }
+                cells.extend(columns.iter().map(|w| r.counts[*w].to_string()));
                 for m in &self.metrics {
                     cells.push(cell(&r.stats[m], r.seeds));
                 }

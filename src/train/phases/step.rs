@@ -113,16 +113,18 @@ impl<F: Float> LossRunner<F> {
                 sample_term(m, k, window, points, uniform, &mut self.batches[k])?;
             }
         }
+        let span = |w: f64| time_span(m, w).map_or(0.0, |(_, lo, hi)| hi - lo);
         for &k in active {
             let Some(rad) = m.losses[k].adaptive else {
                 continue;
             };
-            let span = |w: f64| time_span(m, w).map_or(0.0, |(_, lo, hi)| hi - lo);
             match adaptive::due(&rad, self.drawn[k], step, window, span) {
                 Due::Keep => {}
                 Due::Stretch { then, now } => {
-                    let (time, lo, _) = time_span(m, window).expect("a span has a time axis");
-                    adaptive::stretch(&mut self.batches[k], time, lo, (then, now));
+                    // A stretch needs a span, so the model has a time axis.
+                    if let Some((time, lo, _)) = time_span(m, window) {
+                        adaptive::stretch(&mut self.batches[k], time, lo, (then, now));
+                    }
                     self.drawn[k] = self.drawn[k].map(|d| Drawn { window, ..d });
                 }
                 Due::Redraw => {
